@@ -1,0 +1,1 @@
+"""Offline set engine (paper Algorithm 1)."""

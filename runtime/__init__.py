@@ -1,0 +1,1 @@
+"""Online runtime: reference controller, simulator, detector, CLI."""

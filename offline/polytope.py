@@ -1,11 +1,11 @@
 """H-polytopes {x : H x <= h}: vertex enumeration, redundancy removal, LPs.
 
 Which operation uses what, and why:
-- vertices: pycddlib (double description, float). Float cdd can return wrong
-  vertices on thin, badly scaled sets, so callers work in scaled coordinates
-  and every result is verified (each vertex feasible and tight on >= n
-  facets); on failure we fall back to scipy's Qhull HalfspaceIntersection
-  from the Chebyshev centre.
+- vertices: scipy's Qhull HalfspaceIntersection from the Chebyshev centre,
+  with pycddlib (double description, float) as the fallback. Both are float
+  and can return wrong vertices on thin, badly scaled sets, so callers work
+  in scaled coordinates and every result is verified (each vertex feasible
+  and tight on >= n rows) before it is used.
 - redundancy removal: from the verified vertices (a row is kept iff the
   vertices tight on it span an (n-1)-dimensional face), which is exact given
   the vertices; `remove_redundant_lp` (one HiGHS LP per row) is the
@@ -98,6 +98,27 @@ def _vertices_qhull(H: np.ndarray, h: np.ndarray) -> np.ndarray:
     return _dedupe_points(hs.intersections)
 
 
+def vertices_and_facets(H: np.ndarray, h: np.ndarray, tol: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+    """Verified vertices and the indices of facet-defining rows, in one Qhull pass.
+
+    Falls back to `vertices` + `facet_rows` (cdd) when Qhull's answer does not verify.
+    """
+    vtol = tol * max(1.0, float(np.max(np.abs(h))))
+    centre, r = chebyshev(H, h)
+    if centre is None or r <= 0:
+        return np.zeros((0, H.shape[1])), np.zeros(0, dtype=int)
+    try:
+        hs = HalfspaceIntersection(np.column_stack([H, -h]), centre)
+        V = _dedupe_points(hs.intersections)
+        idx = np.unique(np.concatenate([np.asarray(f, dtype=int) for f in hs.dual_facets]))
+        if np.max(V @ H.T - h[None, :]) <= vtol and _verified(H[idx], h[idx], V, vtol):
+            return V, idx[facet_rows(H[idx], h[idx], V, tol)]
+    except QhullError:
+        pass
+    V = vertices(H, h, tol)
+    return V, facet_rows(H, h, V, tol)
+
+
 def _dedupe_points(V: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     if len(V) == 0:
         return V
@@ -116,17 +137,26 @@ def _verified(H, h, V, tol) -> bool:
 
 
 def vertices(H: np.ndarray, h: np.ndarray, tol: float = 1e-7) -> np.ndarray:
-    """Vertices of a bounded polytope (empty array if empty), verified; see module doc."""
-    try:
-        V = _dedupe_points(_vertices_cdd(H, h))
-        if _verified(H, h, V, tol * max(1.0, float(np.max(np.abs(h))))):
-            return V
-    except (RuntimeError, ValueError):
-        pass
+    """Vertices of a bounded polytope (empty array if empty), verified; see module doc.
+
+    Qhull first: the MRPI iteration hands over thousands of candidate rows, on
+    which cdd's double description took ~2 s per call against ~10 ms for Qhull
+    (ACC, q = 17). cdd is the fallback when Qhull fails or its result does not
+    verify.
+    """
+    vtol = tol * max(1.0, float(np.max(np.abs(h))))
     try:
         V = _vertices_qhull(H, h)
-    except QhullError as e:
-        raise RuntimeError(f"vertex enumeration failed in cdd and Qhull: {e}") from None
+        if _verified(H, h, V, vtol):
+            return V
+    except QhullError:
+        pass
+    try:
+        V = _dedupe_points(_vertices_cdd(H, h))
+    except (RuntimeError, ValueError) as e:
+        raise RuntimeError(f"vertex enumeration failed in Qhull and cdd: {e}") from None
+    if not _verified(H, h, V, vtol):
+        raise RuntimeError("vertex enumeration failed: neither Qhull nor cdd gave verified vertices")
     return V
 
 

@@ -53,8 +53,8 @@ def mrpi(A_cls: np.ndarray, delta: np.ndarray, H0: np.ndarray, h0: np.ndarray, s
     Az = np.array([Dinv @ M @ D for M in A_cls])        # z+ = Az z + d / s
     dz = delta / scale
     H, h = pt.unique_rows(*pt.normalize(H0 @ D, h0))
-    V = pt.vertices(H, h)
-    H, h = pt.remove_redundant(H, h, V)
+    V, idx = pt.vertices_and_facets(H, h)
+    H, h = H[idx], h[idx]
     converged, reason, it = False, "", 0
     for it in range(1, max_iter + 1):
         cand_H = np.concatenate([H @ M for M in Az])
@@ -74,11 +74,11 @@ def mrpi(A_cls: np.ndarray, delta: np.ndarray, H0: np.ndarray, h0: np.ndarray, s
             reason = "empty set"
             V = np.zeros((0, n))
             break
-        V = pt.vertices(H_new, h_new)
+        V, idx = pt.vertices_and_facets(H_new, h_new)
         if len(V) == 0:
             reason = "empty set"
             break
-        H, h = pt.remove_redundant(H_new, h_new, V)
+        H, h = H_new[idx], h_new[idx]
     if not converged and not reason:
         reason = f"no convergence in {max_iter} iterations"
     if converged and np.min(h) <= tol:

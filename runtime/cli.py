@@ -1,0 +1,50 @@
+"""`resmpc` command line: offline sets, simulation, experiments."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from resmpc.offline.artifact import ArtifactError, write_sets
+from resmpc.offline.config import ConfigError, load_config
+from resmpc.offline.grid import run_grid
+from resmpc.offline.report import report_table
+
+
+def cmd_offline(args) -> int:
+    cfg = load_config(args.config)
+    t0 = time.perf_counter()
+    model, results = run_grid(cfg, jobs=args.jobs, progress=None if args.quiet else sys.stderr)
+    wall = time.perf_counter() - t0
+    path = write_sets(args.out, cfg, model, results)
+    text = report_table(cfg.name, results, wall)
+    (Path(args.out) / "report.txt").write_text(text + "\n")
+    print(text)
+    print(f"wrote {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="resmpc", description="Resilient robust MPC against actuator DoS.")
+    sub = p.add_subparsers(dest="command", required=True)
+    o = sub.add_parser("offline", help="Algorithm 1: robust sets for every grid point -> DIR/sets.json")
+    o.add_argument("--config", required=True)
+    o.add_argument("--out", required=True)
+    o.add_argument("--jobs", type=int, default=2)
+    o.add_argument("--quiet", action="store_true")
+    o.set_defaults(func=cmd_offline)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, ArtifactError) as e:
+        print(f"resmpc: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

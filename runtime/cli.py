@@ -1,10 +1,17 @@
 """`resmpc` command line: offline sets, simulation, experiments."""
 from __future__ import annotations
 
-import argparse
-import sys
-import time
-from pathlib import Path
+import os
+
+# Small dense matrices only: multithreaded BLAS just oversubscribes the cores
+# when grid points run in a process pool (47 s vs 65 s for the ACC grid).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 from resmpc.offline.artifact import ArtifactError, write_sets
 from resmpc.offline.config import ConfigError, load_config

@@ -36,6 +36,7 @@ class ModelConfig:
     tau: float                # control period [s]
     substeps: int             # plant / detector sub-steps per control period
     discretization: str       # "zoh" | "euler" (continuous form only)
+    mismatch: str = "bound"   # "bound": add the model/truth mismatch to d_bar; "ignore": paper-faithful
 
 
 @dataclass(frozen=True, eq=False)
@@ -290,7 +291,7 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
         raise ConfigError(source, "name", "an identifier-like string (letters, digits, _)", name)
 
     s = _Section(source, "model", data.get("model", _missing(source, "model", data)),
-                 {"form", "A", "B", "tau", "substeps", "discretization"})
+                 {"form", "A", "B", "tau", "substeps", "discretization", "mismatch"})
     form = s.choice("form", ("continuous", "discrete"), "continuous")
     A = s.array("A", (None, None), _REQUIRED, what="a square n x n nested list")
     n = A.shape[0]
@@ -301,7 +302,8 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
     if m == 0:
         raise ConfigError(source, "model.B", "at least one input column", f"shape {B.shape}")
     model = ModelConfig(form, A, B, s.number("tau", _REQUIRED, positive=True),
-                        s.integer("substeps", 20), s.choice("discretization", ("zoh", "euler"), "zoh"))
+                        s.integer("substeps", 20), s.choice("discretization", ("zoh", "euler"), "zoh"),
+                        s.choice("mismatch", ("bound", "ignore"), "bound"))
 
     s = _Section(source, "constraints", data.get("constraints", _missing(source, "constraints", data)),
                  {"x_min", "x_max", "u_min", "u_max"})

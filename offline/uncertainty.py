@@ -137,7 +137,13 @@ def wbar_q(cfg: ProblemConfig, dA: np.ndarray, dB: np.ndarray, delta: np.ndarray
 
 
 def d_bar(cfg: ProblemConfig, model: DiscreteModel) -> np.ndarray:
-    """d_bar = d_ext + discretization mismatch bound over X x U (METHOD.md §1)."""
+    """d_bar = d_ext + discretization mismatch bound over X x U (METHOD.md §1).
+
+    `model.mismatch = "ignore"` drops the mismatch (paper-faithful Euler runs);
+    the guarantee then does not cover the simulated truth.
+    """
+    if cfg.model.mismatch == "ignore":
+        return cfg.uncertainty.d_ext.copy()
     return cfg.uncertainty.d_ext + model.mismatch
 
 

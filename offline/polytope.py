@@ -33,11 +33,15 @@ def normalize(H: np.ndarray, h: np.ndarray, tol: float = 1e-12) -> tuple[np.ndar
     return H[keep] / nrm[keep, None], h[keep] / nrm[keep]
 
 
-def unique_rows(H: np.ndarray, h: np.ndarray, tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
-    """Among rows with the same unit normal keep the tightest one (normalized input)."""
+def unique_rows(H: np.ndarray, h: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """Among rows with the same unit normal (to `tol`) keep the tightest one (normalized input).
+
+    Merging normals that differ by `tol` moves a support value by at most
+    tol * (set radius), far below the MRPI containment tolerance.
+    """
     if len(H) == 0:
         return H, h
-    key = np.round(H / tol ** 0.5, 0)
+    key = np.round(H / tol, 0)
     order = np.lexsort(np.column_stack([h, key]).T[::-1])
     keep, last = [], None
     for i in order:

@@ -158,7 +158,7 @@ class _Section:
             raise ConfigError(source, name, "a table [" + name + "]", table)
         unknown = sorted(set(table) - allowed)
         if unknown:
-            raise ConfigError(source, f"{name}.{unknown[0]}",
+            raise ConfigError(source, f"{name}.{unknown[0]}" if name else unknown[0],
                               "one of the known keys " + ", ".join(sorted(allowed)), "unknown key")
         self.table = table
 
@@ -212,10 +212,12 @@ class _Section:
         """Numeric array of the given shape (None entries in shape are free)."""
         v = self._get(key, default)
         desc = what or _shape_text(shape)
+        if not _all_numbers(v):
+            raise ConfigError(self.source, self.path(key), desc + " (numbers only, no strings or booleans)", v)
         try:
             a = np.array(v, dtype=float)
         except (TypeError, ValueError):
-            raise ConfigError(self.source, self.path(key), desc + " of numbers", v) from None
+            raise ConfigError(self.source, self.path(key), desc, v) from None
         if a.dtype == object or a.ndim != len(shape) or any(
                 s is not None and s != t for s, t in zip(shape, a.shape)):
             raise ConfigError(self.source, self.path(key), desc, f"shape {a.shape}")
@@ -231,6 +233,8 @@ class _Section:
         """A symmetric weight: a dim x dim matrix or a length-dim diagonal."""
         v = self._get(key, default)
         what = f"a {dim}x{dim} symmetric matrix or a length-{dim} diagonal"
+        if not _all_numbers(v):
+            raise ConfigError(self.source, self.path(key), what + " (numbers only, no strings or booleans)", v)
         try:
             a = np.array(v, dtype=float)
         except (TypeError, ValueError):
@@ -252,6 +256,13 @@ class _Section:
 
 
 _REQUIRED = object()
+
+
+def _all_numbers(v) -> bool:
+    """True for a number or (nested) list of numbers; booleans and strings are not numbers."""
+    if isinstance(v, (list, tuple)):
+        return all(_all_numbers(x) for x in v)
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _shape_text(shape: tuple) -> str:

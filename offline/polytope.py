@@ -42,7 +42,7 @@ def unique_rows(H: np.ndarray, h: np.ndarray, tol: float = 1e-9) -> tuple[np.nda
     if len(H) == 0:
         return H, h
     key = np.round(H / tol, 0)
-    order = np.lexsort(np.column_stack([h, key]).T[::-1])
+    order = np.lexsort(np.vstack([h, key.T]))   # primary: the normal, then h ascending
     keep, last = [], None
     for i in order:
         k = tuple(key[i])
@@ -168,12 +168,18 @@ def facet_rows(H: np.ndarray, h: np.ndarray, V: np.ndarray, tol: float = 1e-7) -
     """Indices of rows that support a facet: tight vertices span an (n-1)-dim face."""
     n = H.shape[1]
     slack = h[None, :] - V @ H.T
+    floor = 1e-12 * max(1.0, float(np.max(np.abs(V)))) if len(V) else 0.0
     keep = []
     for i in range(len(h)):
         T = V[np.abs(slack[:, i]) <= tol]
         if len(T) < n:
             continue
-        if n == 1 or np.linalg.matrix_rank(T[1:] - T[0], tol=1e-6) >= n - 1:
+        if n == 1:
+            keep.append(i)
+            continue
+        # rank relative to the face's own extent, so thin but real facets are kept
+        sv = np.linalg.svd(T[1:] - T[0], compute_uv=False)
+        if np.sum(sv > max(1e-8 * sv[0], floor)) >= n - 1:
             keep.append(i)
     return np.array(keep, dtype=int)
 

@@ -60,8 +60,9 @@ def mrpi(A_cls: np.ndarray, delta: np.ndarray, H0: np.ndarray, h0: np.ndarray, s
         cand_H = np.concatenate([H @ M for M in Az])
         cand_h = np.tile(h - np.abs(H) @ dz, len(Az))
         cand_H, cand_h = pt.normalize(cand_H, cand_h)
-        if np.any(cand_h < -1e9):
+        if len(cand_h) == 1 and cand_h[0] < 0 and not np.any(cand_H):   # normalize's empty marker
             reason = "empty set"
+            V = np.zeros((0, n))
             break
         depth = (V @ cand_H.T).max(axis=0) - cand_h     # how far each row cuts S_k
         cut = depth > tol

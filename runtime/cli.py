@@ -41,6 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--jobs", type=int, default=2)
     o.add_argument("--quiet", action="store_true")
     o.set_defaults(func=cmd_offline)
+    from resmpc.runtime import simulate_cmd
+    simulate_cmd.add_parser(sub)
+    from resmpc.runtime import roa
+    roa.add_parser(sub)
     return p
 
 

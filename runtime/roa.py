@@ -1,0 +1,165 @@
+"""Region of attraction of the robust MPC: states from which some N_t is feasible.
+
+    resmpc roa --config C [--sets S] [--q Q] --samples K [--seed S] --out DIR
+
+Samples K seeded states uniformly in the state box X (plus, for n > 2, a grid on
+each coordinate plane through the origin for the slice figures), solves every
+N_t = 1..N at grid point q with the Python reference, and writes DIR/roa.json
+(feasible fraction of the sampled box per N_t and for the adaptive controller,
+the feasible points, the convex-hull volume of the feasible points, and
+fraction * box volume) and DIR/roa.png.
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from resmpc.offline.artifact import load_sets, write_atomic, write_sets
+from resmpc.offline.config import load_config
+from resmpc.offline.grid import run_grid
+from resmpc.offline.polytope import vertices
+
+from .reference import ReferenceSolver
+
+
+def hull_volume(P: np.ndarray) -> float:
+    """Volume (area in 2-D) of conv(P); 0 for degenerate or too few points."""
+    if len(P) <= P.shape[1]:
+        return 0.0
+    try:
+        return float(ConvexHull(P).volume)
+    except QhullError:
+        return 0.0
+
+
+def estimate_roa(sets, q: int, samples: int, seed: int, *, feedback: str = "full",
+                 progress=None) -> dict:
+    """ROA statistics at grid point q from `samples` seeded uniform states in X."""
+    rng = np.random.default_rng(seed)
+    lo, hi = sets.x_min, sets.x_max
+    X = lo + (hi - lo) * rng.random((samples, sets.n))
+    solver = ReferenceSolver(sets, feedback=feedback)
+    feas = {h: np.zeros(samples, dtype=bool) for h in solver.horizons}
+    for i, x in enumerate(X):
+        for h in solver.horizons:
+            feas[h][i] = solver.solve_one(q, h, x).status == "ok"
+        if progress is not None and (i + 1) % max(1, samples // 50) == 0:
+            progress.write(f"\r  roa q={q}: {i + 1}/{samples} samples")
+            progress.flush()
+    if progress is not None:
+        progress.write("\n")
+    box_vol = float(np.prod(hi - lo))
+    any_feas = np.any(np.array([feas[h] for h in solver.horizons]), axis=0)
+    p = sets.points[q]
+    V = vertices(p.H, p.h)
+    per = {}
+    for h in solver.horizons:
+        pts = X[feas[h]]
+        per[str(h)] = {"fraction": float(feas[h].mean()), "count": int(feas[h].sum()),
+                       "hull_volume": hull_volume(pts), "fraction_volume": float(feas[h].mean()) * box_vol}
+    return {
+        "q": q, "omega": p.omega, "ynorm": p.ynorm, "samples": samples, "seed": seed,
+        "feedback": feedback, "sampling": "uniform in the state box X",
+        "box_volume": box_vol,
+        "per_horizon": per,
+        "adaptive": {"fraction": float(any_feas.mean()), "count": int(any_feas.sum()),
+                     "hull_volume": hull_volume(X[any_feas]),
+                     "fraction_volume": float(any_feas.mean()) * box_vol},
+        "terminal_set": {"facets": int(len(p.h)), "volume": hull_volume(V), "vertices": V.tolist()},
+        "points": X.tolist(),
+        "feasible": {str(h): feas[h].tolist() for h in solver.horizons},
+        "_X": X, "_feas": feas, "_V": V,
+    }
+
+
+def plot_roa(sets, res: dict, path: Path) -> None:
+    """2-D: feasible samples per N_t, terminal set and X; n > 2: slices through the origin."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    X, feas, V = res["_X"], res["_feas"], res["_V"]
+    n = sets.n
+    pairs = [(0, 1)] if n == 2 else list(itertools.combinations(range(n), 2))[:3]
+    fig, axes = plt.subplots(1, len(pairs), figsize=(6 * len(pairs), 5), squeeze=False)
+    hs = sorted(feas)
+    colors = plt.cm.viridis(np.linspace(0.1, 0.9, len(hs)))
+    for ax, (i, j) in zip(axes[0], pairs):
+        if n == 2:
+            sel = np.ones(len(X), dtype=bool)
+        else:  # thin slab around the coordinate plane through the origin
+            others = [k for k in range(n) if k not in (i, j)]
+            width = 0.05 * (sets.x_max - sets.x_min)
+            sel = np.all(np.abs(X[:, others]) <= width[others], axis=1)
+        for k, (h, c) in enumerate(zip(hs, colors)):   # N_t = 1 biggest marker, at the bottom
+            m = feas[h] & sel
+            ax.scatter(X[m, i], X[m, j], s=4 + 5 * (len(hs) - k), color=c, label=f"N_t = {h} feasible")
+        if len(V) > n:
+            try:
+                hull = ConvexHull(V[:, [i, j]])
+                P = V[:, [i, j]][hull.vertices]
+                ax.fill(P[:, 0], P[:, 1], fill=False, edgecolor="red", lw=1.5, label="terminal set (projection)")
+            except QhullError:
+                pass
+        ax.set_xlim(sets.x_min[i], sets.x_max[i])
+        ax.set_ylim(sets.x_min[j], sets.x_max[j])
+        ax.set_xlabel(f"x{i + 1}")
+        ax.set_ylabel(f"x{j + 1}")
+        ax.set_title(f"ROA at q={res['q']}" + ("" if n == 2 else " (slab: other states near 0)"))
+        ax.legend(fontsize=7, loc="upper right")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def cmd_roa(args) -> int:
+    cfg = load_config(args.config)
+    out = Path(args.out)
+    if args.sets:
+        sets = load_sets(args.sets)
+    else:
+        model, results = run_grid(cfg, jobs=args.jobs, progress=None)
+        sets = load_sets(write_sets(out / "sets", cfg, model, results))
+    qs = [args.q] if args.q is not None else [p.q for p in sets.certified]
+    if not qs:
+        print("resmpc: error: no certified grid point", file=sys.stderr)
+        return 2
+    for q in qs:
+        if not (0 <= q < len(sets.points)) or not sets.points[q].certified:
+            print(f"resmpc: error: grid point q={q} is not certified", file=sys.stderr)
+            return 2
+    doc = {"config": cfg.name, "points": []}
+    out.mkdir(parents=True, exist_ok=True)
+    for q in qs:
+        res = estimate_roa(sets, q, args.samples, args.seed, feedback=args.feedback,
+                           progress=None if args.quiet else sys.stderr)
+        png = out / (f"roa_q{q}.png" if len(qs) > 1 else "roa.png")
+        plot_roa(sets, res, png)
+        doc["points"].append({k: v for k, v in res.items() if not k.startswith("_")})
+        line = " ".join(f"N{h}={d['fraction']:.3f}" for h, d in res["per_horizon"].items())
+        print(f"q={q} omega={res['omega']:.3f} ||y||={res['ynorm']:.2f}: {line} "
+              f"adaptive={res['adaptive']['fraction']:.3f}  ({png})")
+    write_atomic(out / "roa.json", json.dumps(doc, indent=1) + "\n")
+    print(f"wrote {out / 'roa.json'}")
+    return 0
+
+
+def add_parser(sub) -> None:
+    """Register `roa` on the CLI's subparsers."""
+    p = sub.add_parser("roa", help="region of attraction per horizon -> DIR/roa.json, DIR/roa.png")
+    p.add_argument("--config", required=True)
+    p.add_argument("--sets", default=None, help="sets.json (default: compute into OUT/sets)")
+    p.add_argument("--q", type=int, default=None, help="grid point (default: every certified one)")
+    p.add_argument("--samples", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--feedback", choices=("full", "fixed"), default="full")
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--out", required=True)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_roa)

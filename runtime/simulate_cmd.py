@@ -1,0 +1,175 @@
+"""`resmpc simulate`: closed-loop runs of the resilient controller or the MPC baseline.
+
+    resmpc simulate --config configs/acc.toml --controller resilient|mpc \
+        --scenario nominal|stress --runs K --seed S --out DIR [--sets build/acc/sets.json] [--t-final T]
+
+Protocol (METHOD §6):
+- Seeds: SeedSequence(S) is split into (initial conditions, plant, one per run). The
+  plant realisation (Delta directions), the attack schedule and the noise of run i
+  depend only on S and i, never on the controller, so `--controller mpc` and
+  `--controller resilient` with the same seed see the same x0 list, attacks and noise.
+- Initial conditions: simulator.initial_conditions (uniform in the scaled state box,
+  scale 0.5), kept when the resilient controller is feasible at t = 0: some N_t
+  feasible for the grid point of omega = 0 and the ||y|| level of x0. Both controllers
+  use this list (the sets are needed for the MPC run too, for the same reason).
+- Resilient controller in oracle mode (omega of the coming period known).
+- Sets: --sets, else computed by the offline grid into DIR/sets.
+Writes DIR/summary.json (simulator.summarize_runs plus n_t_histogram, status counts,
+timing, protocol) and DIR/run_XXX.npz (simulator.save_trace_npz: every Trace field,
+among them t, x, y, u_commanded, u_applied_mean / u_applied_sub, omega, q, n_t).
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from resmpc.offline.artifact import load_sets, write_atomic, write_sets
+from resmpc.offline.config import load_config
+from resmpc.offline.grid import run_grid
+from resmpc.offline.model import discretize
+
+from .attack import n_periods_for, nominal_attack, stress_attack
+from .plant import make_plant
+from .simulator import BaselineController, initial_conditions, save_trace_npz, simulate, summarize_runs
+
+__all__ = ["add_parser", "cmd_simulate", "run_simulation", "IC_SCALE"]
+
+IC_SCALE = 0.5
+
+
+class _Timed:
+    """Wraps a controller and records the wall time of every step()."""
+
+    def __init__(self, inner):
+        self.inner, self.times = inner, []
+
+    def reset(self):
+        self.inner.reset()
+
+    def step(self, *a):
+        t0 = time.perf_counter()
+        r = self.inner.step(*a)
+        self.times.append(time.perf_counter() - t0)
+        return r
+
+
+def _attack(cfg, scenario: str, n_periods: int, rng):
+    s, m = cfg.simulation, cfg.model
+    if scenario == "nominal":
+        return nominal_attack(n_periods, m.substeps, m.tau, s.attack_start, s.omega_min, s.omega_max, rng)
+    return stress_attack(n_periods, m.substeps, m.tau, s.attack_start, s.stress_period, s.stress_min,
+                         s.stress_max, rng)
+
+
+def feasible_at_start(controller):
+    """Callback for initial_conditions: some N_t feasible for the q of omega = 0 at x0."""
+    from .resilient import select_point
+
+    def ok(x0):
+        q, _ = select_point(controller.sets, 0.0, float(np.linalg.norm(x0)))
+        return q is not None and controller.solver.feasible(q, x0)
+    return ok
+
+
+def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed: int, out: Path,
+                   t_final: float | None = None, feedback: str = "full", horizons=None,
+                   progress=sys.stderr) -> dict:
+    """Run `runs` closed loops and write summary.json + run_XXX.npz into out; return the summary."""
+    from .resilient import ResilientController
+    if controller not in ("resilient", "mpc"):
+        raise ValueError(f"controller must be 'resilient' or 'mpc', got {controller!r}")
+    if scenario not in ("nominal", "stress"):
+        raise ValueError(f"scenario must be 'nominal' or 'stress', got {scenario!r}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    model = discretize(cfg)
+    T = float(cfg.simulation.t_final if t_final is None else t_final)
+    K = n_periods_for(T, cfg.model.tau)
+    ss_ic, ss_plant, *ss_runs = np.random.SeedSequence(int(seed)).spawn(2 + int(runs))
+    res = ResilientController(sets, feedback=feedback, horizons=horizons)
+    x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_ic), feasible=feasible_at_start(res),
+                             scale=IC_SCALE)
+    plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
+    ctl = _Timed(res if controller == "resilient" else BaselineController(cfg, model))
+    traces = []
+    hist = np.zeros(int(sets.N) + 1, dtype=int)
+    status_counts: dict[str, int] = {}
+    omega_above = 0
+    t0 = time.perf_counter()
+    for i, (x0, ss) in enumerate(zip(x0s, ss_runs)):
+        rng = np.random.default_rng(ss)
+        attack = _attack(cfg, scenario, K, rng)
+        tr = simulate(cfg, model, plant, ctl, attack, x0, rng, oracle=True)
+        save_trace_npz(tr, out / f"run_{i:03d}.npz")
+        traces.append((x0, tr))
+        if controller == "resilient":
+            for nt in tr.n_t:
+                hist[int(nt)] += 1
+            omega_above += sum(1 for inf in res.infos if inf.get("omega_flag") == "omega_above_certified")
+        for st in tr.status:
+            status_counts[str(st)] = status_counts.get(str(st), 0) + 1
+        if progress is not None:
+            progress.write(f"  run {i + 1}/{runs}: cost {tr.cost:.6g}, violations {tr.violations}, "
+                           f"non-ok steps {tr.infeasible_steps}, fallback {tr.fallback_steps}\n")
+            progress.flush()
+    summary = summarize_runs(traces)
+    times = np.array(ctl.times)
+    summary.update({
+        "controller": controller, "scenario": scenario, "seed": int(seed), "t_final": T,
+        "n_periods": K, "config": cfg.name, "oracle_omega": True,
+        "feedback": feedback if controller == "resilient" else None,
+        "horizons": res.solver.horizons if controller == "resilient" else None,
+        # n_t_histogram[k] = steps that applied N_t = k (index 0: fallback / not applicable)
+        "n_t_histogram": hist.tolist() if controller == "resilient" else None,
+        "status_counts": status_counts,
+        "omega_above_certified_steps": omega_above if controller == "resilient" else None,
+        "step_seconds": {"mean": float(times.mean()), "median": float(np.median(times)),
+                         "p95": float(np.percentile(times, 95)), "max": float(times.max())},
+        "wall_seconds": time.perf_counter() - t0,
+        "initial_condition_scale": IC_SCALE,
+    })
+    write_atomic(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")
+    return summary
+
+
+def cmd_simulate(args) -> int:
+    cfg = load_config(args.config)
+    out = Path(args.out)
+    if args.sets:
+        sets = load_sets(args.sets)
+    else:
+        model, results = run_grid(cfg, jobs=args.jobs, progress=None if args.quiet else sys.stderr)
+        sets = load_sets(write_sets(out / "sets", cfg, model, results))
+    if sets.name and sets.name != cfg.name:
+        print(f"resmpc: warning: sets are for '{sets.name}', config is '{cfg.name}'", file=sys.stderr)
+    s = run_simulation(cfg, sets, controller=args.controller, scenario=args.scenario, runs=args.runs,
+                       seed=args.seed, out=out, t_final=args.t_final, feedback=args.feedback,
+                       progress=None if args.quiet else sys.stderr)
+    print(f"{args.controller} / {args.scenario}: mean cost {s['mean_cost']:.6g} over {args.runs} runs, "
+          f"violations {s['violations']}, non-ok steps {s['infeasible_steps']}, "
+          f"fallback steps {s['fallback_steps']}"
+          + (f", N_t histogram {s['n_t_histogram']}" if s["n_t_histogram"] else ""))
+    print(f"wrote {out / 'summary.json'}")
+    return 0
+
+
+def add_parser(sub) -> None:
+    """Register `simulate` on the CLI's subparsers."""
+    p = sub.add_parser("simulate", help="closed-loop runs (resilient or MPC baseline) -> DIR/summary.json")
+    p.add_argument("--config", required=True)
+    p.add_argument("--controller", choices=("resilient", "mpc"), required=True)
+    p.add_argument("--scenario", choices=("nominal", "stress"), default="nominal")
+    p.add_argument("--runs", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    p.add_argument("--sets", default=None, help="sets.json (default: compute into OUT/sets)")
+    p.add_argument("--t-final", type=float, default=None, dest="t_final")
+    p.add_argument("--feedback", choices=("full", "fixed"), default="full",
+                   help="disturbance feedback: full (paper) or fixed from K_q (NOT IN THE PAPER)")
+    p.add_argument("--jobs", type=int, default=2, help="offline grid workers when --sets is not given")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_simulate)

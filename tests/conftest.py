@@ -1,0 +1,51 @@
+"""Shared session fixtures: offline artefacts built once per test run.
+
+Each `*_sets_path` fixture runs the offline grid (resmpc.offline.grid.run_grid)
+for one shipped config and writes sets.json (resmpc.offline.artifact.write_sets)
+into a session tmp dir; the fixture value is the path of that sets.json. Built
+lazily: a test session that uses none of them pays nothing. ACC takes ~50-60 s
+with 2 workers; the small configs take about a second.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+# small dense problems: threaded BLAS only oversubscribes the two cores (as the CLI does)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def build_sets(name: str, out_dir: Path, jobs: int = 2) -> Path:
+    """Offline grid for configs/<name>.toml into out_dir; returns out_dir/sets.json."""
+    from resmpc.offline.artifact import write_sets
+    from resmpc.offline.config import load_config
+    from resmpc.offline.grid import run_grid
+
+    cfg = load_config(CONFIGS / f"{name}.toml")
+    model, results = run_grid(cfg, jobs=jobs, progress=None)
+    return write_sets(out_dir, cfg, model, results)
+
+
+@pytest.fixture(scope="session")
+def configs_dir() -> Path:
+    return CONFIGS
+
+
+@pytest.fixture(scope="session")
+def acc_sets_path(tmp_path_factory) -> Path:
+    return build_sets("acc", tmp_path_factory.mktemp("sets_acc"))
+
+
+@pytest.fixture(scope="session")
+def di_sets_path(tmp_path_factory) -> Path:
+    return build_sets("double_integrator", tmp_path_factory.mktemp("sets_double_integrator"), jobs=1)
+
+
+@pytest.fixture(scope="session")
+def bj_sets_path(tmp_path_factory) -> Path:
+    return build_sets("bujarbaruah2021", tmp_path_factory.mktemp("sets_bujarbaruah2021"), jobs=1)

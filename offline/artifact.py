@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import ProblemConfig, config_to_dict
-from .grid import GridPointResult
+from .grid import GridPointResult, run_grid
 from .model import DiscreteModel
 from .uncertainty import d_bar, ynorm_sup
 
@@ -238,3 +238,12 @@ def load_sets(path: str | Path) -> OfflineSets:
     except json.JSONDecodeError as e:
         raise ArtifactError(f"{path}: not valid JSON ({e})") from None
     return parse_sets(doc, str(path))
+
+
+def sets_for(cfg: ProblemConfig, sets_path: str | Path | None, out_dir: str | Path, *, jobs: int = 2,
+             progress=None) -> OfflineSets:
+    """The given sets.json, or a fresh offline run for cfg written into out_dir/sets."""
+    if sets_path:
+        return load_sets(sets_path)
+    model, results = run_grid(cfg, jobs=jobs, progress=progress)
+    return load_sets(write_sets(Path(out_dir) / "sets", cfg, model, results))

@@ -19,22 +19,11 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from resmpc.offline.artifact import load_sets, write_atomic, write_sets
+from resmpc.offline.artifact import sets_for, write_atomic
 from resmpc.offline.config import load_config
-from resmpc.offline.grid import run_grid
-from resmpc.offline.polytope import vertices
+from resmpc.offline.polytope import vertices, volume
 
 from .reference import ReferenceSolver
-
-
-def hull_volume(P: np.ndarray) -> float:
-    """Volume (area in 2-D) of conv(P); 0 for degenerate or too few points."""
-    if len(P) <= P.shape[1]:
-        return 0.0
-    try:
-        return float(ConvexHull(P).volume)
-    except QhullError:
-        return 0.0
 
 
 def estimate_roa(sets, q: int, samples: int, seed: int, *, feedback: str = "full",
@@ -61,16 +50,16 @@ def estimate_roa(sets, q: int, samples: int, seed: int, *, feedback: str = "full
     for h in solver.horizons:
         pts = X[feas[h]]
         per[str(h)] = {"fraction": float(feas[h].mean()), "count": int(feas[h].sum()),
-                       "hull_volume": hull_volume(pts), "fraction_volume": float(feas[h].mean()) * box_vol}
+                       "hull_volume": volume(pts), "fraction_volume": float(feas[h].mean()) * box_vol}
     return {
         "q": q, "omega": p.omega, "ynorm": p.ynorm, "samples": samples, "seed": seed,
         "feedback": feedback, "sampling": "uniform in the state box X",
         "box_volume": box_vol,
         "per_horizon": per,
         "adaptive": {"fraction": float(any_feas.mean()), "count": int(any_feas.sum()),
-                     "hull_volume": hull_volume(X[any_feas]),
+                     "hull_volume": volume(X[any_feas]),
                      "fraction_volume": float(any_feas.mean()) * box_vol},
-        "terminal_set": {"facets": int(len(p.h)), "volume": hull_volume(V), "vertices": V.tolist()},
+        "terminal_set": {"facets": int(len(p.h)), "volume": volume(V), "vertices": V.tolist()},
         "points": X.tolist(),
         "feasible": {str(h): feas[h].tolist() for h in solver.horizons},
         "_X": X, "_feas": feas, "_V": V,
@@ -121,11 +110,7 @@ def plot_roa(sets, res: dict, path: Path) -> None:
 def cmd_roa(args) -> int:
     cfg = load_config(args.config)
     out = Path(args.out)
-    if args.sets:
-        sets = load_sets(args.sets)
-    else:
-        model, results = run_grid(cfg, jobs=args.jobs, progress=None)
-        sets = load_sets(write_sets(out / "sets", cfg, model, results))
+    sets = sets_for(cfg, args.sets, out, jobs=args.jobs, progress=None)
     qs = [args.q] if args.q is not None else [p.q for p in sets.certified]
     if not qs:
         print("resmpc: error: no certified grid point", file=sys.stderr)

@@ -27,9 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from resmpc.offline.artifact import load_sets, write_atomic, write_sets
+from resmpc.offline.artifact import sets_for, write_atomic
 from resmpc.offline.config import load_config
-from resmpc.offline.grid import run_grid
 from resmpc.offline.model import discretize
 
 from .attack import n_periods_for, nominal_attack, stress_attack
@@ -139,11 +138,7 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
 def cmd_simulate(args) -> int:
     cfg = load_config(args.config)
     out = Path(args.out)
-    if args.sets:
-        sets = load_sets(args.sets)
-    else:
-        model, results = run_grid(cfg, jobs=args.jobs, progress=None if args.quiet else sys.stderr)
-        sets = load_sets(write_sets(out / "sets", cfg, model, results))
+    sets = sets_for(cfg, args.sets, out, jobs=args.jobs, progress=None if args.quiet else sys.stderr)
     if sets.name and sets.name != cfg.name:
         print(f"resmpc: warning: sets are for '{sets.name}', config is '{cfg.name}'", file=sys.stderr)
     s = run_simulation(cfg, sets, controller=args.controller, scenario=args.scenario, runs=args.runs,

@@ -49,3 +49,22 @@ def di_sets_path(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def bj_sets_path(tmp_path_factory) -> Path:
     return build_sets("bujarbaruah2021", tmp_path_factory.mktemp("sets_bujarbaruah2021"), jobs=1)
+
+
+@pytest.fixture(scope="session")
+def acc(acc_sets_path):
+    """The ACC artefact loaded by the product's loader (test_invariance overrides with raw JSON)."""
+    from resmpc.offline.artifact import load_sets
+    return load_sets(acc_sets_path)
+
+
+@pytest.fixture(scope="session")
+def di(di_sets_path):
+    from resmpc.offline.artifact import load_sets
+    return load_sets(di_sets_path)
+
+
+@pytest.fixture(scope="session")
+def bj(bj_sets_path):
+    from resmpc.offline.artifact import load_sets
+    return load_sets(bj_sets_path)

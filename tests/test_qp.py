@@ -22,21 +22,6 @@ from resmpc.runtime.reference import ReferenceSolver
 TOL = 1e-7
 
 
-@pytest.fixture(scope="module")
-def acc(acc_sets_path):
-    return load_sets(acc_sets_path)
-
-
-@pytest.fixture(scope="module")
-def di(di_sets_path):
-    return load_sets(di_sets_path)
-
-
-@pytest.fixture(scope="module")
-def bj(bj_sets_path):
-    return load_sets(bj_sets_path)
-
-
 def sample_states(sets, k, rng, scales=(1.0, 0.3)):
     """k x0 samples, uniform in the state box scaled by each of `scales` in turn."""
     lo, hi = np.asarray(sets.x_min), np.asarray(sets.x_max)

@@ -10,16 +10,6 @@ from resmpc.runtime.reference import ReferenceSolver, StateOutsideX, check_state
 from resmpc.runtime.resilient import ResilientController, select_point
 
 
-@pytest.fixture(scope="module")
-def acc(acc_sets_path):
-    return load_sets(acc_sets_path)
-
-
-@pytest.fixture(scope="module")
-def di(di_sets_path):
-    return load_sets(di_sets_path)
-
-
 def test_adaptive_picks_least_cost(acc):
     rs = ReferenceSolver(acc)
     rng = np.random.default_rng(0)

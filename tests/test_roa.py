@@ -10,18 +10,12 @@ import itertools
 import numpy as np
 import pytest
 
-from resmpc.offline.artifact import load_sets
 from resmpc.runtime.cli import main
 from resmpc.runtime.reference import ReferenceSolver
 from resmpc.runtime.roa import estimate_roa
 
 SAMPLES = 120
 TOL = 1e-7
-
-
-@pytest.fixture(scope="module")
-def bj(bj_sets_path):
-    return load_sets(bj_sets_path)
 
 
 @pytest.fixture(scope="module")

@@ -2,8 +2,8 @@
 
     resmpc roa --config C [--sets S] [--q Q] --samples K [--seed S] --out DIR
 
-Samples K seeded states uniformly in the state box X (plus, for n > 2, a grid on
-each coordinate plane through the origin for the slice figures), solves every
+Samples K seeded states uniformly in the state box X (plus, for n > 2, a
+lattice on each coordinate plane through the origin for the slice figures), solves every
 N_t = 1..N at grid point q with the Python reference, and writes DIR/roa.json
 (feasible fraction of the sampled box per N_t and for the adaptive controller,
 the feasible points, the convex-hull volume of the feasible points, and
@@ -66,6 +66,28 @@ def estimate_roa(sets, q: int, samples: int, seed: int, *, feedback: str = "full
     }
 
 
+def slice_samples(sets, grid: int) -> list[tuple[tuple[int, int], np.ndarray]]:
+    """A grid x grid lattice on each coordinate plane through the origin (n > 2 only)."""
+    out = []
+    for i, j in list(itertools.combinations(range(sets.n), 2))[:3]:
+        a = np.linspace(sets.x_min[i], sets.x_max[i], grid)
+        b = np.linspace(sets.x_min[j], sets.x_max[j], grid)
+        P = np.zeros((grid * grid, sets.n))
+        P[:, i], P[:, j] = np.repeat(a, grid), np.tile(b, grid)
+        out.append(((i, j), P))
+    return out
+
+
+def slice_feasibility(sets, q: int, grid: int, *, feedback: str = "full") -> list[dict]:
+    """Feasibility per N_t on the coordinate-plane lattices (for the n > 2 figures)."""
+    solver = ReferenceSolver(sets, feedback=feedback)
+    res = []
+    for (i, j), P in slice_samples(sets, grid):
+        feas = {h: np.array([solver.solve_one(q, h, x).status == "ok" for x in P]) for h in solver.horizons}
+        res.append({"plane": [i, j], "points": P, "feasible": feas})
+    return res
+
+
 def plot_roa(sets, res: dict, path: Path) -> None:
     """2-D: feasible samples per N_t, terminal set and X; n > 2: slices through the origin."""
     import matplotlib
@@ -78,16 +100,15 @@ def plot_roa(sets, res: dict, path: Path) -> None:
     fig, axes = plt.subplots(1, len(pairs), figsize=(6 * len(pairs), 5), squeeze=False)
     hs = sorted(feas)
     colors = plt.cm.viridis(np.linspace(0.1, 0.9, len(hs)))
-    for ax, (i, j) in zip(axes[0], pairs):
+    slices = res.get("_slices") or []
+    for k_ax, (ax, (i, j)) in enumerate(zip(axes[0], pairs)):
         if n == 2:
-            sel = np.ones(len(X), dtype=bool)
-        else:  # thin slab around the coordinate plane through the origin
-            others = [k for k in range(n) if k not in (i, j)]
-            width = 0.05 * (sets.x_max - sets.x_min)
-            sel = np.all(np.abs(X[:, others]) <= width[others], axis=1)
+            P, F = X, feas
+        else:  # lattice on the coordinate plane through the origin
+            P, F = slices[k_ax]["points"], slices[k_ax]["feasible"]
         for k, (h, c) in enumerate(zip(hs, colors)):   # N_t = 1 biggest marker, at the bottom
-            m = feas[h] & sel
-            ax.scatter(X[m, i], X[m, j], s=4 + 5 * (len(hs) - k), color=c, label=f"N_t = {h} feasible")
+            m = F[h]
+            ax.scatter(P[m, i], P[m, j], s=4 + 5 * (len(hs) - k), color=c, label=f"N_t = {h} feasible")
         if len(V) > n:
             try:
                 hull = ConvexHull(V[:, [i, j]])
@@ -99,7 +120,7 @@ def plot_roa(sets, res: dict, path: Path) -> None:
         ax.set_ylim(sets.x_min[j], sets.x_max[j])
         ax.set_xlabel(f"x{i + 1}")
         ax.set_ylabel(f"x{j + 1}")
-        ax.set_title(f"ROA at q={res['q']}" + ("" if n == 2 else " (slab: other states near 0)"))
+        ax.set_title(f"ROA at q={res['q']}" + ("" if n == 2 else " (slice: other states = 0)"))
         ax.legend(fontsize=7, loc="upper right")
         ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -124,6 +145,11 @@ def cmd_roa(args) -> int:
     for q in qs:
         res = estimate_roa(sets, q, args.samples, args.seed, feedback=args.feedback,
                            progress=None if args.quiet else sys.stderr)
+        if sets.n > 2:
+            res["_slices"] = slice_feasibility(sets, q, args.slice_grid, feedback=args.feedback)
+            res["slices"] = [{"plane": sl["plane"], "grid": args.slice_grid,
+                              "fraction": {str(h): float(f.mean()) for h, f in sl["feasible"].items()}}
+                             for sl in res["_slices"]]
         png = out / (f"roa_q{q}.png" if len(qs) > 1 else "roa.png")
         plot_roa(sets, res, png)
         doc["points"].append({k: v for k, v in res.items() if not k.startswith("_")})
@@ -143,6 +169,8 @@ def add_parser(sub) -> None:
     p.add_argument("--q", type=int, default=None, help="grid point (default: every certified one)")
     p.add_argument("--samples", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--slice-grid", type=int, default=21, dest="slice_grid",
+                   help="lattice size of the coordinate-plane slices drawn for n > 2")
     p.add_argument("--feedback", choices=("full", "fixed"), default="full")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", required=True)

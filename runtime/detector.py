@@ -1,0 +1,102 @@
+"""Kalman-filter residual detector and attack-intensity estimate (paper §4, METHOD.md §5).
+
+A filterpy Kalman filter runs on the sub-step model (A_s, B_s, C = I) with the
+*commanded* input. Each sub-step: residual r = y - C x^{t|t-1}, innovation
+covariance P_r = C P C' + R_f, flag an attack when r' P_r^-1 r > T, with T the
+chi-square quantile (n degrees of freedom) of the configured false-alarm rate.
+omega_hat = backward moving average of the flags over `window` sub-steps.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+from scipy.stats import chi2
+
+
+def chi2_threshold(false_alarm: float, n: int) -> float:
+    """T with P(chi2_n > T) = false_alarm: the test's false-alarm rate under Gaussian residuals."""
+    return float(chi2.ppf(1.0 - false_alarm, n))
+
+
+@dataclass(frozen=True, eq=False)
+class DetectorParams:
+    As: np.ndarray
+    Bs: np.ndarray
+    Qf: np.ndarray
+    Rf: np.ndarray
+    P0: np.ndarray
+    threshold: float
+    window: int
+
+
+def detector_params(cfg, model) -> DetectorParams:
+    """Parameters from the config's [detector] table and the sub-step model."""
+    d = cfg.detector
+    T = d.threshold if d.threshold is not None else chi2_threshold(d.false_alarm, cfg.n)
+    return DetectorParams(model.As, model.Bs, d.Qf, d.Rf, d.P0, T, d.window)
+
+
+@dataclass(frozen=True, eq=False)
+class DetectorStep:
+    residual: np.ndarray      # r = y - C x^{t|t-1}
+    S: np.ndarray             # innovation covariance
+    statistic: float          # r' S^-1 r
+    flag: bool                # statistic > threshold
+
+
+class ResidualDetector:
+    """Per-sub-step attack flags and the moving-average intensity omega_hat."""
+
+    def __init__(self, params: DetectorParams, x0: np.ndarray | None = None):
+        self.p = params
+        self.reset(x0)
+
+    def reset(self, x0: np.ndarray | None = None) -> None:
+        n, m = self.p.Bs.shape
+        kf = KalmanFilter(dim_x=n, dim_z=n, dim_u=m)
+        kf.F, kf.B, kf.H = self.p.As.copy(), self.p.Bs.copy(), np.eye(n)
+        kf.Q, kf.R, kf.P = self.p.Qf.copy(), self.p.Rf.copy(), self.p.P0.copy()
+        kf.x = np.zeros((n, 1)) if x0 is None else np.asarray(x0, float).reshape(n, 1)
+        self.kf = kf
+        self.flags: deque[bool] = deque(maxlen=self.p.window)
+
+    def step(self, y: np.ndarray, u_cmd: np.ndarray) -> DetectorStep:
+        """One sub-step: predict with the commanded input, test the residual, update."""
+        kf = self.kf
+        kf.predict(u=np.asarray(u_cmd, float).reshape(-1, 1))
+        z = np.asarray(y, float).reshape(-1, 1)
+        kf.update(z)
+        r = np.asarray(kf.y, float).ravel()
+        S = np.asarray(kf.S, float)
+        stat = float(r @ np.linalg.solve(S, r))
+        flag = stat > self.p.threshold
+        self.flags.append(flag)
+        return DetectorStep(r, S, stat, flag)
+
+    def run_period(self, y_sub: np.ndarray, u_cmd: np.ndarray) -> list[DetectorStep]:
+        """All sub-steps of one control period (measurements y_sub (S, n), held input u_cmd)."""
+        return [self.step(y, u_cmd) for y in y_sub]
+
+    @property
+    def omega_hat(self) -> float:
+        """Backward moving average of the flags over the window (0 before any sub-step)."""
+        return float(np.mean(self.flags)) if self.flags else 0.0
+
+
+def detection_quality(flags: np.ndarray, blocked: np.ndarray, u_cmd: np.ndarray, level: float) -> dict:
+    """Per-sub-step rates against the true attack signal.
+
+    tpr_conditioned counts only blocked sub-steps whose commanded input has
+    |u| >= level: blocking a (near-)zero input changes nothing and cannot be seen.
+    """
+    flags, blocked = np.asarray(flags, bool), np.asarray(blocked, bool)
+    big = np.max(np.abs(np.atleast_2d(np.asarray(u_cmd, float).reshape(len(flags), -1))), axis=1) >= level
+    def rate(num, den):
+        return float(num.sum() / den.sum()) if den.sum() else float("nan")
+    return {"fpr": rate(flags & ~blocked, ~blocked), "tpr": rate(flags & blocked, blocked),
+            "tpr_conditioned": rate(flags & blocked & big, blocked & big),
+            "n_blocked": int(blocked.sum()), "n_blocked_visible": int((blocked & big).sum()),
+            "n_free": int((~blocked).sum()), "level": level}

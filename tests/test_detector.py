@@ -1,0 +1,85 @@
+"""Residual detector (paper §4, METHOD.md §5): false alarms and detection of a long attack."""
+import dataclasses
+
+import numpy as np
+
+from resmpc.offline.config import load_config
+from resmpc.offline.model import discretize
+from resmpc.runtime.detector import ResidualDetector, chi2_threshold, detection_quality, detector_params
+
+
+def _setup():
+    cfg = load_config("configs/acc.toml")
+    return cfg, discretize(cfg)
+
+
+def test_threshold_is_the_chi2_quantile():
+    assert abs(chi2_threshold(0.01, 3) - 11.344866730144373) < 1e-9
+
+
+def test_false_alarms_within_binomial_bound_on_gaussian_data():
+    """Data drawn from the filter's own model: the flag rate is the configured alpha (statistical bound)."""
+    cfg, m = _setup()
+    p = detector_params(cfg, m)
+    rng = np.random.default_rng(5)
+    det = ResidualDetector(p, np.zeros(3))
+    x = rng.multivariate_normal(np.zeros(3), p.P0)
+    n_steps, flags = 4000, 0
+    for _ in range(n_steps):
+        u = np.array([np.sin(_ / 50.0)])
+        x = p.As @ x + p.Bs @ u + rng.multivariate_normal(np.zeros(3), p.Qf)
+        y = x + rng.multivariate_normal(np.zeros(3), p.Rf)
+        flags += det.step(y, u).flag
+    alpha = cfg.detector.false_alarm
+    bound = alpha * n_steps + 4 * np.sqrt(n_steps * alpha * (1 - alpha))
+    assert flags <= bound, (flags, bound)
+
+
+def test_residuals_match_a_hand_written_kalman_filter():
+    cfg, m = _setup()
+    p = detector_params(cfg, m)
+    det = ResidualDetector(p, np.zeros(3))
+    x, P = np.zeros(3), p.P0.copy()
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        u, y = rng.normal(size=1), rng.normal(size=3)
+        x, P = p.As @ x + p.Bs @ u, p.As @ P @ p.As.T + p.Qf
+        S = P + p.Rf
+        r = y - x
+        Kg = P @ np.linalg.inv(S)
+        x, P = x + Kg @ r, (np.eye(3) - Kg) @ P
+        st = det.step(y, u)
+        np.testing.assert_allclose(st.residual, r, atol=1e-12)
+        assert abs(st.statistic - r @ np.linalg.solve(S, r)) < 1e-9
+
+
+def test_long_attack_detected_within_bound():
+    """A blocked input of 15 (all sub-steps from t0) is flagged within 5 sub-steps.
+
+    Uses Q_f = 1e-6 I: with the paper's Q_f = 0.01 I the filter attributes the
+    missing input (B_s u = 0.24 m/s^2 per sub-step) to process noise and the
+    statistic stays below the 1 % threshold (measured ~3.4 < 11.3).
+    """
+    cfg, m = _setup()
+    p = dataclasses.replace(detector_params(cfg, m), Qf=1e-6 * np.eye(3))
+    rng = np.random.default_rng(2)
+    det = ResidualDetector(p, np.zeros(3))
+    x = np.zeros(3)
+    u = np.array([15.0])
+    first = None
+    for j in range(200):
+        applied = u if j < 100 else np.zeros(1)     # attack from sub-step 100 on
+        x = m.As @ x + m.Bs @ applied
+        y = x + rng.uniform(-0.01, 0.01, 3)
+        if det.step(y, u).flag and j >= 100 and first is None:
+            first = j - 100
+    assert first is not None and first <= 5, first
+
+
+def test_detection_quality_rates():
+    flags = np.array([1, 0, 1, 0, 0, 1], bool)
+    blocked = np.array([1, 1, 0, 0, 1, 1], bool)
+    u = np.array([5.0, 5.0, 5.0, 5.0, 0.0, 5.0])
+    q = detection_quality(flags, blocked, u, 1.0)
+    assert q["tpr"] == 0.5 and q["fpr"] == 0.5 and abs(q["tpr_conditioned"] - 2 / 3) < 1e-12
+

@@ -10,7 +10,9 @@ StepResult). Per control step:
    exceeds the largest certified omega_q of that level, the largest certified one
    is used and info['omega_flag'] = 'omega_above_certified'.
    mode="oracle": omega = the true omega of the coming period (omega_next).
-   (A detector-driven mode is not implemented here; it will plug in as another mode.)
+   mode="detector": omega = omega_hat + margin, omega_hat the moving average of the
+   residual detector's flags (runtime/detector.py) over the previous sub-steps, fed
+   with the measured sub-steps y_sub and the commanded input u_prev (Algorithm 2).
 3. All N_t are solved (runtime/reference.py); the cheapest feasible first input is
    applied. No feasible N_t -> u = sat(K_q x0), status 'fallback'.
 4. x0 outside X (or a ||y|| level without any certified point): the reference API
@@ -24,12 +26,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from .detector import DetectorParams, ResidualDetector
 from .reference import ReferenceSolver, StateOutsideX, fallback_input
 from .simulator import StepResult
 
 __all__ = ["ResilientController", "select_point", "MODES"]
 
-MODES = ("oracle",)
+MODES = ("oracle", "detector")
 
 
 def select_point(sets, omega: float, ynorm: float) -> tuple[int | None, list[str]]:
@@ -64,9 +67,14 @@ class ResilientController:
     """
 
     def __init__(self, sets, *, mode: str = "oracle", feedback: str = "full", horizons=None,
-                 exact_clip: bool = True):
+                 exact_clip: bool = True, detector: DetectorParams | None = None, margin: float = 0.0):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if mode == "detector" and detector is None:
+            raise ValueError("mode='detector' needs detector=DetectorParams (runtime.detector.detector_params)")
+        self.detector = ResidualDetector(detector) if detector is not None else None
+        self.margin = float(margin)
+        self._det_started = False
         if not sets.certified:
             raise ValueError("the offline sets have no certified grid point; nothing to control with")
         self.sets = sets
@@ -78,6 +86,19 @@ class ResilientController:
     def reset(self) -> None:
         self.infos = []
         self.last_info = {}
+        if self.detector is not None:
+            self.detector.reset()
+        self._det_started = False
+
+    def _detect(self, y, y_sub, u_prev) -> tuple[float, list]:
+        """Run the detector over the last period's sub-steps; omega = omega_hat + margin."""
+        det = self.detector
+        if not self._det_started:
+            det.reset(np.nan_to_num(np.asarray(y, float)))     # filter starts at the first measurement
+            self._det_started = True
+            return self.margin, []
+        steps = det.run_period(np.asarray(y_sub, float), np.asarray(u_prev, float)) if y_sub is not None else []
+        return det.omega_hat + self.margin, steps
 
     def _omega(self, omega_next) -> float:
         if omega_next is None:
@@ -89,7 +110,11 @@ class ResilientController:
         return w
 
     def step(self, y, y_sub, u_prev, omega_next) -> StepResult:
-        omega = self._omega(omega_next)
+        det_steps = []
+        if self.mode == "detector":
+            omega, det_steps = self._detect(y, y_sub, u_prev)
+        else:
+            omega = self._omega(omega_next)
         sets = self.sets
         y = np.asarray(y, float).reshape(-1)
         if y.shape != (sets.n,):
@@ -98,7 +123,8 @@ class ResilientController:
         q, flags = select_point(sets, omega, ynorm)
         info = {"omega": omega, "ynorm": ynorm, "q": q, "flags": flags,
                 "omega_flag": "omega_above_certified" if "omega_above_certified" in flags else "",
-                "reason": "", "statuses": {}, "costs": {}, "seconds": 0.0}
+                "reason": "", "statuses": {}, "costs": {}, "seconds": 0.0,
+                "det_statistic": [d.statistic for d in det_steps], "det_flag": [d.flag for d in det_steps]}
         if q is None:
             # no certified point at this ||y|| level: saturated gain of the nearest certified point
             p = max(sets.certified, key=lambda p: (p.i_y, p.omega))   # highest level, most robust gain

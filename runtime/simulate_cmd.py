@@ -2,6 +2,7 @@
 
     resmpc simulate --config configs/acc.toml --controller resilient|mpc \
         --scenario nominal|stress --runs K --seed S --out DIR [--sets build/acc/sets.json] [--t-final T]
+        [--backend python|c] [--lib build/c/libresmpc.so] [--horizons 1,2,...]
 
 Protocol (METHOD §6):
 - Seeds: SeedSequence(S) is split into (initial conditions, plant, one per run). The
@@ -13,6 +14,11 @@ Protocol (METHOD §6):
   feasible for the grid point of omega = 0 and the ||y|| level of x0. Both controllers
   use this list (the sets are needed for the MPC run too, for the same reason).
 - Resilient controller in oracle mode (omega of the coming period known).
+- --backend c: the per-step optimisation runs in the generated C library
+  (runtime/cbinding.py CController, same q selection); default python (reference).
+  Horizons default to those the C library has (1..N, or [1] when it was built
+  without the disturbance-feedback solvers); the initial-condition filter uses the
+  Python reference on the same horizons, so both backends see the same x0 list.
 - Sets: --sets, else computed by the offline grid into DIR/sets.
 Writes DIR/summary.json (simulator.summarize_runs plus n_t_histogram, status counts,
 timing, protocol) and DIR/run_XXX.npz (simulator.save_trace_npz: every Trace field,
@@ -76,13 +82,20 @@ def feasible_at_start(controller):
 
 def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed: int, out: Path,
                    t_final: float | None = None, feedback: str = "full", horizons=None,
-                   progress=sys.stderr) -> dict:
+                   progress=sys.stderr, backend: str = "python", lib_path=None) -> dict:
     """Run `runs` closed loops and write summary.json + run_XXX.npz into out; return the summary."""
     from .resilient import ResilientController
     if controller not in ("resilient", "mpc"):
         raise ValueError(f"controller must be 'resilient' or 'mpc', got {controller!r}")
     if scenario not in ("nominal", "stress"):
         raise ValueError(f"scenario must be 'nominal' or 'stress', got {scenario!r}")
+    if backend not in ("python", "c"):
+        raise ValueError(f"backend must be 'python' or 'c', got {backend!r}")
+    cctl = None
+    if backend == "c" and controller == "resilient":
+        from .cbinding import CController
+        cctl = CController(sets, horizons=horizons, lib_path=lib_path)
+        horizons = cctl.horizons
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model = discretize(cfg)
@@ -93,7 +106,7 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_ic), feasible=feasible_at_start(res),
                              scale=IC_SCALE)
     plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
-    ctl = _Timed(res if controller == "resilient" else BaselineController(cfg, model))
+    ctl = _Timed((cctl or res) if controller == "resilient" else BaselineController(cfg, model))
     traces = []
     hist = np.zeros(int(sets.N) + 1, dtype=int)
     status_counts: dict[str, int] = {}
@@ -108,7 +121,7 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
         if controller == "resilient":
             for nt in tr.n_t:
                 hist[int(nt)] += 1
-            omega_above += sum(1 for inf in res.infos if inf.get("omega_flag") == "omega_above_certified")
+            omega_above += sum(1 for inf in (cctl or res).infos if inf.get("omega_flag") == "omega_above_certified")
         for st in tr.status:
             status_counts[str(st)] = status_counts.get(str(st), 0) + 1
         if progress is not None:
@@ -121,6 +134,7 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
         "controller": controller, "scenario": scenario, "seed": int(seed), "t_final": T,
         "n_periods": K, "config": cfg.name, "oracle_omega": True,
         "feedback": feedback if controller == "resilient" else None,
+        "backend": backend if controller == "resilient" else None,
         "horizons": res.solver.horizons if controller == "resilient" else None,
         # n_t_histogram[k] = steps that applied N_t = k (index 0: fallback / not applicable)
         "n_t_histogram": hist.tolist() if controller == "resilient" else None,
@@ -143,13 +157,24 @@ def cmd_simulate(args) -> int:
         print(f"resmpc: warning: sets are for '{sets.name}', config is '{cfg.name}'", file=sys.stderr)
     s = run_simulation(cfg, sets, controller=args.controller, scenario=args.scenario, runs=args.runs,
                        seed=args.seed, out=out, t_final=args.t_final, feedback=args.feedback,
-                       progress=None if args.quiet else sys.stderr)
+                       progress=None if args.quiet else sys.stderr, backend=args.backend,
+                       lib_path=args.lib, horizons=_horizons(args.horizons))
     print(f"{args.controller} / {args.scenario}: mean cost {s['mean_cost']:.6g} over {args.runs} runs, "
           f"violations {s['violations']}, non-ok steps {s['infeasible_steps']}, "
           f"fallback steps {s['fallback_steps']}"
           + (f", N_t histogram {s['n_t_histogram']}" if s["n_t_histogram"] else ""))
     print(f"wrote {out / 'summary.json'}")
     return 0
+
+
+def _horizons(text):
+    """'1,2,3' -> [1, 2, 3]; None -> None (all)."""
+    if text is None:
+        return None
+    try:
+        return [int(t) for t in str(text).split(",") if t.strip()]
+    except ValueError:
+        raise SystemExit(f"resmpc simulate: --horizons must be comma-separated integers, got {text!r}") from None
 
 
 def add_parser(sub) -> None:
@@ -165,6 +190,11 @@ def add_parser(sub) -> None:
     p.add_argument("--t-final", type=float, default=None, dest="t_final")
     p.add_argument("--feedback", choices=("full", "fixed"), default="full",
                    help="disturbance feedback: full (paper) or fixed from K_q (NOT IN THE PAPER)")
+    p.add_argument("--backend", choices=("python", "c"), default="python",
+                   help="per-step solve: python reference (default) or the generated C library")
+    p.add_argument("--lib", default=None, help="C library for --backend c (default build/c/libresmpc.so)")
+    p.add_argument("--horizons", default=None,
+                   help="comma-separated N_t set (default 1..N; with --backend c: what the library has)")
     p.add_argument("--jobs", type=int, default=2, help="offline grid workers when --sets is not given")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_simulate)

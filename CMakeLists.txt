@@ -1,0 +1,155 @@
+# ResMPC embedded controller: libresmpc.so (ctypes) and libresmpc.a (ECU) from the
+# generated C in generated_c/ (`resmpc codegen`), C unit tests (ctest), install + package config.
+#
+#   cmake -S . -B build/c [-DRESMPC_GENERATED_DIR=DIR] [-DRESMPC_WITH_DF=ON|OFF] && cmake --build build/c
+#
+# RESMPC_WITH_DF (AUTO = ON when ${RESMPC_GENERATED_DIR}/resmpc_df.c exists; ON; OFF): compile the
+# disturbance-feedback solvers (N_t >= 2, resmpc_df_solve). OFF: resmpc_solve returns
+# RESMPC_ERR_BAD_HORIZON for n_t >= 2 and resmpc_step uses N_t = 1 only (a build
+# configuration, reported by resmpc_has_df()).
+#
+# Contract with cmake/osqp_df.cmake (optional, owned by the DF solver; included only when
+# RESMPC_WITH_DF is ON, before the library targets exist, with RESMPC_GENERATED_DIR set).
+# It may set:
+#   RESMPC_DF_SOURCES        our-style C sources (e.g. resmpc_df.c): built with the strict flags
+#   RESMPC_DF_EXTRA_SOURCES  third-party sources (OSQP): built without the strict flags
+#   RESMPC_DF_INCLUDE_DIRS   private include directories of those sources
+#   RESMPC_DF_DEFINITIONS    private compile definitions
+#   RESMPC_DF_LINK_LIBRARIES libraries to link (targets must be installable/exportable)
+#   RESMPC_DF_HEADERS        headers to install next to resmpc.h (default: resmpc_df.h)
+# Without that file, ${RESMPC_GENERATED_DIR}/resmpc_df.c is compiled directly.
+cmake_minimum_required(VERSION 3.16)
+project(resmpc VERSION 0.1.0 LANGUAGES C)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "build type (default Release: -O3)" FORCE)
+endif()
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+set(RESMPC_GENERATED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/generated_c" CACHE PATH
+    "directory of the generated C sources (resmpc codegen --out DIR)")
+# AUTO (default): ON exactly when the DF solver's sources exist, re-evaluated at every configure
+set(RESMPC_WITH_DF AUTO CACHE STRING "compile the disturbance-feedback horizons N_t >= 2: AUTO, ON or OFF")
+set_property(CACHE RESMPC_WITH_DF PROPERTY STRINGS AUTO ON OFF)
+if(RESMPC_WITH_DF STREQUAL "AUTO")
+  if(EXISTS "${RESMPC_GENERATED_DIR}/resmpc_df.c")
+    set(RESMPC_WITH_DF_ON ON)
+  else()
+    set(RESMPC_WITH_DF_ON OFF)
+  endif()
+elseif(RESMPC_WITH_DF)
+  set(RESMPC_WITH_DF_ON ON)
+else()
+  set(RESMPC_WITH_DF_ON OFF)
+endif()
+option(RESMPC_BUILD_TESTS "build the C unit tests (ctest)" ON)
+
+set(RESMPC_GEN_FILES resmpc.h resmpc_data.h resmpc_data.c resmpc_clip.c resmpc_step.c)
+foreach(_f IN LISTS RESMPC_GEN_FILES)
+  if(NOT EXISTS "${RESMPC_GENERATED_DIR}/${_f}")
+    message(FATAL_ERROR "resmpc: ${RESMPC_GENERATED_DIR}/${_f} is missing; run "
+            "`resmpc codegen --sets build/acc/sets.json --out ${RESMPC_GENERATED_DIR}` (or `make codegen`)")
+  endif()
+endforeach()
+set(RESMPC_SOURCES
+    "${RESMPC_GENERATED_DIR}/resmpc_data.c"
+    "${RESMPC_GENERATED_DIR}/resmpc_clip.c"
+    "${RESMPC_GENERATED_DIR}/resmpc_step.c")
+set(RESMPC_PUBLIC_HEADERS "${RESMPC_GENERATED_DIR}/resmpc.h" "${RESMPC_GENERATED_DIR}/resmpc_data.h")
+
+if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+  set(RESMPC_STRICT_FLAGS -std=c99 -pedantic -Wall -Wextra -Werror)
+else()
+  set(RESMPC_STRICT_FLAGS "")
+endif()
+
+set(RESMPC_DF_SOURCES "")
+set(RESMPC_DF_EXTRA_SOURCES "")
+set(RESMPC_DF_INCLUDE_DIRS "")
+set(RESMPC_DF_DEFINITIONS "")
+set(RESMPC_DF_LINK_LIBRARIES "")
+set(RESMPC_DF_HEADERS "")
+if(RESMPC_WITH_DF_ON)
+  include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/osqp_df.cmake" OPTIONAL RESULT_VARIABLE _resmpc_df_cmake)
+  if(NOT _resmpc_df_cmake)
+    if(NOT EXISTS "${RESMPC_GENERATED_DIR}/resmpc_df.c")
+      message(FATAL_ERROR "resmpc: RESMPC_WITH_DF=ON but neither cmake/osqp_df.cmake nor "
+              "${RESMPC_GENERATED_DIR}/resmpc_df.c exists (configure with -DRESMPC_WITH_DF=OFF for N_t = 1 only)")
+    endif()
+    set(RESMPC_DF_SOURCES "${RESMPC_GENERATED_DIR}/resmpc_df.c")
+  endif()
+  if(NOT RESMPC_DF_HEADERS AND EXISTS "${RESMPC_GENERATED_DIR}/resmpc_df.h")
+    set(RESMPC_DF_HEADERS "${RESMPC_GENERATED_DIR}/resmpc_df.h")
+  endif()
+  set(RESMPC_WITH_DF_VALUE 1)
+  # the DF solver (OSQP) calls sqrt etc.: libm where it is a separate library (our own sources need none)
+  find_library(RESMPC_MATH_LIBRARY m)
+  if(RESMPC_MATH_LIBRARY)
+    list(APPEND RESMPC_DF_LINK_LIBRARIES m)
+  endif()
+else()
+  set(RESMPC_WITH_DF_VALUE 0)
+endif()
+message(STATUS "resmpc: generated sources ${RESMPC_GENERATED_DIR}, RESMPC_WITH_DF=${RESMPC_WITH_DF_VALUE}")
+
+# strict flags on our sources only (OSQP's own sources keep their flags)
+set_source_files_properties(${RESMPC_SOURCES} ${RESMPC_DF_SOURCES} PROPERTIES COMPILE_OPTIONS "${RESMPC_STRICT_FLAGS}")
+
+set(RESMPC_INSTALL_INCLUDEDIR "${CMAKE_INSTALL_INCLUDEDIR}/resmpc")
+foreach(_kind shared static)
+  string(TOUPPER "${_kind}" _KIND)
+  set(_t "resmpc_${_kind}")
+  add_library(${_t} ${_KIND} ${RESMPC_SOURCES} ${RESMPC_DF_SOURCES} ${RESMPC_DF_EXTRA_SOURCES})
+  set_target_properties(${_t} PROPERTIES OUTPUT_NAME resmpc EXPORT_NAME ${_kind} C_STANDARD 99
+                        C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+  target_include_directories(${_t} PUBLIC
+      "$<BUILD_INTERFACE:${RESMPC_GENERATED_DIR}>" "$<INSTALL_INTERFACE:${RESMPC_INSTALL_INCLUDEDIR}>")
+  target_include_directories(${_t} PRIVATE ${RESMPC_DF_INCLUDE_DIRS})
+  target_compile_definitions(${_t} PRIVATE RESMPC_WITH_DF=${RESMPC_WITH_DF_VALUE} ${RESMPC_DF_DEFINITIONS})
+  if(RESMPC_DF_LINK_LIBRARIES)
+    target_link_libraries(${_t} PRIVATE ${RESMPC_DF_LINK_LIBRARIES})
+  endif()
+endforeach()
+set_target_properties(resmpc_shared PROPERTIES POSITION_INDEPENDENT_CODE ON)   # the static one: plain (ECU)
+add_library(resmpc::shared ALIAS resmpc_shared)
+add_library(resmpc::static ALIAS resmpc_static)
+
+if(RESMPC_BUILD_TESTS)
+  enable_testing()
+  set(_test_flags -Wall -Wextra -Werror)
+  add_executable(resmpc_ctest tests/c/test_resmpc.c)
+  target_link_libraries(resmpc_ctest PRIVATE resmpc_static)
+  target_compile_options(resmpc_ctest PRIVATE ${_test_flags})
+  set_target_properties(resmpc_ctest PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
+  add_test(NAME resmpc_ctest COMMAND resmpc_ctest)
+
+  # the step/solve dispatch against a scripted DF solver (independent of the real one)
+  add_executable(resmpc_ctest_mockdf tests/c/test_step_mockdf.c tests/c/mock_df.c ${RESMPC_SOURCES})
+  target_include_directories(resmpc_ctest_mockdf PRIVATE tests/c/mock tests/c "${RESMPC_GENERATED_DIR}")
+  target_compile_definitions(resmpc_ctest_mockdf PRIVATE RESMPC_WITH_DF=1)
+  target_compile_options(resmpc_ctest_mockdf PRIVATE ${_test_flags})
+  set_target_properties(resmpc_ctest_mockdf PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
+  add_test(NAME resmpc_ctest_mockdf COMMAND resmpc_ctest_mockdf)
+
+  # timing loop (not a test): build/c/resmpc_ctime
+  add_executable(resmpc_ctime tests/c/time_clip.c)
+  target_link_libraries(resmpc_ctime PRIVATE resmpc_static)
+  set_target_properties(resmpc_ctime PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
+endif()
+
+install(TARGETS resmpc_shared resmpc_static EXPORT resmpcTargets
+        LIBRARY DESTINATION "${CMAKE_INSTALL_LIBDIR}"
+        ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}"
+        RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}"
+        INCLUDES DESTINATION "${RESMPC_INSTALL_INCLUDEDIR}")
+install(FILES ${RESMPC_PUBLIC_HEADERS} ${RESMPC_DF_HEADERS} DESTINATION "${RESMPC_INSTALL_INCLUDEDIR}")
+set(_cfgdir "${CMAKE_INSTALL_LIBDIR}/cmake/resmpc")
+install(EXPORT resmpcTargets NAMESPACE resmpc:: DESTINATION "${_cfgdir}" FILE resmpcTargets.cmake)
+configure_package_config_file(cmake/resmpcConfig.cmake.in "${CMAKE_CURRENT_BINARY_DIR}/resmpcConfig.cmake"
+                              INSTALL_DESTINATION "${_cfgdir}" PATH_VARS RESMPC_INSTALL_INCLUDEDIR)
+write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/resmpcConfigVersion.cmake"
+                                 VERSION "${PROJECT_VERSION}" COMPATIBILITY SameMajorVersion)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/resmpcConfig.cmake" "${CMAKE_CURRENT_BINARY_DIR}/resmpcConfigVersion.cmake"
+        DESTINATION "${_cfgdir}")

@@ -1,0 +1,71 @@
+"""Deterministic C literals for const tables.
+
+Every double is written with ``%.17g`` (17 significant digits round-trip every
+IEEE-754 double exactly), with a ``.0`` appended when the text would read as an
+integer and ``-0.0`` kept as such, so the C compiler rebuilds the very same bits
+and the same input always gives the same text (no locale, no platform repr).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["c_double", "c_int", "double_array", "int_array", "uchar_array", "TableError"]
+
+
+class TableError(ValueError):
+    """A value cannot be written as a C literal (NaN or infinity)."""
+
+
+def c_double(x) -> str:
+    """One double as a C literal that round-trips exactly."""
+    f = float(x)
+    if not math.isfinite(f):
+        raise TableError(f"non-finite value {f!r} cannot be written into a C table")
+    if f == 0.0:
+        return "-0.0" if math.copysign(1.0, f) < 0 else "0.0"
+    s = "%.17g" % f
+    if float(s) != f:                      # cannot happen for IEEE doubles; guard anyway
+        raise TableError(f"{f!r} does not round-trip through %.17g")
+    if not any(ch in s for ch in ".eEn"):
+        s += ".0"
+    return s
+
+
+def c_int(x) -> str:
+    return str(int(x))
+
+
+def _body(items: list[str], per_line: int, indent: str = "    ") -> str:
+    if not items:
+        return ""
+    lines = [indent + ", ".join(items[i:i + per_line]) for i in range(0, len(items), per_line)]
+    return ",\n".join(lines)
+
+
+def double_array(decl: str, values, per_line: int = 4) -> str:
+    """`decl = { ... };` with the values of an array flattened in C (row-major) order.
+
+    decl is the full declarator, e.g. ``static const double resmpc_q0_rows[552]``.
+    """
+    a = np.asarray(values, dtype=float).reshape(-1)
+    return f"{decl} = {{\n{_body([c_double(v) for v in a], max(1, per_line))}\n}};\n"
+
+
+def int_array(decl: str, values, per_line: int = 16) -> str:
+    a = np.asarray(values).reshape(-1)
+    return f"{decl} = {{\n{_body([c_int(v) for v in a], per_line)}\n}};\n"
+
+
+def uchar_array(decl: str, values, per_line: int = 32) -> str:
+    a = np.asarray(values).reshape(-1)
+    if np.any((a < 0) | (a > 255)):
+        raise TableError("unsigned char table entries must be in 0..255")
+    return f"{decl} = {{\n{_body([c_int(v) for v in a], per_line)}\n}};\n"
+
+
+def nested_double(values, inner: int) -> str:
+    """Brace-nested initializer for a 2-D member (e.g. `{{1.0, 2.0}, {3.0, 4.0}}`)."""
+    a = np.asarray(values, dtype=float).reshape(-1, inner)
+    return "{" + ", ".join("{" + ", ".join(c_double(v) for v in row) + "}" for row in a) + "}"

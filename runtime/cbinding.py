@@ -1,0 +1,282 @@
+"""ctypes binding to the generated C controller (build/c/libresmpc.so) and a controller on it.
+
+    lib = CLibrary()                         # build/c/libresmpc.so, or $RESMPC_LIB, or a path
+    r = lib.step(q, x0)                      # resmpc_step: CStep(u, n_t, status, ..., status_h, cost_h)
+    s = lib.solve(q, n_t, x0)                # resmpc_solve: CSolution(u, cost, status, iterations)
+
+Thin by design: argtypes/restype declared for every entry point, x0 passed as a
+C-contiguous float64 numpy array through np.ctypeslib.ndpointer (no copy when it is
+one already), one preallocated result struct per CLibrary (not thread-safe).
+Error statuses (RESMPC_ERR_*, >= 3) raise `ResmpcError(status, name)`, which also
+carries the defined fallback input the C code wrote (`.u`) and the raw result;
+RESMPC_OK / RESMPC_INFEASIBLE / RESMPC_FALLBACK are ordinary results.
+
+`CSolver` gives the C library ReferenceSolver's interface (solve(q, x0) ->
+AdaptiveResult, solve_one, feasible; StateOutsideX / ValueError for x0 outside X /
+non-finite), and `CController` is runtime/resilient.py's ResilientController on it
+(the `solver=` hook): the same select_point grid-point selection, oracle and
+detector modes, fallbacks and info dicts; only the per-step optimisation runs in C.
+Both refuse a library that was generated from other sets (fingerprint check).
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from resmpc.codegen.emit import sets_fingerprint
+
+from .reference import COST_TIE_REL, AdaptiveResult, QPSolution, StateOutsideX, fallback_input
+from .resilient import ResilientController
+
+__all__ = ["ResmpcError", "CLibrary", "CSolution", "CStep", "CSolver", "CController", "STATUS_NAMES",
+           "default_library_path", "load_library"]
+
+STATUS_NAMES = {0: "RESMPC_OK", 1: "RESMPC_INFEASIBLE", 2: "RESMPC_FALLBACK", 3: "RESMPC_ERR_NONFINITE",
+                4: "RESMPC_ERR_OUTSIDE_X", 5: "RESMPC_ERR_BAD_Q", 6: "RESMPC_ERR_BAD_HORIZON",
+                7: "RESMPC_ERR_ITER", 8: "RESMPC_ERR_SOLVER", 9: "RESMPC_ERR_NULL"}
+OK, INFEASIBLE, FALLBACK = 0, 1, 2
+FIRST_ERROR = 3
+# per-horizon status words of the Python reference (runtime/reference.py) for the info dicts
+_H_STATUS = {0: "ok", 1: "infeasible", 6: "bad_horizon", 7: "iteration_limit", 8: "solver_error"}
+
+
+class ResmpcError(RuntimeError):
+    """The C controller returned an error status (RESMPC_ERR_*).
+
+    status: the C status code; name: its name (e.g. 'RESMPC_ERR_OUTSIDE_X');
+    u: the fallback input the C code wrote; result: the CSolution / CStep.
+    """
+
+    def __init__(self, status: int, name: str, u=None, result=None, call: str = ""):
+        self.status, self.name, self.u, self.result = int(status), name, u, result
+        super().__init__(f"{call}: {name} ({status})" if call else f"{name} ({status})")
+
+
+@dataclass(frozen=True)
+class CSolution:
+    u: np.ndarray
+    cost: float
+    status: int
+    iterations: int
+
+    @property
+    def name(self) -> str:
+        return STATUS_NAMES.get(self.status, "RESMPC_UNKNOWN")
+
+
+@dataclass(frozen=True)
+class CStep:
+    u: np.ndarray
+    n_t: int
+    status: int
+    q: int
+    cost: float
+    status_h: tuple
+    cost_h: tuple
+
+    @property
+    def name(self) -> str:
+        return STATUS_NAMES.get(self.status, "RESMPC_UNKNOWN")
+
+
+def default_library_path() -> Path:
+    """$RESMPC_LIB, else <repo>/build/c/libresmpc.so (what `make codegen` builds)."""
+    env = os.environ.get("RESMPC_LIB")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[1] / "build" / "c" / "libresmpc.so"
+
+
+class CLibrary:
+    """The generated controller loaded with ctypes."""
+
+    def __init__(self, path: str | Path | None = None):
+        self.path = Path(path) if path is not None else default_library_path()
+        if not self.path.exists():
+            raise FileNotFoundError(f"{self.path}: no compiled controller; run `make codegen` "
+                                    "(resmpc codegen + cmake build into build/c)")
+        lib = ctypes.CDLL(str(self.path))
+        self._lib = lib
+        dims = (ctypes.c_int * 6).in_dll(lib, "resmpc_dimensions")
+        self.n, self.m, self.nq, self.N, self.n_omega, self.n_y = (int(v) for v in dims)
+        self.fingerprint = ctypes.cast(ctypes.addressof(ctypes.c_char.in_dll(lib, "resmpc_sets_fingerprint")),
+                                       ctypes.c_char_p).value.decode("ascii")
+        self.certified = np.array(list((ctypes.c_ubyte * self.nq).in_dll(lib, "resmpc_certified")), bool)
+        box = lambda name, k: np.array(list((ctypes.c_double * k).in_dll(lib, name)))  # noqa: E731
+        self.x_min, self.x_max = box("resmpc_x_min", self.n), box("resmpc_x_max", self.n)
+        self.u_min, self.u_max = box("resmpc_u_min", self.m), box("resmpc_u_max", self.m)
+        nu, N = self.m, self.N
+
+        class _Solution(ctypes.Structure):
+            _fields_ = [("u", ctypes.c_double * nu), ("cost", ctypes.c_double), ("status", ctypes.c_int),
+                        ("iterations", ctypes.c_int)]
+
+        class _Step(ctypes.Structure):
+            _fields_ = [("u", ctypes.c_double * nu), ("n_t", ctypes.c_int), ("status", ctypes.c_int),
+                        ("q", ctypes.c_int), ("cost", ctypes.c_double), ("status_h", ctypes.c_int * N),
+                        ("cost_h", ctypes.c_double * N)]
+
+        x_t = np.ctypeslib.ndpointer(dtype=np.float64, ndim=1, shape=(self.n,), flags="C_CONTIGUOUS")
+        lib.resmpc_solve.argtypes = [ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Solution)]
+        lib.resmpc_solve.restype = ctypes.c_int
+        lib.resmpc_step.argtypes = [ctypes.c_int, x_t, ctypes.POINTER(_Step)]
+        lib.resmpc_step.restype = ctypes.c_int
+        lib.resmpc_status_name.argtypes = [ctypes.c_int]
+        lib.resmpc_status_name.restype = ctypes.c_char_p
+        lib.resmpc_has_df.argtypes = []
+        lib.resmpc_has_df.restype = ctypes.c_int
+        self._sol, self._step = _Solution(), _Step()
+        self._sol_p, self._step_p = ctypes.byref(self._sol), ctypes.byref(self._step)
+        self.has_df = bool(lib.resmpc_has_df())
+
+    @property
+    def horizons(self) -> list[int]:
+        """Horizons compiled in: 1..N with the disturbance-feedback solvers, else [1]."""
+        return list(range(1, self.N + 1)) if self.has_df else [1]
+
+    def status_name(self, status: int) -> str:
+        return self._lib.resmpc_status_name(int(status)).decode("ascii")
+
+    def _x(self, x0) -> np.ndarray:
+        x = np.ascontiguousarray(x0, dtype=np.float64)     # no copy for a C-contiguous float64 array
+        if x.ndim != 1:
+            x = x.reshape(-1)
+        if x.shape != (self.n,):
+            raise ValueError(f"x0 must have shape ({self.n},), got {np.shape(x0)}")
+        return x
+
+    def solve(self, q: int, n_t: int, x0, *, raise_errors: bool = True) -> CSolution:
+        """resmpc_solve(q, n_t, x0): one horizon."""
+        st = self._lib.resmpc_solve(int(q), int(n_t), self._x(x0), self._sol_p)
+        s = self._sol
+        r = CSolution(np.array(s.u[:], float), float(s.cost), int(st), int(s.iterations))
+        if raise_errors and st >= FIRST_ERROR:
+            raise ResmpcError(st, r.name, r.u, r, f"resmpc_solve(q={q}, n_t={n_t})")
+        return r
+
+    def step(self, q: int, x0, *, raise_errors: bool = True) -> CStep:
+        """resmpc_step(q, x0): all horizons, least cost, fallback."""
+        st = self._lib.resmpc_step(int(q), self._x(x0), self._step_p)
+        s = self._step
+        r = CStep(np.array(s.u[:], float), int(s.n_t), int(st), int(s.q), float(s.cost),
+                  tuple(int(v) for v in s.status_h), tuple(float(v) for v in s.cost_h))
+        if raise_errors and st >= FIRST_ERROR:
+            raise ResmpcError(st, r.name, r.u, r, f"resmpc_step(q={q})")
+        return r
+
+    def check_sets(self, sets) -> None:
+        """ValueError unless this library was generated from `sets`."""
+        fp = sets_fingerprint(sets)
+        if fp != self.fingerprint:
+            raise ValueError(f"{self.path} was generated from other sets (fingerprint {self.fingerprint[:12]}..., "
+                             f"these sets {fp[:12]}...); regenerate it: resmpc codegen --sets SETS --out generated_c")
+
+
+_LIBS: dict[str, CLibrary] = {}
+
+
+def load_library(path: str | Path | None = None) -> CLibrary:
+    """CLibrary for path (cached per resolved path: ctypes cannot unload a library)."""
+    p = str((Path(path) if path is not None else default_library_path()).resolve())
+    if p not in _LIBS:
+        _LIBS[p] = CLibrary(p)
+    return _LIBS[p]
+
+
+class CSolver:
+    """The C library behind ReferenceSolver's interface (for ResilientController's solver hook).
+
+    horizons: None = every horizon the library has (1..N with the DF solvers, else [1]).
+    A set equal to that runs resmpc_step (choice and fallback in C); a proper subset
+    runs resmpc_solve per horizon with the same tie rule in Python. A horizon the
+    library does not have is a ValueError.
+    """
+
+    def __init__(self, sets, *, horizons=None, lib: CLibrary | None = None, lib_path: str | Path | None = None):
+        self.lib = lib if lib is not None else load_library(lib_path)
+        self.lib.check_sets(sets)
+        self.sets = sets
+        avail = self.lib.horizons
+        hs = list(avail) if horizons is None else sorted({int(h) for h in horizons})
+        missing = [h for h in hs if h not in avail]
+        if not hs or missing:
+            raise ValueError(f"horizons {missing or hs} are not in the C library {self.lib.path} (it has {avail}"
+                             + ("" if self.lib.has_df else "; built without RESMPC_WITH_DF") + ")")
+        self.horizons = hs
+        self._use_step = hs == avail
+
+    def _raise_input_error(self, e: ResmpcError, x0) -> None:
+        """The reference's exceptions for invalid x0 (so ResilientController's handling applies)."""
+        if e.status == 4:
+            x = np.asarray(x0, float).reshape(-1)
+            lo, hi = self.sets.x_min, self.sets.x_max
+            bad = [(i, float(x[i]), float(lo[i]), float(hi[i])) for i in range(len(x))
+                   if x[i] < lo[i] - 1e-9 or x[i] > hi[i] + 1e-9]
+            raise StateOutsideX(x, bad) from e
+        if e.status == 3:
+            raise ValueError(f"x0 has non-finite entries: {np.asarray(x0, float).tolist()}") from e
+        raise ValueError(str(e)) from e
+
+    def _qpsol(self, h: int, status: int, cost: float, u) -> QPSolution:
+        word = _H_STATUS.get(status, STATUS_NAMES.get(status, "RESMPC_UNKNOWN"))
+        ok = status == OK
+        return QPSolution(h, word, cost if ok else float("nan"),
+                          np.asarray(u, float).reshape(1, -1) if ok else None, None, None, 0.0, STATUS_NAMES.get(status, ""))
+
+    def solve_one(self, q: int, n_t: int, x0, *, checked: bool = False) -> QPSolution:
+        try:
+            s = self.lib.solve(q, n_t, x0)
+        except ResmpcError as e:
+            if e.status == 6 or e.status >= 7:        # bad horizon / iteration cap / solver: a result
+                return self._qpsol(n_t, e.status, 0.0, e.u)
+            self._raise_input_error(e, x0)
+        return self._qpsol(n_t, s.status, s.cost, s.u)
+
+    def solve(self, q: int, x0) -> AdaptiveResult:
+        t0 = time.perf_counter()
+        if self._use_step:
+            try:
+                r = self.lib.step(q, x0)
+            except ResmpcError as e:
+                self._raise_input_error(e, x0)
+            sols = {h: self._qpsol(h, r.status_h[h - 1], r.cost_h[h - 1], r.u) for h in self.horizons}
+            dt = time.perf_counter() - t0
+            if r.status == FALLBACK:
+                return AdaptiveResult(r.u, "fallback", 0, float("nan"), q, sols, dt)
+            return AdaptiveResult(r.u, "ok", r.n_t, r.cost, q, sols, dt)
+        sols = {h: self.solve_one(q, h, x0) for h in self.horizons}
+        ok = [(s.cost, h) for h, s in sols.items() if s.status == "ok"]
+        dt = time.perf_counter() - t0
+        if not ok:
+            u = fallback_input(self.sets, self.sets.points[q], np.asarray(x0, float))
+            return AdaptiveResult(u, "fallback", 0, float("nan"), q, sols, dt)
+        best = min(c for c, _ in ok)
+        h = min(h for c, h in ok if c <= best + COST_TIE_REL * (1.0 + abs(best)))
+        return AdaptiveResult(np.array(sols[h].v[0], float), "ok", h, sols[h].cost, q, sols, dt)
+
+    def feasible(self, q: int, x0) -> bool:
+        try:
+            return any(self.solve_one(q, h, x0).status == "ok" for h in self.horizons)
+        except ValueError:
+            return False
+
+
+class CController(ResilientController):
+    """ResilientController (runtime/resilient.py) with the per-step solve in the generated C.
+
+    Same arguments as ResilientController (mode 'oracle' | 'detector', detector, margin),
+    plus horizons (see CSolver), lib / lib_path (default build/c/libresmpc.so).
+    """
+
+    def __init__(self, sets, *, mode: str = "oracle", horizons=None, lib: CLibrary | None = None,
+                 lib_path: str | Path | None = None, detector=None, margin: float = 0.0):
+        solver = CSolver(sets, horizons=horizons, lib=lib, lib_path=lib_path)
+        super().__init__(sets, mode=mode, horizons=solver.horizons, detector=detector, margin=margin,
+                         solver=solver)
+        self.horizons = solver.horizons
+        self.lib = solver.lib

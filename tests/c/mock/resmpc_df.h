@@ -1,0 +1,5 @@
+/* Test double of generated_c/resmpc_df.h (tests/c/mock_df.c), for resmpc_ctest_mockdf. */
+#ifndef RESMPC_DF_H
+#define RESMPC_DF_H
+int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations);
+#endif

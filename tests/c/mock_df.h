@@ -1,0 +1,10 @@
+#ifndef MOCK_DF_H
+#define MOCK_DF_H
+#include "resmpc.h"
+extern int mock_status[RESMPC_N + 1];
+extern double mock_cost[RESMPC_N + 1];
+extern double mock_u[RESMPC_N + 1];
+extern int mock_iter[RESMPC_N + 1];
+extern int mock_calls;
+void mock_reset(int status);
+#endif

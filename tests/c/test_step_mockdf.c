@@ -1,0 +1,132 @@
+/* resmpc_step / resmpc_solve dispatch with a scripted disturbance-feedback solver
+ * (mock_df.c): horizon choice, tie rule, iteration cap, solver errors, fallback.
+ * Built from the generated sources with RESMPC_WITH_DF=1 (resmpc_ctest_mockdf). */
+#include <math.h>
+#include <stdio.h>
+#include "resmpc.h"
+#include "resmpc_data.h"
+#include "mock_df.h"
+
+static int failures = 0;
+static int checks = 0;
+
+#define CHECK(cond, ...)                                                     \
+    do {                                                                     \
+        ++checks;                                                            \
+        if (!(cond)) {                                                       \
+            ++failures;                                                      \
+            printf("FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond);           \
+            printf(__VA_ARGS__);                                             \
+            printf("\n");                                                    \
+        }                                                                    \
+    } while (0)
+
+static int find_state(int q, int want_feasible, double *x)
+{
+    unsigned long st = 777UL;
+    int i, s;
+    for (i = 0; i < 20000; ++i) {
+        resmpc_solution so;
+        double scale = want_feasible ? 0.1 : 1.0;
+        for (s = 0; s < RESMPC_NX; ++s) {
+            st = (st * 1103515245UL + 12345UL) & 0x7fffffffUL;
+            x[s] = scale * (resmpc_x_min[s] + (resmpc_x_max[s] - resmpc_x_min[s]) * ((double)st / 2147483648.0));
+        }
+        resmpc_solve(q, 1, x, &so);
+        if (want_feasible ? (so.status == RESMPC_OK && so.cost > 1.0) : so.status == RESMPC_INFEASIBLE) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+int main(void)
+{
+#if RESMPC_HAVE_CLIP && RESMPC_N >= 4
+    int q = -1, k;
+    double x[RESMPC_NX], xi[RESMPC_NX], c1, u1;
+    resmpc_step_result r;
+    resmpc_solution so;
+    for (k = 0; k < RESMPC_NQ && q < 0; ++k) {
+        if (resmpc_points[k].certified) {
+            q = k;
+        }
+    }
+    CHECK(resmpc_has_df() == 1, "built with DF");
+    CHECK(find_state(q, 1, x), "no clip-feasible state");
+    CHECK(find_state(q, 0, xi), "no clip-infeasible state");
+    resmpc_solve(q, 1, x, &so);
+    c1 = so.cost;
+    u1 = so.u[0];
+
+    /* every DF horizon infeasible -> N_t = 1 */
+    mock_reset(RESMPC_INFEASIBLE);
+    CHECK(resmpc_step(q, x, &r) == RESMPC_OK && r.n_t == 1 && r.u[0] == u1 && r.cost == c1, "n_t %d", r.n_t);
+    CHECK(mock_calls == RESMPC_N - 1, "df called %d times", mock_calls);
+    for (k = 1; k < RESMPC_N; ++k) {
+        CHECK(r.status_h[k] == RESMPC_INFEASIBLE && r.cost_h[k] == 0.0, "status_h[%d]", k);
+    }
+
+    /* a cheaper DF horizon wins; its input is applied (saturated to U) */
+    mock_reset(RESMPC_INFEASIBLE);
+    mock_status[3] = RESMPC_OK;
+    mock_cost[3] = 0.5 * c1;
+    mock_u[3] = resmpc_u_max[0] + 100.0;
+    mock_iter[3] = 42;
+    CHECK(resmpc_step(q, x, &r) == RESMPC_OK && r.n_t == 3 && r.cost == 0.5 * c1, "n_t %d", r.n_t);
+    CHECK(r.u[0] == resmpc_u_max[0], "DF input saturated to U: %g", r.u[0]);
+    CHECK(resmpc_solve(q, 3, x, &so) == RESMPC_OK && so.iterations == 42 && so.cost == 0.5 * c1, "solve 3");
+
+    /* tie rule: costs within 1e-9 (1 + |best|) -> the smaller N_t, even if a larger one is lower */
+    mock_reset(RESMPC_INFEASIBLE);
+    mock_status[2] = RESMPC_OK;
+    mock_cost[2] = 0.5 * c1;
+    mock_status[4] = RESMPC_OK;
+    mock_cost[4] = 0.5 * c1 * (1.0 - 1e-12);
+    mock_u[2] = 0.25;
+    CHECK(resmpc_step(q, x, &r) == RESMPC_OK && r.n_t == 2 && r.u[0] == 0.25, "tie -> n_t %d", r.n_t);
+    mock_cost[4] = 0.5 * c1 * (1.0 - 1e-6);      /* clearly cheaper: N_t = 4 */
+    CHECK(resmpc_step(q, x, &r) == RESMPC_OK && r.n_t == 4, "no tie -> n_t %d", r.n_t);
+    mock_cost[2] = c1 * (1.0 + 1e-12);           /* tie with N_t = 1 */
+    mock_cost[4] = c1;
+    CHECK(resmpc_step(q, x, &r) == RESMPC_OK && r.n_t == 1, "tie with clip -> n_t %d", r.n_t);
+
+    /* iteration cap and solver errors are not feasible; statuses are reported per horizon */
+    mock_reset(RESMPC_INFEASIBLE);
+    mock_status[2] = RESMPC_ERR_ITER;
+    mock_cost[2] = -1e9;
+    mock_iter[2] = 4000;
+    mock_status[3] = RESMPC_OK;
+    mock_cost[3] = NAN;                          /* "solved" with a NaN cost */
+    mock_status[4] = RESMPC_OK;
+    mock_cost[4] = 0.0;
+    mock_u[4] = NAN;                             /* "solved" with a NaN input */
+    mock_status[RESMPC_N] = 42;                  /* unknown status */
+    CHECK(resmpc_step(q, x, &r) == RESMPC_OK && r.n_t == 1 && r.u[0] == u1, "errors ignored, n_t %d", r.n_t);
+    CHECK(r.status_h[1] == RESMPC_ERR_ITER && r.status_h[2] == RESMPC_ERR_SOLVER
+          && r.status_h[3] == RESMPC_ERR_SOLVER && r.status_h[RESMPC_N - 1] == RESMPC_ERR_SOLVER, "status_h");
+    CHECK(r.cost_h[1] == 0.0 && r.cost_h[2] == 0.0 && r.cost_h[3] == 0.0, "cost_h of failures = 0");
+    CHECK(resmpc_solve(q, 2, x, &so) == RESMPC_ERR_ITER && so.iterations == 4000 && so.cost == 0.0, "iter");
+    CHECK(isfinite(so.u[0]) && so.u[0] >= resmpc_u_min[0] && so.u[0] <= resmpc_u_max[0], "iter u in U");
+
+    /* nothing feasible -> fallback; a feasible DF horizon rescues an infeasible clip */
+    mock_reset(RESMPC_ERR_ITER);
+    CHECK(resmpc_step(q, xi, &r) == RESMPC_FALLBACK && r.n_t == 0 && r.cost == 0.0, "fallback");
+    CHECK(r.status_h[0] == RESMPC_INFEASIBLE && r.status_h[1] == RESMPC_ERR_ITER, "fallback statuses");
+    mock_status[RESMPC_N] = RESMPC_OK;
+    mock_cost[RESMPC_N] = 123.0;
+    mock_u[RESMPC_N] = -0.5;
+    CHECK(resmpc_step(q, xi, &r) == RESMPC_OK && r.n_t == RESMPC_N && r.u[0] == -0.5 && r.cost == 123.0, "rescue");
+
+    /* the DF solver is never called for invalid arguments */
+    mock_reset(RESMPC_OK);
+    resmpc_solve(q, RESMPC_N + 1, x, &so);
+    resmpc_solve(q, 0, x, &so);
+    resmpc_solve(-1, 2, x, &so);
+    x[0] = NAN;
+    resmpc_step(q, x, &r);
+    CHECK(mock_calls == 0, "df called %d times for invalid arguments", mock_calls);
+#endif
+    printf("resmpc_ctest_mockdf: %d checks, %d failures\n", checks, failures);
+    return failures == 0 ? 0 : 1;
+}

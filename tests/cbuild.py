@@ -1,0 +1,56 @@
+"""Build helper for the C tests: `resmpc codegen` into a directory + CMake build, cached per process.
+
+Used by tests/test_c_build.py and tests/test_c_agreement.py through their session fixtures;
+the cache makes both files share one build (a fixture imported into two modules would
+otherwise be two fixtures).
+"""
+from __future__ import annotations
+
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+_CACHE: dict[tuple, "CBuild"] = {}
+
+
+@dataclass(frozen=True)
+class CBuild:
+    gen: Path          # generated sources
+    build: Path        # CMake build directory
+    so: Path           # libresmpc.so
+    a: Path            # libresmpc.a
+    info: dict         # codegen info
+
+
+def need_toolchain() -> None:
+    for tool in ("cmake", "ctest", "cc", "nm"):
+        if shutil.which(tool) is None:
+            pytest.skip(f"{tool} not available")
+
+
+def run(cmd, cwd=None, timeout=300) -> subprocess.CompletedProcess:
+    p = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    if p.returncode != 0:
+        raise AssertionError(f"{' '.join(map(str, cmd))} failed ({p.returncode}):\n{p.stdout[-4000:]}\n{p.stderr[-4000:]}")
+    return p
+
+
+def build(sets_path: Path, work: Path, *, with_df: str = "OFF") -> CBuild:
+    """codegen(sets_path) into work/generated_c, cmake build into work/build (cached)."""
+    key = (str(sets_path), with_df)
+    if key in _CACHE:
+        return _CACHE[key]
+    need_toolchain()
+    from resmpc.codegen.cli import codegen
+    gen, bdir = work / "generated_c", work / "build"
+    info = codegen(sets_path, gen)
+    run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}",
+         f"-DRESMPC_WITH_DF={with_df}"])
+    run(["cmake", "--build", bdir, "-j", "2"])
+    b = CBuild(gen, bdir, bdir / "libresmpc.so", bdir / "libresmpc.a", info)
+    _CACHE[key] = b
+    return b

@@ -41,8 +41,13 @@ Problems
   from K_q, M_kj = K (A + B K)^(k-1-j); only v (and the nominal states) are
   decision variables -- pure constraint tightening, no auxiliary variables.
 
-The centred-input option of METHOD §4 (predict with B (1 - omega_q/2) over a
-smaller region R) is not implemented here.
+* `bound = "centred"` (NOT IN THE PAPER; the option of METHOD §4 that keeps
+  N_t > 1 alive at high omega): predict with the centred input matrix
+  B_c = B (1 - omega_q / 2), re-centre Pi_B around it (dB + B - B_c), and bound
+  the model mismatch only over R x U, R = the bounding box of X_N^q, while the
+  predicted states k = 0..N_t-1 are constrained to R (x0 by a zero-coefficient
+  row whose bounds depend on x0): wbar_c = max |dA x + dB_c u| + delta over
+  R x U and the vertices (`centred_model`). `bound = "paper"` is the default.
 
 Determinism: problems are built in a fixed loop order from the sets only, sparse
 matrices are canonical CSC (sorted indices, duplicates summed, explicit zeros
@@ -56,9 +61,11 @@ import numpy as np
 import scipy.sparse as sp
 
 __all__ = ["StandardQP", "VertexClip", "ClipResult", "vertex_qp", "df_qp", "build_problems",
-           "vertex_clip", "clip_solve", "bounds", "objective", "extract", "FEEDBACK_MODES"]
+           "vertex_clip", "clip_solve", "bounds", "objective", "extract", "FEEDBACK_MODES", "BOUND_MODES",
+           "centred_model"]
 
 FEEDBACK_MODES = ("full", "fixed")
+BOUND_MODES = ("paper", "centred")
 _ZERO_REL = 1e-13      # |coefficient| <= _ZERO_REL * scale is treated as structurally zero
 
 
@@ -82,7 +89,7 @@ class StandardQP:
     'state_box', 'terminal' (or 'vertex' for N_t = 1), 'lambda'.
     """
     n_t: int
-    kind: str                 # "vertex" | "df" | "fixed"
+    kind: str                 # "vertex" | "df" | "fixed" (+ "_centred" for bound="centred")
     q_index: int              # grid point q this problem belongs to
     n: int
     m: int
@@ -363,21 +370,65 @@ def _pair_rows(F: np.ndarray, b: np.ndarray) -> list[tuple[np.ndarray, list[tupl
     return groups
 
 
-def df_qp(sets, point, n_t: int, feedback: str = "full") -> StandardQP:
+def _box_abs_max(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Componentwise max over z in [lo, hi] of |M z| (exact)."""
+    up = np.maximum(M * lo, M * hi).sum(axis=1)
+    down = np.minimum(M * lo, M * hi).sum(axis=1)
+    return np.maximum(up, -down)
+
+
+def centred_model(sets, point) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """NOT IN THE PAPER (METHOD §4 option): (B_c, R_lo, R_hi, wbar_c) of the centred-input bound.
+
+    B_c = B (1 - omega_q/2); R = bounding box of X_N^q (one LP per side, HiGHS);
+    wbar_c = max over R x U and the vertices (dA_i, dB_j + B - B_c) of |dA x + dB u| + delta.
+    """
+    from scipy.optimize import linprog
+
+    B = np.asarray(sets.B, float)
+    n = B.shape[0]
+    Bc = B * (1.0 - float(point.omega) / 2.0)
+    H, h = np.asarray(point.H, float), np.asarray(point.h, float)
+    lo, hi = np.empty(n), np.empty(n)
+    for s in range(n):
+        for sign, store in ((1.0, hi), (-1.0, lo)):
+            c = np.zeros(n)
+            c[s] = -sign
+            r = linprog(c, A_ub=H, b_ub=h, bounds=[(None, None)] * n, method="highs")
+            if r.status != 0:
+                raise ValueError(f"grid point q={point.q}: cannot bound its terminal set ({r.message})")
+            store[s] = sign * -r.fun
+    lo, hi = np.maximum(lo, sets.x_min), np.minimum(hi, sets.x_max)
+    zlo = np.concatenate([lo, sets.u_min])
+    zhi = np.concatenate([hi, sets.u_max])
+    worst = np.zeros(n)
+    for a in point.dA:
+        for b in point.dB:
+            worst = np.maximum(worst, _box_abs_max(np.hstack([a, b + B - Bc]), zlo, zhi))
+    return Bc, lo, hi, worst + np.asarray(point.delta, float)
+
+
+def df_qp(sets, point, n_t: int, feedback: str = "full", bound: str = "paper") -> StandardQP:
     """Disturbance-feedback problem for horizon n_t >= 2 (METHOD §4), standard form.
 
     feedback: "full" (M a decision variable, Goulart et al. 2006) or "fixed"
     (NOT IN THE PAPER: M_kj = K_q (A + B K_q)^(k-1-j) fixed offline, only v free).
+    bound: "paper" (wbar_q over X x U) or "centred" (NOT IN THE PAPER, see module doc).
     """
     _check_point(point)
     if feedback not in FEEDBACK_MODES:
         raise ValueError(f"feedback must be one of {FEEDBACK_MODES}, got {feedback!r}")
+    if bound not in BOUND_MODES:
+        raise ValueError(f"bound must be one of {BOUND_MODES}, got {bound!r}")
     T = int(n_t)
     if T < 2:
         raise ValueError(f"df_qp needs n_t >= 2 (N_t = 1 is the exact vertex problem), got {n_t}")
     A, B = np.asarray(sets.A, float), np.asarray(sets.B, float)
     n, m = B.shape
     wbar = np.asarray(point.wbar, float)
+    x_lo, x_hi = np.asarray(sets.x_min, float), np.asarray(sets.x_max, float)
+    if bound == "centred":
+        B, x_lo, x_hi, wbar = centred_model(sets, point)
     full = feedback == "full"
     Ap = [np.eye(n)]
     for _ in range(T):
@@ -466,9 +517,13 @@ def df_qp(sets, point, n_t: int, feedback: str = "full") -> StandardQP:
     b.end()
     b.begin("state_box")
     for k in range(1, T):
-        robust("x", k, np.vstack([In, -In]), np.concatenate([sets.x_max, -np.asarray(sets.x_min)]),
-               ix[k - 1])
+        robust("x", k, np.vstack([In, -In]), np.concatenate([x_hi, -x_lo]), ix[k - 1])
     b.end()
+    if bound == "centred":
+        b.begin("initial_region")                 # R_lo - x0 <= 0 <= R_hi - x0
+        for s_ in range(n):
+            b.row([int(iv[0, 0])], [0.0], float(x_lo[s_]), float(x_hi[s_]), -In[s_], -In[s_])
+        b.end()
     b.begin("terminal")
     robust("x", T, np.asarray(point.H, float), np.asarray(point.h, float), ix[T - 1])
     b.end()
@@ -482,12 +537,14 @@ def df_qp(sets, point, n_t: int, feedback: str = "full") -> StandardQP:
     blocks = [(iv[k], sets.R) for k in range(T)] + [(ix[k], sets.Q) for k in range(T - 1)] \
         + [(ix[T - 1], point.QN)]
     P = _cost_P(b.n_var, blocks)
-    return StandardQP(T, "df" if full else "fixed", int(point.q), n, m, P, _ro(np.zeros(b.n_var)), Amat,
+    kind = ("df" if full else "fixed") + ("" if bound == "paper" else "_centred")
+    return StandardQP(T, kind, int(point.q), n, m, P, _ro(np.zeros(b.n_var)), Amat,
                       _ro(l0), Lx, _ro(u0), Ux, n_eq, 0.0, _ro(np.asarray(sets.Q, float)), _ro(iv), _ro(ix),
                       _ro(iM), _ro(np.array(lam_idx, dtype=np.int64)), _ro(Mc), tuple(b.groups))
 
 
-def build_problems(sets, point, *, feedback: str = "full", horizons=None) -> dict[int, StandardQP]:
+def build_problems(sets, point, *, feedback: str = "full", horizons=None,
+                   bound: str = "paper") -> dict[int, StandardQP]:
     """Standard-form problems of grid point `point` for N_t in horizons (default 1..N)."""
     hs = list(range(1, int(sets.N) + 1)) if horizons is None else [int(h) for h in horizons]
-    return {h: vertex_qp(sets, point) if h == 1 else df_qp(sets, point, h, feedback) for h in hs}
+    return {h: vertex_qp(sets, point) if h == 1 else df_qp(sets, point, h, feedback, bound) for h in hs}

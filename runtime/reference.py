@@ -196,16 +196,21 @@ class ReferenceSolver:
     """All online problems of the certified grid points, built lazily and cached.
 
     feedback: "full" (disturbance feedback) or "fixed" (NOT IN THE PAPER, M from K_q).
+    bound: "paper" (wbar_q over X x U) or "centred" (NOT IN THE PAPER, offline/qp.py).
     horizons: the N_t set to solve (default 1..N). exact_clip: solve the single-input
     N_t = 1 problem by the clip (True) or by Clarabel on its standard form (False).
     """
 
     def __init__(self, sets, *, feedback: str = "full", horizons=None, exact_clip: bool = True,
+                 bound: str = "paper",
                  settings: dict | None = None):
         if feedback not in qpmod.FEEDBACK_MODES:
             raise ValueError(f"feedback must be one of {qpmod.FEEDBACK_MODES}, got {feedback!r}")
         self.sets = sets
         self.feedback = feedback
+        if bound not in qpmod.BOUND_MODES:
+            raise ValueError(f"bound must be one of {qpmod.BOUND_MODES}, got {bound!r}")
+        self.bound = bound
         hs = list(range(1, int(sets.N) + 1)) if horizons is None else sorted({int(h) for h in horizons})
         if not hs or hs[0] < 1:
             raise ValueError(f"horizons must be positive integers, got {horizons!r}")
@@ -230,7 +235,8 @@ class ReferenceSolver:
         key = (q, n_t)
         if key not in self._qp:
             p = self.point(q)
-            prob = qpmod.vertex_qp(self.sets, p) if n_t == 1 else qpmod.df_qp(self.sets, p, n_t, self.feedback)
+            prob = qpmod.vertex_qp(self.sets, p) if n_t == 1 else qpmod.df_qp(self.sets, p, n_t, self.feedback,
+                                                                                       self.bound)
             self._qp[key] = ClarabelQP(prob, self.settings)
         return self._qp[key]
 

@@ -43,7 +43,11 @@ ctest: codegen
 test: setup
 	$(PY) -m pytest -q
 
-demo: setup offline
+# demo: offline sets (when stale) + generated C library, then the paper's §5 experiments
+# (detector in the loop, C controller, MPC baseline; ~2 min on 2 cores) into out/acc
+demo: setup codegen
+	$(PY) -m resmpc.runtime.cli experiment --config $(CONFIG) --sets $(OUT)/sets.json --out out/$(basename $(notdir $(CONFIG)))
+	@echo "demo outputs: out/$(basename $(notdir $(CONFIG)))/ (REPORT.md, table.md, summary.json, *.png); offline report: $(OUT)/report.txt"
 
 clean:
 	rm -rf build out
@@ -52,3 +56,9 @@ clean:
 .PHONY: bench
 bench: setup
 	$(PY) bench/bench.py --sets $(OUT)/sets.json --out build/bench
+
+# Long C-vs-reference campaign for the DF solvers (every generated (q, N_t), 200 seeded x0 each):
+# build/agreement/agreement.json. Not part of `make test` (~10-20 min).
+.PHONY: agreement
+agreement: setup
+	$(PY) bench/agreement.py --sets $(OUT)/sets.json --out build/agreement --samples 200

@@ -30,7 +30,8 @@ def build(sets_path: Path, out: Path) -> Path:
     gen = ROOT / "generated_c"
     man = json.loads((gen / "resmpc_df_manifest.json").read_text())
     osq = out / "osqp_df"
-    if not (osq / "workspaces.txt").exists():
+    stamp = osq / "workspaces.txt"
+    if not stamp.exists() or stamp.stat().st_mtime < (gen / "resmpc_df_manifest.json").stat().st_mtime:
         files = df_osqp.osqp_generate(load_sets(sets_path), osq, [tuple(x) for x in man["solvable"]])
         (osq / "workspaces.txt").write_text("".join(f + "\n" for f in files))
     obj = out / "obj"
@@ -39,7 +40,7 @@ def build(sets_path: Path, out: Path) -> Path:
     inc = ["-I", str(osq / "inc" / "public"), "-I", str(osq / "inc" / "private"), "-I", str(osq)]
     for f in sorted((osq / "src").glob("*.c")) + sorted(osq.glob("*_workspace.c")):
         o = obj / f"osqp_{f.stem}.o"
-        if not o.exists():
+        if not o.exists() or o.stat().st_mtime < f.stat().st_mtime:
             subprocess.run(["gcc", "-O2", "-w", *inc, "-c", str(f), "-o", str(o)], check=True)
         objs.append(o)
     for f in sorted(gen.glob("resmpc_df*.c")) + [ROOT / "bench" / "bench_main.c"]:

@@ -21,7 +21,14 @@ from the ADMM (z, y), solves the equality-constrained KKT system
 pattern -- and the symbolic factorisation -- is fixed offline) with iterative
 refinement started at the ADMM point (so the free zero-cost variables stay where
 ADMM put them), then checks primal feasibility and dual signs and corrects the
-active set (at most DF_POLISH_ROUNDS rounds). Accepted only as a verified KKT point.
+active set (at most DF_ROUNDS rounds). Accepted only as a verified KKT point (stationarity residual,
+every row primal feasible to 1e-9 relative incl. the equalities, multiplier signs).
+
+Polish ladder: ADMM first stops at the loose eps 1e-2 (tens of iterations), the polish is tried from that
+rough iterate; if it is not verified, ADMM continues warm-started (same rho) to eps 1e-3, 1e-4, ... 1e-7
+with a polish attempt after each stage (hard cap STAGE_ITER per stage). The accepted point is an exact
+optimum, so v is history independent. OSQP sees the rows of A scaled to unit infinity norm (offline)
+and runs without its Ruiz scaling: measured ~4x fewer iterations on the slow pairs.
 
 (q, N_t) pairs that are infeasible for EVERY x0 in X (certified offline by an LP
 minimising the largest bound violation over (z, x0 in X): min violation > FEAS_MARGIN)
@@ -38,12 +45,24 @@ import scipy.sparse as sp
 
 from resmpc.offline import qp as qpmod
 
-__all__ = ["OSQP_SETTINGS", "POLISH", "plan", "emit", "osqp_generate", "main"]
+def row_scale(A) -> np.ndarray:
+    """Per-row factor 1 / max|A_r| (1 for empty rows): OSQP solves with diag(s) A, diag(s) l, diag(s) u."""
+    rn = np.asarray(abs(sp.csr_matrix(A)).max(axis=1).todense()).ravel()
+    return np.where(rn > 0, 1.0 / np.where(rn > 0, rn, 1.0), 1.0)
 
-OSQP_SETTINGS = dict(rho=0.1, sigma=1e-6, eps_abs=1e-4, eps_rel=1e-4, eps_prim_inf=1e-5, eps_dual_inf=1e-5,
-                     max_iter=4000, adaptive_rho=True, adaptive_rho_interval=25, scaling=10,
-                     polishing=False, warm_starting=False, check_termination=25, verbose=False)
-POLISH = dict(eps2=1e-7, delta=1e-7, refine=10, rounds=6, prim_tol=1e-9, dual_tol=1e-9)
+
+__all__ = ["OSQP_SETTINGS", "row_scale", "min_violation", "POLISH", "plan", "emit", "osqp_generate", "main"]
+
+OSQP_SETTINGS = dict(rho=0.1, sigma=1e-6, eps_abs=1e-2, eps_rel=1e-2, eps_prim_inf=1e-5, eps_dual_inf=1e-5,
+                     max_iter=4000, adaptive_rho=True, adaptive_rho_interval=50, scaling=0,
+                     polishing=False, warm_starting=False, check_termination=10, verbose=False)
+# Polish ladder: ADMM stops at eps = EPS_LADDER[0] (OSQP's own termination), the active-set polish is
+# tried; if it is not a verified KKT point, ADMM continues (warm start, same rho) to the next eps, up to
+# STAGE_ITER iterations per stage (hard cap: len(EPS_LADDER) * STAGE_ITER iterations in total).
+# OSQP sees the rows of A scaled to unit infinity norm (ROW_SCALE, offline, exact: the bounds are scaled
+# online with the same factors) and no Ruiz scaling: measured 5x fewer ADMM iterations on (q10, N_t=5).
+POLISH = dict(delta=1e-7, refine=10, rounds=12, prim_tol=1e-9, dual_tol=1e-9, kkt_tol=1e-9,
+              eps_ladder=[1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7], stage_iter=4000)
 FEAS_MARGIN = 1e-4          # LP min violation above this: infeasible for every x0 in X
 INF = 1e30                   # OSQP_INFTY: |bound| >= INF means no bound
 
@@ -88,6 +107,28 @@ def never_feasible(qp, x_min, x_max) -> tuple[bool, float]:
     if r.status != 0:
         raise RuntimeError(f"feasibility LP failed: {r.message}")
     return bool(r.fun > FEAS_MARGIN), float(r.fun)
+
+
+def min_violation(qp, x0) -> float:
+    """LP margin of the problem at x0: min t s.t. l - t s <= A z <= u + t s on the inequality rows,
+    equalities exact, s = 1 + max(|l|, |u|) (the reference's relative acceptance scale). t* > 0: infeasible
+    by t*; t* < 0: strictly feasible; |t*| tiny: x0 on the boundary of the feasible region."""
+    from scipy.optimize import linprog
+    l, u = qpmod.bounds(qp, x0)
+    A = qp.A.tocsr()
+    ne = qp.n_eq
+    sc = 1 + np.maximum(np.abs(np.where(np.isfinite(l), l, 0)), np.abs(np.where(np.isfinite(u), u, 0)))
+    fl, fu = np.isfinite(l), np.isfinite(u)
+    fl[:ne] = False
+    fu[:ne] = False
+    G = sp.vstack([sp.hstack([-A[fl], -sp.csr_matrix(sc[fl]).T]),
+                   sp.hstack([A[fu], -sp.csr_matrix(sc[fu]).T])]).tocsc()
+    h = np.r_[-l[fl], u[fu]]
+    Aeq = sp.hstack([A[:ne], sp.csr_matrix((ne, 1))]).tocsc()
+    c = np.zeros(qp.n_var + 1)
+    c[-1] = 1.0
+    r = linprog(c, A_ub=G, b_ub=h, A_eq=Aeq, b_eq=l[:ne], bounds=[(None, None)] * (qp.n_var + 1), method="highs")
+    return float(r.fun) if r.status == 0 else float("nan")
 
 
 def plan(sets, only=None) -> list[dict]:
@@ -219,6 +260,7 @@ def _problem_c(item) -> tuple[str, dict]:
     a(_arr("double", f"{nm}_q", qp.q))
     a(_arr("int", f"{nm}_A_p", A.indptr)); a(_arr("int", f"{nm}_A_i", A.indices))
     a(_arr("double", f"{nm}_A_x", A.data))
+    a(_arr("double", f"{nm}_rs", row_scale(qp.A)))
     a(_arr("double", f"{nm}_Qx0", np.asarray(qp.Qx0, float).reshape(-1)))
     a(_arr("double", f"{nm}_Kc", consts))
     a(_arr("int", f"{nm}_K_p", Kp)); a(_arr("int", f"{nm}_K_i", Ki))
@@ -229,7 +271,7 @@ def _problem_c(item) -> tuple[str, dict]:
     a(f"""const resmpc_df_problem resmpc_{nm} = {{
   {q}, {h}, {nv}, {nr}, {qp.n_eq}, {nk}, {int(Lp[-1])}, {int(qp.idx_v[0, 0])}, {_g(qp.c0)},
   {nm}_l0, {nm}_u0, {nm}_Lx_p, {nm}_Lx_i, {nm}_Lx_x, {nm}_Ux_p, {nm}_Ux_i, {nm}_Ux_x,
-  {nm}_P_p, {nm}_P_i, {nm}_P_x, {nm}_q, {nm}_A_p, {nm}_A_i, {nm}_A_x, {nm}_Qx0,
+  {nm}_P_p, {nm}_P_i, {nm}_P_x, {nm}_q, {nm}_A_p, {nm}_A_i, {nm}_A_x, {nm}_rs, {nm}_Qx0,
   {nm}_Kc, {nm}_K_p, {nm}_K_i, {nm}_K_kind, {nm}_K_src, {nm}_perm, {nm}_L_p, {nm}_etree, {nm}_Lnz
 }};
 """)
@@ -325,6 +367,7 @@ typedef struct {{
   const int *P_p, *P_i; const double *P_x;   /* upper triangle of P (CSC) */
   const double *qv;
   const int *A_p, *A_i; const double *A_x;   /* A (CSC) */
+  const double *rs;                          /* row scale: OSQP's A = diag(rs) A */
   const double *Qx0;                         /* n x n, row major */
   const double *Kc;                          /* constant KKT entries */
   const int *K_p, *K_i;                      /* permuted upper KKT pattern (CSC) */
@@ -359,8 +402,11 @@ def _core_c(sets, ext: str, tbl: list[str]) -> str:
 #define DF_ROUNDS {P['rounds']}
 #define DF_PRIM_TOL {_g(P['prim_tol'])}
 #define DF_DUAL_TOL {_g(P['dual_tol'])}
-#define DF_EPS1 {_g(OSQP_SETTINGS['eps_abs'])}
-#define DF_EPS2 {_g(POLISH['eps2'])}
+#define DF_KKT_TOL {_g(P['kkt_tol'])}
+#define DF_NSTAGE {len(P['eps_ladder'])}
+#define DF_STAGE_ITER {int(P['stage_iter'])}
+#define DF_CHECK_TERM {int(OSQP_SETTINGS['check_termination'])}
+static const double df_eps_ladder[DF_NSTAGE] = {{ {', '.join(_g(e) for e in P['eps_ladder'])} }};
 #define DF_RHO0 {_g(OSQP_SETTINGS.get('rho', 0.1))}
 
 {ext}
@@ -372,6 +418,7 @@ static const df_entry df_table[RESMPC_DF_NQ * RESMPC_DF_N] = {{
 
 /* static scratch (one solve at a time) */
 static double s_l[RESMPC_DF_MAX_NR], s_u[RESMPC_DF_MAX_NR], s_az[RESMPC_DF_MAX_NR], s_scale[RESMPC_DF_MAX_NR];
+static double s_ls[RESMPC_DF_MAX_NR], s_us[RESMPC_DF_MAX_NR];
 static unsigned char s_act[RESMPC_DF_MAX_NR];    /* 0 inactive, 1 lower, 2 upper, 3 equality */
 static double s_z[RESMPC_DF_MAX_NV], s_y[RESMPC_DF_MAX_NR];
 static double s_sol[RESMPC_DF_MAX_NK], s_rhs[RESMPC_DF_MAX_NK], s_res[RESMPC_DF_MAX_NK], s_tmp[RESMPC_DF_MAX_NK];
@@ -486,7 +533,18 @@ static int df_polish_round(const resmpc_df_problem *p, int *changed)
     for (j = 0; j < p->nk; ++j) s_sol[p->perm[j]] += s_tmp[j];
   }}
   for (j = 0; j < p->nk; ++j) if (!df_finite(s_sol[j])) return -1;
+  {{
+    /* the refined point must solve the unregularised KKT system K0 sol = rhs (stationarity and
+       active rows), relative to the size of the data and of the multipliers */
+    double rmax = 0.0, smax = 1.0;
+    df_residual(p);
+    for (j = 0; j < nv; ++j) {{ rmax = df_max(rmax, df_abs(s_res[j])); smax = df_max(smax, df_abs(s_rhs[j])); }}
+    for (j = 0; j < nr; ++j) smax = df_max(smax, df_abs(s_sol[nv + j]));
+    if (!(rmax <= DF_KKT_TOL * smax)) {{ *changed = 0; return -2; }}
+  }}
   df_Az(p, s_sol, s_az);
+  for (j = 0; j < p->n_eq; ++j)          /* equalities: primal feasible like every other row */
+    if (df_abs(s_az[j] - s_l[j]) / s_scale[j] > DF_PRIM_TOL) {{ *changed = 0; return -2; }}
   for (j = 0; j < nr; ++j) ymax = df_max(ymax, df_abs(s_sol[nv + j]));
   ytol = DF_DUAL_TOL * (1.0 + ymax);
   *changed = 0;
@@ -542,42 +600,40 @@ int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
     double a = s_l[j] > -RESMPC_DF_INF ? df_abs(s_l[j]) : 0.0, b = s_u[j] < RESMPC_DF_INF ? df_abs(s_u[j]) : 0.0;
     s_scale[j] = 1.0 + df_max(a, b);
   }}
-  /* deterministic cold start: initial rho, x = y = 0 (warm_starting off) */
+  /* deterministic cold start: initial rho, x = y = 0; then the eps ladder (see POLISH in df_osqp.py):
+     ADMM to eps_k (warm start from the previous stage for k > 0), polish, next stage if not verified */
   if (s->settings->rho != DF_RHO0 && osqp_update_rho(s, DF_RHO0) != 0) return RESMPC_ERR_SOLVER;
-  if (osqp_update_data_vec(s, 0, s_l, s_u) != 0) return RESMPC_ERR_SOLVER;
-  if (osqp_solve(s) != 0 && s->info->status_val != OSQP_MAX_ITER_REACHED) return RESMPC_ERR_SOLVER;
-  *iterations = (int)s->info->iter;
-  st = s->info->status_val;
-  if (st == OSQP_PRIMAL_INFEASIBLE || st == OSQP_PRIMAL_INFEASIBLE_INACCURATE) return RESMPC_INFEASIBLE;
-  if (st == OSQP_MAX_ITER_REACHED) return RESMPC_ERR_ITER;
-  if (st != OSQP_SOLVED && st != OSQP_SOLVED_INACCURATE) return RESMPC_ERR_SOLVER;
-  /* polish (OSQP's active-set guess from the ADMM pair, verified KKT solve); if it fails, continue
-     ADMM from the current iterate at the tighter eps DF_EPS2 and polish once more */
+  for (j = 0; j < p->nr; ++j) {{
+    s_ls[j] = s_l[j] > -RESMPC_DF_INF ? s_l[j] * p->rs[j] : -RESMPC_DF_INF;
+    s_us[j] = s_u[j] < RESMPC_DF_INF ? s_u[j] * p->rs[j] : RESMPC_DF_INF;
+  }}
+  if (osqp_update_data_vec(s, 0, s_ls, s_us) != 0) return RESMPC_ERR_SOLVER;
   {{
     int stage;
     OSQPSettings st2;
-    for (stage = 0; stage < 2; ++stage) {{
-      if (stage == 1) {{
-        st2 = *s->settings;
-        st2.eps_abs = DF_EPS2; st2.eps_rel = DF_EPS2; st2.warm_starting = 1;
-        if (osqp_update_settings(s, &st2) != 0) return RESMPC_ERR_SOLVER;
-        (void)osqp_solve(s);
-        *iterations += (int)s->info->iter;
-        st2.eps_abs = DF_EPS1; st2.eps_rel = DF_EPS1; st2.warm_starting = 0;
-        (void)osqp_update_settings(s, &st2);
-        st = s->info->status_val;
-        if (st == OSQP_MAX_ITER_REACHED) return RESMPC_ERR_ITER;
-        if (st == OSQP_PRIMAL_INFEASIBLE || st == OSQP_PRIMAL_INFEASIBLE_INACCURATE) return RESMPC_INFEASIBLE;
-        if (st != OSQP_SOLVED && st != OSQP_SOLVED_INACCURATE) return RESMPC_ERR_SOLVER;
-      }}
+    for (stage = 0; stage < DF_NSTAGE; ++stage) {{
+      st2 = *s->settings;
+      st2.eps_abs = df_eps_ladder[stage]; st2.eps_rel = df_eps_ladder[stage];
+      st2.warm_starting = stage > 0; st2.max_iter = DF_STAGE_ITER; st2.check_termination = DF_CHECK_TERM;
+      if (osqp_update_settings(s, &st2) != 0) return RESMPC_ERR_SOLVER;
+      if (osqp_solve(s) != 0 && s->info->status_val != OSQP_MAX_ITER_REACHED) return RESMPC_ERR_SOLVER;
+      *iterations += (int)s->info->iter;
+      st = s->info->status_val;
+      if (st == OSQP_PRIMAL_INFEASIBLE || st == OSQP_PRIMAL_INFEASIBLE_INACCURATE) return RESMPC_INFEASIBLE;
+      if (st == OSQP_MAX_ITER_REACHED) return RESMPC_ERR_ITER;
+      if (st != OSQP_SOLVED && st != OSQP_SOLVED_INACCURATE) return RESMPC_ERR_SOLVER;
       for (j = 0; j < p->nv; ++j) s_z[j] = s->solution->x[j];
-      for (j = 0; j < p->nr; ++j) s_y[j] = s->solution->y[j];
+      for (j = 0; j < p->nr; ++j) s_y[j] = s->solution->y[j];      /* multipliers of the scaled rows */
+      for (j = 0; j < p->nv; ++j) if (!df_finite(s_z[j])) return RESMPC_ERR_SOLVER;
+      for (j = 0; j < p->nr; ++j) if (!df_finite(s_y[j])) return RESMPC_ERR_SOLVER;
       df_Az(p, s_z, s_az);
-      for (j = 0; j < p->nr; ++j) {{
+      for (j = 0; j < p->nr; ++j) {{                              /* OSQP's guess, in the scaled rows */
+        double r = p->rs[j];
         if (j < p->n_eq) s_act[j] = 3;
-        else if (s_l[j] > -RESMPC_DF_INF && s_az[j] - s_l[j] < -s_y[j]) s_act[j] = 1;
-        else if (s_u[j] < RESMPC_DF_INF && s_u[j] - s_az[j] < s_y[j]) s_act[j] = 2;
+        else if (s_l[j] > -RESMPC_DF_INF && r * (s_az[j] - s_l[j]) < -s_y[j]) s_act[j] = 1;
+        else if (s_u[j] < RESMPC_DF_INF && r * (s_u[j] - s_az[j]) < s_y[j]) s_act[j] = 2;
         else s_act[j] = 0;
+        s_y[j] *= r;                                             /* multiplier of the unscaled row */
       }}
       for (round = 0; round < DF_ROUNDS; ++round) {{
         int changed = 0, r = df_polish_round(p, &changed);
@@ -627,7 +683,9 @@ def osqp_generate(sets, out_dir: Path, solvable, settings=None) -> list[str]:
         l, u = qpmod.bounds(qp, np.zeros(qp.n))
         l = np.maximum(l, -INF); u = np.minimum(u, INF)
         solver = osqp.OSQP()
-        solver.setup(sp.triu(qp.P).tocsc(), qp.q, qp.A.tocsc(), l, u, **st)
+        rs = row_scale(qp.A)
+        As = (sp.diags(rs) @ qp.A).tocsc()
+        solver.setup(sp.triu(qp.P).tocsc(), qp.q, As, np.maximum(l * rs, -INF), np.minimum(u * rs, INF), **st)
         pre = f"df_q{q}_n{h}_"
         tmp = out_dir / f"_gen_{q}_{h}"
         if first:

@@ -8,11 +8,14 @@
 #define DF_NU 1
 #define DF_DELTA 9.9999999999999995e-08
 #define DF_REFINE 10
-#define DF_ROUNDS 6
+#define DF_ROUNDS 12
 #define DF_PRIM_TOL 1.0000000000000001e-09
 #define DF_DUAL_TOL 1.0000000000000001e-09
-#define DF_EPS1 0.0001
-#define DF_EPS2 9.9999999999999995e-08
+#define DF_KKT_TOL 1.0000000000000001e-09
+#define DF_NSTAGE 6
+#define DF_STAGE_ITER 4000
+#define DF_CHECK_TERM 10
+static const double df_eps_ladder[DF_NSTAGE] = { 0.01, 0.001, 0.0001, 1.0000000000000001e-05, 9.9999999999999995e-07, 9.9999999999999995e-08 };
 #define DF_RHO0 0.10000000000000001
 
 extern const resmpc_df_problem resmpc_df_q0_n2;
@@ -283,6 +286,7 @@ static const df_entry df_table[RESMPC_DF_NQ * RESMPC_DF_N] = {
 
 /* static scratch (one solve at a time) */
 static double s_l[RESMPC_DF_MAX_NR], s_u[RESMPC_DF_MAX_NR], s_az[RESMPC_DF_MAX_NR], s_scale[RESMPC_DF_MAX_NR];
+static double s_ls[RESMPC_DF_MAX_NR], s_us[RESMPC_DF_MAX_NR];
 static unsigned char s_act[RESMPC_DF_MAX_NR];    /* 0 inactive, 1 lower, 2 upper, 3 equality */
 static double s_z[RESMPC_DF_MAX_NV], s_y[RESMPC_DF_MAX_NR];
 static double s_sol[RESMPC_DF_MAX_NK], s_rhs[RESMPC_DF_MAX_NK], s_res[RESMPC_DF_MAX_NK], s_tmp[RESMPC_DF_MAX_NK];
@@ -397,7 +401,18 @@ static int df_polish_round(const resmpc_df_problem *p, int *changed)
     for (j = 0; j < p->nk; ++j) s_sol[p->perm[j]] += s_tmp[j];
   }
   for (j = 0; j < p->nk; ++j) if (!df_finite(s_sol[j])) return -1;
+  {
+    /* the refined point must solve the unregularised KKT system K0 sol = rhs (stationarity and
+       active rows), relative to the size of the data and of the multipliers */
+    double rmax = 0.0, smax = 1.0;
+    df_residual(p);
+    for (j = 0; j < nv; ++j) { rmax = df_max(rmax, df_abs(s_res[j])); smax = df_max(smax, df_abs(s_rhs[j])); }
+    for (j = 0; j < nr; ++j) smax = df_max(smax, df_abs(s_sol[nv + j]));
+    if (!(rmax <= DF_KKT_TOL * smax)) { *changed = 0; return -2; }
+  }
   df_Az(p, s_sol, s_az);
+  for (j = 0; j < p->n_eq; ++j)          /* equalities: primal feasible like every other row */
+    if (df_abs(s_az[j] - s_l[j]) / s_scale[j] > DF_PRIM_TOL) { *changed = 0; return -2; }
   for (j = 0; j < nr; ++j) ymax = df_max(ymax, df_abs(s_sol[nv + j]));
   ytol = DF_DUAL_TOL * (1.0 + ymax);
   *changed = 0;
@@ -453,42 +468,40 @@ int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
     double a = s_l[j] > -RESMPC_DF_INF ? df_abs(s_l[j]) : 0.0, b = s_u[j] < RESMPC_DF_INF ? df_abs(s_u[j]) : 0.0;
     s_scale[j] = 1.0 + df_max(a, b);
   }
-  /* deterministic cold start: initial rho, x = y = 0 (warm_starting off) */
+  /* deterministic cold start: initial rho, x = y = 0; then the eps ladder (see POLISH in df_osqp.py):
+     ADMM to eps_k (warm start from the previous stage for k > 0), polish, next stage if not verified */
   if (s->settings->rho != DF_RHO0 && osqp_update_rho(s, DF_RHO0) != 0) return RESMPC_ERR_SOLVER;
-  if (osqp_update_data_vec(s, 0, s_l, s_u) != 0) return RESMPC_ERR_SOLVER;
-  if (osqp_solve(s) != 0 && s->info->status_val != OSQP_MAX_ITER_REACHED) return RESMPC_ERR_SOLVER;
-  *iterations = (int)s->info->iter;
-  st = s->info->status_val;
-  if (st == OSQP_PRIMAL_INFEASIBLE || st == OSQP_PRIMAL_INFEASIBLE_INACCURATE) return RESMPC_INFEASIBLE;
-  if (st == OSQP_MAX_ITER_REACHED) return RESMPC_ERR_ITER;
-  if (st != OSQP_SOLVED && st != OSQP_SOLVED_INACCURATE) return RESMPC_ERR_SOLVER;
-  /* polish (OSQP's active-set guess from the ADMM pair, verified KKT solve); if it fails, continue
-     ADMM from the current iterate at the tighter eps DF_EPS2 and polish once more */
+  for (j = 0; j < p->nr; ++j) {
+    s_ls[j] = s_l[j] > -RESMPC_DF_INF ? s_l[j] * p->rs[j] : -RESMPC_DF_INF;
+    s_us[j] = s_u[j] < RESMPC_DF_INF ? s_u[j] * p->rs[j] : RESMPC_DF_INF;
+  }
+  if (osqp_update_data_vec(s, 0, s_ls, s_us) != 0) return RESMPC_ERR_SOLVER;
   {
     int stage;
     OSQPSettings st2;
-    for (stage = 0; stage < 2; ++stage) {
-      if (stage == 1) {
-        st2 = *s->settings;
-        st2.eps_abs = DF_EPS2; st2.eps_rel = DF_EPS2; st2.warm_starting = 1;
-        if (osqp_update_settings(s, &st2) != 0) return RESMPC_ERR_SOLVER;
-        (void)osqp_solve(s);
-        *iterations += (int)s->info->iter;
-        st2.eps_abs = DF_EPS1; st2.eps_rel = DF_EPS1; st2.warm_starting = 0;
-        (void)osqp_update_settings(s, &st2);
-        st = s->info->status_val;
-        if (st == OSQP_MAX_ITER_REACHED) return RESMPC_ERR_ITER;
-        if (st == OSQP_PRIMAL_INFEASIBLE || st == OSQP_PRIMAL_INFEASIBLE_INACCURATE) return RESMPC_INFEASIBLE;
-        if (st != OSQP_SOLVED && st != OSQP_SOLVED_INACCURATE) return RESMPC_ERR_SOLVER;
-      }
+    for (stage = 0; stage < DF_NSTAGE; ++stage) {
+      st2 = *s->settings;
+      st2.eps_abs = df_eps_ladder[stage]; st2.eps_rel = df_eps_ladder[stage];
+      st2.warm_starting = stage > 0; st2.max_iter = DF_STAGE_ITER; st2.check_termination = DF_CHECK_TERM;
+      if (osqp_update_settings(s, &st2) != 0) return RESMPC_ERR_SOLVER;
+      if (osqp_solve(s) != 0 && s->info->status_val != OSQP_MAX_ITER_REACHED) return RESMPC_ERR_SOLVER;
+      *iterations += (int)s->info->iter;
+      st = s->info->status_val;
+      if (st == OSQP_PRIMAL_INFEASIBLE || st == OSQP_PRIMAL_INFEASIBLE_INACCURATE) return RESMPC_INFEASIBLE;
+      if (st == OSQP_MAX_ITER_REACHED) return RESMPC_ERR_ITER;
+      if (st != OSQP_SOLVED && st != OSQP_SOLVED_INACCURATE) return RESMPC_ERR_SOLVER;
       for (j = 0; j < p->nv; ++j) s_z[j] = s->solution->x[j];
-      for (j = 0; j < p->nr; ++j) s_y[j] = s->solution->y[j];
+      for (j = 0; j < p->nr; ++j) s_y[j] = s->solution->y[j];      /* multipliers of the scaled rows */
+      for (j = 0; j < p->nv; ++j) if (!df_finite(s_z[j])) return RESMPC_ERR_SOLVER;
+      for (j = 0; j < p->nr; ++j) if (!df_finite(s_y[j])) return RESMPC_ERR_SOLVER;
       df_Az(p, s_z, s_az);
-      for (j = 0; j < p->nr; ++j) {
+      for (j = 0; j < p->nr; ++j) {                              /* OSQP's guess, in the scaled rows */
+        double r = p->rs[j];
         if (j < p->n_eq) s_act[j] = 3;
-        else if (s_l[j] > -RESMPC_DF_INF && s_az[j] - s_l[j] < -s_y[j]) s_act[j] = 1;
-        else if (s_u[j] < RESMPC_DF_INF && s_u[j] - s_az[j] < s_y[j]) s_act[j] = 2;
+        else if (s_l[j] > -RESMPC_DF_INF && r * (s_az[j] - s_l[j]) < -s_y[j]) s_act[j] = 1;
+        else if (s_u[j] < RESMPC_DF_INF && r * (s_u[j] - s_az[j]) < s_y[j]) s_act[j] = 2;
         else s_act[j] = 0;
+        s_y[j] *= r;                                             /* multiplier of the unscaled row */
       }
       for (round = 0; round < DF_ROUNDS; ++round) {
         int changed = 0, r = df_polish_round(p, &changed);

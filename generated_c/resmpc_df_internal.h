@@ -18,6 +18,7 @@ typedef struct {
   const int *P_p, *P_i; const double *P_x;   /* upper triangle of P (CSC) */
   const double *qv;
   const int *A_p, *A_i; const double *A_x;   /* A (CSC) */
+  const double *rs;                          /* row scale: OSQP's A = diag(rs) A */
   const double *Qx0;                         /* n x n, row major */
   const double *Kc;                          /* constant KKT entries */
   const int *K_p, *K_i;                      /* permuted upper KKT pattern (CSC) */

@@ -45,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     simulate_cmd.add_parser(sub)
     from resmpc.runtime import roa
     roa.add_parser(sub)
+    from resmpc.runtime import experiment
+    experiment.add_parser(sub)
     from resmpc.codegen import cli as codegen_cli
     codegen_cli.add_parser(sub)
     return p

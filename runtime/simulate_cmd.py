@@ -13,7 +13,8 @@ Protocol (METHOD §6):
   scale 0.5), kept when the resilient controller is feasible at t = 0: some N_t
   feasible for the grid point of omega = 0 and the ||y|| level of x0. Both controllers
   use this list (the sets are needed for the MPC run too, for the same reason).
-- Resilient controller in oracle mode (omega of the coming period known).
+- Resilient controller in oracle mode (omega of the coming period known); run_simulation(mode=
+  'detector') uses the residual detector's omega_hat + margin instead (resmpc experiment).
 - --backend c: the per-step optimisation runs in the generated C library
   (runtime/cbinding.py CController, same q selection); default python (reference).
   Horizons default to those the C library has (1..N, or [1] when it was built
@@ -82,23 +83,38 @@ def feasible_at_start(controller):
 
 def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed: int, out: Path,
                    t_final: float | None = None, feedback: str = "full", horizons=None,
-                   progress=sys.stderr, backend: str = "python", lib_path=None) -> dict:
-    """Run `runs` closed loops and write summary.json + run_XXX.npz into out; return the summary."""
-    from .resilient import ResilientController
+                   progress=sys.stderr, backend: str = "python", lib_path=None, mode: str = "oracle",
+                   margin: float | None = None, on_run=None) -> dict:
+    """Run `runs` closed loops and write summary.json + run_XXX.npz into out; return the summary.
+
+    mode: "oracle" (default, omega of the coming period known) or "detector" (the resilient
+    controller picks q from the residual detector's omega_hat + margin; margin defaults to
+    the config's [detector] margin). on_run(i, x0, trace, controller, step_seconds), if given,
+    is called after every run (controller: the resilient controller or the baseline adapter,
+    step_seconds: that run's wall time per controller step).
+    """
+    from .resilient import MODES, ResilientController
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     if controller not in ("resilient", "mpc"):
         raise ValueError(f"controller must be 'resilient' or 'mpc', got {controller!r}")
     if scenario not in ("nominal", "stress"):
         raise ValueError(f"scenario must be 'nominal' or 'stress', got {scenario!r}")
     if backend not in ("python", "c"):
         raise ValueError(f"backend must be 'python' or 'c', got {backend!r}")
+    model = discretize(cfg)
+    det_kw = {}
+    if mode == "detector":
+        from .detector import detector_params
+        det_kw = {"mode": "detector", "detector": detector_params(cfg, model),
+                  "margin": float(cfg.detector.margin if margin is None else margin)}
     cctl = None
     if backend == "c" and controller == "resilient":
         from .cbinding import CController
-        cctl = CController(sets, horizons=horizons, lib_path=lib_path)
+        cctl = CController(sets, horizons=horizons, lib_path=lib_path, **det_kw)
         horizons = cctl.horizons
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    model = discretize(cfg)
     T = float(cfg.simulation.t_final if t_final is None else t_final)
     K = n_periods_for(T, cfg.model.tau)
     ss_ic, ss_plant, *ss_runs = np.random.SeedSequence(int(seed)).spawn(2 + int(runs))
@@ -106,6 +122,8 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_ic), feasible=feasible_at_start(res),
                              scale=IC_SCALE)
     plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
+    if det_kw and cctl is None:
+        res = ResilientController(sets, feedback=feedback, horizons=horizons, **det_kw)
     ctl = _Timed((cctl or res) if controller == "resilient" else BaselineController(cfg, model))
     traces = []
     hist = np.zeros(int(sets.N) + 1, dtype=int)
@@ -115,7 +133,8 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     for i, (x0, ss) in enumerate(zip(x0s, ss_runs)):
         rng = np.random.default_rng(ss)
         attack = _attack(cfg, scenario, K, rng)
-        tr = simulate(cfg, model, plant, ctl, attack, x0, rng, oracle=True)
+        n_before = len(ctl.times)
+        tr = simulate(cfg, model, plant, ctl, attack, x0, rng, oracle=(mode == "oracle"))
         save_trace_npz(tr, out / f"run_{i:03d}.npz")
         traces.append((x0, tr))
         if controller == "resilient":
@@ -124,6 +143,8 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
             omega_above += sum(1 for inf in (cctl or res).infos if inf.get("omega_flag") == "omega_above_certified")
         for st in tr.status:
             status_counts[str(st)] = status_counts.get(str(st), 0) + 1
+        if on_run is not None:
+            on_run(i, x0, tr, ctl.inner, list(ctl.times[n_before:]))
         if progress is not None:
             progress.write(f"  run {i + 1}/{runs}: cost {tr.cost:.6g}, violations {tr.violations}, "
                            f"non-ok steps {tr.infeasible_steps}, fallback {tr.fallback_steps}\n")
@@ -132,7 +153,9 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     times = np.array(ctl.times)
     summary.update({
         "controller": controller, "scenario": scenario, "seed": int(seed), "t_final": T,
-        "n_periods": K, "config": cfg.name, "oracle_omega": True,
+        "n_periods": K, "config": cfg.name, "oracle_omega": mode == "oracle",
+        "mode": mode if controller == "resilient" else None,
+        "margin": det_kw.get("margin") if controller == "resilient" else None,
         "feedback": feedback if controller == "resilient" else None,
         "backend": backend if controller == "resilient" else None,
         "horizons": res.solver.horizons if controller == "resilient" else None,

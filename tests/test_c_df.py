@@ -5,12 +5,11 @@ seeded subset of grid points, runs OSQP's generator into the same tmp build dir,
 gcc (our files with the strict flags, OSQP's with -w) into a shared library and calls
 resmpc_df_solve through a test-only ctypes binding.
 
-Subset (time budget, ~4 min for the suite part): q0 (smallest), q10 (middle) for every N_t = 2..5,
-q16 N_t = 2 (the largest solvable DF problem of the ACC grid: 1073 variables, 2600 rows) and
-q18 (the largest q; every N_t >= 2 is certified infeasible for all x0 in X -> no workspace).
-Samples: SAMPLES_SMALL seeded x0 for q0, SAMPLES_LARGE for the others (fewer to fit the budget),
-drawn uniformly in X and shrunk towards the origin (radius factor r^2), so both feasible and
-infeasible x0 occur. Tolerances are the agreement target, not loosened:
+Subset (time budget of `make test`, ~1 min): q0 (smallest) for every N_t = 2..5 with SAMPLES_SMALL x0, the
+slowest pairs (q10 N_t = 4/5, q13 N_t = 3, q16 N_t = 2) with SAMPLES_LARGE, and q18 (every N_t >= 2
+certified infeasible for all x0 in X). Every generated pair with 200 x0: `make agreement`
+(bench/agreement.py). x0 drawn uniformly in X and shrunk towards the origin (radius factor r^2), so both
+feasible and infeasible x0 occur. Tolerances are the agreement target, not loosened:
 |u_C - u_ref| <= 1e-6 (1 + |u_ref|), |cost_C - cost_ref| <= 1e-6 (1 + |cost_ref|), same verdict.
 """
 from __future__ import annotations
@@ -27,18 +26,19 @@ from resmpc.codegen import df_osqp
 from resmpc.runtime.reference import ReferenceSolver
 
 RTOL = 1e-6
-# Measured limitation, named (not hidden): OSQP's ADMM hits its hard cap (max_iter 4000, +4000 in the
-# eps 1e-7 continuation) on some x0 of the longer horizons -> RESMPC_ERR_ITER / RESMPC_ERR_SOLVER
-# (a failure status, never a wrong answer). Measured: up to 7 of 60 x0 at (q10, N_t=5), 1 of 200 at
-# (q0, N_t=4/5), 0 for N_t <= 3. Allowed here: at most MAX_FAIL_FRAC of the x0 per (q, N_t).
-MAX_FAIL_FRAC = 0.15
-# A wrong verdict (C OK where Clarabel says infeasible, or the reverse) was measured once in 1160 x0
-# (q10, N_t=4 or 5; C's polished point is feasible to 1e-9 relative there, i.e. x0 on the boundary of
-# the feasible region, where Clarabel's 1e-10 infeasibility tolerance decides). Allowed: 1 per (q, N_t).
-MAX_WRONG_VERDICT = 1
+# No solver failure (ERR_ITER / ERR_SOLVER) is allowed where the reference finds a solution. Measured open
+# limitation, named: on ~1% of the x0 the reference calls INFEASIBLE, ADMM neither reaches eps 1e-2 nor
+# certifies infeasibility within the 4000-iteration stage cap -> RESMPC_ERR_ITER (a failure status, which
+# resmpc_step treats like "not feasible": the same decision as the reference). Allowed there only. A verdict different from the reference is allowed
+# only for x0 provably on the boundary of the feasible region: the LP minimal bound violation of the
+# problem at x0 (relative, as in the reference's acceptance test) within BOUNDARY_MARGIN of 0.
+BOUNDARY_MARGIN = 1e-7
 SAMPLES_SMALL = 200
-SAMPLES_LARGE = 60
-PAIRS = [(0, h) for h in (2, 3, 4, 5)] + [(10, h) for h in (2, 3, 4, 5)] + [(16, 2)] + \
+SAMPLES_LARGE = 40
+# q0 (smallest, every N_t), the slowest pairs of the bench (q10 N_t = 4/5, q13 N_t = 3, q16 N_t = 2: the
+# largest solvable DF problem, 1073 variables, 2600 rows) and q18 (every N_t >= 2 certified infeasible
+# for all x0 in X -> no workspace). `make agreement` runs every generated pair with 200 x0.
+PAIRS = [(0, h) for h in (2, 3, 4, 5)] + [(10, 4), (10, 5), (13, 3), (16, 2)] + \
         [(18, h) for h in (2, 3, 4, 5)]
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
 OK, INFEASIBLE, ERR_ITER, ERR_SOLVER, ERR_BAD_HORIZON, ERR_BAD_Q, ERR_NONFINITE, ERR_NULL = 0, 1, 7, 8, 6, 5, 3, 9
@@ -139,6 +139,7 @@ def test_agreement_with_reference(acc, df_lib, ref, q, n_t):
     worst_u = worst_c = 0.0
     n_ok = 0
     fails, wrong = [], []
+    r_qp = ref.problem(q, n_t)
     for x0 in _samples(acc, q, n_t, k):
         st, u, c, it = df_lib["solve"](q, n_t, x0)
         r = ref.solve_one(q, n_t, x0)
@@ -149,7 +150,7 @@ def test_agreement_with_reference(acc, df_lib, ref, q, n_t):
             assert u.tolist() == [0.0] and c == 0.0
             continue
         if (st == OK) != (r.status == "ok"):
-            wrong.append((x0.tolist(), st, r.status, it))
+            wrong.append((x0.tolist(), st, r.status, it, df_osqp.min_violation(r_qp, x0)))
             continue
         if st == OK:
             n_ok += 1
@@ -158,6 +159,6 @@ def test_agreement_with_reference(acc, df_lib, ref, q, n_t):
     print(f"(q={q}, N_t={n_t}) {k} x0: {n_ok} feasible agree, worst rel err u {worst_u:.2e} cost {worst_c:.2e}, "
           f"solver failures {len(fails)} {[(f[1], f[2], f[3]) for f in fails]}, wrong verdicts {wrong}")
     assert worst_u <= RTOL and worst_c <= RTOL
-    assert len(fails) <= MAX_FAIL_FRAC * k, fails
-    assert len(wrong) <= MAX_WRONG_VERDICT, wrong
+    assert all(f[2] == "infeasible" for f in fails), fails
+    assert all(abs(w[4]) <= BOUNDARY_MARGIN for w in wrong), wrong
     assert 0 < n_ok < k

@@ -5,20 +5,9 @@
 #include <stdio.h>
 #include "resmpc.h"
 #include "resmpc_data.h"
+#include "check.h"
 
-static int failures = 0;
-static int checks = 0;
 
-#define CHECK(cond, ...)                                                     \
-    do {                                                                     \
-        ++checks;                                                            \
-        if (!(cond)) {                                                       \
-            ++failures;                                                      \
-            printf("FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond);           \
-            printf(__VA_ARGS__);                                             \
-            printf("\n");                                                    \
-        }                                                                    \
-    } while (0)
 
 static double sat(double v, int a)
 {

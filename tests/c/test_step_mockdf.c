@@ -5,21 +5,10 @@
 #include <stdio.h>
 #include "resmpc.h"
 #include "resmpc_data.h"
+#include "check.h"
 #include "mock_df.h"
 
-static int failures = 0;
-static int checks = 0;
 
-#define CHECK(cond, ...)                                                     \
-    do {                                                                     \
-        ++checks;                                                            \
-        if (!(cond)) {                                                       \
-            ++failures;                                                      \
-            printf("FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond);           \
-            printf(__VA_ARGS__);                                             \
-            printf("\n");                                                    \
-        }                                                                    \
-    } while (0)
 
 static int find_state(int q, int want_feasible, double *x)
 {

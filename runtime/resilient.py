@@ -64,6 +64,7 @@ class ResilientController:
     sets: resmpc.offline.artifact.OfflineSets. mode: "oracle" (omega_next from the
     simulator). feedback: "full" (disturbance feedback) or "fixed" (NOT IN THE PAPER:
     M from K_q). horizons: the N_t set (default 1..N). exact_clip: N_t = 1 by the clip.
+    bound: "paper" or "centred" (NOT IN THE PAPER, offline/qp.py) for N_t > 1.
     solver: hook for another per-step solver with ReferenceSolver's solve(q, x0) /
     feasible(q, x0) interface (runtime/cbinding.py CSolver: the generated C); default
     ReferenceSolver(sets, feedback, horizons, exact_clip).
@@ -71,7 +72,7 @@ class ResilientController:
 
     def __init__(self, sets, *, mode: str = "oracle", feedback: str = "full", horizons=None,
                  exact_clip: bool = True, detector: DetectorParams | None = None, margin: float = 0.0,
-                 solver=None):
+                 solver=None, bound: str = "paper"):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if mode == "detector" and detector is None:
@@ -84,7 +85,7 @@ class ResilientController:
         self.sets = sets
         self.mode = mode
         self.solver = solver if solver is not None else \
-            ReferenceSolver(sets, feedback=feedback, horizons=horizons, exact_clip=exact_clip)
+            ReferenceSolver(sets, feedback=feedback, horizons=horizons, exact_clip=exact_clip, bound=bound)
         self.infos: list[dict] = []
         self.last_info: dict = {}
 

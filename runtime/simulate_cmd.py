@@ -84,7 +84,7 @@ def feasible_at_start(controller):
 def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed: int, out: Path,
                    t_final: float | None = None, feedback: str = "full", horizons=None,
                    progress=sys.stderr, backend: str = "python", lib_path=None, mode: str = "oracle",
-                   margin: float | None = None, on_run=None) -> dict:
+                   margin: float | None = None, on_run=None, bound: str = "paper") -> dict:
     """Run `runs` closed loops and write summary.json + run_XXX.npz into out; return the summary.
 
     mode: "oracle" (default, omega of the coming period known) or "detector" (the resilient
@@ -102,6 +102,8 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
         raise ValueError(f"scenario must be 'nominal' or 'stress', got {scenario!r}")
     if backend not in ("python", "c"):
         raise ValueError(f"backend must be 'python' or 'c', got {backend!r}")
+    if backend == "c" and bound != "paper":
+        raise ValueError("the generated C library implements bound='paper' only; use --backend python")
     model = discretize(cfg)
     det_kw = {}
     if mode == "detector":
@@ -118,12 +120,12 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     T = float(cfg.simulation.t_final if t_final is None else t_final)
     K = n_periods_for(T, cfg.model.tau)
     ss_ic, ss_plant, *ss_runs = np.random.SeedSequence(int(seed)).spawn(2 + int(runs))
-    res = ResilientController(sets, feedback=feedback, horizons=horizons)
+    res = ResilientController(sets, feedback=feedback, horizons=horizons, bound=bound)
     x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_ic), feasible=feasible_at_start(res),
                              scale=IC_SCALE)
     plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
     if det_kw and cctl is None:
-        res = ResilientController(sets, feedback=feedback, horizons=horizons, **det_kw)
+        res = ResilientController(sets, feedback=feedback, horizons=horizons, bound=bound, **det_kw)
     ctl = _Timed((cctl or res) if controller == "resilient" else BaselineController(cfg, model))
     traces = []
     hist = np.zeros(int(sets.N) + 1, dtype=int)
@@ -157,6 +159,7 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
         "mode": mode if controller == "resilient" else None,
         "margin": det_kw.get("margin") if controller == "resilient" else None,
         "feedback": feedback if controller == "resilient" else None,
+        "bound": bound if controller == "resilient" else None,
         "backend": backend if controller == "resilient" else None,
         "horizons": res.solver.horizons if controller == "resilient" else None,
         # n_t_histogram[k] = steps that applied N_t = k (index 0: fallback / not applicable)
@@ -181,7 +184,7 @@ def cmd_simulate(args) -> int:
     s = run_simulation(cfg, sets, controller=args.controller, scenario=args.scenario, runs=args.runs,
                        seed=args.seed, out=out, t_final=args.t_final, feedback=args.feedback,
                        progress=None if args.quiet else sys.stderr, backend=args.backend,
-                       lib_path=args.lib, horizons=_horizons(args.horizons))
+                       lib_path=args.lib, horizons=_horizons(args.horizons), bound=args.bound)
     print(f"{args.controller} / {args.scenario}: mean cost {s['mean_cost']:.6g} over {args.runs} runs, "
           f"violations {s['violations']}, non-ok steps {s['infeasible_steps']}, "
           f"fallback steps {s['fallback_steps']}"
@@ -213,6 +216,9 @@ def add_parser(sub) -> None:
     p.add_argument("--t-final", type=float, default=None, dest="t_final")
     p.add_argument("--feedback", choices=("full", "fixed"), default="full",
                    help="disturbance feedback: full (paper) or fixed from K_q (NOT IN THE PAPER)")
+    p.add_argument("--bound", choices=("paper", "centred"), default="paper",
+                   help="N_t > 1 net-additive bound: paper (over X x U) or centred input over the "
+                        "terminal set's bounding box (NOT IN THE PAPER; python backend)")
     p.add_argument("--backend", choices=("python", "c"), default="python",
                    help="per-step solve: python reference (default) or the generated C library")
     p.add_argument("--lib", default=None, help="C library for --backend c (default build/c/libresmpc.so)")

@@ -75,3 +75,16 @@ def test_centred_bound_is_tighter_than_paper(acc):
         assert np.all(wc <= p.wbar + 1e-12), (p.q, wc, p.wbar)
     qp = df_qp(acc, acc.points[0], 3, bound="centred")
     assert qp.kind == "df_centred"
+
+
+def test_centred_closed_loop_cli(tmp_path, acc_sets_path):
+    """`resmpc simulate --bound centred`: stress scenario, oracle omega, zero violations."""
+    import json
+
+    from resmpc.runtime.cli import main
+    rc = main(["simulate", "--config", "configs/acc.toml", "--controller", "resilient", "--scenario", "stress",
+               "--runs", "2", "--seed", "1", "--t-final", "4", "--sets", str(acc_sets_path),
+               "--bound", "centred", "--out", str(tmp_path), "--quiet"])
+    assert rc == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["bound"] == "centred" and s["violations"] == 0

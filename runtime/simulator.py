@@ -167,9 +167,15 @@ def simulate(cfg, model, plant: TruthPlant, controller: Controller, attack: Atta
 
 
 def save_trace_npz(trace: Trace, path: str | Path) -> None:
-    """Write every Trace field to a compressed .npz (no pickling; strings as unicode arrays)."""
-    np.savez_compressed(Path(path), **{f.name: np.asarray(getattr(trace, f.name))
-                                       for f in fields(Trace)})
+    """Write every Trace field to a compressed .npz (no pickling; strings as unicode arrays).
+
+    Also the per-step names of the `resmpc simulate` contract: `u_applied` (mean applied
+    input over each control period, = u_applied_mean) and `N_t` (= n_t).
+    """
+    data = {f.name: np.asarray(getattr(trace, f.name)) for f in fields(Trace)}
+    data["u_applied"] = data["u_applied_mean"]
+    data["N_t"] = data["n_t"]
+    np.savez_compressed(Path(path), **data)
 
 
 def load_trace_npz(path: str | Path) -> Trace:

@@ -170,3 +170,23 @@ def test_baseline_controller_in_loop(setup):
     assert np.all(np.isnan(tr.omega_hat))
     tr2 = simulate(cfg, model, plant, ctrl, att, x0, np.random.default_rng(6))
     np.testing.assert_array_equal(tr.u_commanded, tr2.u_commanded)
+
+
+def test_trace_npz_has_the_simulate_contract_names(tmp_path):
+    """t, x, y, u_commanded, u_applied, omega, q, N_t are in every per-run trace file."""
+    from resmpc.runtime.simulator import Trace, save_trace_npz
+    import dataclasses
+    K, S, n, m = 2, 3, 2, 1
+    z = lambda *sh: np.zeros(sh)  # noqa: E731
+    tr = Trace(t=z(K + 1), x=z(K + 1, n), y=z(K, n), u_commanded=z(K, m), u_applied_mean=np.ones((K, m)),
+               x_sub=z(K * S + 1, n), y_sub=z(K * S, n), u_applied_sub=z(K * S, m),
+               blocked=np.zeros(K * S, bool), omega=z(K), omega_hat=z(K), q=np.zeros(K, int),
+               n_t=np.array([1, 2]), status=np.array(["ok", "ok"]), cost=0.0, cost_per_step=z(K),
+               violations=0, infeasible_steps=0, fallback_steps=0)
+    assert {f.name for f in dataclasses.fields(Trace)} >= {"t", "x", "y", "u_commanded", "omega", "q"}
+    save_trace_npz(tr, tmp_path / "r.npz")
+    with np.load(tmp_path / "r.npz") as d:
+        for key in ("t", "x", "y", "u_commanded", "u_applied", "omega", "q", "N_t"):
+            assert key in d.files, key
+        np.testing.assert_array_equal(d["N_t"], [1, 2])
+        np.testing.assert_array_equal(d["u_applied"], np.ones((K, m)))

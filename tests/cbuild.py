@@ -27,9 +27,10 @@ class CBuild:
 
 
 def need_toolchain() -> None:
-    for tool in ("cmake", "ctest", "cc", "nm"):
+    """The C tests need these tools; a machine without them fails loudly (never a silent skip)."""
+    for tool in ("cmake", "ctest", "cc", "gcc", "nm", "size"):
         if shutil.which(tool) is None:
-            pytest.skip(f"{tool} not available")
+            pytest.fail(f"{tool} not available: install it (cmake, gcc, binutils) to run the C tests")
 
 
 def run(cmd, cwd=None, timeout=300) -> subprocess.CompletedProcess:

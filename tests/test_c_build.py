@@ -7,7 +7,6 @@ solver being present.
 from __future__ import annotations
 
 import json
-import os
 import random
 import struct
 import subprocess
@@ -189,8 +188,7 @@ int main(void)
 def test_flash_and_ram(cacc):
     """Sizes (reported, and bounded): all tables const (no .data/.bss)."""
     r = subprocess.run(["size", "-A", str(cacc.a)], capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip("size not available")
+    assert r.returncode == 0, f"size failed: {r.stderr}"
     sec = {}
     for line in r.stdout.splitlines():
         parts = line.split()

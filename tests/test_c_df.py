@@ -15,7 +15,6 @@ feasible and infeasible x0 occur. Tolerances are the agreement target, not loose
 from __future__ import annotations
 
 import ctypes
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -42,9 +41,6 @@ PAIRS = [(0, h) for h in (2, 3, 4, 5)] + [(10, 4), (10, 5), (13, 3), (16, 2)] + 
         [(18, h) for h in (2, 3, 4, 5)]
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
 OK, INFEASIBLE, ERR_ITER, ERR_SOLVER, ERR_BAD_HORIZON, ERR_BAD_Q, ERR_NONFINITE, ERR_NULL = 0, 1, 7, 8, 6, 5, 3, 9
-
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not available")
-
 
 def build_df_library(sets, out: Path, pairs) -> tuple[Path, dict]:
     gen, osq, obj = out / "gen", out / "osqp", out / "obj"

@@ -45,6 +45,8 @@ import scipy.sparse as sp
 
 from resmpc.offline import qp as qpmod
 
+from .tables import c_double, table_body
+
 def row_scale(A) -> np.ndarray:
     """Per-row factor 1 / max|A_r| (1 for empty rows): OSQP solves with diag(s) A, diag(s) l, diag(s) u."""
     rn = np.asarray(abs(sp.csr_matrix(A)).max(axis=1).todense()).ravel()
@@ -68,15 +70,13 @@ INF = 1e30                   # OSQP_INFTY: |bound| >= INF means no bound
 
 
 def _g(x: float) -> str:
+    """A double as a C literal (codegen/tables.c_double), with OSQP's infinite bounds as a macro."""
     x = float(x)
     if x >= INF:
         return "RESMPC_DF_INF"
     if x <= -INF:
         return "(-RESMPC_DF_INF)"
-    s = "%.17g" % x
-    if "e" not in s and "." not in s and "n" not in s:
-        s += ".0"
-    return s
+    return c_double(x)
 
 
 def _arr(ctype: str, name: str, vals, fmt=None, per_line=8) -> str:
@@ -84,10 +84,8 @@ def _arr(ctype: str, name: str, vals, fmt=None, per_line=8) -> str:
     if not vals:
         vals = [0]
     f = fmt or (_g if "double" in ctype else (lambda v: str(int(v))))
-    lines = []
-    for i in range(0, len(vals), per_line):
-        lines.append("  " + ", ".join(f(v) for v in vals[i:i + per_line]))
-    return f"static const {ctype} {name}[{len(vals)}] = {{\n" + ",\n".join(lines) + "\n};\n"
+    return f"static const {ctype} {name}[{len(vals)}] = {{\n" + table_body([f(v) for v in vals], per_line, "  ") \
+        + "\n};\n"
 
 
 def never_feasible(qp, x_min, x_max) -> tuple[bool, float]:
@@ -237,7 +235,7 @@ def _problem_c(item) -> tuple[str, dict]:
     qp = item["qp"]
     q, h = item["q"], item["n_t"]
     nm = f"df_q{q}_n{h}"
-    nv, nr, n = qp.n_var, qp.n_row, qp.n
+    nv, nr = qp.n_var, qp.n_row
     nk, rows, cols, kind, src, consts, A = _kkt_pattern(qp)
     perm, (order, Kp, Ki, Lnz, etree) = _ordering(nk, rows, cols)
     Lp = np.concatenate([[0], np.cumsum(Lnz)])

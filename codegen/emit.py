@@ -121,8 +121,8 @@ def generate(sets, source_sha256: str | None = None) -> tuple[dict[str, str], di
     out.append(double_array("const double resmpc_x_max[RESMPC_NX]", sets.x_max))
     out.append(double_array("const double resmpc_u_min[RESMPC_NU]", sets.u_min))
     out.append(double_array("const double resmpc_u_max[RESMPC_NU]", sets.u_max))
-    out.append(f"const int resmpc_dimensions[6] = {{RESMPC_NX, RESMPC_NU, RESMPC_NQ, RESMPC_N, "
-               f"RESMPC_N_OMEGA, RESMPC_N_Y}};\n")
+    out.append("const int resmpc_dimensions[6] = {RESMPC_NX, RESMPC_NU, RESMPC_NQ, RESMPC_N, "
+               "RESMPC_N_OMEGA, RESMPC_N_Y};\n")
     out.append(f'const char resmpc_sets_fingerprint[65] = "{sets_fingerprint(sets)}";\n')
     out.append(uchar_array("const unsigned char resmpc_certified[RESMPC_NQ]",
                            [1 if p.certified else 0 for p in sets.points]))

@@ -37,7 +37,8 @@ def c_int(x) -> str:
     return str(int(x))
 
 
-def _body(items: list[str], per_line: int, indent: str = "    ") -> str:
+def table_body(items: list[str], per_line: int, indent: str = "    ") -> str:
+    """Comma-separated C initializer lines, per_line items each."""
     if not items:
         return ""
     lines = [indent + ", ".join(items[i:i + per_line]) for i in range(0, len(items), per_line)]
@@ -50,19 +51,19 @@ def double_array(decl: str, values, per_line: int = 4) -> str:
     decl is the full declarator, e.g. ``static const double resmpc_q0_rows[552]``.
     """
     a = np.asarray(values, dtype=float).reshape(-1)
-    return f"{decl} = {{\n{_body([c_double(v) for v in a], max(1, per_line))}\n}};\n"
+    return f"{decl} = {{\n{table_body([c_double(v) for v in a], max(1, per_line))}\n}};\n"
 
 
 def int_array(decl: str, values, per_line: int = 16) -> str:
     a = np.asarray(values).reshape(-1)
-    return f"{decl} = {{\n{_body([c_int(v) for v in a], per_line)}\n}};\n"
+    return f"{decl} = {{\n{table_body([c_int(v) for v in a], per_line)}\n}};\n"
 
 
 def uchar_array(decl: str, values, per_line: int = 32) -> str:
     a = np.asarray(values).reshape(-1)
     if np.any((a < 0) | (a > 255)):
         raise TableError("unsigned char table entries must be in 0..255")
-    return f"{decl} = {{\n{_body([c_int(v) for v in a], per_line)}\n}};\n"
+    return f"{decl} = {{\n{table_body([c_int(v) for v in a], per_line)}\n}};\n"
 
 
 def nested_double(values, inner: int) -> str:

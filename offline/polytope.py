@@ -102,13 +102,15 @@ def _vertices_qhull(H: np.ndarray, h: np.ndarray) -> np.ndarray:
     return _dedupe_points(hs.intersections)
 
 
-def vertices_and_facets(H: np.ndarray, h: np.ndarray, tol: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+def vertices_and_facets(H: np.ndarray, h: np.ndarray, tol: float = 1e-7,
+                        cheb: tuple[np.ndarray | None, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Verified vertices and the indices of facet-defining rows, in one Qhull pass.
 
+    `cheb`: the caller's `chebyshev(H, h)` result, so the LP is not solved twice.
     Falls back to `vertices` + `facet_rows` (cdd) when Qhull's answer does not verify.
     """
     vtol = tol * max(1.0, float(np.max(np.abs(h))))
-    centre, r = chebyshev(H, h)
+    centre, r = chebyshev(H, h) if cheb is None else cheb
     if centre is None or r <= 0:
         return np.zeros((0, H.shape[1])), np.zeros(0, dtype=int)
     try:

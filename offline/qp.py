@@ -60,6 +60,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .model import box_abs_max
+
 __all__ = ["StandardQP", "VertexClip", "ClipResult", "vertex_qp", "df_qp", "build_problems",
            "vertex_clip", "clip_solve", "bounds", "objective", "extract", "FEEDBACK_MODES", "BOUND_MODES",
            "centred_model"]
@@ -370,13 +372,6 @@ def _pair_rows(F: np.ndarray, b: np.ndarray) -> list[tuple[np.ndarray, list[tupl
     return groups
 
 
-def _box_abs_max(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Componentwise max over z in [lo, hi] of |M z| (exact)."""
-    up = np.maximum(M * lo, M * hi).sum(axis=1)
-    down = np.minimum(M * lo, M * hi).sum(axis=1)
-    return np.maximum(up, -down)
-
-
 def centred_model(sets, point) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """NOT IN THE PAPER (METHOD §4 option): (B_c, R_lo, R_hi, wbar_c) of the centred-input bound.
 
@@ -404,7 +399,7 @@ def centred_model(sets, point) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     worst = np.zeros(n)
     for a in point.dA:
         for b in point.dB:
-            worst = np.maximum(worst, _box_abs_max(np.hstack([a, b + B - Bc]), zlo, zhi))
+            worst = np.maximum(worst, box_abs_max(np.hstack([a, b + B - Bc]), zlo, zhi))
     return Bc, lo, hi, worst + np.asarray(point.delta, float)
 
 

@@ -75,7 +75,7 @@ def mrpi(A_cls: np.ndarray, delta: np.ndarray, H0: np.ndarray, h0: np.ndarray, s
             reason = "empty set"
             V = np.zeros((0, n))
             break
-        V, idx = pt.vertices_and_facets(H_new, h_new)
+        V, idx = pt.vertices_and_facets(H_new, h_new, cheb=(centre, r))
         if len(V) == 0:
             reason = "empty set"
             break

@@ -18,23 +18,12 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-import scipy.linalg as sla
+
+from resmpc.offline.gains import lqr
 
 __all__ = ["BaselineMPC"]
 
 _INFEASIBLE = {"Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infeasibility"}
-
-
-def _riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Stabilising solution P of the discrete algebraic Riccati equation (nominal LQR, §6)."""
-    P = sla.solve_discrete_are(A, B, Q, R)
-    return 0.5 * (P + P.T)
-
-
-def _lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Infinite-horizon LQR gain K with u = K x, K = -(R + B'PB)^-1 B'PA (baseline's terminal law)."""
-    P = _riccati(A, B, Q, R)
-    return -np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
 
 
 class BaselineMPC:
@@ -47,8 +36,7 @@ class BaselineMPC:
         Q, R, N = np.asarray(cfg.cost.Q, float), np.asarray(cfg.cost.R, float), int(cfg.cost.N)
         c = cfg.constraints
         self.A, self.B, self.Q, self.R, self.N, self.n, self.m = A, B, Q, R, N, n, m
-        self.P = _riccati(A, B, Q, R)
-        self.K = _lqr_gain(A, B, Q, R)
+        self.K, self.P = lqr(A, B, Q, R)      # nominal LQR: terminal cost P, terminal law u = K x
         self.u_min, self.u_max = np.asarray(c.u_min, float), np.asarray(c.u_max, float)
         self.x_min, self.x_max = np.asarray(c.x_min, float), np.asarray(c.x_max, float)
 

@@ -125,7 +125,8 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
                              scale=IC_SCALE)
     plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
     if det_kw and cctl is None:
-        res = ResilientController(sets, feedback=feedback, horizons=horizons, bound=bound, **det_kw)
+        # reuse the IC filter's solver: its problems are already built
+        res = ResilientController(sets, solver=res.solver, **det_kw)
     ctl = _Timed((cctl or res) if controller == "resilient" else BaselineController(cfg, model))
     traces = []
     hist = np.zeros(int(sets.N) + 1, dtype=int)

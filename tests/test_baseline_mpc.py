@@ -7,7 +7,8 @@ import scipy.linalg as sla
 
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
-from resmpc.runtime.baseline_mpc import BaselineMPC, _lqr_gain, _riccati
+from resmpc.offline.gains import lqr
+from resmpc.runtime.baseline_mpc import BaselineMPC
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -22,8 +23,7 @@ def setup(request):
 def test_lqr_gain_convention(setup):
     cfg, model, mpc = setup
     A, B, Q, R = model.A, model.B, cfg.cost.Q, cfg.cost.R
-    K = _lqr_gain(A, B, Q, R)
-    P = _riccati(A, B, Q, R)
+    K, P = lqr(A, B, Q, R)
     assert np.max(np.abs(np.linalg.eigvals(A + B @ K))) < 1
     # P satisfies the Riccati equation with that K: P = Q + K'RK + (A+BK)'P(A+BK)
     Acl = A + B @ K

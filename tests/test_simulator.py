@@ -9,7 +9,8 @@ import pytest
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
 from resmpc.runtime.attack import AttackSchedule, n_periods_for, no_attack, nominal_attack
-from resmpc.runtime.baseline_mpc import BaselineMPC, _lqr_gain
+from resmpc.offline.gains import lqr
+from resmpc.runtime.baseline_mpc import BaselineMPC
 from resmpc.runtime.plant import make_plant
 from resmpc.runtime.simulator import (BaselineController, StepResult, initial_conditions,
                                       load_trace_npz, save_trace_npz, simulate, summarize_runs)
@@ -21,7 +22,7 @@ class SatLQR:
     """u = sat(K y): a simple test controller; records what it was given."""
 
     def __init__(self, cfg, model):
-        self.K = _lqr_gain(model.A, model.B, cfg.cost.Q, cfg.cost.R)
+        self.K = lqr(model.A, model.B, cfg.cost.Q, cfg.cost.R)[0]
         self.lo, self.hi = cfg.constraints.u_min, cfg.constraints.u_max
         self.calls = []
 

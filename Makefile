@@ -15,7 +15,9 @@ OFFLINE_SRC := $(wildcard offline/*.py)
 	.venv/bin/pip install -e '.[test]'
 	touch $@
 
+# system packages (cross toolchain, QEMU, clang sanitizers, valgrind) when missing, then the venv
 setup: .venv/.stamp
+	bash tools/setup_system.sh
 
 offline: setup
 	$(PY) -m resmpc.runtime.cli offline --config $(CONFIG) --out $(OUT) --jobs $(JOBS)

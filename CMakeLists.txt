@@ -46,7 +46,7 @@ else()
 endif()
 option(RESMPC_BUILD_TESTS "build the C unit tests (ctest)" ON)
 
-set(RESMPC_GEN_FILES resmpc.h resmpc_data.h resmpc_data.c resmpc_clip.c resmpc_step.c)
+set(RESMPC_GEN_FILES resmpc.h resmpc_data.h resmpc_data.c resmpc_clip.c resmpc_step.c resmpc_control.c)
 foreach(_f IN LISTS RESMPC_GEN_FILES)
   if(NOT EXISTS "${RESMPC_GENERATED_DIR}/${_f}")
     message(FATAL_ERROR "resmpc: ${RESMPC_GENERATED_DIR}/${_f} is missing; run "
@@ -56,7 +56,8 @@ endforeach()
 set(RESMPC_SOURCES
     "${RESMPC_GENERATED_DIR}/resmpc_data.c"
     "${RESMPC_GENERATED_DIR}/resmpc_clip.c"
-    "${RESMPC_GENERATED_DIR}/resmpc_step.c")
+    "${RESMPC_GENERATED_DIR}/resmpc_step.c"
+    "${RESMPC_GENERATED_DIR}/resmpc_control.c")
 set(RESMPC_PUBLIC_HEADERS "${RESMPC_GENERATED_DIR}/resmpc.h" "${RESMPC_GENERATED_DIR}/resmpc_data.h")
 
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
@@ -94,22 +95,45 @@ else()
 endif()
 message(STATUS "resmpc: generated sources ${RESMPC_GENERATED_DIR}, RESMPC_WITH_DF=${RESMPC_WITH_DF_VALUE}")
 
+# Fixed-feedback horizons N_t >= 2 on DAQP (NOT IN THE PAPER; cmake/daqp_ff.cmake, owned by the FF solver):
+# RESMPC_WITH_FF = AUTO (default: ON when resmpc_ff.c is generated and DAQP's sources are in
+# build/daqp_sdist, `make daqp`) | ON | OFF. Compiles resmpc_ff_solve into the libraries and defines
+# RESMPC_WITH_FF=0/1 for our sources; the module sets RESMPC_FF_SOURCES, RESMPC_FF_INCLUDE_DIRS,
+# RESMPC_FF_LINK_LIBRARIES, RESMPC_FF_HEADERS.
+set(RESMPC_WITH_FF AUTO CACHE STRING "compile the fixed-feedback horizons (DAQP): AUTO, ON or OFF")
+set_property(CACHE RESMPC_WITH_FF PROPERTY STRINGS AUTO ON OFF)
+set(RESMPC_WITH_FF_VALUE 0)
+set(RESMPC_FF_SOURCES "")
+set(RESMPC_FF_INCLUDE_DIRS "")
+set(RESMPC_FF_LINK_LIBRARIES "")
+set(RESMPC_FF_HEADERS "")
+if(RESMPC_WITH_FF STREQUAL "AUTO" OR RESMPC_WITH_FF)
+  include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/daqp_ff.cmake")
+endif()
+
 # strict flags on our sources only (OSQP's own sources keep their flags)
-set_source_files_properties(${RESMPC_SOURCES} ${RESMPC_DF_SOURCES} PROPERTIES COMPILE_OPTIONS "${RESMPC_STRICT_FLAGS}")
+set_source_files_properties(${RESMPC_SOURCES} ${RESMPC_DF_SOURCES} ${RESMPC_FF_SOURCES} PROPERTIES COMPILE_OPTIONS "${RESMPC_STRICT_FLAGS}")
 
 set(RESMPC_INSTALL_INCLUDEDIR "${CMAKE_INSTALL_INCLUDEDIR}/resmpc")
 foreach(_kind shared static)
   string(TOUPPER "${_kind}" _KIND)
   set(_t "resmpc_${_kind}")
-  add_library(${_t} ${_KIND} ${RESMPC_SOURCES} ${RESMPC_DF_SOURCES} ${RESMPC_DF_EXTRA_SOURCES})
+  add_library(${_t} ${_KIND} ${RESMPC_SOURCES} ${RESMPC_DF_SOURCES} ${RESMPC_DF_EXTRA_SOURCES} ${RESMPC_FF_SOURCES})
   set_target_properties(${_t} PROPERTIES OUTPUT_NAME resmpc EXPORT_NAME ${_kind} C_STANDARD 99
                         C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
   target_include_directories(${_t} PUBLIC
       "$<BUILD_INTERFACE:${RESMPC_GENERATED_DIR}>" "$<INSTALL_INTERFACE:${RESMPC_INSTALL_INCLUDEDIR}>")
-  target_include_directories(${_t} PRIVATE ${RESMPC_DF_INCLUDE_DIRS})
-  target_compile_definitions(${_t} PRIVATE RESMPC_WITH_DF=${RESMPC_WITH_DF_VALUE} ${RESMPC_DF_DEFINITIONS})
+  target_include_directories(${_t} PRIVATE ${RESMPC_DF_INCLUDE_DIRS} ${RESMPC_FF_INCLUDE_DIRS})
+  target_compile_definitions(${_t} PRIVATE RESMPC_WITH_DF=${RESMPC_WITH_DF_VALUE} ${RESMPC_DF_DEFINITIONS}
+                             RESMPC_WITH_FF=${RESMPC_WITH_FF_VALUE})
+  if(RESMPC_FF_LINK_LIBRARIES)
+    target_link_libraries(${_t} PRIVATE ${RESMPC_FF_LINK_LIBRARIES})
+  endif()
   if(RESMPC_DF_LINK_LIBRARIES)
     target_link_libraries(${_t} PRIVATE ${RESMPC_DF_LINK_LIBRARIES})
+  endif()
+  if(UNIX)
+    target_link_libraries(${_t} PUBLIC m)     # sqrt (detector, resmpc_control.c)
   endif()
 endforeach()
 set_target_properties(resmpc_shared PROPERTIES POSITION_INDEPENDENT_CODE ON)   # the static one: plain (ECU)
@@ -129,6 +153,9 @@ if(RESMPC_BUILD_TESTS)
   add_executable(resmpc_ctest_mockdf tests/c/test_step_mockdf.c tests/c/mock_df.c ${RESMPC_SOURCES})
   target_include_directories(resmpc_ctest_mockdf PRIVATE tests/c/mock tests/c "${RESMPC_GENERATED_DIR}")
   target_compile_definitions(resmpc_ctest_mockdf PRIVATE RESMPC_WITH_DF=1)
+  if(UNIX)
+    target_link_libraries(resmpc_ctest_mockdf PRIVATE m)
+  endif()
   target_compile_options(resmpc_ctest_mockdf PRIVATE ${_test_flags})
   set_target_properties(resmpc_ctest_mockdf PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
   add_test(NAME resmpc_ctest_mockdf COMMAND resmpc_ctest_mockdf)
@@ -144,7 +171,7 @@ install(TARGETS resmpc_shared resmpc_static EXPORT resmpcTargets
         ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}"
         RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}"
         INCLUDES DESTINATION "${RESMPC_INSTALL_INCLUDEDIR}")
-install(FILES ${RESMPC_PUBLIC_HEADERS} ${RESMPC_DF_HEADERS} DESTINATION "${RESMPC_INSTALL_INCLUDEDIR}")
+install(FILES ${RESMPC_PUBLIC_HEADERS} ${RESMPC_DF_HEADERS} ${RESMPC_FF_HEADERS} DESTINATION "${RESMPC_INSTALL_INCLUDEDIR}")
 set(_cfgdir "${CMAKE_INSTALL_LIBDIR}/cmake/resmpc")
 install(EXPORT resmpcTargets NAMESPACE resmpc:: DESTINATION "${_cfgdir}" FILE resmpcTargets.cmake)
 configure_package_config_file(cmake/resmpcConfig.cmake.in "${CMAKE_CURRENT_BINARY_DIR}/resmpcConfig.cmake"

@@ -7,7 +7,7 @@ loops, const tables, every function returns a status and always writes its outpu
 """
 from __future__ import annotations
 
-__all__ = ["API_HEADER", "DATA_HEADER", "CLIP_C", "STEP_C"]
+__all__ = ["API_HEADER", "DATA_HEADER", "CLIP_C", "STEP_C", "CONTROL_C"]
 
 # resmpc.h: @DIMS@ = the dimension macros
 API_HEADER = r"""@HEADER@
@@ -32,6 +32,9 @@ extern "C" {
 #define RESMPC_ERR_ITER        7   /* iteration cap reached */
 #define RESMPC_ERR_SOLVER      8   /* solver failure (setup, numerical) */
 #define RESMPC_ERR_NULL        9   /* NULL pointer argument */
+#define RESMPC_ERR_ARG        10   /* resmpc_control: n_sub outside 0..RESMPC_SUBSTEPS (or y_sub NULL) */
+#define RESMPC_ERR_STATE      11   /* resmpc_control: the controller state was invalid (corrupted or never
+                                    * initialised); it was re-initialised at y and this step computed */
 
 /* Result of one horizon. cost: METHOD.md section 4 cost (0 when not solved). */
 typedef struct {
@@ -61,6 +64,73 @@ int resmpc_solve(int q, int n_t, const double *x0, resmpc_solution *out);
  * least one: the smaller N_t wins), RESMPC_FALLBACK with K_q x0 saturated to U when
  * none is feasible. Returns out->status. */
 int resmpc_step(int q, const double *x0, resmpc_step_result *out);
+
+/* K_q x0 saturated to U (the defined fallback input), written to u. Non-finite x0 entries count as 0.
+ * Returns RESMPC_OK, RESMPC_ERR_NULL or RESMPC_ERR_BAD_Q (then u = 0 clipped into U). */
+int resmpc_fallback_input(int q, const double *x0, double *u);
+
+/* ---------------------------------------------------------------- online step (Algorithm 2)
+ * Kalman-filter residual detector on the sub-step model with the commanded input (METHOD.md
+ * section 5), omega_hat = moving average of its alarms, grid point selection, resmpc_step.
+ * The caller owns the state (no globals): several controllers can run side by side. */
+
+/* selection / detector flags of resmpc_control_result.flags */
+#define RESMPC_SEL_OMEGA_ABOVE  1   /* omega above the largest certified omega_q of the ||y|| level */
+#define RESMPC_SEL_YNORM_ABOVE  2   /* ||y|| above the largest level (or y not finite) */
+#define RESMPC_SEL_NO_POINT     4   /* no certified point at the level: fallback of the most robust point */
+#define RESMPC_DET_NONFINITE    8   /* a sub-step measurement was NaN/Inf: its update skipped, no alarm */
+#define RESMPC_DET_RESET       16   /* the state was invalid: re-initialised at y (status RESMPC_ERR_STATE) */
+#define RESMPC_DET_NUMERIC     32   /* innovation covariance not positive definite: re-initialised at y */
+#define RESMPC_DET_FIRST       64   /* first step after init: the filter started at y, omega_hat = 0 */
+
+/* Caller-owned controller state. Initialise with resmpc_controller_init; treat as opaque. */
+typedef struct {
+    unsigned int magic;                   /* RESMPC_CONTROLLER_MAGIC once initialised */
+    int started;                          /* 0 until the first measurement */
+    int n_flags;                          /* valid entries of alarm (<= RESMPC_DET_WINDOW) */
+    int head;                             /* next write position in alarm */
+    double x[RESMPC_NX];                  /* filter estimate x^{t|t} */
+    double P[RESMPC_NX][RESMPC_NX];       /* its covariance */
+    double u_prev[RESMPC_NU];             /* input commanded at the previous step */
+    unsigned char alarm[RESMPC_DET_WINDOW];   /* ring buffer of the last alarms (0/1) */
+} resmpc_controller;
+#define RESMPC_CONTROLLER_MAGIC 0x524D5043u
+
+/* Result of resmpc_control. */
+typedef struct {
+    double u[RESMPC_NU];          /* input to apply: always finite and in U */
+    int status;                   /* step.status, or RESMPC_ERR_NULL / _ARG / _STATE */
+    int n_t;                      /* chosen horizon, 0 = fallback / error */
+    int q;                        /* grid point used */
+    int flags;                    /* RESMPC_SEL_* | RESMPC_DET_* */
+    double cost;                  /* cost of the chosen horizon, 0 for the fallback */
+    double omega_hat;             /* moving average of the alarms after this step's sub-steps */
+    double omega;                 /* omega_hat + margin: the value the selection used */
+    double ynorm;                 /* ||y||_2 (infinity when y is not finite) */
+    int n_sub;                    /* sub-steps processed by the detector in this call */
+    double statistic[RESMPC_SUBSTEPS];      /* r' S^-1 r per processed sub-step */
+    unsigned char alarm[RESMPC_SUBSTEPS];   /* statistic > threshold */
+    double residual[RESMPC_SUBSTEPS][RESMPC_NX];   /* r = y - x^{t|t-1} (0 when skipped) */
+    resmpc_step_result step;      /* resmpc_step at q (status_h, cost_h per horizon) */
+} resmpc_control_result;
+
+/* Reset the state: the next resmpc_control starts the filter at its measurement. */
+int resmpc_controller_init(resmpc_controller *ctrl);
+
+/* One control period: y = measurement now (x0 of the MPC), y_sub = the n_sub sub-step
+ * measurements of the period that just ended (row-major n_sub x RESMPC_NX; the last row is
+ * normally y), fed to the filter with the input commanded at the previous step. Then
+ * q = resmpc_select(omega_hat + margin, ||y||) and resmpc_step(q, y). Returns out->status;
+ * out->u is always written (finite, in U) unless out is NULL. */
+int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub, int n_sub,
+                   resmpc_control_result *out);
+
+/* Grid point for (omega, ||y||) (METHOD.md section 5): the ||y|| level = the smallest level >= ynorm
+ * (else the largest: RESMPC_SEL_YNORM_ABOVE), then the certified point of that level with the
+ * smallest omega_q >= omega (else the largest: RESMPC_SEL_OMEGA_ABOVE). No certified point at the
+ * level: *q = the most robust certified point (highest level, largest omega), RESMPC_SEL_NO_POINT
+ * and RESMPC_FALLBACK returned; else RESMPC_OK. */
+int resmpc_select(double omega, double ynorm, int *q, int *flags);
 
 /* Name of a status code ("RESMPC_OK", ...; "RESMPC_UNKNOWN" otherwise). */
 const char *resmpc_status_name(int status);
@@ -116,12 +186,20 @@ extern const double resmpc_x_max[RESMPC_NX];
 extern const double resmpc_u_min[RESMPC_NU];
 extern const double resmpc_u_max[RESMPC_NU];
 extern const double resmpc_omega_levels[RESMPC_N_OMEGA];
-/* for bindings: {NX, NU, NQ, N, N_OMEGA, N_Y}, certified flags, sha256 fingerprint of the sets
+/* for bindings: {NX, NU, NQ, N, N_OMEGA, N_Y, SUBSTEPS, DET_WINDOW}, certified flags, sha256 fingerprint of the sets
  * (codegen/emit.py sets_fingerprint) */
-extern const int resmpc_dimensions[6];
+extern const int resmpc_dimensions[8];
 extern const unsigned char resmpc_certified[RESMPC_NQ];
 extern const char resmpc_sets_fingerprint[65];
 extern const double resmpc_ynorm_levels[RESMPC_N_Y];
+/* detector (METHOD.md section 5): sub-step model, filter covariances, threshold, omega margin */
+extern const double resmpc_det_As[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_Bs[RESMPC_NX][RESMPC_NU];
+extern const double resmpc_det_Qf[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_Rf[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_P0[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_threshold;
+extern const double resmpc_det_margin;
 
 /* Exact N_t = 1 problem at a certified point for a validated x0 (finite, in X).
  * RESMPC_OK: *v, *cost set; RESMPC_INFEASIBLE: *v = *cost = 0;
@@ -464,6 +542,8 @@ const char *resmpc_status_name(int status)
     case RESMPC_ERR_ITER: return "RESMPC_ERR_ITER";
     case RESMPC_ERR_SOLVER: return "RESMPC_ERR_SOLVER";
     case RESMPC_ERR_NULL: return "RESMPC_ERR_NULL";
+    case RESMPC_ERR_ARG: return "RESMPC_ERR_ARG";
+    case RESMPC_ERR_STATE: return "RESMPC_ERR_STATE";
     default: return "RESMPC_UNKNOWN";
     }
 }
@@ -471,5 +551,485 @@ const char *resmpc_status_name(int status)
 int resmpc_has_df(void)
 {
     return RESMPC_WITH_DF ? 1 : 0;
+}
+
+int resmpc_fallback_input(int q, const double *x0, double *u)
+{
+    const resmpc_point *p = point_of(q);
+    double x[RESMPC_NX];
+    int s;
+    if (u == 0) {
+        return RESMPC_ERR_NULL;
+    }
+    if (x0 == 0 || p == 0) {
+        zero_input(u);
+        return x0 == 0 ? RESMPC_ERR_NULL : RESMPC_ERR_BAD_Q;
+    }
+    for (s = 0; s < RESMPC_NX; ++s) {
+        x[s] = isfinite(x0[s]) ? x0[s] : 0.0;
+    }
+    fallback(p, x, u);
+    return RESMPC_OK;
+}
+"""
+
+CONTROL_C = r"""@HEADER@
+/* resmpc_control: the whole online step of Algorithm 2 (METHOD.md section 5) on caller-owned state.
+ *
+ * Per call: validate the state (re-initialise at y when invalid); on the first call start the
+ * Kalman filter at y (omega_hat = 0); later calls run the filter over the period's sub-step
+ * measurements with the input commanded at the previous step and push one alarm per sub-step
+ * (r' S^-1 r > T) into a moving window; omega = mean(alarms) + margin; q = resmpc_select(omega, ||y||);
+ * resmpc_step(q, y). The filter is filterpy's KalmanFilter with H = I (runtime/detector.py):
+ *   predict  x = As x + Bs u,  P = As P As' + Qf
+ *   update   r = y - x,  S = P + Rf,  K = P S^-1,  x = x + K r,
+ *            P = (I - K) P (I - K)' + K Rf K'   (Joseph form, as filterpy)
+ * S^-1 comes from a Cholesky factorisation (S is symmetric positive definite when the state is valid;
+ * otherwise the filter is re-initialised and RESMPC_DET_NUMERIC reported). */
+#include <math.h>
+#include "resmpc_data.h"
+
+#define NX RESMPC_NX
+#define NU RESMPC_NU
+
+static int finite_vec(const double *v, int k)
+{
+    int i;
+    for (i = 0; i < k; ++i) {
+        if (!isfinite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Start the filter at y (non-finite entries as 0): x = y, P = P0, no alarms, no previous input. */
+static void start_filter(resmpc_controller *c, const double *y)
+{
+    int i, j;
+    for (i = 0; i < NX; ++i) {
+        c->x[i] = isfinite(y[i]) ? y[i] : 0.0;
+        for (j = 0; j < NX; ++j) {
+            c->P[i][j] = resmpc_det_P0[i][j];
+        }
+    }
+    for (i = 0; i < NU; ++i) {
+        c->u_prev[i] = 0.0;
+    }
+    for (i = 0; i < RESMPC_DET_WINDOW; ++i) {
+        c->alarm[i] = 0;
+    }
+    c->n_flags = 0;
+    c->head = 0;
+    c->started = 1;
+    c->magic = RESMPC_CONTROLLER_MAGIC;
+}
+
+/* 1 when every field is in its domain (a corrupted or uninitialised struct gives 0). */
+static int state_valid(const resmpc_controller *c)
+{
+    int i;
+    if (c->magic != RESMPC_CONTROLLER_MAGIC || (c->started != 0 && c->started != 1)
+        || c->n_flags < 0 || c->n_flags > RESMPC_DET_WINDOW || c->head < 0 || c->head >= RESMPC_DET_WINDOW) {
+        return 0;
+    }
+    for (i = 0; i < RESMPC_DET_WINDOW; ++i) {
+        if (c->alarm[i] > 1) {
+            return 0;
+        }
+    }
+    if (!finite_vec(c->x, NX) || !finite_vec(&c->P[0][0], NX * NX) || !finite_vec(c->u_prev, NU)) {
+        return 0;
+    }
+    for (i = 0; i < NX; ++i) {
+        if (!(c->P[i][i] > 0.0)) {
+            return 0;
+        }
+    }
+    for (i = 0; i < NU; ++i) {
+        if (c->u_prev[i] < resmpc_u_min[i] || c->u_prev[i] > resmpc_u_max[i]) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* In-place Cholesky S = L L' (lower triangle of L); 0 when S is not positive definite. */
+static int cholesky(double S[NX][NX], double L[NX][NX])
+{
+    int i, j, k;
+    for (i = 0; i < NX; ++i) {
+        for (j = 0; j < NX; ++j) {
+            L[i][j] = 0.0;
+        }
+    }
+    for (j = 0; j < NX; ++j) {
+        double d = S[j][j];
+        for (k = 0; k < j; ++k) {
+            d -= L[j][k] * L[j][k];
+        }
+        if (!(d > 0.0) || !isfinite(d)) {
+            return 0;
+        }
+        L[j][j] = sqrt(d);
+        for (i = j + 1; i < NX; ++i) {
+            double v = S[i][j];
+            for (k = 0; k < j; ++k) {
+                v -= L[i][k] * L[j][k];
+            }
+            L[i][j] = v / L[j][j];
+        }
+    }
+    return 1;
+}
+
+/* inv(S) from its Cholesky factor: column by column, L z = e_c, L' w = z. */
+static void chol_inverse(double L[NX][NX], double Si[NX][NX])
+{
+    int c, i, k;
+    for (c = 0; c < NX; ++c) {
+        double z[NX];
+        for (i = 0; i < NX; ++i) {
+            double v = (i == c) ? 1.0 : 0.0;
+            for (k = 0; k < i; ++k) {
+                v -= L[i][k] * z[k];
+            }
+            z[i] = v / L[i][i];
+        }
+        for (i = NX - 1; i >= 0; --i) {
+            double v = z[i];
+            for (k = i + 1; k < NX; ++k) {
+                v -= L[k][i] * Si[k][c];
+            }
+            Si[i][c] = v / L[i][i];
+        }
+    }
+}
+
+/* One sub-step. Returns 0, RESMPC_DET_NONFINITE (y not finite: predict only, no alarm) or
+ * RESMPC_DET_NUMERIC (S not positive definite; the state is left for the caller to reset). */
+static int filter_substep(resmpc_controller *c, const double *y, double *stat, unsigned char *alarm,
+                          double *res)
+{
+    double xp[NX], Pp[NX][NX], T1[NX][NX], S[NX][NX], L[NX][NX], Si[NX][NX], K[NX][NX], IK[NX][NX];
+    double r[NX];
+    int i, j, k;
+    *stat = 0.0;
+    *alarm = 0;
+    for (i = 0; i < NX; ++i) {
+        double v = 0.0;
+        for (k = 0; k < NX; ++k) {
+            v += resmpc_det_As[i][k] * c->x[k];
+        }
+        for (k = 0; k < NU; ++k) {
+            v += resmpc_det_Bs[i][k] * c->u_prev[k];
+        }
+        xp[i] = v;
+    }
+    for (i = 0; i < NX; ++i) {                 /* T1 = As P */
+        for (j = 0; j < NX; ++j) {
+            double v = 0.0;
+            for (k = 0; k < NX; ++k) {
+                v += resmpc_det_As[i][k] * c->P[k][j];
+            }
+            T1[i][j] = v;
+        }
+    }
+    for (i = 0; i < NX; ++i) {                 /* Pp = T1 As' + Qf */
+        for (j = 0; j < NX; ++j) {
+            double v = 0.0;
+            for (k = 0; k < NX; ++k) {
+                v += T1[i][k] * resmpc_det_As[j][k];
+            }
+            Pp[i][j] = v + resmpc_det_Qf[i][j];
+        }
+    }
+    for (i = 0; i < NX; ++i) {
+        res[i] = 0.0;
+    }
+    if (!finite_vec(y, NX)) {
+        for (i = 0; i < NX; ++i) {
+            c->x[i] = xp[i];
+            for (j = 0; j < NX; ++j) {
+                c->P[i][j] = Pp[i][j];
+            }
+        }
+        return RESMPC_DET_NONFINITE;
+    }
+    for (i = 0; i < NX; ++i) {
+        r[i] = y[i] - xp[i];
+        for (j = 0; j < NX; ++j) {
+            S[i][j] = Pp[i][j] + resmpc_det_Rf[i][j];
+        }
+    }
+    if (!cholesky(S, L)) {
+        return RESMPC_DET_NUMERIC;
+    }
+    chol_inverse(L, Si);
+    for (i = 0; i < NX; ++i) {                 /* K = Pp Si, statistic r' Si r */
+        for (j = 0; j < NX; ++j) {
+            double v = 0.0;
+            for (k = 0; k < NX; ++k) {
+                v += Pp[i][k] * Si[k][j];
+            }
+            K[i][j] = v;
+        }
+    }
+    for (i = 0; i < NX; ++i) {
+        double v = 0.0;
+        for (k = 0; k < NX; ++k) {
+            v += Si[i][k] * r[k];
+        }
+        *stat += r[i] * v;
+    }
+    if (!isfinite(*stat)) {
+        return RESMPC_DET_NUMERIC;
+    }
+    *alarm = (*stat > resmpc_det_threshold) ? 1 : 0;
+    for (i = 0; i < NX; ++i) {
+        double v = xp[i];
+        for (k = 0; k < NX; ++k) {
+            v += K[i][k] * r[k];
+        }
+        c->x[i] = v;
+        res[i] = r[i];
+        for (j = 0; j < NX; ++j) {
+            IK[i][j] = (i == j ? 1.0 : 0.0) - K[i][j];
+        }
+    }
+    for (i = 0; i < NX; ++i) {                 /* T1 = IK Pp */
+        for (j = 0; j < NX; ++j) {
+            double v = 0.0;
+            for (k = 0; k < NX; ++k) {
+                v += IK[i][k] * Pp[k][j];
+            }
+            T1[i][j] = v;
+        }
+    }
+    for (i = 0; i < NX; ++i) {                 /* S := K Rf (reuse) */
+        for (j = 0; j < NX; ++j) {
+            double v = 0.0;
+            for (k = 0; k < NX; ++k) {
+                v += K[i][k] * resmpc_det_Rf[k][j];
+            }
+            S[i][j] = v;
+        }
+    }
+    for (i = 0; i < NX; ++i) {                 /* P = T1 IK' + (K Rf) K' */
+        for (j = 0; j < NX; ++j) {
+            double v = 0.0, w = 0.0;
+            for (k = 0; k < NX; ++k) {
+                v += T1[i][k] * IK[j][k];
+                w += S[i][k] * K[j][k];
+            }
+            c->P[i][j] = v + w;
+        }
+    }
+    return 0;
+}
+
+static void push_alarm(resmpc_controller *c, unsigned char a)
+{
+    c->alarm[c->head] = a;
+    c->head = (c->head + 1) % RESMPC_DET_WINDOW;
+    if (c->n_flags < RESMPC_DET_WINDOW) {
+        ++c->n_flags;
+    }
+}
+
+static double omega_hat(const resmpc_controller *c)
+{
+    int i, s = 0;
+    if (c->n_flags == 0) {
+        return 0.0;
+    }
+    for (i = 0; i < c->n_flags; ++i) {       /* the n_flags most recent entries */
+        int j = (c->head - 1 - i + 2 * RESMPC_DET_WINDOW) % RESMPC_DET_WINDOW;
+        s += c->alarm[j];
+    }
+    return (double)s / (double)c->n_flags;
+}
+
+int resmpc_select(double omega, double ynorm, int *q, int *flags)
+{
+    int iy = RESMPC_N_Y - 1, io, f = 0, found = -1, last = -1, k;
+    if (q == 0 || flags == 0) {
+        return RESMPC_ERR_NULL;
+    }
+    if (isnan(omega)) {
+        omega = INFINITY;                        /* unknown intensity: the most robust point */
+    }
+    for (k = 0; k < RESMPC_N_Y; ++k) {
+        if (resmpc_ynorm_levels[k] >= ynorm) {
+            iy = k;
+            break;
+        }
+    }
+    if (k == RESMPC_N_Y) {
+        f |= RESMPC_SEL_YNORM_ABOVE;
+    }
+    for (io = 0; io < RESMPC_N_OMEGA; ++io) {
+        const resmpc_point *p = &resmpc_points[io * RESMPC_N_Y + iy];
+        if (!p->certified) {
+            continue;
+        }
+        last = io * RESMPC_N_Y + iy;
+        if (found < 0 && p->omega >= omega) {
+            found = last;
+        }
+    }
+    if (last < 0) {                            /* no certified point at this level */
+        int best = -1;
+        for (k = 0; k < RESMPC_NQ; ++k) {
+            const resmpc_point *p = &resmpc_points[k];
+            if (p->certified && (best < 0 || p->i_y > resmpc_points[best].i_y
+                                 || (p->i_y == resmpc_points[best].i_y && p->omega > resmpc_points[best].omega))) {
+                best = k;
+            }
+        }
+        *q = best;
+        *flags = f | RESMPC_SEL_NO_POINT;
+        return RESMPC_FALLBACK;
+    }
+    if (found < 0) {
+        found = last;
+        f |= RESMPC_SEL_OMEGA_ABOVE;
+    }
+    *q = found;
+    *flags = f;
+    return RESMPC_OK;
+}
+
+int resmpc_controller_init(resmpc_controller *ctrl)
+{
+    int i, j;
+    if (ctrl == 0) {
+        return RESMPC_ERR_NULL;
+    }
+    ctrl->magic = RESMPC_CONTROLLER_MAGIC;
+    ctrl->started = 0;
+    ctrl->n_flags = 0;
+    ctrl->head = 0;
+    for (i = 0; i < NX; ++i) {
+        ctrl->x[i] = 0.0;
+        for (j = 0; j < NX; ++j) {
+            ctrl->P[i][j] = resmpc_det_P0[i][j];
+        }
+    }
+    for (i = 0; i < NU; ++i) {
+        ctrl->u_prev[i] = 0.0;
+    }
+    for (i = 0; i < RESMPC_DET_WINDOW; ++i) {
+        ctrl->alarm[i] = 0;
+    }
+    return RESMPC_OK;
+}
+
+static void clear_result(resmpc_control_result *out)
+{
+    int i, k;
+    for (i = 0; i < NU; ++i) {
+        out->u[i] = resmpc_u_min[i] > 0.0 ? resmpc_u_min[i] : (resmpc_u_max[i] < 0.0 ? resmpc_u_max[i] : 0.0);
+        out->step.u[i] = out->u[i];
+    }
+    out->status = RESMPC_OK;
+    out->n_t = 0;
+    out->q = -1;
+    out->flags = 0;
+    out->cost = 0.0;
+    out->omega_hat = 0.0;
+    out->omega = 0.0;
+    out->ynorm = 0.0;
+    out->n_sub = 0;
+    for (k = 0; k < RESMPC_SUBSTEPS; ++k) {
+        out->statistic[k] = 0.0;
+        out->alarm[k] = 0;
+        for (i = 0; i < NX; ++i) {
+            out->residual[k][i] = 0.0;
+        }
+    }
+    out->step.n_t = 0;
+    out->step.status = RESMPC_OK;
+    out->step.q = -1;
+    out->step.cost = 0.0;
+    for (k = 0; k < RESMPC_N; ++k) {
+        out->step.status_h[k] = RESMPC_OK;
+        out->step.cost_h[k] = 0.0;
+    }
+}
+
+int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub, int n_sub,
+                   resmpc_control_result *out)
+{
+    int reset = 0, st, i, k, sel_flags = 0, q = -1;
+    double ss = 0.0;
+    if (out == 0) {
+        return RESMPC_ERR_NULL;
+    }
+    clear_result(out);
+    if (ctrl == 0 || y == 0) {
+        out->status = RESMPC_ERR_NULL;
+        return RESMPC_ERR_NULL;
+    }
+    if (n_sub < 0 || n_sub > RESMPC_SUBSTEPS || (n_sub > 0 && y_sub == 0)) {
+        out->status = RESMPC_ERR_ARG;            /* state untouched; u = 0 clipped into U */
+        return RESMPC_ERR_ARG;
+    }
+    if (!state_valid(ctrl)) {
+        reset = 1;
+        out->flags |= RESMPC_DET_RESET;
+        ctrl->started = 0;
+    }
+    if (!ctrl->started) {
+        start_filter(ctrl, y);
+        out->flags |= RESMPC_DET_FIRST;
+    } else {
+        for (k = 0; k < n_sub; ++k) {
+            int f = filter_substep(ctrl, &y_sub[k * NX], &out->statistic[k], &out->alarm[k], out->residual[k]);
+            if (f == RESMPC_DET_NUMERIC) {
+                out->flags |= RESMPC_DET_NUMERIC;
+                out->statistic[k] = 0.0;
+                out->alarm[k] = 0;
+                start_filter(ctrl, y);
+                break;
+            }
+            out->flags |= f;
+            push_alarm(ctrl, out->alarm[k]);
+            out->n_sub = k + 1;
+        }
+    }
+    out->omega_hat = omega_hat(ctrl);
+    out->omega = out->omega_hat + resmpc_det_margin;
+    if (finite_vec(y, NX)) {
+        for (i = 0; i < NX; ++i) {
+            ss += y[i] * y[i];
+        }
+        out->ynorm = sqrt(ss);
+    } else {
+        out->ynorm = INFINITY;
+    }
+    st = resmpc_select(out->omega, out->ynorm, &q, &sel_flags);
+    out->flags |= sel_flags;
+    out->q = q;
+    if (st == RESMPC_FALLBACK) {                 /* no certified point at this ||y|| level */
+        (void)resmpc_fallback_input(q, y, out->u);
+        out->step.q = q;
+        out->step.status = RESMPC_FALLBACK;
+        for (i = 0; i < NU; ++i) {
+            out->step.u[i] = out->u[i];
+        }
+    } else {
+        st = resmpc_step(q, y, &out->step);
+        for (i = 0; i < NU; ++i) {
+            out->u[i] = out->step.u[i];
+        }
+        out->n_t = out->step.n_t;
+        out->cost = out->step.cost;
+    }
+    for (i = 0; i < NU; ++i) {
+        ctrl->u_prev[i] = out->u[i];
+    }
+    out->status = reset ? RESMPC_ERR_STATE : st;
+    return out->status;
 }
 """

@@ -18,13 +18,16 @@ from pathlib import Path
 
 import numpy as np
 
+from resmpc.offline.detection import detector_design
+
 from . import c_sources
 from .clip_tables import ClipTables, clip_tables
 from .tables import c_double, double_array, nested_double, uchar_array
 
 __all__ = ["CodegenError", "GENERATED_FILES", "generate", "write_files", "table_bytes", "sets_fingerprint"]
 
-GENERATED_FILES = ("resmpc.h", "resmpc_data.h", "resmpc_data.c", "resmpc_clip.c", "resmpc_step.c")
+GENERATED_FILES = ("resmpc.h", "resmpc_data.h", "resmpc_data.c", "resmpc_clip.c", "resmpc_step.c",
+                   "resmpc_control.c")
 
 
 class CodegenError(ValueError):
@@ -44,6 +47,12 @@ def sets_fingerprint(sets) -> str:
     for tag in ("A", "B", "Q", "R", "x_min", "x_max", "u_min", "u_max", "omegas", "ynorms"):
         add(tag, getattr(sets, tag))
     h.update(f"N:{int(sets.N)};".encode())
+    det = detector_design(sets.config["detector"], sets.n)
+    for tag in ("As", "Bs"):
+        add(tag, getattr(sets, tag))
+    for tag in ("Qf", "Rf", "P0", "threshold", "margin"):
+        add("det_" + tag, getattr(det, tag))
+    h.update(f"substeps:{int(sets.substeps)};window:{det.window};".encode())
     for p in sets.points:
         h.update(f"q{p.q}:{p.i_omega},{p.i_y},{int(bool(p.certified))};".encode())
         add("omega", p.omega)
@@ -102,8 +111,13 @@ def generate(sets, source_sha256: str | None = None) -> tuple[dict[str, str], di
     na_max = max([t.n_a for t in tables.values()], default=1)
     B = lambda f: _banner(f, sets, source_sha256)  # noqa: E731
 
+    det = detector_design(sets.config["detector"], n)
+    if det.window < 1:
+        raise CodegenError(f"detector window must be >= 1 sub-step, got {det.window}")
     dims = "\n".join([f"#define RESMPC_NX {n}", f"#define RESMPC_NU {m}", f"#define RESMPC_NQ {nq}",
-                      f"#define RESMPC_N {N}"])
+                      f"#define RESMPC_N {N}",
+                      f"#define RESMPC_SUBSTEPS {int(sets.substeps)}     /* detector sub-steps per control period */",
+                      f"#define RESMPC_DET_WINDOW {det.window}   /* moving-average window of the alarms [sub-steps] */"])
     consts = "\n".join([
         f"#define RESMPC_N_OMEGA {len(sets.omegas)}   /* omega levels */",
         f"#define RESMPC_N_Y {len(sets.ynorms)}       /* ||y|| levels; q = i_omega * RESMPC_N_Y + i_y */",
@@ -121,13 +135,21 @@ def generate(sets, source_sha256: str | None = None) -> tuple[dict[str, str], di
     out.append(double_array("const double resmpc_x_max[RESMPC_NX]", sets.x_max))
     out.append(double_array("const double resmpc_u_min[RESMPC_NU]", sets.u_min))
     out.append(double_array("const double resmpc_u_max[RESMPC_NU]", sets.u_max))
-    out.append("const int resmpc_dimensions[6] = {RESMPC_NX, RESMPC_NU, RESMPC_NQ, RESMPC_N, "
-               "RESMPC_N_OMEGA, RESMPC_N_Y};\n")
+    out.append("const int resmpc_dimensions[8] = {RESMPC_NX, RESMPC_NU, RESMPC_NQ, RESMPC_N, "
+               "RESMPC_N_OMEGA, RESMPC_N_Y, RESMPC_SUBSTEPS, RESMPC_DET_WINDOW};\n")
     out.append(f'const char resmpc_sets_fingerprint[65] = "{sets_fingerprint(sets)}";\n')
     out.append(uchar_array("const unsigned char resmpc_certified[RESMPC_NQ]",
                            [1 if p.certified else 0 for p in sets.points]))
     out.append(double_array("const double resmpc_omega_levels[RESMPC_N_OMEGA]", sets.omegas))
     out.append(double_array("const double resmpc_ynorm_levels[RESMPC_N_Y]", sets.ynorms))
+    out.append("/* detector (METHOD.md section 5, offline/detection.py): sub-step model and filter */")
+    out.append(_mat("const double resmpc_det_As[RESMPC_NX][RESMPC_NX]", sets.As, n))
+    out.append(_mat("const double resmpc_det_Bs[RESMPC_NX][RESMPC_NU]", sets.Bs, m))
+    out.append(_mat("const double resmpc_det_Qf[RESMPC_NX][RESMPC_NX]", det.Qf, n))
+    out.append(_mat("const double resmpc_det_Rf[RESMPC_NX][RESMPC_NX]", det.Rf, n))
+    out.append(_mat("const double resmpc_det_P0[RESMPC_NX][RESMPC_NX]", det.P0, n))
+    out.append(f"const double resmpc_det_threshold = {c_double(det.threshold)};\n")
+    out.append(f"const double resmpc_det_margin = {c_double(det.margin)};\n")
     av_names: dict[bytes, str] = {}
     for q in sorted(tables):
         t = tables[q]
@@ -171,6 +193,7 @@ def generate(sets, source_sha256: str | None = None) -> tuple[dict[str, str], di
         "resmpc_data.c": data_c,
         "resmpc_clip.c": _sub(c_sources.CLIP_C, HEADER=B("resmpc_clip.c")),
         "resmpc_step.c": _sub(c_sources.STEP_C, HEADER=B("resmpc_step.c")),
+        "resmpc_control.c": _sub(c_sources.CONTROL_C, HEADER=B("resmpc_control.c")),
     }
     files = {k: v if v.endswith("\n") else v + "\n" for k, v in files.items()}
     info = {"n": n, "m": m, "nq": nq, "N": N, "certified": [p.q for p in sets.certified],

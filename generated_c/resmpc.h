@@ -12,6 +12,8 @@ extern "C" {
 #define RESMPC_NU 1
 #define RESMPC_NQ 30
 #define RESMPC_N 5
+#define RESMPC_SUBSTEPS 20     /* detector sub-steps per control period */
+#define RESMPC_DET_WINDOW 20   /* moving-average window of the alarms [sub-steps] */
 
 /* Status codes (docs/C_API.md). */
 #define RESMPC_OK              0   /* solved */
@@ -24,6 +26,9 @@ extern "C" {
 #define RESMPC_ERR_ITER        7   /* iteration cap reached */
 #define RESMPC_ERR_SOLVER      8   /* solver failure (setup, numerical) */
 #define RESMPC_ERR_NULL        9   /* NULL pointer argument */
+#define RESMPC_ERR_ARG        10   /* resmpc_control: n_sub outside 0..RESMPC_SUBSTEPS (or y_sub NULL) */
+#define RESMPC_ERR_STATE      11   /* resmpc_control: the controller state was invalid (corrupted or never
+                                    * initialised); it was re-initialised at y and this step computed */
 
 /* Result of one horizon. cost: METHOD.md section 4 cost (0 when not solved). */
 typedef struct {
@@ -53,6 +58,73 @@ int resmpc_solve(int q, int n_t, const double *x0, resmpc_solution *out);
  * least one: the smaller N_t wins), RESMPC_FALLBACK with K_q x0 saturated to U when
  * none is feasible. Returns out->status. */
 int resmpc_step(int q, const double *x0, resmpc_step_result *out);
+
+/* K_q x0 saturated to U (the defined fallback input), written to u. Non-finite x0 entries count as 0.
+ * Returns RESMPC_OK, RESMPC_ERR_NULL or RESMPC_ERR_BAD_Q (then u = 0 clipped into U). */
+int resmpc_fallback_input(int q, const double *x0, double *u);
+
+/* ---------------------------------------------------------------- online step (Algorithm 2)
+ * Kalman-filter residual detector on the sub-step model with the commanded input (METHOD.md
+ * section 5), omega_hat = moving average of its alarms, grid point selection, resmpc_step.
+ * The caller owns the state (no globals): several controllers can run side by side. */
+
+/* selection / detector flags of resmpc_control_result.flags */
+#define RESMPC_SEL_OMEGA_ABOVE  1   /* omega above the largest certified omega_q of the ||y|| level */
+#define RESMPC_SEL_YNORM_ABOVE  2   /* ||y|| above the largest level (or y not finite) */
+#define RESMPC_SEL_NO_POINT     4   /* no certified point at the level: fallback of the most robust point */
+#define RESMPC_DET_NONFINITE    8   /* a sub-step measurement was NaN/Inf: its update skipped, no alarm */
+#define RESMPC_DET_RESET       16   /* the state was invalid: re-initialised at y (status RESMPC_ERR_STATE) */
+#define RESMPC_DET_NUMERIC     32   /* innovation covariance not positive definite: re-initialised at y */
+#define RESMPC_DET_FIRST       64   /* first step after init: the filter started at y, omega_hat = 0 */
+
+/* Caller-owned controller state. Initialise with resmpc_controller_init; treat as opaque. */
+typedef struct {
+    unsigned int magic;                   /* RESMPC_CONTROLLER_MAGIC once initialised */
+    int started;                          /* 0 until the first measurement */
+    int n_flags;                          /* valid entries of alarm (<= RESMPC_DET_WINDOW) */
+    int head;                             /* next write position in alarm */
+    double x[RESMPC_NX];                  /* filter estimate x^{t|t} */
+    double P[RESMPC_NX][RESMPC_NX];       /* its covariance */
+    double u_prev[RESMPC_NU];             /* input commanded at the previous step */
+    unsigned char alarm[RESMPC_DET_WINDOW];   /* ring buffer of the last alarms (0/1) */
+} resmpc_controller;
+#define RESMPC_CONTROLLER_MAGIC 0x524D5043u
+
+/* Result of resmpc_control. */
+typedef struct {
+    double u[RESMPC_NU];          /* input to apply: always finite and in U */
+    int status;                   /* step.status, or RESMPC_ERR_NULL / _ARG / _STATE */
+    int n_t;                      /* chosen horizon, 0 = fallback / error */
+    int q;                        /* grid point used */
+    int flags;                    /* RESMPC_SEL_* | RESMPC_DET_* */
+    double cost;                  /* cost of the chosen horizon, 0 for the fallback */
+    double omega_hat;             /* moving average of the alarms after this step's sub-steps */
+    double omega;                 /* omega_hat + margin: the value the selection used */
+    double ynorm;                 /* ||y||_2 (infinity when y is not finite) */
+    int n_sub;                    /* sub-steps processed by the detector in this call */
+    double statistic[RESMPC_SUBSTEPS];      /* r' S^-1 r per processed sub-step */
+    unsigned char alarm[RESMPC_SUBSTEPS];   /* statistic > threshold */
+    double residual[RESMPC_SUBSTEPS][RESMPC_NX];   /* r = y - x^{t|t-1} (0 when skipped) */
+    resmpc_step_result step;      /* resmpc_step at q (status_h, cost_h per horizon) */
+} resmpc_control_result;
+
+/* Reset the state: the next resmpc_control starts the filter at its measurement. */
+int resmpc_controller_init(resmpc_controller *ctrl);
+
+/* One control period: y = measurement now (x0 of the MPC), y_sub = the n_sub sub-step
+ * measurements of the period that just ended (row-major n_sub x RESMPC_NX; the last row is
+ * normally y), fed to the filter with the input commanded at the previous step. Then
+ * q = resmpc_select(omega_hat + margin, ||y||) and resmpc_step(q, y). Returns out->status;
+ * out->u is always written (finite, in U) unless out is NULL. */
+int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub, int n_sub,
+                   resmpc_control_result *out);
+
+/* Grid point for (omega, ||y||) (METHOD.md section 5): the ||y|| level = the smallest level >= ynorm
+ * (else the largest: RESMPC_SEL_YNORM_ABOVE), then the certified point of that level with the
+ * smallest omega_q >= omega (else the largest: RESMPC_SEL_OMEGA_ABOVE). No certified point at the
+ * level: *q = the most robust certified point (highest level, largest omega), RESMPC_SEL_NO_POINT
+ * and RESMPC_FALLBACK returned; else RESMPC_OK. */
+int resmpc_select(double omega, double ynorm, int *q, int *flags);
 
 /* Name of a status code ("RESMPC_OK", ...; "RESMPC_UNKNOWN" otherwise). */
 const char *resmpc_status_name(int status);

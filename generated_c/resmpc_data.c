@@ -41,9 +41,9 @@ const double resmpc_u_max[RESMPC_NU] = {
     20.0
 };
 
-const int resmpc_dimensions[6] = {RESMPC_NX, RESMPC_NU, RESMPC_NQ, RESMPC_N, RESMPC_N_OMEGA, RESMPC_N_Y};
+const int resmpc_dimensions[8] = {RESMPC_NX, RESMPC_NU, RESMPC_NQ, RESMPC_N, RESMPC_N_OMEGA, RESMPC_N_Y, RESMPC_SUBSTEPS, RESMPC_DET_WINDOW};
 
-const char resmpc_sets_fingerprint[65] = "db094da083a9524a1a279225f560d2816d2d0b96c89889723d8ee5cb9cff4e5a";
+const char resmpc_sets_fingerprint[65] = "3146d47603ed29891f671244695861a319bfc3fa72c6dfaadeb4292bb7e2097c";
 
 const unsigned char resmpc_certified[RESMPC_NQ] = {
     1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
@@ -58,6 +58,41 @@ const double resmpc_omega_levels[RESMPC_N_OMEGA] = {
 const double resmpc_ynorm_levels[RESMPC_N_Y] = {
     58.370112215071167, 116.74022443014233, 175.11033664521349
 };
+
+/* detector (METHOD.md section 5, offline/detection.py): sub-step model and filter */
+const double resmpc_det_As[RESMPC_NX][RESMPC_NX] = {
+    {1.0, 0.010000000000000002, -0.015876980018264136},
+    {0.0, 1.0, -0.0098920877353194173},
+    {0.0, 0.0, 0.9784954614449578}
+};
+
+const double resmpc_det_Bs[RESMPC_NX][RESMPC_NU] = {
+    {0.00012665062663065282},
+    {7.8991777746186684e-05},
+    {-0.0157413222222909}
+};
+
+const double resmpc_det_Qf[RESMPC_NX][RESMPC_NX] = {
+    {0.01, 0.0, 0.0},
+    {0.0, 0.01, 0.0},
+    {0.0, 0.0, 0.01}
+};
+
+const double resmpc_det_Rf[RESMPC_NX][RESMPC_NX] = {
+    {0.01, 0.0, 0.0},
+    {0.0, 0.01, 0.0},
+    {0.0, 0.0, 0.01}
+};
+
+const double resmpc_det_P0[RESMPC_NX][RESMPC_NX] = {
+    {0.10000000000000001, 0.0, 0.0},
+    {0.0, 0.10000000000000001, 0.0},
+    {0.0, 0.0, 0.10000000000000001}
+};
+
+const double resmpc_det_threshold = 11.344866730144373;
+
+const double resmpc_det_margin = 0.0;
 
 /* A + dA_i, 8 dA vertices (first used by q = 0) */
 static const double resmpc_Av_0[8 * RESMPC_NX * RESMPC_NX] = {

@@ -41,12 +41,20 @@ extern const double resmpc_x_max[RESMPC_NX];
 extern const double resmpc_u_min[RESMPC_NU];
 extern const double resmpc_u_max[RESMPC_NU];
 extern const double resmpc_omega_levels[RESMPC_N_OMEGA];
-/* for bindings: {NX, NU, NQ, N, N_OMEGA, N_Y}, certified flags, sha256 fingerprint of the sets
+/* for bindings: {NX, NU, NQ, N, N_OMEGA, N_Y, SUBSTEPS, DET_WINDOW}, certified flags, sha256 fingerprint of the sets
  * (codegen/emit.py sets_fingerprint) */
-extern const int resmpc_dimensions[6];
+extern const int resmpc_dimensions[8];
 extern const unsigned char resmpc_certified[RESMPC_NQ];
 extern const char resmpc_sets_fingerprint[65];
 extern const double resmpc_ynorm_levels[RESMPC_N_Y];
+/* detector (METHOD.md section 5): sub-step model, filter covariances, threshold, omega margin */
+extern const double resmpc_det_As[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_Bs[RESMPC_NX][RESMPC_NU];
+extern const double resmpc_det_Qf[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_Rf[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_P0[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_threshold;
+extern const double resmpc_det_margin;
 
 /* Exact N_t = 1 problem at a certified point for a validated x0 (finite, in X).
  * RESMPC_OK: *v, *cost set; RESMPC_INFEASIBLE: *v = *cost = 0;

@@ -216,6 +216,8 @@ const char *resmpc_status_name(int status)
     case RESMPC_ERR_ITER: return "RESMPC_ERR_ITER";
     case RESMPC_ERR_SOLVER: return "RESMPC_ERR_SOLVER";
     case RESMPC_ERR_NULL: return "RESMPC_ERR_NULL";
+    case RESMPC_ERR_ARG: return "RESMPC_ERR_ARG";
+    case RESMPC_ERR_STATE: return "RESMPC_ERR_STATE";
     default: return "RESMPC_UNKNOWN";
     }
 }
@@ -223,4 +225,23 @@ const char *resmpc_status_name(int status)
 int resmpc_has_df(void)
 {
     return RESMPC_WITH_DF ? 1 : 0;
+}
+
+int resmpc_fallback_input(int q, const double *x0, double *u)
+{
+    const resmpc_point *p = point_of(q);
+    double x[RESMPC_NX];
+    int s;
+    if (u == 0) {
+        return RESMPC_ERR_NULL;
+    }
+    if (x0 == 0 || p == 0) {
+        zero_input(u);
+        return x0 == 0 ? RESMPC_ERR_NULL : RESMPC_ERR_BAD_Q;
+    }
+    for (s = 0; s < RESMPC_NX; ++s) {
+        x[s] = isfinite(x0[s]) ? x0[s] : 0.0;
+    }
+    fallback(p, x, u);
+    return RESMPC_OK;
 }

@@ -3,6 +3,8 @@
     lib = CLibrary()                         # build/c/libresmpc.so, or $RESMPC_LIB, or a path
     r = lib.step(q, x0)                      # resmpc_step: CStep(u, n_t, status, ..., status_h, cost_h)
     s = lib.solve(q, n_t, x0)                # resmpc_solve: CSolution(u, cost, status, iterations)
+    st = lib.new_controller()                # caller-owned resmpc_controller (Kalman filter + alarms)
+    c = lib.control(st, y, y_sub)            # resmpc_control: detector + selection + step (Algorithm 2)
 
 Thin by design: argtypes/restype declared for every entry point, x0 passed as a
 C-contiguous float64 numpy array through np.ctypeslib.ndpointer (no copy when it is
@@ -13,9 +15,10 @@ RESMPC_OK / RESMPC_INFEASIBLE / RESMPC_FALLBACK are ordinary results.
 
 `CSolver` gives the C library ReferenceSolver's interface (solve(q, x0) ->
 AdaptiveResult, solve_one, feasible; StateOutsideX / ValueError for x0 outside X /
-non-finite), and `CController` is runtime/resilient.py's ResilientController on it
-(the `solver=` hook): the same select_point grid-point selection, oracle and
-detector modes, fallbacks and info dicts; only the per-step optimisation runs in C.
+non-finite), and `CController` is runtime/resilient.py's ResilientController on it: in oracle
+mode the Python select_point picks q and the per-step optimisation runs in C (the
+`solver=` hook); in detector mode the whole online step (filter, alarms, omega_hat,
+selection, all horizons, fallback) is the C `resmpc_control`, as on the ECU.
 Both refuse a library that was generated from other sets (fingerprint check).
 """
 from __future__ import annotations
@@ -32,13 +35,18 @@ from resmpc.codegen.emit import sets_fingerprint
 
 from .reference import COST_TIE_REL, AdaptiveResult, QPSolution, StateOutsideX, fallback_input
 from .resilient import ResilientController
+from .simulator import StepResult
 
-__all__ = ["ResmpcError", "CLibrary", "CSolution", "CStep", "CSolver", "CController", "STATUS_NAMES",
-           "default_library_path", "load_library"]
+__all__ = ["ResmpcError", "CLibrary", "CSolution", "CStep", "CControl", "CSolver", "CController", "STATUS_NAMES",
+           "CONTROL_FLAGS", "default_library_path", "load_library"]
 
 STATUS_NAMES = {0: "RESMPC_OK", 1: "RESMPC_INFEASIBLE", 2: "RESMPC_FALLBACK", 3: "RESMPC_ERR_NONFINITE",
                 4: "RESMPC_ERR_OUTSIDE_X", 5: "RESMPC_ERR_BAD_Q", 6: "RESMPC_ERR_BAD_HORIZON",
-                7: "RESMPC_ERR_ITER", 8: "RESMPC_ERR_SOLVER", 9: "RESMPC_ERR_NULL"}
+                7: "RESMPC_ERR_ITER", 8: "RESMPC_ERR_SOLVER", 9: "RESMPC_ERR_NULL", 10: "RESMPC_ERR_ARG",
+                11: "RESMPC_ERR_STATE"}
+# resmpc_control_result.flags bits (resmpc.h) -> the words of runtime/resilient.py's info['flags']
+CONTROL_FLAGS = {1: "omega_above_certified", 2: "ynorm_above_grid", 4: "no_certified_point",
+                 8: "det_nonfinite_measurement", 16: "det_state_reset", 32: "det_numeric_reset", 64: "det_first"}
 OK, INFEASIBLE, FALLBACK = 0, 1, 2
 FIRST_ERROR = 3
 # per-horizon status words of the Python reference (runtime/reference.py) for the info dicts
@@ -84,6 +92,32 @@ class CStep:
         return STATUS_NAMES.get(self.status, "RESMPC_UNKNOWN")
 
 
+@dataclass(frozen=True)
+class CControl:
+    """resmpc_control's result (residual, statistic, alarm: the n_sub processed sub-steps)."""
+    u: np.ndarray
+    status: int
+    n_t: int
+    q: int
+    flags: int
+    cost: float
+    omega_hat: float
+    omega: float
+    ynorm: float
+    statistic: np.ndarray
+    alarm: np.ndarray
+    residual: np.ndarray
+    step: CStep
+
+    @property
+    def name(self) -> str:
+        return STATUS_NAMES.get(self.status, "RESMPC_UNKNOWN")
+
+    @property
+    def flag_words(self) -> list[str]:
+        return [w for b, w in CONTROL_FLAGS.items() if self.flags & b]
+
+
 def default_library_path() -> Path:
     """$RESMPC_LIB, else <repo>/build/c/libresmpc.so (what `make codegen` builds)."""
     env = os.environ.get("RESMPC_LIB")
@@ -102,8 +136,8 @@ class CLibrary:
                                     "(resmpc codegen + cmake build into build/c)")
         lib = ctypes.CDLL(str(self.path))
         self._lib = lib
-        dims = (ctypes.c_int * 6).in_dll(lib, "resmpc_dimensions")
-        self.n, self.m, self.nq, self.N, self.n_omega, self.n_y = (int(v) for v in dims)
+        dims = (ctypes.c_int * 8).in_dll(lib, "resmpc_dimensions")
+        self.n, self.m, self.nq, self.N, self.n_omega, self.n_y, self.substeps, self.window = (int(v) for v in dims)
         self.fingerprint = ctypes.cast(ctypes.addressof(ctypes.c_char.in_dll(lib, "resmpc_sets_fingerprint")),
                                        ctypes.c_char_p).value.decode("ascii")
         self.certified = np.array(list((ctypes.c_ubyte * self.nq).in_dll(lib, "resmpc_certified")), bool)
@@ -121,6 +155,21 @@ class CLibrary:
                         ("q", ctypes.c_int), ("cost", ctypes.c_double), ("status_h", ctypes.c_int * N),
                         ("cost_h", ctypes.c_double * N)]
 
+        n, S, W = self.n, self.substeps, self.window
+
+        class _Controller(ctypes.Structure):
+            _fields_ = [("magic", ctypes.c_uint), ("started", ctypes.c_int), ("n_flags", ctypes.c_int),
+                        ("head", ctypes.c_int), ("x", ctypes.c_double * n), ("P", ctypes.c_double * (n * n)),
+                        ("u_prev", ctypes.c_double * nu), ("alarm", ctypes.c_ubyte * W)]
+
+        class _Control(ctypes.Structure):
+            _fields_ = [("u", ctypes.c_double * nu), ("status", ctypes.c_int), ("n_t", ctypes.c_int),
+                        ("q", ctypes.c_int), ("flags", ctypes.c_int), ("cost", ctypes.c_double),
+                        ("omega_hat", ctypes.c_double), ("omega", ctypes.c_double), ("ynorm", ctypes.c_double),
+                        ("n_sub", ctypes.c_int), ("statistic", ctypes.c_double * S), ("alarm", ctypes.c_ubyte * S),
+                        ("residual", ctypes.c_double * (S * n)), ("step", _Step)]
+
+        self.ControllerState = _Controller
         x_t = np.ctypeslib.ndpointer(dtype=np.float64, ndim=1, shape=(self.n,), flags="C_CONTIGUOUS")
         lib.resmpc_solve.argtypes = [ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Solution)]
         lib.resmpc_solve.restype = ctypes.c_int
@@ -130,6 +179,17 @@ class CLibrary:
         lib.resmpc_status_name.restype = ctypes.c_char_p
         lib.resmpc_has_df.argtypes = []
         lib.resmpc_has_df.restype = ctypes.c_int
+        lib.resmpc_controller_init.argtypes = [ctypes.POINTER(_Controller)]
+        lib.resmpc_controller_init.restype = ctypes.c_int
+        ysub_t = np.ctypeslib.ndpointer(dtype=np.float64, ndim=2, flags="C_CONTIGUOUS")
+        lib.resmpc_control.argtypes = [ctypes.POINTER(_Controller), x_t, ysub_t, ctypes.c_int,
+                                       ctypes.POINTER(_Control)]
+        lib.resmpc_control.restype = ctypes.c_int
+        self._ctl = _Control()
+        self._ctl_p = ctypes.byref(self._ctl)
+        self._no_sub = np.zeros((1, self.n))
+        self.threshold = float(ctypes.c_double.in_dll(lib, "resmpc_det_threshold").value)
+        self.margin = float(ctypes.c_double.in_dll(lib, "resmpc_det_margin").value)
         self._sol, self._step = _Solution(), _Step()
         self._sol_p, self._step_p = ctypes.byref(self._sol), ctypes.byref(self._step)
         self.has_df = bool(lib.resmpc_has_df())
@@ -168,6 +228,40 @@ class CLibrary:
         if raise_errors and st >= FIRST_ERROR:
             raise ResmpcError(st, r.name, r.u, r, f"resmpc_step(q={q})")
         return r
+
+    def new_controller(self):
+        """A fresh caller-owned resmpc_controller (ctypes struct), initialised."""
+        st = self.ControllerState()
+        self.controller_init(st)
+        return st
+
+    def controller_init(self, state) -> None:
+        rc = self._lib.resmpc_controller_init(ctypes.byref(state))
+        if rc != OK:
+            raise ResmpcError(rc, STATUS_NAMES.get(rc, "RESMPC_UNKNOWN"), call="resmpc_controller_init")
+
+    def control(self, state, y, y_sub=None) -> CControl:
+        """resmpc_control(state, y, y_sub, n_sub): one period of Algorithm 2 in C.
+
+        y_sub: the (n_sub, n) sub-step measurements of the period that ended (None: 0 sub-steps).
+        Never raises for a C status (the result carries it; u is always the input to apply)."""
+        if y_sub is None:
+            ys, k = self._no_sub, 0
+        else:
+            ys = np.ascontiguousarray(y_sub, dtype=np.float64).reshape(-1, self.n)
+            k = ys.shape[0]
+            if k == 0:
+                ys = self._no_sub
+        st = self._lib.resmpc_control(ctypes.byref(state), self._x(y), ys, int(k), self._ctl_p)
+        c = self._ctl
+        s = c.step
+        step = CStep(np.array(s.u[:], float), int(s.n_t), int(s.status), int(s.q), float(s.cost),
+                     tuple(int(v) for v in s.status_h), tuple(float(v) for v in s.cost_h))
+        ns = int(c.n_sub)
+        return CControl(np.array(c.u[:], float), int(st), int(c.n_t), int(c.q), int(c.flags), float(c.cost),
+                        float(c.omega_hat), float(c.omega), float(c.ynorm), np.array(c.statistic[:ns], float),
+                        np.array(c.alarm[:ns], bool), np.array(c.residual[:ns * self.n], float).reshape(ns, self.n),
+                        step)
 
     def check_sets(self, sets) -> None:
         """ValueError unless this library was generated from `sets`."""
@@ -274,9 +368,68 @@ class CController(ResilientController):
     """
 
     def __init__(self, sets, *, mode: str = "oracle", horizons=None, lib: CLibrary | None = None,
-                 lib_path: str | Path | None = None, detector=None, margin: float = 0.0):
+                 lib_path: str | Path | None = None, detector=None, margin: float | None = None):
         solver = CSolver(sets, horizons=horizons, lib=lib, lib_path=lib_path)
-        super().__init__(sets, mode=mode, horizons=solver.horizons, detector=detector, margin=margin,
-                         solver=solver)
+        lib = solver.lib
+        if mode == "detector":
+            from .detector import detector_params_from_sets
+            compiled = detector_params_from_sets(sets)
+            if detector is not None and not _same_detector(detector, compiled):
+                raise ValueError("the C library runs the detector compiled from its sets (threshold "
+                                 f"{compiled.threshold:.6g}, window {compiled.window}); these detector parameters "
+                                 "differ: change [detector] in the config, re-run `resmpc offline` and `make codegen`")
+            if margin is not None and abs(float(margin) - lib.margin) > 1e-12:
+                raise ValueError(f"margin {margin} differs from the compiled detector margin {lib.margin}; "
+                                 "regenerate the library from sets with that margin")
+            if solver.horizons != lib.horizons:
+                raise ValueError("detector mode runs resmpc_control, i.e. every horizon of the library "
+                                 f"({lib.horizons}); horizons={horizons} cannot be restricted")
+            detector, margin = compiled, lib.margin
+        super().__init__(sets, mode=mode, horizons=solver.horizons, detector=detector,
+                         margin=0.0 if margin is None else margin, solver=solver)
         self.horizons = solver.horizons
-        self.lib = solver.lib
+        self.lib = lib
+        self.state = lib.new_controller()
+        self.last_control: CControl | None = None
+
+    def reset(self) -> None:
+        super().reset()
+        self.lib.controller_init(self.state)
+        self.last_control = None
+
+    def step(self, y, y_sub, u_prev, omega_next) -> StepResult:
+        if self.mode != "detector":
+            return super().step(y, y_sub, u_prev, omega_next)
+        y = np.asarray(y, float).reshape(-1)
+        if y.shape != (self.sets.n,):
+            raise ValueError(f"y must have shape ({self.sets.n},), got {y.shape}")
+        t0 = time.perf_counter()
+        c = self.lib.control(self.state, y, y_sub)
+        dt = time.perf_counter() - t0
+        self.last_control = c
+        words = c.flag_words
+        sel = [w for w in words if w in ("omega_above_certified", "ynorm_above_grid", "no_certified_point")]
+        st = c.step
+        statuses = {h: _H_STATUS.get(st.status_h[h - 1], STATUS_NAMES.get(st.status_h[h - 1], "RESMPC_UNKNOWN"))
+                    for h in self.horizons}
+        costs = {h: (st.cost_h[h - 1] if st.status_h[h - 1] == OK else float("nan")) for h in self.horizons}
+        ok = c.n_t > 0
+        reason = ""
+        if not ok:
+            reason = {FALLBACK: "no N_t feasible", 3: "non-finite measurement", 4: "x0 outside X",
+                      10: "bad sub-step count"}.get(st.status if c.status == 11 else c.status, c.name)
+            if "no_certified_point" in words:
+                reason = "no certified grid point for this ||y|| level"
+        info = {"omega": c.omega, "ynorm": c.ynorm, "q": c.q, "flags": sel,
+                "omega_flag": "omega_above_certified" if "omega_above_certified" in sel else "",
+                "reason": reason, "statuses": statuses, "costs": costs, "seconds": dt,
+                "det_statistic": c.statistic.tolist(), "det_flag": c.alarm.tolist(),
+                "c_status": c.name, "c_flags": words}
+        return self._done(info, StepResult(u=c.u, status="ok" if ok else "fallback", n_t=c.n_t, q=c.q,
+                                           cost=c.cost if ok else float("nan"), omega_hat=c.omega))
+
+
+def _same_detector(a, b) -> bool:
+    return (a.window == b.window and abs(a.threshold - b.threshold) <= 1e-12 * (1 + abs(b.threshold))
+            and all(np.allclose(getattr(a, k), getattr(b, k), rtol=1e-12, atol=1e-15)
+                    for k in ("As", "Bs", "Qf", "Rf", "P0")))

@@ -13,12 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
-from scipy.stats import chi2
 
+from resmpc.offline.detection import chi2_threshold, detector_design
 
-def chi2_threshold(false_alarm: float, n: int) -> float:
-    """T with P(chi2_n > T) = false_alarm: the test's false-alarm rate under Gaussian residuals."""
-    return float(chi2.ppf(1.0 - false_alarm, n))
+__all__ = ["chi2_threshold", "DetectorParams", "detector_params", "detector_params_from_sets", "DetectorStep",
+           "ResidualDetector", "detection_quality"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,9 +33,14 @@ class DetectorParams:
 
 def detector_params(cfg, model) -> DetectorParams:
     """Parameters from the config's [detector] table and the sub-step model."""
-    d = cfg.detector
-    T = d.threshold if d.threshold is not None else chi2_threshold(d.false_alarm, cfg.n)
-    return DetectorParams(model.As, model.Bs, d.Qf, d.Rf, d.P0, T, d.window)
+    d = detector_design(cfg.detector, cfg.n)
+    return DetectorParams(model.As, model.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window)
+
+
+def detector_params_from_sets(sets) -> DetectorParams:
+    """Parameters as compiled into the generated C: the sets' resolved [detector] table and As, Bs."""
+    d = detector_design(sets.config["detector"], sets.n)
+    return DetectorParams(sets.As, sets.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window)
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,10 +68,18 @@ class ResidualDetector:
         self.flags: deque[bool] = deque(maxlen=self.p.window)
 
     def step(self, y: np.ndarray, u_cmd: np.ndarray) -> DetectorStep:
-        """One sub-step: predict with the commanded input, test the residual, update."""
+        """One sub-step: predict with the commanded input, test the residual, update.
+
+        A non-finite measurement (sensor fault) is not used: predict only, no flag
+        (as the generated C, resmpc_control).
+        """
         kf = self.kf
         kf.predict(u=np.asarray(u_cmd, float).reshape(-1, 1))
         z = np.asarray(y, float).reshape(-1, 1)
+        if not np.all(np.isfinite(z)):
+            self.flags.append(False)
+            n = len(z)
+            return DetectorStep(np.full(n, np.nan), np.asarray(kf.P, float) + self.p.Rf, 0.0, False)
         kf.update(z)
         r = np.asarray(kf.y, float).ravel()
         S = np.asarray(kf.S, float)

@@ -100,7 +100,8 @@ class ResilientController:
         """Run the detector over the last period's sub-steps; omega = omega_hat + margin."""
         det = self.detector
         if not self._det_started:
-            det.reset(np.nan_to_num(np.asarray(y, float)))     # filter starts at the first measurement
+            y0 = np.asarray(y, float)
+            det.reset(np.where(np.isfinite(y0), y0, 0.0))     # filter starts at the first measurement (as C)
             self._det_started = True
             return self.margin, []
         steps = det.run_period(np.asarray(y_sub, float), np.asarray(u_prev, float)) if y_sub is not None else []

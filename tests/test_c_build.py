@@ -112,7 +112,7 @@ def test_other_configs_compile_strict(di_sets_path, bj_sets_path, tmp_path):
     for k, sp in enumerate((di_sets_path, bj_sets_path)):
         gen = tmp_path / f"g{k}"
         codegen(sp, gen)
-        for src in ("resmpc_data.c", "resmpc_clip.c", "resmpc_step.c"):
+        for src in ("resmpc_data.c", "resmpc_clip.c", "resmpc_step.c", "resmpc_control.c"):
             cbuild.run(["cc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-c", gen / src,
                         "-o", tmp_path / f"{k}_{src}.o"])
 
@@ -132,7 +132,7 @@ FORBIDDEN = ("malloc", "calloc", "realloc", "free", "printf", "fprintf", "sprint
 
 def test_objects_reference_no_heap_or_stdio(cacc):
     objs = sorted((cacc.build / "CMakeFiles" / "resmpc_static.dir").rglob("*.o"))
-    assert {o.name.split(".")[0] for o in objs} == {"resmpc_data", "resmpc_clip", "resmpc_step"}
+    assert {o.name.split(".")[0] for o in objs} == {"resmpc_data", "resmpc_clip", "resmpc_step", "resmpc_control"}
     defined, undefined = set(), set()
     for o in objs:
         out = subprocess.run(["nm", "-P", str(o)], capture_output=True, text=True, check=True).stdout
@@ -142,8 +142,9 @@ def test_objects_reference_no_heap_or_stdio(cacc):
                 (undefined if parts[1] == "U" else defined).add(parts[0])
     bad = sorted(s for s in undefined if any(s == f or s.startswith(f + "@") or s.lstrip("_") == f for f in FORBIDDEN))
     assert not bad, bad
-    # whitelist: only our own symbols (and the DF solver's entry point when built with it)
-    foreign = sorted(undefined - defined - {"resmpc_df_solve", "_GLOBAL_OFFSET_TABLE_"})
+    # whitelist: only our own symbols, libm's sqrt (the detector's Cholesky) and the DF solver's
+    # entry point when built with it
+    foreign = sorted(undefined - defined - {"resmpc_df_solve", "_GLOBAL_OFFSET_TABLE_", "sqrt"})
     assert not foreign, f"unexpected external symbols: {foreign}"
 
 

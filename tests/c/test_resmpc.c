@@ -329,6 +329,81 @@ static void test_fallback(void)
     CHECK(found > 0, "no fallback state found at q=%d", q);
 }
 
+/* resmpc_control: argument errors, corrupted state, non-finite measurements, selection */
+static void test_control(void)
+{
+    resmpc_controller c;
+    resmpc_control_result r;
+    double y[RESMPC_NX], ysub[RESMPC_SUBSTEPS][RESMPC_NX];
+    int s, k, q, f, st, trial;
+    for (s = 0; s < RESMPC_NX; ++s) {
+        y[s] = 0.0;
+    }
+    for (k = 0; k < RESMPC_SUBSTEPS; ++k) {
+        for (s = 0; s < RESMPC_NX; ++s) {
+            ysub[k][s] = 0.0;
+        }
+    }
+    CHECK(resmpc_control(&c, y, 0, 0, 0) == RESMPC_ERR_NULL, "NULL out");
+    CHECK(resmpc_controller_init(0) == RESMPC_ERR_NULL, "NULL init");
+    CHECK(resmpc_control(0, y, 0, 0, &r) == RESMPC_ERR_NULL && u_is_zero_input(r.u), "NULL ctrl");
+    CHECK(resmpc_control(&c, 0, 0, 0, &r) == RESMPC_ERR_NULL && u_is_zero_input(r.u), "NULL y");
+    CHECK(resmpc_controller_init(&c) == RESMPC_OK, "init");
+    st = resmpc_control(&c, y, &ysub[0][0], 0, &r);
+    CHECK(st == RESMPC_OK && st == r.status && (r.flags & RESMPC_DET_FIRST) && r.n_sub == 0 && u_in_U(r.u),
+          "first step st=%d flags=%d", st, r.flags);
+    CHECK(resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS + 1, &r) == RESMPC_ERR_ARG && u_is_zero_input(r.u),
+          "n_sub too large");
+    CHECK(resmpc_control(&c, y, &ysub[0][0], -1, &r) == RESMPC_ERR_ARG, "n_sub negative");
+    CHECK(resmpc_control(&c, y, 0, 3, &r) == RESMPC_ERR_ARG, "y_sub NULL with n_sub > 0");
+    st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
+    CHECK(st == RESMPC_OK && r.n_sub == RESMPC_SUBSTEPS && !(r.flags & RESMPC_DET_FIRST) && u_in_U(r.u),
+          "period st=%d n_sub=%d", st, r.n_sub);
+    ysub[3][1] = NAN;
+    ysub[5][0] = INFINITY;
+    st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
+    CHECK(st == RESMPC_OK && (r.flags & RESMPC_DET_NONFINITE) && r.alarm[3] == 0 && r.statistic[3] == 0.0
+          && u_in_U(r.u), "non-finite sub-step st=%d flags=%d", st, r.flags);
+    CHECK(isfinite(c.x[0]) && isfinite(c.P[0][0]), "filter state stays finite");
+    ysub[3][1] = 0.0;
+    ysub[5][0] = 0.0;
+    y[0] = NAN;
+    st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
+    CHECK(st == RESMPC_ERR_NONFINITE && r.n_t == 0 && u_is_zero_input(r.u) && isinf(r.ynorm), "NaN y st=%d", st);
+    y[0] = 0.0;
+    /* corrupted state: every field in turn, then random bytes; always a defined result */
+    for (trial = 0; trial < 8 + 200; ++trial) {
+        unsigned char *b = (unsigned char *)&c;
+        resmpc_controller_init(&c);
+        (void)resmpc_control(&c, y, &ysub[0][0], 0, &r);
+        switch (trial) {
+        case 0: c.magic = 0; break;
+        case 1: c.started = 7; break;
+        case 2: c.n_flags = RESMPC_DET_WINDOW + 1; break;
+        case 3: c.head = -1; break;
+        case 4: c.P[0][0] = NAN; break;
+        case 5: c.P[1][1] = -1.0; break;
+        case 6: c.u_prev[0] = resmpc_u_max[0] * 2.0 + 1.0; break;
+        case 7: c.alarm[0] = 9; break;
+        default:
+            for (k = 0; k < 16; ++k) {
+                b[(unsigned long)(urand() * (double)sizeof c) % sizeof c] = (unsigned char)(urand() * 256.0);
+            }
+        }
+        st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
+        CHECK(u_in_U(r.u) && st == r.status, "corrupted state trial %d: st=%d", trial, st);
+        CHECK(trial >= 8 || (st == RESMPC_ERR_STATE && (r.flags & RESMPC_DET_RESET)), "trial %d st=%d", trial, st);
+        st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
+        CHECK(st == RESMPC_OK && !(r.flags & RESMPC_DET_RESET), "after reset trial %d: st=%d", trial, st);
+    }
+    /* selection: monotone in omega; above the grid flagged */
+    CHECK(resmpc_select(0.0, 0.0, &q, &f) == RESMPC_OK && resmpc_points[q].certified && f == 0, "select origin");
+    CHECK(resmpc_select(2.0, 0.0, &q, &f) == RESMPC_OK && (f & RESMPC_SEL_OMEGA_ABOVE), "select omega above");
+    CHECK(resmpc_select(0.0, INFINITY, &q, &f) != RESMPC_ERR_NULL && (f & RESMPC_SEL_YNORM_ABOVE), "select ynorm");
+    CHECK(resmpc_select(NAN, 0.0, &q, &f) == RESMPC_OK && (f & RESMPC_SEL_OMEGA_ABOVE), "select NaN omega");
+    CHECK(resmpc_select(0.0, 0.0, 0, &f) == RESMPC_ERR_NULL, "select NULL");
+}
+
 int main(void)
 {
     test_names();
@@ -340,6 +415,7 @@ int main(void)
     test_origin();
     test_clip_consistency();
     test_fallback();
+    test_control();
     printf("resmpc_ctest: %d checks, %d failures (NX=%d NU=%d NQ=%d N=%d, DF %s)\n", checks, failures,
            RESMPC_NX, RESMPC_NU, RESMPC_NQ, RESMPC_N, resmpc_has_df() ? "on" : "off");
     return failures == 0 ? 0 : 1;

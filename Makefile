@@ -16,8 +16,22 @@ OFFLINE_SRC := $(wildcard offline/*.py)
 	touch $@
 
 # system packages (cross toolchain, QEMU, clang sanitizers, valgrind) when missing, then the venv
-setup: .venv/.stamp
+setup: .venv/.stamp daqp
 	bash tools/setup_system.sh
+
+# DAQP's C sources for the fixed-feedback horizons (cmake/daqp_ff.cmake): its PyPI source distribution,
+# pinned and hash-checked, unpacked into build/daqp_sdist/ (third-party code is never committed)
+DAQP_VERSION ?= 0.11.0
+DAQP_SHA256  ?= 2f27baf18d2acca14186498e651b34e0bed455627e777d3fd8ba655e7e40f920
+DAQP_DIR     := build/daqp_sdist/daqp-$(DAQP_VERSION)
+.PHONY: daqp
+daqp: $(DAQP_DIR)/csrc/src/daqp.c
+$(DAQP_DIR)/csrc/src/daqp.c: | .venv/.stamp
+	rm -rf $(DAQP_DIR)
+	$(PY) -m pip download daqp==$(DAQP_VERSION) --no-binary :all: --no-deps -d build/daqp_sdist
+	echo "$(DAQP_SHA256)  build/daqp_sdist/daqp-$(DAQP_VERSION).tar.gz" | sha256sum -c -
+	tar -xzf build/daqp_sdist/daqp-$(DAQP_VERSION).tar.gz -C build/daqp_sdist
+	touch $@
 
 offline: setup
 	$(PY) -m resmpc.runtime.cli offline --config $(CONFIG) --out $(OUT) --jobs $(JOBS)
@@ -30,13 +44,22 @@ $(OUT)/sets.json: $(CONFIG) $(OFFLINE_SRC) | .venv/.stamp
 # WITH_DF=1 (default): also emit the disturbance-feedback solvers' C (codegen/df_osqp.py) when present;
 # the CMake option RESMPC_WITH_DF=AUTO then compiles them in (WITH_DF=0: N_t = 1 only, faster).
 WITH_DF ?= 1
+# WITH_FF=1 (default): also emit the fixed-feedback horizons' C on DAQP (codegen/ff_daqp.py, NOT IN THE
+# PAPER); RESMPC_WITH_FF=AUTO compiles them in when DAQP's sources are in build/daqp_sdist (`make daqp`).
+WITH_FF ?= 1
 codegen: $(OUT)/sets.json | .venv/.stamp
 	$(PY) -m resmpc.runtime.cli codegen --sets $(OUT)/sets.json --out $(GEN)
 	@if [ "$(WITH_DF)" = 1 ] && [ -f codegen/df_osqp.py ]; then \
 	  echo "$(PY) -m resmpc.codegen.df_osqp emit --sets $(OUT)/sets.json --out $(GEN)"; \
 	  $(PY) -m resmpc.codegen.df_osqp emit --sets $(OUT)/sets.json --out $(GEN) || exit 1; fi
+	@if [ "$(WITH_FF)" = 1 ] && [ -f codegen/ff_daqp.py ]; then \
+	  m=$(GEN)/resmpc_ff_manifest.json; \
+	  if [ ! -f $$m ] || [ $(OUT)/sets.json -nt $$m ] || [ codegen/ff_daqp.py -nt $$m ]; then \
+	    echo "$(PY) -m resmpc.codegen.ff_daqp emit --sets $(OUT)/sets.json --out $(GEN)"; \
+	    $(PY) -m resmpc.codegen.ff_daqp emit --sets $(OUT)/sets.json --out $(GEN) && touch $$m || exit 1; \
+	  else echo "$(GEN)/resmpc_ff*: up to date (ff_daqp emit: ~20 s of LPs)"; fi; fi
 	cmake -S . -B $(CBUILD) -DCMAKE_BUILD_TYPE=Release -DRESMPC_GENERATED_DIR=$(abspath $(GEN)) \
-	  -DRESMPC_WITH_DF=$(if $(filter 1,$(WITH_DF)),AUTO,OFF)
+	  -DRESMPC_WITH_DF=$(if $(filter 1,$(WITH_DF)),AUTO,OFF) -DRESMPC_WITH_FF=$(if $(filter 1,$(WITH_FF)),AUTO,OFF)
 	cmake --build $(CBUILD) -j $(JOBS)
 
 ctest: codegen
@@ -64,3 +87,24 @@ bench: setup
 .PHONY: agreement
 agreement: setup
 	$(PY) bench/agreement.py --sets $(OUT)/sets.json --out build/agreement --samples 200
+
+# libFuzzer + ASan + UBSan campaign on the generated C (tests/fuzz/fuzz.py): one fuzzer process,
+# FUZZ_SECONDS per target -> build/fuzz/fuzz.json (crash inputs under build/fuzz/<target>/crashes/).
+# FUZZ_TARGETS: ecu (resmpc_solve/resmpc_step, RESMPC_WITH_DF=0), df (the same with the DF solvers)
+FUZZ_SECONDS ?= 600
+FUZZ_TARGETS ?= ecu
+.PHONY: fuzz
+fuzz: setup
+	$(PY) tests/fuzz/fuzz.py --targets $(FUZZ_TARGETS) --seconds $(FUZZ_SECONDS) --out build/fuzz
+
+# ECU build and emulated run (ecu/ecu_tool.py, ~1 min): cross-compile the ECU profile (no DF horizons)
+# + the firmware in ecu/ for a Cortex-M4F, replay recorded closed-loop calls under qemu-system-arm
+# (mps2-an386), compare with the same library built for the host (ECU_HOST) -> $(ECU_OUT)/replay_report.json,
+# $(ECU_OUT)/size.json (with the DF horizons compiled for ARM too; ECU_FLAGS=--no-df skips that)
+ECU_OUT   ?= build/ecu
+ECU_HOST  ?= build/ecu_host
+ECU_FLAGS ?=
+.PHONY: ecu
+ecu: setup $(OUT)/sets.json
+	$(PY) ecu/ecu_tool.py all --config $(CONFIG) --sets $(OUT)/sets.json --gen $(GEN) --out $(ECU_OUT) \
+	  --host-build $(ECU_HOST) --jobs $(JOBS) $(ECU_FLAGS)

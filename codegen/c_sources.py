@@ -82,6 +82,8 @@ int resmpc_fallback_input(int q, const double *x0, double *u);
 #define RESMPC_DET_RESET       16   /* the state was invalid: re-initialised at y (status RESMPC_ERR_STATE) */
 #define RESMPC_DET_NUMERIC     32   /* innovation covariance not positive definite: re-initialised at y */
 #define RESMPC_DET_FIRST       64   /* first step after init: the filter started at y, omega_hat = 0 */
+#define RESMPC_DET_FROZEN     128   /* the period's sub-step measurements are bit-identical (frozen sensor) */
+#define RESMPC_DET_NO_DATA    256   /* no sub-step measurements after the first step: omega_hat not updated */
 
 /* Caller-owned controller state. Initialise with resmpc_controller_init; treat as opaque. */
 typedef struct {
@@ -984,6 +986,19 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
         start_filter(ctrl, y);
         out->flags |= RESMPC_DET_FIRST;
     } else {
+        if (n_sub == 0) {
+            out->flags |= RESMPC_DET_NO_DATA;
+        } else if (n_sub >= 2) {
+            int same = 1;
+            for (k = 1; k < n_sub && same; ++k) {
+                for (i = 0; i < NX; ++i) {
+                    same = same && (y_sub[k * NX + i] == y_sub[i]);
+                }
+            }
+            if (same) {
+                out->flags |= RESMPC_DET_FROZEN;
+            }
+        }
         for (k = 0; k < n_sub; ++k) {
             int f = filter_substep(ctrl, &y_sub[k * NX], &out->statistic[k], &out->alarm[k], out->residual[k]);
             if (f == RESMPC_DET_NUMERIC) {

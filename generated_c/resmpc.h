@@ -76,6 +76,8 @@ int resmpc_fallback_input(int q, const double *x0, double *u);
 #define RESMPC_DET_RESET       16   /* the state was invalid: re-initialised at y (status RESMPC_ERR_STATE) */
 #define RESMPC_DET_NUMERIC     32   /* innovation covariance not positive definite: re-initialised at y */
 #define RESMPC_DET_FIRST       64   /* first step after init: the filter started at y, omega_hat = 0 */
+#define RESMPC_DET_FROZEN     128   /* the period's sub-step measurements are bit-identical (frozen sensor) */
+#define RESMPC_DET_NO_DATA    256   /* no sub-step measurements after the first step: omega_hat not updated */
 
 /* Caller-owned controller state. Initialise with resmpc_controller_init; treat as opaque. */
 typedef struct {

@@ -410,6 +410,19 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
         start_filter(ctrl, y);
         out->flags |= RESMPC_DET_FIRST;
     } else {
+        if (n_sub == 0) {
+            out->flags |= RESMPC_DET_NO_DATA;
+        } else if (n_sub >= 2) {
+            int same = 1;
+            for (k = 1; k < n_sub && same; ++k) {
+                for (i = 0; i < NX; ++i) {
+                    same = same && (y_sub[k * NX + i] == y_sub[i]);
+                }
+            }
+            if (same) {
+                out->flags |= RESMPC_DET_FROZEN;
+            }
+        }
         for (k = 0; k < n_sub; ++k) {
             int f = filter_substep(ctrl, &y_sub[k * NX], &out->statistic[k], &out->alarm[k], out->residual[k]);
             if (f == RESMPC_DET_NUMERIC) {

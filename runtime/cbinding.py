@@ -46,7 +46,8 @@ STATUS_NAMES = {0: "RESMPC_OK", 1: "RESMPC_INFEASIBLE", 2: "RESMPC_FALLBACK", 3:
                 11: "RESMPC_ERR_STATE"}
 # resmpc_control_result.flags bits (resmpc.h) -> the words of runtime/resilient.py's info['flags']
 CONTROL_FLAGS = {1: "omega_above_certified", 2: "ynorm_above_grid", 4: "no_certified_point",
-                 8: "det_nonfinite_measurement", 16: "det_state_reset", 32: "det_numeric_reset", 64: "det_first"}
+                 8: "det_nonfinite_measurement", 16: "det_state_reset", 32: "det_numeric_reset", 64: "det_first",
+                 128: "det_frozen_sensor", 256: "det_no_substeps"}
 OK, INFEASIBLE, FALLBACK = 0, 1, 2
 FIRST_ERROR = 3
 # per-horizon status words of the Python reference (runtime/reference.py) for the info dicts

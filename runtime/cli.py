@@ -47,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     roa.add_parser(sub)
     from resmpc.runtime import experiment
     experiment.add_parser(sub)
+    from resmpc.runtime import faults
+    faults.add_parser(sub)
     from resmpc.codegen import cli as codegen_cli
     codegen_cli.add_parser(sub)
     return p

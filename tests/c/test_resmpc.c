@@ -359,6 +359,9 @@ static void test_control(void)
     st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
     CHECK(st == RESMPC_OK && r.n_sub == RESMPC_SUBSTEPS && !(r.flags & RESMPC_DET_FIRST) && u_in_U(r.u),
           "period st=%d n_sub=%d", st, r.n_sub);
+    CHECK(r.flags & RESMPC_DET_FROZEN, "identical sub-step measurements flagged frozen: flags=%d", r.flags);
+    st = resmpc_control(&c, y, &ysub[0][0], 0, &r);
+    CHECK(st == RESMPC_OK && (r.flags & RESMPC_DET_NO_DATA), "no sub-step data flagged: flags=%d", r.flags);
     ysub[3][1] = NAN;
     ysub[5][0] = INFINITY;
     st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);

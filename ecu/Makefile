@@ -1,0 +1,84 @@
+# ecu/Makefile -- cross build of the ResMPC ECU profile for a Cortex-M4F (Debian gcc-arm-none-eabi + newlib).
+# Driven by ecu/ecu_tool.py (top-level `make ecu`); usable alone:
+#
+#   make -C ecu BUILD=$PWD/build/ecu REPLAY=$PWD/build/ecu/replay_data.c            # library + firmware ELF
+#   make -C ecu BUILD=$PWD/build/ecu OSQP_DF=$PWD/build/ecu/osqp_df df               # + DF objects (size only)
+#
+# ECU profile = the generated library with N_t = 1 only (the exact interval clip): resmpc_data.c,
+# resmpc_clip.c, resmpc_step.c and, when generated, resmpc_control.c, compiled with RESMPC_WITH_DF=0
+# (and RESMPC_WITH_FF=0): no disturbance-feedback (or fixed-feedback) solver sources.
+GEN     ?= $(abspath ../generated_c)
+BUILD   ?= $(abspath ../build/ecu)
+REPLAY  ?= $(BUILD)/replay_data.c
+OSQP_DF ?= $(BUILD)/osqp_df
+STACK   ?= 8192
+
+CROSS  ?= arm-none-eabi-
+CC      = $(CROSS)gcc
+AR      = $(CROSS)ar
+
+ARCH    = -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
+STRICT  = -Os -std=c99 -pedantic -Wall -Wextra -Werror
+CFLAGS  = $(ARCH) $(STRICT) -ffunction-sections -fdata-sections -fstack-usage
+# libm: sqrt (resmpc_control.c); libc (newlib-nano): the memcpy/memset GCC emits, errno for sqrt;
+# libgcc: the software double
+LDLIBS  = -lm -lc -lgcc
+LDFLAGS = $(ARCH) --specs=nano.specs -T ecu.ld -nostartfiles -Wl,--gc-sections -Wl,--defsym=ECU_STACK_SIZE=$(STACK) \
+          -Wl,-Map=$(BUILD)/resmpc_ecu.map -Wl,--print-memory-usage
+
+LIB_SRC = resmpc_data.c resmpc_clip.c resmpc_step.c $(notdir $(wildcard $(GEN)/resmpc_control.c))
+LIB_OBJ = $(LIB_SRC:%.c=$(BUILD)/lib/%.o)
+FW_OBJ  = $(BUILD)/fw/startup.o $(BUILD)/fw/semihost.o $(BUILD)/fw/main.o
+GEN_H   = $(wildcard $(GEN)/*.h)
+FW_H    = replay.h semihost.h startup.h
+
+.PHONY: all lib df clean
+all: $(BUILD)/resmpc_ecu.elf
+lib: $(BUILD)/libresmpc_ecu.a
+
+$(BUILD)/lib/%.o: $(GEN)/%.c $(GEN_H)
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=0 -DRESMPC_WITH_FF=0 -I$(GEN) -c $< -o $@
+
+$(BUILD)/libresmpc_ecu.a: $(LIB_OBJ)
+	rm -f $@
+	$(AR) rcs $@ $^
+
+$(BUILD)/fw/%.o: %.c $(FW_H) $(GEN_H)
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -I. -I$(GEN) -c $< -o $@
+
+$(BUILD)/fw/replay_data.o: $(REPLAY) replay.h
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -I. -c $< -o $@
+
+$(BUILD)/resmpc_ecu.elf: $(FW_OBJ) $(BUILD)/fw/replay_data.o $(BUILD)/libresmpc_ecu.a ecu.ld
+	$(CC) $(LDFLAGS) -o $@ $(FW_OBJ) $(BUILD)/fw/replay_data.o $(BUILD)/libresmpc_ecu.a $(LDLIBS)
+
+# --- with the disturbance-feedback horizons: compile only (size report; it does not fit an ECU) -------
+# Same split as cmake/osqp_df.cmake: our generated resmpc_df*.c and resmpc_step.c (RESMPC_WITH_DF=1)
+# with the strict flags, OSQP's sources and workspaces (third-party, generated into OSQP_DF) with -w.
+DF_SRC   = $(sort $(wildcard $(GEN)/resmpc_df*.c))
+DF_OBJ   = $(DF_SRC:$(GEN)/%.c=$(BUILD)/df/gen/%.o) $(BUILD)/df/gen/resmpc_step.o
+OSQP_SRC = $(sort $(wildcard $(OSQP_DF)/src/*.c))
+WS_SRC   = $(sort $(wildcard $(OSQP_DF)/df_*_workspace.c))
+OSQP_OBJ = $(OSQP_SRC:$(OSQP_DF)/src/%.c=$(BUILD)/df/osqp/%.o) $(WS_SRC:$(OSQP_DF)/%.c=$(BUILD)/df/osqp/%.o)
+OSQP_INC = -I$(OSQP_DF)/inc/public -I$(OSQP_DF)/inc/private -I$(OSQP_DF)
+OSQP_CFLAGS = $(ARCH) -Os -std=c99 -w -ffunction-sections -fdata-sections
+
+df: $(DF_OBJ) $(OSQP_OBJ)
+
+$(BUILD)/df/gen/%.o: $(GEN)/%.c $(GEN_H)
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=1 -DRESMPC_WITH_FF=0 -I$(GEN) -I$(OSQP_DF)/inc/public -c $< -o $@
+
+$(BUILD)/df/osqp/%.o: $(OSQP_DF)/src/%.c
+	@mkdir -p $(@D)
+	$(CC) $(OSQP_CFLAGS) $(OSQP_INC) -c $< -o $@
+
+$(BUILD)/df/osqp/%.o: $(OSQP_DF)/%.c
+	@mkdir -p $(@D)
+	$(CC) $(OSQP_CFLAGS) $(OSQP_INC) -c $< -o $@
+
+clean:
+	rm -rf $(BUILD)/lib $(BUILD)/fw $(BUILD)/df $(BUILD)/libresmpc_ecu.a $(BUILD)/resmpc_ecu.elf $(BUILD)/resmpc_ecu.map

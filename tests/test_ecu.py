@@ -1,0 +1,147 @@
+"""ECU build and emulated run (issue 6): ecu/ecu_tool.py end to end in a temporary directory.
+
+The ECU profile (generated library without the disturbance-feedback horizons) and the firmware
+in ecu/ are cross-compiled for a Cortex-M4F (arm-none-eabi-gcc), run under qemu-system-arm
+(mps2-an386, semihosting), and every output of every recorded call is compared with the same
+library built for the host (RESMPC_WITH_DF=OFF). A machine without the cross toolchain or QEMU
+fails these tests (never a silent skip): `make setup` installs them. The ARM compile of the DF
+horizons (part of `make ecu`, ~1 min) is left out here (--no-df) to keep this file ~10 s.
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _load_tool():
+    spec = importlib.util.spec_from_file_location("ecu_tool", REPO / "ecu" / "ecu_tool.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+ecu_tool = _load_tool()
+
+
+def need_tools() -> None:
+    miss = ecu_tool.missing_tools()
+    if miss:
+        pytest.fail(f"{', '.join(miss)} not available: run `make setup` (installs gcc-arm-none-eabi, "
+                    "libnewlib-arm-none-eabi, qemu-system-arm, cmake); the ECU tests never skip")
+
+
+def _committed_fingerprint() -> str:
+    text = (REPO / "generated_c" / "resmpc_data.c").read_text()
+    return re.search(r'resmpc_sets_fingerprint\[65\] = "([0-9a-f]{64})"', text).group(1)
+
+
+@pytest.fixture(scope="module")
+def ecu_sets(request) -> Path:
+    """build/acc/sets.json when generated_c/ was generated from it, else the session's ACC sets."""
+    from resmpc.codegen.emit import sets_fingerprint
+    from resmpc.offline.artifact import load_sets
+    p = REPO / "build" / "acc" / "sets.json"
+    if p.exists():
+        try:
+            if sets_fingerprint(load_sets(p)) == _committed_fingerprint():
+                return p
+        except Exception:        # an unreadable / old-schema file: fall back to a fresh offline run
+            pass
+    return request.getfixturevalue("acc_sets_path")
+
+
+@pytest.fixture(scope="module")
+def ecu_run(ecu_sets, tmp_path_factory):
+    need_tools()
+    work = tmp_path_factory.mktemp("ecu")
+    out = work / "ecu"
+    try:
+        rep = ecu_tool.run_all(ecu_sets, REPO / "generated_c", out, work / "ecu_host", runs=2, seed=0,
+                               with_df=False, jobs=2)
+    except RuntimeError as e:
+        pytest.fail(f"ECU build/run failed: {e}")
+    return rep, out
+
+
+def test_cross_toolchain_and_qemu_present():
+    need_tools()
+    p = subprocess.run(["qemu-system-arm", "-M", "help"], capture_output=True, text=True, timeout=30)
+    assert ecu_tool.QEMU_MACHINE in p.stdout, f"qemu-system-arm has no {ecu_tool.QEMU_MACHINE} machine"
+
+
+def test_firmware_matches_host_library(ecu_run):
+    rep, _ = ecu_run
+    fw, cmp = rep["firmware"], rep["comparison"]
+    assert fw["qemu_exit"] == 0 and fw["harness_errors"] == [], fw
+    assert fw["end"] == {"records": rep["records"], "errors": 0}, fw["end"]
+    assert fw["fingerprint"] == rep["library_fingerprint"]
+    assert rep["closed_loop_records"] >= 400 and rep["edge_records"] >= 200, rep["by_kind"]
+    assert {"STEP", "SOLVE"} <= set(rep["by_kind"])
+    if ecu_tool.has_control(REPO / "generated_c"):
+        assert {"CONTROL_INIT", "CONTROL"} <= set(rep["by_kind"]), "resmpc_control exists but was not replayed"
+    # every integer field (return value, status, n_t, q, status_h, flags, state) equal, doubles within 1e-9
+    assert cmp["mismatches"] == 0, cmp["first_mismatches"]
+    assert all(k["mismatched_records"] == 0 for k in cmp["per_kind"].values()), cmp["per_kind"]
+    assert cmp["max_abs_du"] <= ecu_tool.DU_TARGET, cmp["max_abs_du"]
+    # the rebuilt calls are the closed loops' calls: the host replay gives the commanded inputs exactly
+    assert rep["loop_consistency"]["checked_steps"] >= 400
+    assert rep["loop_consistency"]["max_abs_du_vs_trace"] == 0.0
+    assert rep["ok"], rep["problems"]
+
+
+def test_edge_inputs_reach_every_validation_path(ecu_run):
+    _, out = ecu_run
+    d = json.loads((out / "replay.json").read_text())
+    rets = {(r["kind"], h["ret"][0]) for r, h in zip(d["records"], d["host"])}
+    for st in (0, 2, 3, 4, 5):                   # OK, FALLBACK, NONFINITE, OUTSIDE_X, BAD_Q
+        assert ("STEP", st) in rets, (st, sorted(rets))
+    for st in (0, 1, 5, 6):                      # OK, INFEASIBLE, BAD_Q, BAD_HORIZON
+        assert ("SOLVE", st) in rets, (st, sorted(rets))
+    if ecu_tool.has_control(REPO / "generated_c"):
+        assert ("CONTROL", 10) in rets and ("CONTROL", 11) in rets, sorted(rets)   # ERR_ARG, ERR_STATE
+
+
+def test_size_report_and_budget(ecu_run):
+    _, out = ecu_run
+    s = json.loads((out / "size.json").read_text())
+    assert {"target", "limits", "units", "ecu_profile", "with_df"} <= set(s)
+    ep = s["ecu_profile"]
+    for name in ("resmpc_data.o", "resmpc_clip.o", "resmpc_step.o"):
+        assert {"text", "data", "bss", "flash", "ram"} <= set(ep["objects"][name]), name
+    assert {"text", "data", "bss", "flash", "ram"} <= set(ep["total"])
+    assert ep["total"]["ram"] == 0, "the library itself must need no RAM (const tables, caller-owned state)"
+    img = ep["image"]
+    assert img["flash"] <= s["limits"]["flash"] == 1024 * 1024, img["flash"]
+    assert img["ram"] <= s["limits"]["ram"] == 64 * 1024, img["ram"]
+    assert ep["meets_targets"] is True
+    assert img["linker_memory_usage"]["FLASH"] == img["flash"] and img["linker_memory_usage"]["RAM"] == img["ram"]
+    assert 0 < img["stack_peak_measured"] < img["stack_reserved"]
+    assert "measured" in s["with_df"]
+
+
+def test_no_heap_no_stdio_in_the_cross_compiled_library(ecu_run):
+    _, out = ecu_run
+    lib = sorted((out / "lib").glob("*.o"))
+    assert {p.name for p in lib} >= {"resmpc_data.o", "resmpc_clip.o", "resmpc_step.o"}
+    chk = ecu_tool.symbol_check(lib, out / "resmpc_ecu.elf")
+    assert chk["forbidden"] == {}, chk["forbidden"]
+    assert chk["unexpected"] == {}, chk["unexpected"]           # only libgcc, memcpy/memset, sqrt besides its own
+    assert chk["elf_forbidden_defined"] == [], chk["elf_forbidden_defined"]
+    # the harness may print (semihosting) but not allocate, and uses no stdio either
+    fw = ecu_tool.nm_undefined(sorted((out / "fw").glob("*.o")))
+    heap = {"malloc", "calloc", "realloc", "free", "_sbrk", "printf", "puts", "fwrite"}
+    assert not {o: sorted(set(u) & heap) for o, u in fw.items() if set(u) & heap}
+
+
+def test_make_ecu_target_runs_the_tool():
+    p = subprocess.run(["make", "-n", "ecu", "ECU_OUT=/tmp/x", "ECU_HOST=/tmp/y"], cwd=REPO, capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert "ecu/ecu_tool.py all" in p.stdout and "--out /tmp/x" in p.stdout, p.stdout

@@ -2,7 +2,7 @@
 
     resmpc simulate --config configs/acc.toml --controller resilient|mpc \
         --scenario nominal|stress --runs K --seed S --out DIR [--sets build/acc/sets.json] [--t-final T]
-        [--backend python|c] [--lib build/c/libresmpc.so] [--horizons 1,2,...]
+        [--backend python|c] [--lib build/c/libresmpc.so] [--horizons 1,2,...] [--mode oracle|detector]
 
 Protocol (METHOD §6):
 - Seeds: SeedSequence(S) is split into (initial conditions, plant, one per run). The
@@ -185,7 +185,7 @@ def cmd_simulate(args) -> int:
     s = run_simulation(cfg, sets, controller=args.controller, scenario=args.scenario, runs=args.runs,
                        seed=args.seed, out=out, t_final=args.t_final, feedback=args.feedback,
                        progress=None if args.quiet else sys.stderr, backend=args.backend,
-                       lib_path=args.lib, horizons=_horizons(args.horizons), bound=args.bound)
+                       lib_path=args.lib, horizons=_horizons(args.horizons), bound=args.bound, mode=args.mode)
     print(f"{args.controller} / {args.scenario}: mean cost {s['mean_cost']:.6g} over {args.runs} runs, "
           f"violations {s['violations']}, non-ok steps {s['infeasible_steps']}, "
           f"fallback steps {s['fallback_steps']}"
@@ -225,6 +225,9 @@ def add_parser(sub) -> None:
     p.add_argument("--lib", default=None, help="C library for --backend c (default build/c/libresmpc.so)")
     p.add_argument("--horizons", default=None,
                    help="comma-separated N_t set (default 1..N; with --backend c: what the library has)")
+    p.add_argument("--mode", choices=("oracle", "detector"), default="oracle",
+                   help="resilient controller's omega: oracle (true omega of the coming period) or detector "
+                        "(residual detector's omega_hat + margin; with --backend c the whole step is resmpc_control)")
     p.add_argument("--jobs", type=int, default=2, help="offline grid workers when --sets is not given")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_simulate)

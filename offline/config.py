@@ -106,6 +106,8 @@ class DetectorConfig:
     threshold: float | None   # None: chi-square quantile for false_alarm
     window: int               # moving-average window [sub-steps]
     margin: float             # added to omega-hat before picking the grid level
+    visibility_level: float | None = None   # |u| above which a blocked sub-step counts as visible
+                                            # (conditioned TPR); None: from the filter (experiment.py)
 
 
 @dataclass(frozen=True, eq=False)
@@ -374,14 +376,15 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
     term = TerminalConfig(s.integer("max_iter", 300), s.number("tol", 1e-7, positive=True))
 
     s = _Section(source, "detector", data.get("detector"),
-                 {"Qf", "Rf", "P0", "false_alarm", "threshold", "window", "margin"})
+                 {"Qf", "Rf", "P0", "false_alarm", "threshold", "window", "margin", "visibility_level"})
     det = DetectorConfig(s.weight("Qf", n, [0.01] * n, definite=False),
                          s.weight("Rf", n, [0.01] * n, definite=True),
                          s.weight("P0", n, [0.1] * n, definite=False),
                          s.number("false_alarm", 0.01, lo=1e-12, hi=0.5),
                          s.number("threshold", positive=True) if s.has("threshold") else None,
                          s.integer("window", model.substeps),
-                         s.number("margin", 0.0, nonneg=True))
+                         s.number("margin", 0.0, nonneg=True),
+                         s.number("visibility_level", positive=True) if s.has("visibility_level") else None)
 
     s = _Section(source, "simulation", data.get("simulation"),
                  {"t_final", "attack_start", "omega_min", "omega_max", "stress_period",

@@ -570,7 +570,12 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
     margin = float(cfg.detector.margin)
     S = int(cfg.model.substeps)
     T = float(cfg.simulation.t_final if t_final is None else t_final)
-    level = float(visibility) if visibility is not None else visibility_level(params)
+    if visibility is not None:
+        level = float(visibility)
+    elif cfg.detector.visibility_level is not None:
+        level = float(cfg.detector.visibility_level)
+    else:
+        level = visibility_level(params)
     if backend == "c":
         from .cbinding import CController
         all_h = CController(sets, lib_path=lib_path).horizons

@@ -84,7 +84,7 @@ def feasible_at_start(controller):
 def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed: int, out: Path,
                    t_final: float | None = None, feedback: str = "full", horizons=None,
                    progress=sys.stderr, backend: str = "python", lib_path=None, mode: str = "oracle",
-                   margin: float | None = None, on_run=None, bound: str = "paper") -> dict:
+                   margin: float | None = None, on_run=None, bound: str = "paper", ic_horizons=None) -> dict:
     """Run `runs` closed loops and write summary.json + run_XXX.npz into out; return the summary.
 
     mode: "oracle" (default, omega of the coming period known) or "detector" (the resilient
@@ -121,7 +121,11 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     K = n_periods_for(T, cfg.model.tau)
     ss_ic, ss_plant, *ss_runs = np.random.SeedSequence(int(seed)).spawn(2 + int(runs))
     res = ResilientController(sets, feedback=feedback, horizons=horizons, bound=bound)
-    x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_ic), feasible=feasible_at_start(res),
+    # ic_horizons: filter the initial conditions on another horizon set (e.g. [1], to compare a
+    # library without the DF horizons with one that has them on the same x0 list)
+    ic_res = res if ic_horizons is None else ResilientController(sets, feedback=feedback, horizons=ic_horizons,
+                                                                 bound=bound)
+    x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_ic), feasible=feasible_at_start(ic_res),
                              scale=IC_SCALE)
     plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
     if det_kw and cctl is None:
@@ -185,7 +189,8 @@ def cmd_simulate(args) -> int:
     s = run_simulation(cfg, sets, controller=args.controller, scenario=args.scenario, runs=args.runs,
                        seed=args.seed, out=out, t_final=args.t_final, feedback=args.feedback,
                        progress=None if args.quiet else sys.stderr, backend=args.backend,
-                       lib_path=args.lib, horizons=_horizons(args.horizons), bound=args.bound, mode=args.mode)
+                       lib_path=args.lib, horizons=_horizons(args.horizons), bound=args.bound, mode=args.mode,
+                       ic_horizons=_horizons(args.ic_horizons))
     print(f"{args.controller} / {args.scenario}: mean cost {s['mean_cost']:.6g} over {args.runs} runs, "
           f"violations {s['violations']}, non-ok steps {s['infeasible_steps']}, "
           f"fallback steps {s['fallback_steps']}"
@@ -225,6 +230,9 @@ def add_parser(sub) -> None:
     p.add_argument("--lib", default=None, help="C library for --backend c (default build/c/libresmpc.so)")
     p.add_argument("--horizons", default=None,
                    help="comma-separated N_t set (default 1..N; with --backend c: what the library has)")
+    p.add_argument("--ic-horizons", default=None, dest="ic_horizons",
+                   help="horizon set of the initial-condition filter (default: --horizons); e.g. 1 to run "
+                        "libraries with and without the DF horizons on the same x0 list")
     p.add_argument("--mode", choices=("oracle", "detector"), default="oracle",
                    help="resilient controller's omega: oracle (true omega of the coming period) or detector "
                         "(residual detector's omega_hat + margin; with --backend c the whole step is resmpc_control)")

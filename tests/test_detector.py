@@ -18,7 +18,9 @@ def test_threshold_is_the_chi2_quantile():
 
 
 def test_false_alarms_within_binomial_bound_on_gaussian_data():
-    """Data drawn from the filter's own model: the flag rate is the configured alpha (statistical bound)."""
+    """Data drawn from the filter's own model: the flag rate is P(chi2_n > T) (statistical bound).
+
+    T is the configured threshold (acc.toml sets T = 7.6 explicitly: alpha = 5.5 % on Gaussian data)."""
     cfg, m = _setup()
     p = detector_params(cfg, m)
     rng = np.random.default_rng(5)
@@ -30,7 +32,9 @@ def test_false_alarms_within_binomial_bound_on_gaussian_data():
         x = p.As @ x + p.Bs @ u + rng.multivariate_normal(np.zeros(3), p.Qf)
         y = x + rng.multivariate_normal(np.zeros(3), p.Rf)
         flags += det.step(y, u).flag
-    alpha = cfg.detector.false_alarm
+    from scipy.stats import chi2
+    alpha = float(chi2.sf(p.threshold, 3))
+    assert abs(p.threshold - (cfg.detector.threshold or chi2_threshold(cfg.detector.false_alarm, 3))) < 1e-12
     bound = alpha * n_steps + 4 * np.sqrt(n_steps * alpha * (1 - alpha))
     assert flags <= bound, (flags, bound)
 
@@ -51,6 +55,29 @@ def test_residuals_match_a_hand_written_kalman_filter():
         st = det.step(y, u)
         np.testing.assert_allclose(st.residual, r, atol=1e-12)
         assert abs(st.statistic - r @ np.linalg.solve(S, r)) < 1e-9
+
+
+def test_long_attack_detected_by_the_configured_detector():
+    """The shipped [detector] (acc.toml) flags a blocked input of 15 within 3 sub-steps, on the ACC
+    sensor noise (1 % multiplicative + 0.1 additive, uniform), and keeps flagging while it lasts."""
+    cfg, m = _setup()
+    p = detector_params(cfg, m)
+    rng = np.random.default_rng(2)
+    det = ResidualDetector(p, np.zeros(3))
+    x = np.zeros(3)
+    u = np.array([15.0])
+    flags = []
+    for j in range(300):
+        applied = u if j < 100 else np.zeros(1)     # attack from sub-step 100 on
+        x = m.As @ x + m.Bs @ applied
+        y = x * (1 + rng.uniform(-0.01, 0.01, 3)) + rng.uniform(-0.1, 0.1, 3)
+        flags.append(det.step(y, u).flag)
+    flags = np.array(flags)
+    first = int(np.argmax(flags[100:]))
+    print(f"first alarm {first} sub-steps after the attack start; alarm rate during it {flags[100:].mean():.2f}, "
+          f"before {flags[20:100].mean():.2f}")
+    assert flags[100:].any() and first <= 3, first
+    assert flags[100:].mean() >= 0.9 and flags[20:100].mean() <= 0.05
 
 
 def test_long_attack_detected_within_bound():

@@ -57,7 +57,7 @@ codegen: $(OUT)/sets.json | .venv/.stamp
 	  if [ ! -f $$m ] || [ $(OUT)/sets.json -nt $$m ] || [ codegen/ff_daqp.py -nt $$m ]; then \
 	    echo "$(PY) -m resmpc.codegen.ff_daqp emit --sets $(OUT)/sets.json --out $(GEN)"; \
 	    $(PY) -m resmpc.codegen.ff_daqp emit --sets $(OUT)/sets.json --out $(GEN) && touch $$m || exit 1; \
-	  else echo "$(GEN)/resmpc_ff*: up to date (ff_daqp emit: ~20 s of LPs)"; fi; fi
+	  else echo "$(GEN)/resmpc_ff*: up to date (ff_daqp emit: ~10 s of LPs)"; fi; fi
 	cmake -S . -B $(CBUILD) -DCMAKE_BUILD_TYPE=Release -DRESMPC_GENERATED_DIR=$(abspath $(GEN)) \
 	  -DRESMPC_WITH_DF=$(if $(filter 1,$(WITH_DF)),AUTO,OFF) -DRESMPC_WITH_FF=$(if $(filter 1,$(WITH_FF)),AUTO,OFF)
 	cmake --build $(CBUILD) -j $(JOBS)
@@ -90,12 +90,18 @@ agreement: setup
 
 # libFuzzer + ASan + UBSan campaign on the generated C (tests/fuzz/fuzz.py): one fuzzer process,
 # FUZZ_SECONDS per target -> build/fuzz/fuzz.json (crash inputs under build/fuzz/<target>/crashes/).
-# FUZZ_TARGETS: ecu (resmpc_solve/resmpc_step, RESMPC_WITH_DF=0), df (the same with the DF solvers)
+# FUZZ_TARGETS: ecu (resmpc_solve/resmpc_step, RESMPC_WITH_DF=0), control (resmpc_control with corrupted
+# state, ECU profile), df (resmpc_solve/resmpc_step/resmpc_df_solve with the DF solvers: slow, ~6 inputs/s)
 FUZZ_SECONDS ?= 600
 FUZZ_TARGETS ?= ecu
 .PHONY: fuzz
 fuzz: setup
 	$(PY) tests/fuzz/fuzz.py --targets $(FUZZ_TARGETS) --seconds $(FUZZ_SECONDS) --out build/fuzz
+
+# valgrind memcheck (no errors, no leaks) on the C unit tests of the ECU profile + the mock-DF test
+.PHONY: valgrind
+valgrind: setup
+	$(PY) -m pytest -q tests/test_valgrind.py
 
 # ECU build and emulated run (ecu/ecu_tool.py, ~1 min): cross-compile the ECU profile (no DF horizons)
 # + the firmware in ecu/ for a Cortex-M4F, replay recorded closed-loop calls under qemu-system-arm

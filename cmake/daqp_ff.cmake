@@ -1,0 +1,94 @@
+# Fixed-feedback horizons N_t >= 2 (NOT IN THE PAPER, METHOD.md §4 option) on DAQP -- owned by
+# resmpc.codegen.ff_daqp.
+#
+# Included by the top-level CMakeLists.txt unless RESMPC_WITH_FF is OFF (RESMPC_GENERATED_DIR set,
+# before the library targets). DAQP's C sources are third-party and never committed: `make daqp`
+# (part of `make setup`) downloads its PyPI source distribution, pinned and hash-checked, into
+# build/daqp_sdist/daqp-<version>/; its csrc/ is compiled here as the separate static library
+# resmpc_daqp (PIC, DAQP's own code without our strict flags). The version is the one the generated
+# glue was written for (resmpc_ff_manifest.json "daqp_version").
+#
+#   RESMPC_WITH_FF   AUTO: ON exactly when ${RESMPC_GENERATED_DIR}/resmpc_ff.c exists and the DAQP
+#                    sources are found (re-evaluated at each configure); ON: error if either is missing
+#   RESMPC_DAQP_DIR  the unpacked sdist (default build/daqp_sdist/daqp-<version>)
+#
+# Sets: RESMPC_WITH_FF_ON, RESMPC_WITH_FF_VALUE (0/1), and when ON
+#   RESMPC_FF_SOURCES        resmpc_ff.c (our generated glue: strict flags)
+#   RESMPC_FF_INCLUDE_DIRS   the generated dir
+#   RESMPC_FF_LINK_LIBRARIES resmpc_daqp (its include dir comes with it, as a system include)
+#   RESMPC_FF_HEADERS        resmpc_ff.h
+# and, with RESMPC_BUILD_TESTS, the timing loop resmpc_ff_time (tests/c/time_ff.c; not a test).
+
+set(_ff_c "${RESMPC_GENERATED_DIR}/resmpc_ff.c")
+set(_ff_manifest "${RESMPC_GENERATED_DIR}/resmpc_ff_manifest.json")
+set(_daqp_version "0.11.0")
+if(EXISTS "${_ff_manifest}")
+  file(STRINGS "${_ff_manifest}" _daqp_line REGEX "\"daqp_version\"")
+  string(REGEX MATCH "[0-9]+\\.[0-9]+(\\.[0-9]+)?" _daqp_v "${_daqp_line}")
+  if(_daqp_v)
+    set(_daqp_version "${_daqp_v}")
+  endif()
+endif()
+if(RESMPC_DAQP_DIR)
+  set(_daqp_dir "${RESMPC_DAQP_DIR}")
+else()
+  set(_daqp_dir "${CMAKE_CURRENT_SOURCE_DIR}/build/daqp_sdist/daqp-${_daqp_version}")
+endif()
+set(_daqp_found OFF)
+if(EXISTS "${_daqp_dir}/csrc/src/daqp.c" AND EXISTS "${_daqp_dir}/csrc/include/daqp.h")
+  set(_daqp_found ON)
+endif()
+
+set(RESMPC_WITH_FF_ON OFF)
+if(RESMPC_WITH_FF STREQUAL "AUTO")
+  if(EXISTS "${_ff_c}" AND _daqp_found)
+    set(RESMPC_WITH_FF_ON ON)
+  endif()
+elseif(RESMPC_WITH_FF)
+  if(NOT EXISTS "${_ff_c}")
+    message(FATAL_ERROR "resmpc: RESMPC_WITH_FF=ON but ${_ff_c} is missing; run "
+            "`python -m resmpc.codegen.ff_daqp emit --sets build/acc/sets.json --out ${RESMPC_GENERATED_DIR}` "
+            "(or `make codegen`), or configure with -DRESMPC_WITH_FF=OFF")
+  endif()
+  if(NOT _daqp_found)
+    message(FATAL_ERROR "resmpc: RESMPC_WITH_FF=ON but DAQP ${_daqp_version}'s C sources are not in ${_daqp_dir} "
+            "(csrc/src/daqp.c, csrc/include/daqp.h); run `make daqp` (pip download daqp==${_daqp_version} "
+            "--no-binary :all: --no-deps -d build/daqp_sdist, then unpack), set -DRESMPC_DAQP_DIR=DIR, "
+            "or configure with -DRESMPC_WITH_FF=OFF")
+  endif()
+  set(RESMPC_WITH_FF_ON ON)
+endif()
+
+set(RESMPC_FF_SOURCES "")
+set(RESMPC_FF_INCLUDE_DIRS "")
+set(RESMPC_FF_LINK_LIBRARIES "")
+set(RESMPC_FF_HEADERS "")
+if(RESMPC_WITH_FF_ON)
+  set(RESMPC_WITH_FF_VALUE 1)
+  file(GLOB _daqp_src "${_daqp_dir}/csrc/src/*.c")
+  list(SORT _daqp_src)
+  add_library(resmpc_daqp STATIC ${_daqp_src})
+  target_include_directories(resmpc_daqp SYSTEM PUBLIC "$<BUILD_INTERFACE:${_daqp_dir}/csrc/include>")
+  set_target_properties(resmpc_daqp PROPERTIES POSITION_INDEPENDENT_CODE ON C_STANDARD 99 EXPORT_NAME daqp)
+  if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(resmpc_daqp PRIVATE -w)     # third-party code: its own warnings are not ours
+  endif()
+  if(UNIX)
+    target_link_libraries(resmpc_daqp PRIVATE m)
+  endif()
+  # libresmpc.a links it (only daqp.o, auxiliary.o, factorization.o are pulled: no malloc, no stdio)
+  install(TARGETS resmpc_daqp EXPORT resmpcTargets ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}")
+  set(RESMPC_FF_SOURCES "${_ff_c}")
+  set(RESMPC_FF_INCLUDE_DIRS "${RESMPC_GENERATED_DIR}")
+  set(RESMPC_FF_LINK_LIBRARIES resmpc_daqp)
+  set(RESMPC_FF_HEADERS "${RESMPC_GENERATED_DIR}/resmpc_ff.h")
+  if(RESMPC_BUILD_TESTS)
+    add_executable(resmpc_ff_time tests/c/time_ff.c)
+    target_link_libraries(resmpc_ff_time PRIVATE resmpc_static)
+    target_include_directories(resmpc_ff_time PRIVATE "${RESMPC_GENERATED_DIR}")
+    set_target_properties(resmpc_ff_time PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
+  endif()
+else()
+  set(RESMPC_WITH_FF_VALUE 0)
+endif()
+message(STATUS "resmpc: RESMPC_WITH_FF=${RESMPC_WITH_FF_VALUE} (DAQP ${_daqp_version} at ${_daqp_dir}: ${_daqp_found})")

@@ -26,7 +26,8 @@ extern "C" {
 #define RESMPC_ERR_ITER        7   /* iteration cap reached */
 #define RESMPC_ERR_SOLVER      8   /* solver failure (setup, numerical) */
 #define RESMPC_ERR_NULL        9   /* NULL pointer argument */
-#define RESMPC_ERR_ARG        10   /* resmpc_control: n_sub outside 0..RESMPC_SUBSTEPS (or y_sub NULL) */
+#define RESMPC_ERR_ARG        10   /* bad argument: resmpc_control n_sub outside 0..RESMPC_SUBSTEPS (or y_sub
+                                    * NULL); resmpc_*_with an unknown feedback kind */
 #define RESMPC_ERR_STATE      11   /* resmpc_control: the controller state was invalid (corrupted or never
                                     * initialised); it was re-initialised at y and this step computed */
 
@@ -58,6 +59,20 @@ int resmpc_solve(int q, int n_t, const double *x0, resmpc_solution *out);
  * least one: the smaller N_t wins), RESMPC_FALLBACK with K_q x0 saturated to U when
  * none is feasible. Returns out->status. */
 int resmpc_step(int q, const double *x0, resmpc_step_result *out);
+
+/* Which problem solves the horizons N_t >= 2 (METHOD.md section 4):
+ * RESMPC_FEEDBACK_FULL  = disturbance feedback (the paper; OSQP, built with RESMPC_WITH_DF),
+ * RESMPC_FEEDBACK_FIXED = feedback fixed from K_q (NOT IN THE PAPER; DAQP, RESMPC_WITH_FF),
+ * RESMPC_FEEDBACK_DEFAULT = FULL when compiled in, else FIXED when compiled in, else N_t = 1 only
+ * (what resmpc_solve, resmpc_step and resmpc_control use). A kind that is not compiled in gives
+ * RESMPC_ERR_BAD_HORIZON for n_t >= 2; an unknown kind RESMPC_ERR_ARG. */
+#define RESMPC_FEEDBACK_DEFAULT 0
+#define RESMPC_FEEDBACK_FULL    1
+#define RESMPC_FEEDBACK_FIXED   2
+int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_solution *out);
+int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *out);
+/* RESMPC_FEEDBACK_FULL / _FIXED: what RESMPC_FEEDBACK_DEFAULT resolves to; 0: N_t = 1 only */
+int resmpc_default_feedback(void);
 
 /* K_q x0 saturated to U (the defined fallback input), written to u. Non-finite x0 entries count as 0.
  * Returns RESMPC_OK, RESMPC_ERR_NULL or RESMPC_ERR_BAD_Q (then u = 0 clipped into U). */
@@ -131,9 +146,10 @@ int resmpc_select(double omega, double ynorm, int *q, int *flags);
 /* Name of a status code ("RESMPC_OK", ...; "RESMPC_UNKNOWN" otherwise). */
 const char *resmpc_status_name(int status);
 
-/* 1 when the disturbance-feedback horizons (N_t >= 2) are compiled in (RESMPC_WITH_DF),
- * else 0: then resmpc_solve returns RESMPC_ERR_BAD_HORIZON for n_t >= 2. */
+/* 1 when the disturbance-feedback horizons (N_t >= 2) are compiled in (RESMPC_WITH_DF), else 0. */
 int resmpc_has_df(void);
+/* 1 when the fixed-feedback horizons (N_t >= 2, DAQP) are compiled in (RESMPC_WITH_FF), else 0. */
+int resmpc_has_ff(void);
 
 #ifdef __cplusplus
 }

@@ -3,9 +3,10 @@
 /* Entry points resmpc_solve / resmpc_step (docs/C_API.md).
  *
  * n_t = 1: the exact interval clip (resmpc_clip.c). n_t >= 2: resmpc_df_solve
- * (generated_c/resmpc_df.c, OSQP) when compiled with RESMPC_WITH_DF=1; without it
- * (build option RESMPC_WITH_DF=OFF) those horizons return RESMPC_ERR_BAD_HORIZON and
- * resmpc_step chooses among the N_t = 1 problem only. */
+ * (generated_c/resmpc_df.c, OSQP, disturbance feedback) when compiled with RESMPC_WITH_DF=1,
+ * resmpc_ff_solve (generated_c/resmpc_ff.c, DAQP, fixed feedback) with RESMPC_WITH_FF=1; a kind
+ * that is not compiled in returns RESMPC_ERR_BAD_HORIZON for those horizons, and resmpc_step then
+ * chooses among what is there (N_t = 1 only when neither is built). */
 #include <math.h>
 #include "resmpc_data.h"
 
@@ -14,6 +15,21 @@
 #endif
 #if RESMPC_WITH_DF
 #include "resmpc_df.h"
+#endif
+#ifndef RESMPC_WITH_FF
+#define RESMPC_WITH_FF 0
+#endif
+#if RESMPC_WITH_FF
+#include "resmpc_ff.h"
+#endif
+
+/* RESMPC_FEEDBACK_DEFAULT resolved at build time */
+#if RESMPC_WITH_DF
+#define DEFAULT_FEEDBACK RESMPC_FEEDBACK_FULL
+#elif RESMPC_WITH_FF
+#define DEFAULT_FEEDBACK RESMPC_FEEDBACK_FIXED
+#else
+#define DEFAULT_FEEDBACK 0
 #endif
 
 static double sat(double v, int a)
@@ -85,7 +101,7 @@ static int check(int q, const double *x0, double *u, const resmpc_point **pp)
 }
 
 /* One horizon at a certified point for a validated x0; u, cost, iterations always written. */
-static int solve_checked(const resmpc_point *p, int q, int n_t, const double *x0,
+static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, const double *x0,
                          double *u, double *cost, int *iterations)
 {
     int st;
@@ -104,14 +120,25 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, const double *x0
         }
 #endif
     } else {
-#if RESMPC_WITH_DF
         double u0[RESMPC_NU];
         double c = 0.0;
         int it = 0, a, ok = 1;
         for (a = 0; a < RESMPC_NU; ++a) {
             u0[a] = 0.0;
         }
-        st = resmpc_df_solve(q, n_t, x0, u0, &c, &it);
+        st = RESMPC_ERR_BAD_HORIZON;          /* the requested kind is not compiled in */
+#if RESMPC_WITH_DF
+        if (feedback == RESMPC_FEEDBACK_FULL) {
+            st = resmpc_df_solve(q, n_t, x0, u0, &c, &it);
+        }
+#endif
+#if RESMPC_WITH_FF
+        if (feedback == RESMPC_FEEDBACK_FIXED) {
+            st = resmpc_ff_solve(q, n_t, x0, u0, &c, &it);
+        }
+#endif
+        (void)q;
+        (void)feedback;
         *iterations = it > 0 ? it : 0;
         if (st == RESMPC_OK) {
             for (a = 0; a < RESMPC_NU; ++a) {
@@ -119,7 +146,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, const double *x0
             }
             if (ok && isfinite(c)) {
                 for (a = 0; a < RESMPC_NU; ++a) {
-                    u[a] = sat(u0[a], a);     /* first-order solver: clip its tolerance-size excess */
+                    u[a] = sat(u0[a], a);     /* clip a solver's tolerance-size excess */
                 }
                 *cost = c;
                 return RESMPC_OK;
@@ -129,38 +156,56 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, const double *x0
                    && st != RESMPC_ERR_BAD_HORIZON) {
             st = RESMPC_ERR_SOLVER;           /* unexpected status */
         }
-#else
-        (void)q;
-        st = RESMPC_ERR_BAD_HORIZON;          /* built without the disturbance-feedback solvers */
-#endif
     }
     fallback(p, x0, u);
     return st;
 }
 
+static int resolve_feedback(int feedback)   /* -1: unknown kind */
+{
+    if (feedback == RESMPC_FEEDBACK_DEFAULT) {
+        return DEFAULT_FEEDBACK;
+    }
+    return (feedback == RESMPC_FEEDBACK_FULL || feedback == RESMPC_FEEDBACK_FIXED) ? feedback : -1;
+}
+
 int resmpc_solve(int q, int n_t, const double *x0, resmpc_solution *out)
 {
+    return resmpc_solve_with(RESMPC_FEEDBACK_DEFAULT, q, n_t, x0, out);
+}
+
+int resmpc_step(int q, const double *x0, resmpc_step_result *out)
+{
+    return resmpc_step_with(RESMPC_FEEDBACK_DEFAULT, q, x0, out);
+}
+
+int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_solution *out)
+{
     const resmpc_point *p;
-    int st;
+    int st, fb = resolve_feedback(feedback);
     if (out == 0) {
         return RESMPC_ERR_NULL;
     }
     out->cost = 0.0;
     out->iterations = 0;
     st = check(q, x0, out->u, &p);
+    if (st == RESMPC_OK && fb < 0) {
+        fallback(p, x0, out->u);
+        st = RESMPC_ERR_ARG;
+    }
     if (st == RESMPC_OK) {
-        st = solve_checked(p, q, n_t, x0, out->u, &out->cost, &out->iterations);
+        st = solve_checked(p, q, n_t, fb, x0, out->u, &out->cost, &out->iterations);
     }
     out->status = st;
     return st;
 }
 
-int resmpc_step(int q, const double *x0, resmpc_step_result *out)
+int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *out)
 {
     const resmpc_point *p;
     double uh[RESMPC_N][RESMPC_NU];
     double best = 0.0;
-    int st, k, a, it, found = 0;
+    int st, k, a, it, found = 0, fb = resolve_feedback(feedback);
     if (out == 0) {
         return RESMPC_ERR_NULL;
     }
@@ -168,6 +213,10 @@ int resmpc_step(int q, const double *x0, resmpc_step_result *out)
     out->q = q;
     out->cost = 0.0;
     st = check(q, x0, out->u, &p);
+    if (st == RESMPC_OK && fb < 0) {
+        fallback(p, x0, out->u);
+        st = RESMPC_ERR_ARG;
+    }
     for (k = 0; k < RESMPC_N; ++k) {
         out->status_h[k] = st;
         out->cost_h[k] = 0.0;
@@ -177,7 +226,7 @@ int resmpc_step(int q, const double *x0, resmpc_step_result *out)
         return st;
     }
     for (k = 0; k < RESMPC_N; ++k) {
-        out->status_h[k] = solve_checked(p, q, k + 1, x0, uh[k], &out->cost_h[k], &it);
+        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, uh[k], &out->cost_h[k], &it);
         if (out->status_h[k] == RESMPC_OK && (!found || out->cost_h[k] < best)) {
             best = out->cost_h[k];
             found = 1;
@@ -225,6 +274,16 @@ const char *resmpc_status_name(int status)
 int resmpc_has_df(void)
 {
     return RESMPC_WITH_DF ? 1 : 0;
+}
+
+int resmpc_has_ff(void)
+{
+    return RESMPC_WITH_FF ? 1 : 0;
+}
+
+int resmpc_default_feedback(void)
+{
+    return DEFAULT_FEEDBACK;
 }
 
 int resmpc_fallback_input(int q, const double *x0, double *u)

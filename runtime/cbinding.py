@@ -119,6 +119,16 @@ class CControl:
         return [w for b, w in CONTROL_FLAGS.items() if self.flags & b]
 
 
+FEEDBACK_CODES = {None: 0, "full": 1, "fixed": 2}
+FEEDBACK_NAMES = {1: "full", 2: "fixed"}
+
+
+def _fb_code(feedback) -> int:
+    if feedback not in FEEDBACK_CODES:
+        raise ValueError(f"feedback must be 'full', 'fixed' or None (library default), got {feedback!r}")
+    return FEEDBACK_CODES[feedback]
+
+
 def default_library_path() -> Path:
     """$RESMPC_LIB, else <repo>/build/c/libresmpc.so (what `make codegen` builds)."""
     env = os.environ.get("RESMPC_LIB")
@@ -172,10 +182,13 @@ class CLibrary:
 
         self.ControllerState = _Controller
         x_t = np.ctypeslib.ndpointer(dtype=np.float64, ndim=1, shape=(self.n,), flags="C_CONTIGUOUS")
-        lib.resmpc_solve.argtypes = [ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Solution)]
-        lib.resmpc_solve.restype = ctypes.c_int
-        lib.resmpc_step.argtypes = [ctypes.c_int, x_t, ctypes.POINTER(_Step)]
-        lib.resmpc_step.restype = ctypes.c_int
+        lib.resmpc_solve_with.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Solution)]
+        lib.resmpc_solve_with.restype = ctypes.c_int
+        lib.resmpc_step_with.argtypes = [ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Step)]
+        lib.resmpc_step_with.restype = ctypes.c_int
+        for f in ("resmpc_has_ff", "resmpc_default_feedback"):
+            getattr(lib, f).argtypes = []
+            getattr(lib, f).restype = ctypes.c_int
         lib.resmpc_status_name.argtypes = [ctypes.c_int]
         lib.resmpc_status_name.restype = ctypes.c_char_p
         lib.resmpc_has_df.argtypes = []
@@ -194,11 +207,20 @@ class CLibrary:
         self._sol, self._step = _Solution(), _Step()
         self._sol_p, self._step_p = ctypes.byref(self._sol), ctypes.byref(self._step)
         self.has_df = bool(lib.resmpc_has_df())
+        self.has_ff = bool(lib.resmpc_has_ff())
+        # what RESMPC_FEEDBACK_DEFAULT (resmpc_step, resmpc_control) resolves to: "full", "fixed" or None
+        self.default_feedback = FEEDBACK_NAMES.get(int(lib.resmpc_default_feedback()))
 
     @property
     def horizons(self) -> list[int]:
-        """Horizons compiled in: 1..N with the disturbance-feedback solvers, else [1]."""
-        return list(range(1, self.N + 1)) if self.has_df else [1]
+        """Horizons of the default feedback (resmpc_step / resmpc_control): 1..N, or [1] without N_t >= 2."""
+        return self.horizons_for(None)
+
+    def horizons_for(self, feedback: str | None) -> list[int]:
+        """Horizons compiled in for feedback "full" (DF), "fixed" (FF) or None (the default)."""
+        kind = self.default_feedback if feedback is None else feedback
+        have = {"full": self.has_df, "fixed": self.has_ff}.get(kind, False)
+        return list(range(1, self.N + 1)) if have else [1]
 
     def status_name(self, status: int) -> str:
         return self._lib.resmpc_status_name(int(status)).decode("ascii")
@@ -211,18 +233,18 @@ class CLibrary:
             raise ValueError(f"x0 must have shape ({self.n},), got {np.shape(x0)}")
         return x
 
-    def solve(self, q: int, n_t: int, x0, *, raise_errors: bool = True) -> CSolution:
-        """resmpc_solve(q, n_t, x0): one horizon."""
-        st = self._lib.resmpc_solve(int(q), int(n_t), self._x(x0), self._sol_p)
+    def solve(self, q: int, n_t: int, x0, *, raise_errors: bool = True, feedback: str | None = None) -> CSolution:
+        """resmpc_solve_with(feedback, q, n_t, x0): one horizon (feedback None: the library default)."""
+        st = self._lib.resmpc_solve_with(_fb_code(feedback), int(q), int(n_t), self._x(x0), self._sol_p)
         s = self._sol
         r = CSolution(np.array(s.u[:], float), float(s.cost), int(st), int(s.iterations))
         if raise_errors and st >= FIRST_ERROR:
             raise ResmpcError(st, r.name, r.u, r, f"resmpc_solve(q={q}, n_t={n_t})")
         return r
 
-    def step(self, q: int, x0, *, raise_errors: bool = True) -> CStep:
-        """resmpc_step(q, x0): all horizons, least cost, fallback."""
-        st = self._lib.resmpc_step(int(q), self._x(x0), self._step_p)
+    def step(self, q: int, x0, *, raise_errors: bool = True, feedback: str | None = None) -> CStep:
+        """resmpc_step_with(feedback, q, x0): all horizons, least cost, fallback."""
+        st = self._lib.resmpc_step_with(_fb_code(feedback), int(q), self._x(x0), self._step_p)
         s = self._step
         r = CStep(np.array(s.u[:], float), int(s.n_t), int(st), int(s.q), float(s.cost),
                   tuple(int(v) for v in s.status_h), tuple(float(v) for v in s.cost_h))
@@ -292,17 +314,22 @@ class CSolver:
     library does not have is a ValueError.
     """
 
-    def __init__(self, sets, *, horizons=None, lib: CLibrary | None = None, lib_path: str | Path | None = None):
+    def __init__(self, sets, *, horizons=None, lib: CLibrary | None = None, lib_path: str | Path | None = None,
+                 feedback: str | None = None):
         self.lib = lib if lib is not None else load_library(lib_path)
         self.lib.check_sets(sets)
         self.sets = sets
-        avail = self.lib.horizons
+        _fb_code(feedback)
+        self.feedback = feedback if feedback is not None else self.lib.default_feedback
+        avail = self.lib.horizons_for(self.feedback)
         hs = list(avail) if horizons is None else sorted({int(h) for h in horizons})
         missing = [h for h in hs if h not in avail]
         if not hs or missing:
-            raise ValueError(f"horizons {missing or hs} are not in the C library {self.lib.path} (it has {avail}"
-                             + ("" if self.lib.has_df else "; built without RESMPC_WITH_DF") + ")")
+            why = {"full": "RESMPC_WITH_DF", "fixed": "RESMPC_WITH_FF"}.get(self.feedback, "RESMPC_WITH_DF / _FF")
+            raise ValueError(f"horizons {missing or hs} are not in the C library {self.lib.path} for feedback "
+                             f"{self.feedback!r} (it has {avail}; built without {why})")
         self.horizons = hs
+        self._fb = self.feedback if self.feedback in ("full", "fixed") else None
         self._use_step = hs == avail
 
     def _raise_input_error(self, e: ResmpcError, x0) -> None:
@@ -325,7 +352,7 @@ class CSolver:
 
     def solve_one(self, q: int, n_t: int, x0, *, checked: bool = False) -> QPSolution:
         try:
-            s = self.lib.solve(q, n_t, x0)
+            s = self.lib.solve(q, n_t, x0, feedback=self._fb)
         except ResmpcError as e:
             if e.status == 6 or e.status >= 7:        # bad horizon / iteration cap / solver: a result
                 return self._qpsol(n_t, e.status, 0.0, e.u)
@@ -336,7 +363,7 @@ class CSolver:
         t0 = time.perf_counter()
         if self._use_step:
             try:
-                r = self.lib.step(q, x0)
+                r = self.lib.step(q, x0, feedback=self._fb)
             except ResmpcError as e:
                 self._raise_input_error(e, x0)
             sols = {h: self._qpsol(h, r.status_h[h - 1], r.cost_h[h - 1], r.u) for h in self.horizons}
@@ -369,10 +396,15 @@ class CController(ResilientController):
     """
 
     def __init__(self, sets, *, mode: str = "oracle", horizons=None, lib: CLibrary | None = None,
-                 lib_path: str | Path | None = None, detector=None, margin: float | None = None):
-        solver = CSolver(sets, horizons=horizons, lib=lib, lib_path=lib_path)
+                 lib_path: str | Path | None = None, detector=None, margin: float | None = None,
+                 feedback: str | None = None):
+        solver = CSolver(sets, horizons=horizons, lib=lib, lib_path=lib_path, feedback=feedback)
         lib = solver.lib
         if mode == "detector":
+            if solver.horizons != [1] and solver.feedback != lib.default_feedback:
+                raise ValueError(f"detector mode runs resmpc_control, which uses the library's default feedback "
+                                 f"({lib.default_feedback!r}); feedback {feedback!r} needs a library built with "
+                                 "only that kind (e.g. RESMPC_WITH_DF=OFF for 'fixed')")
             from .detector import detector_params_from_sets
             compiled = detector_params_from_sets(sets)
             if detector is not None and not _same_detector(detector, compiled):

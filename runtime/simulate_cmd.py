@@ -113,7 +113,7 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     cctl = None
     if backend == "c" and controller == "resilient":
         from .cbinding import CController
-        cctl = CController(sets, horizons=horizons, lib_path=lib_path, **det_kw)
+        cctl = CController(sets, horizons=horizons, lib_path=lib_path, feedback=feedback, **det_kw)
         horizons = cctl.horizons
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

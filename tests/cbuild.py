@@ -40,9 +40,12 @@ def run(cmd, cwd=None, timeout=300) -> subprocess.CompletedProcess:
     return p
 
 
-def build(sets_path: Path, work: Path, *, with_df: str = "OFF") -> CBuild:
-    """codegen(sets_path) into work/generated_c, cmake build into work/build (cached)."""
-    key = (str(sets_path), with_df)
+def build(sets_path: Path, work: Path, *, with_df: str = "OFF", with_ff: str = "OFF") -> CBuild:
+    """codegen(sets_path) into work/generated_c, cmake build into work/build (cached).
+
+    Default: the N_t = 1 library (no DF, no FF horizons), which the Python reference with
+    horizons [1] reproduces exactly."""
+    key = (str(sets_path), with_df, with_ff)
     if key in _CACHE:
         return _CACHE[key]
     need_toolchain()
@@ -50,7 +53,7 @@ def build(sets_path: Path, work: Path, *, with_df: str = "OFF") -> CBuild:
     gen, bdir = work / "generated_c", work / "build"
     info = codegen(sets_path, gen)
     run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}",
-         f"-DRESMPC_WITH_DF={with_df}"])
+         f"-DRESMPC_WITH_DF={with_df}", f"-DRESMPC_WITH_FF={with_ff}"])
     run(["cmake", "--build", bdir, "-j", "2"])
     b = CBuild(gen, bdir, bdir / "libresmpc.so", bdir / "libresmpc.a", info)
     _CACHE[key] = b

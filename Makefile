@@ -77,10 +77,13 @@ demo: setup codegen
 clean:
 	rm -rf build out
 
-# DF solver benchmark (not a test): build/bench/bench.json
+# Benchmark of the online step (not a test; ~10 min on 2 cores): generated C (pure-C loop + ctypes) vs the
+# Python reference, CasADi + Ipopt and OSQP from Python on the same closed-loop states, N_t = 1 / FF step /
+# DF step, + callgrind counts -> build/bench/bench.json, bench.md. Needs the library of `make codegen`.
+BENCH_FLAGS ?=
 .PHONY: bench
 bench: setup
-	$(PY) bench/bench.py --sets $(OUT)/sets.json --out build/bench
+	$(PY) bench/bench.py --sets $(OUT)/sets.json --lib-dir $(CBUILD) --out build/bench $(BENCH_FLAGS)
 
 # Long C-vs-reference campaign for the DF solvers (every generated (q, N_t), 200 seeded x0 each):
 # build/agreement/agreement.json. Not part of `make test` (~10-20 min).
@@ -103,14 +106,16 @@ fuzz: setup
 valgrind: setup
 	$(PY) -m pytest -q tests/test_valgrind.py
 
-# ECU build and emulated run (ecu/ecu_tool.py, ~1 min): cross-compile the ECU profile (no DF horizons)
-# + the firmware in ecu/ for a Cortex-M4F, replay recorded closed-loop calls under qemu-system-arm
-# (mps2-an386), compare with the same library built for the host (ECU_HOST) -> $(ECU_OUT)/replay_report.json,
-# $(ECU_OUT)/size.json (with the DF horizons compiled for ARM too; ECU_FLAGS=--no-df skips that)
-ECU_OUT   ?= build/ecu
-ECU_HOST  ?= build/ecu_host
-ECU_FLAGS ?=
+# ECU build and emulated run (ecu/ecu_tool.py, ~1 min): cross-compile the ECU profiles (no DF horizons;
+# ECU_PROFILE ff = clip + fixed-feedback horizons on DAQP, n1 = N_t = 1 only; the other one is run too unless
+# ECU_FLAGS=--only) + the firmware in ecu/ for a Cortex-M4F, replay recorded closed-loop calls under
+# qemu-system-arm (mps2-an386), compare with the same profile built for the host (ECU_HOST/<profile>) ->
+# $(ECU_OUT)/replay_report.json, $(ECU_OUT)/size.json (with the DF horizons compiled for ARM too; --no-df skips)
+ECU_OUT     ?= build/ecu
+ECU_HOST    ?= build/ecu_host
+ECU_PROFILE ?= ff
+ECU_FLAGS   ?=
 .PHONY: ecu
 ecu: setup $(OUT)/sets.json
-	$(PY) ecu/ecu_tool.py all --config $(CONFIG) --sets $(OUT)/sets.json --gen $(GEN) --out $(ECU_OUT) \
-	  --host-build $(ECU_HOST) --jobs $(JOBS) $(ECU_FLAGS)
+	$(PY) ecu/ecu_tool.py all --profile $(ECU_PROFILE) --config $(CONFIG) --sets $(OUT)/sets.json --gen $(GEN) \
+	  --out $(ECU_OUT) --host-build $(ECU_HOST) --daqp-dir $(DAQP_DIR) --jobs $(JOBS) $(ECU_FLAGS)

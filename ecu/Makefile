@@ -1,17 +1,24 @@
-# ecu/Makefile -- cross build of the ResMPC ECU profile for a Cortex-M4F (Debian gcc-arm-none-eabi + newlib).
+# ecu/Makefile -- cross build of the ResMPC ECU profiles for a Cortex-M4F (Debian gcc-arm-none-eabi + newlib).
 # Driven by ecu/ecu_tool.py (top-level `make ecu`); usable alone:
 #
-#   make -C ecu BUILD=$PWD/build/ecu REPLAY=$PWD/build/ecu/replay_data.c            # library + firmware ELF
-#   make -C ecu BUILD=$PWD/build/ecu OSQP_DF=$PWD/build/ecu/osqp_df df               # + DF objects (size only)
+#   make -C ecu BUILD=$PWD/build/ecu/ff REPLAY=$PWD/build/ecu/ff/replay_data.c               # profile ff (default)
+#   make -C ecu PROFILE=n1 BUILD=$PWD/build/ecu/n1 REPLAY=$PWD/build/ecu/n1/replay_data.c    # profile n1
+#   make -C ecu BUILD=$PWD/build/ecu OSQP_DF=$PWD/build/ecu/osqp_df df                      # DF objects (size only)
 #
-# ECU profile = the generated library with N_t = 1 only (the exact interval clip): resmpc_data.c,
-# resmpc_clip.c, resmpc_step.c and, when generated, resmpc_control.c, compiled with RESMPC_WITH_DF=0
-# (and RESMPC_WITH_FF=0): no disturbance-feedback (or fixed-feedback) solver sources.
+# PROFILE (one BUILD directory per profile; a changed PROFILE rebuilds the library objects):
+#   ff  (default) N_t = 1 by the exact interval clip + the fixed-feedback horizons N_t = 2..N on DAQP:
+#       resmpc_data.c, resmpc_clip.c, resmpc_step.c, resmpc_ff.c and, when generated, resmpc_control.c
+#       with RESMPC_WITH_DF=0 RESMPC_WITH_FF=1 (our strict flags), plus DAQP's daqp.c, auxiliary.c,
+#       factorization.c from its sdist (DAQP=..., `make daqp`; third-party: -w, not our flags)
+#   n1  N_t = 1 only: the same without resmpc_ff.c and DAQP (RESMPC_WITH_DF=0 RESMPC_WITH_FF=0)
+# Neither compiles the disturbance-feedback (OSQP) horizons: they do not fit (target `df`, size only).
 GEN     ?= $(abspath ../generated_c)
-BUILD   ?= $(abspath ../build/ecu)
+BUILD   ?= $(abspath ../build/ecu/$(PROFILE))
 REPLAY  ?= $(BUILD)/replay_data.c
 OSQP_DF ?= $(BUILD)/osqp_df
 STACK   ?= 8192
+PROFILE ?= ff
+DAQP    ?= $(abspath ../build/daqp_sdist/daqp-0.11.0)
 
 CROSS  ?= arm-none-eabi-
 CC      = $(CROSS)gcc
@@ -27,24 +34,51 @@ LDFLAGS = $(ARCH) --specs=nano.specs -T ecu.ld -nostartfiles -Wl,--gc-sections -
           -Wl,-Map=$(BUILD)/resmpc_ecu.map -Wl,--print-memory-usage
 
 LIB_SRC = resmpc_data.c resmpc_clip.c resmpc_step.c $(notdir $(wildcard $(GEN)/resmpc_control.c))
-LIB_OBJ = $(LIB_SRC:%.c=$(BUILD)/lib/%.o)
-FW_OBJ  = $(BUILD)/fw/startup.o $(BUILD)/fw/semihost.o $(BUILD)/fw/main.o
-GEN_H   = $(wildcard $(GEN)/*.h)
-FW_H    = replay.h semihost.h startup.h
+ifeq ($(PROFILE),ff)
+WITH_FF   = 1
+LIB_SRC  += resmpc_ff.c
+DAQP_SRC  = daqp.c auxiliary.c factorization.c
+DAQP_INC  = -isystem $(DAQP)/csrc/include
+ifeq ($(wildcard $(DAQP)/csrc/src/daqp.c),)
+$(error DAQP's C sources are not in $(DAQP)/csrc (profile ff): run `make daqp` at the top level, or PROFILE=n1)
+endif
+else ifeq ($(PROFILE),n1)
+WITH_FF   = 0
+DAQP_SRC  =
+DAQP_INC  =
+else
+$(error PROFILE must be ff or n1, got '$(PROFILE)')
+endif
+LIB_OBJ  = $(LIB_SRC:%.c=$(BUILD)/lib/%.o)
+DAQP_OBJ = $(DAQP_SRC:%.c=$(BUILD)/daqp/%.o)
+FW_OBJ   = $(BUILD)/fw/startup.o $(BUILD)/fw/semihost.o $(BUILD)/fw/main.o
+GEN_H    = $(wildcard $(GEN)/*.h)
+FW_H     = replay.h semihost.h startup.h
+# DAQP is third-party: its own code without our warning flags (as cmake/daqp_ff.cmake)
+DAQP_CFLAGS = $(ARCH) -Os -std=c99 -w -ffunction-sections -fdata-sections -fstack-usage
 
-.PHONY: all lib df clean
+.PHONY: all lib df clean FORCE
 all: $(BUILD)/resmpc_ecu.elf
 lib: $(BUILD)/libresmpc_ecu.a
 
-$(BUILD)/lib/%.o: $(GEN)/%.c $(GEN_H)
+# rewritten only when PROFILE changes: the objects depend on it
+$(BUILD)/profile.txt: FORCE
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=0 -DRESMPC_WITH_FF=0 -I$(GEN) -c $< -o $@
+	@echo '$(PROFILE)' | cmp -s - $@ || echo '$(PROFILE)' > $@
 
-$(BUILD)/libresmpc_ecu.a: $(LIB_OBJ)
+$(BUILD)/lib/%.o: $(GEN)/%.c $(GEN_H) $(BUILD)/profile.txt
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=0 -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) $(DAQP_INC) -c $< -o $@
+
+$(BUILD)/daqp/%.o: $(DAQP)/csrc/src/%.c $(BUILD)/profile.txt
+	@mkdir -p $(@D)
+	$(CC) $(DAQP_CFLAGS) -I$(DAQP)/csrc/include -c $< -o $@
+
+$(BUILD)/libresmpc_ecu.a: $(LIB_OBJ) $(DAQP_OBJ)
 	rm -f $@
 	$(AR) rcs $@ $^
 
-$(BUILD)/fw/%.o: %.c $(FW_H) $(GEN_H)
+$(BUILD)/fw/%.o: %.c $(FW_H) $(GEN_H) $(BUILD)/profile.txt
 	@mkdir -p $(@D)
 	$(CC) $(CFLAGS) -I. -I$(GEN) -c $< -o $@
 
@@ -81,4 +115,5 @@ $(BUILD)/df/osqp/%.o: $(OSQP_DF)/%.c
 	$(CC) $(OSQP_CFLAGS) $(OSQP_INC) -c $< -o $@
 
 clean:
-	rm -rf $(BUILD)/lib $(BUILD)/fw $(BUILD)/df $(BUILD)/libresmpc_ecu.a $(BUILD)/resmpc_ecu.elf $(BUILD)/resmpc_ecu.map
+	rm -rf $(BUILD)/lib $(BUILD)/daqp $(BUILD)/fw $(BUILD)/df $(BUILD)/libresmpc_ecu.a $(BUILD)/resmpc_ecu.elf \
+	       $(BUILD)/resmpc_ecu.map $(BUILD)/profile.txt

@@ -1,11 +1,20 @@
 """ECU build and emulated run of the generated controller (issue 6): the host side of `make ecu`.
 
-    .venv/bin/python ecu/ecu_tool.py all [--config configs/acc.toml] [--sets build/acc/sets.json] [--gen generated_c] [--out build/ecu]
-                                         [--host-build build/ecu_host] [--runs 3] [--seed 0] [--no-df]
+    .venv/bin/python ecu/ecu_tool.py all [--profile ff|n1] [--only] [--config configs/acc.toml] [--sets build/acc/sets.json]
+                                         [--gen generated_c] [--out build/ecu] [--host-build build/ecu_host]
+                                         [--runs 3] [--seed 0] [--no-df] [--daqp-dir DIR]
 
-Steps (each writes into OUT):
- 1. host reference: the same generated sources built by CMake with RESMPC_WITH_DF=OFF into HOST
-    (HOST/libresmpc.so, the ECU profile on the host).
+ECU profiles (PROFILES; ecu/Makefile PROFILE=...), neither with the disturbance-feedback (OSQP) horizons:
+  ff  (default) N_t = 1 (exact interval clip) + the fixed-feedback horizons N_t = 2..N on DAQP
+      (RESMPC_WITH_DF=0, RESMPC_WITH_FF=1; DAQP's daqp.c, auxiliary.c, factorization.c from `make daqp`)
+  n1  N_t = 1 only (RESMPC_WITH_DF=0, RESMPC_WITH_FF=0)
+--profile is the ECU profile (size.json "ecu_profile", the budget check); the other profile is built, run
+and compared as well (its own recording) unless --only. Per profile P: OUT/P/ (ECU build, recording,
+firmware output, report) and HOST/P/ (host build); OUT/replay_report.json and OUT/size.json cover all.
+
+Steps per profile (each writes into OUT/P):
+ 1. host reference: the same generated sources built by CMake with the profile's switches
+    (RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON|OFF) into HOST/P (HOST/P/libresmpc.so, the profile on the host).
  2. record: seeded closed loops of the resilient controller on that library (`resmpc simulate
     --backend c`, runtime.simulate_cmd.run_simulation): oracle mode, nominal and stress scenarios,
     gives the (q, x0) of every resmpc_step call; detector mode (when the library has resmpc_control)
@@ -13,14 +22,15 @@ Steps (each writes into OUT):
     checked against them (the host replay must reproduce every commanded input bit for bit).
     Plus edge inputs (NaN/Inf, outside X, tolerance edges, bad q, bad n_t, random x0 in X,
     an uninitialised controller, bad n_sub). -> replay.json, replay_data.c (ecu/replay.h format)
- 3. cross build: `make -C ecu` (arm-none-eabi-gcc, Cortex-M4F, -Os, strict flags) -> resmpc_ecu.elf
+ 3. cross build: `make -C ecu PROFILE=P` (arm-none-eabi-gcc, Cortex-M4F, -Os; our sources with the
+    strict flags, DAQP's with -w) -> resmpc_ecu.elf
  4. run: qemu-system-arm -M mps2-an386, semihosting console into firmware_output.txt
  5. compare every output field of every call with the host library's -> replay_report.json
- 6. sizes (arm-none-eabi-size per object, ELF sections by memory region; with the
-    disturbance-feedback horizons compiled for ARM too unless --no-df) -> size.json
+ 6. sizes (arm-none-eabi-size per object, ELF sections by memory region, measured stack peak)
+Then (OUT): the disturbance-feedback horizons compiled for ARM (size only) unless --no-df -> size.json.
 
-Exit code 0 only when the firmware ran to completion, every integer output (statuses, n_t, q,
-flags, ...) agrees, max |du| <= 1e-9 and the ECU image meets the flash/RAM budget.
+Exit code 0 only when, for every profile run, the firmware ran to completion, every integer output
+(statuses, n_t, q, flags, iterations, ...) agrees, max |du| <= 1e-9 and the image meets the flash/RAM budget.
 """
 from __future__ import annotations
 
@@ -56,6 +66,14 @@ FORBIDDEN = ("malloc", "calloc", "realloc", "free", "_malloc_r", "_free_r", "_ca
 # what the library objects may leave undefined besides each other's symbols: libgcc's soft double
 # (the M4F FPU is single precision), the memcpy/memset GCC emits for struct copies, libm's sqrt
 ALLOWED_EXTERN = re.compile(r"^(__aeabi_\w+|memcpy|memset|memmove|sqrt)$")
+# the ECU profiles: RESMPC_WITH_FF of our sources, whether DAQP is linked, the horizons resmpc_step has
+PROFILES = {
+    "ff": {"with_ff": True, "description": "N_t = 1 (exact interval clip) + fixed-feedback horizons N_t = 2..N on "
+                                           "DAQP (RESMPC_WITH_DF=0, RESMPC_WITH_FF=1; NOT IN THE PAPER)"},
+    "n1": {"with_ff": False, "description": "N_t = 1 only, the exact interval clip (RESMPC_WITH_DF=0, "
+                                            "RESMPC_WITH_FF=0)"},
+}
+DEFAULT_PROFILE = "ff"
 
 
 # ----------------------------------------------------------------------------- record kinds
@@ -146,10 +164,33 @@ def has_control(gen: Path) -> bool:
 # ----------------------------------------------------------------------------- 1. host reference
 
 
-def host_build(gen: Path, host: Path, jobs: int = 2) -> Path:
-    """The ECU profile built for the host (CMake, RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=OFF): returns libresmpc.so."""
+def daqp_dir(gen: Path, given: Path | None = None) -> Path:
+    """DAQP's unpacked sdist (csrc/) for profile ff: given, else build/daqp_sdist/daqp-<version of the
+    generated glue>; a RuntimeError naming `make daqp` when it (or resmpc_ff.c) is missing."""
+    gen = Path(gen)
+    if not (gen / "resmpc_ff.c").exists():
+        raise RuntimeError(f"profile ff: {gen / 'resmpc_ff.c'} is missing (`make codegen` with WITH_FF=1 emits it); "
+                           "use --profile n1 --only for the N_t = 1 profile")
+    if given is None:
+        man = gen / "resmpc_ff_manifest.json"
+        ver = json.loads(man.read_text()).get("daqp_version", "0.11.0") if man.exists() else "0.11.0"
+        given = REPO / "build" / "daqp_sdist" / f"daqp-{ver}"
+    d = Path(given).resolve()
+    need = [d / "csrc" / "src" / f for f in ("daqp.c", "auxiliary.c", "factorization.c")] + [d / "csrc" / "include" / "daqp.h"]
+    miss = [str(f) for f in need if not f.exists()]
+    if miss:
+        raise RuntimeError(f"profile ff: DAQP's C sources are missing ({', '.join(miss)}): run `make daqp` "
+                           "(pinned, hash-checked PyPI sdist into build/daqp_sdist/), or pass --daqp-dir")
+    return d
+
+
+def host_build(gen: Path, host: Path, profile: str = DEFAULT_PROFILE, jobs: int = 2, daqp: Path | None = None) -> Path:
+    """A profile built for the host (CMake, RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON for ff / OFF for n1):
+    returns libresmpc.so."""
+    ff = PROFILES[profile]["with_ff"]
+    flags = ["-DRESMPC_WITH_FF=ON", f"-DRESMPC_DAQP_DIR={daqp}"] if ff else ["-DRESMPC_WITH_FF=OFF"]
     run(["cmake", "-S", REPO, "-B", host, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={Path(gen).resolve()}",
-         "-DRESMPC_WITH_DF=OFF", "-DRESMPC_WITH_FF=OFF", "-DRESMPC_BUILD_TESTS=OFF", "--no-warn-unused-cli"])
+         "-DRESMPC_WITH_DF=OFF", *flags, "-DRESMPC_BUILD_TESTS=OFF", "--no-warn-unused-cli"])
     run(["cmake", "--build", host, "-j", str(jobs), "--target", "resmpc_shared"])
     so = Path(host) / "libresmpc.so"
     if not so.exists():
@@ -164,8 +205,11 @@ def _rec(kind, i0=0, i1=0, args=()):
     return {"kind": kind, "i0": int(i0), "i1": int(i1), "args": [float(a) for a in args]}
 
 
-def record_closed_loop(cfg, sets, so: Path, runs: int, seed: int, work: Path, control: bool):
+def record_closed_loop(cfg, sets, so: Path, runs: int, seed: int, work: Path, control: bool, feedback: str = "full"):
     """Closed loops on the host library; the library calls they made, rebuilt from the traces.
+
+    feedback: the library's default ("fixed" for profile ff; "full" = the simulator's default, which on a
+    library without any N_t >= 2 horizons means N_t = 1).
 
     Returns (records, checks, meta): checks = [(record index, commanded u, trace status)] for the
     loop-consistency test, meta = one summary per (mode, scenario)."""
@@ -182,7 +226,7 @@ def record_closed_loop(cfg, sets, so: Path, runs: int, seed: int, work: Path, co
 
         s = run_simulation(cfg, sets, controller="resilient", scenario=scenario, runs=runs, seed=seed,
                            out=work / f"sim_{mode}_{scenario}", backend="c", lib_path=so, mode=mode,
-                           progress=None, on_run=on_run)
+                           feedback=feedback, progress=None, on_run=on_run)
         n0 = len(records)
         for tr, infos in got:
             K = len(tr.n_t)
@@ -242,6 +286,10 @@ def edge_records(lib, sets, seed: int, control: bool, substeps: int) -> list:
         recs.append(_rec("SOLVE", cert[0], n_t, x_small))
     for q in cert[:6]:
         recs.append(_rec("SOLVE", q, 1, rng.uniform(0.3 * lo, 0.3 * hi)))
+    for q in cert:                      # every N_t >= 2 (FF on DAQP in profile ff, BAD_HORIZON in n1)
+        for n_t in range(2, lib.N + 1):
+            for sc in (0.3, 0.8):
+                recs.append(_rec("SOLVE", q, n_t, rng.uniform(sc * lo, sc * hi)))
     recs.append(_rec("SOLVE", cert[0], 1, [np.inf] + [0.0] * (nx - 1)))
     recs.append(_rec("SOLVE", cert[0], 1, hi + 1.0))
     if control:
@@ -340,10 +388,12 @@ def _state_vals(lib, st) -> dict:
 # ----------------------------------------------------------------------------- 3. cross build, 4. run
 
 
-def cross_build(gen: Path, out: Path, replay_c: Path, jobs: int = 2) -> float:
+def cross_build(gen: Path, out: Path, replay_c: Path, profile: str = DEFAULT_PROFILE, jobs: int = 2,
+                daqp: Path | None = None) -> float:
     t0 = time.perf_counter()
-    p = run(["make", "-C", ECU_DIR, f"-j{jobs}", f"GEN={Path(gen).resolve()}", f"BUILD={out.resolve()}",
-             f"REPLAY={replay_c.resolve()}", "all"])
+    extra = [f"DAQP={daqp}"] if daqp is not None else []
+    p = run(["make", "-C", ECU_DIR, f"-j{jobs}", f"PROFILE={profile}", f"GEN={Path(gen).resolve()}",
+             f"BUILD={out.resolve()}", f"REPLAY={replay_c.resolve()}", *extra, "all"])
     usage = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\s*(FLASH|RAM|REPLAY):\s+(\d+) B", p.stdout, re.M)}
     if usage:                          # only when the ELF was (re)linked
         (out / "linker_memory_usage.json").write_text(json.dumps(usage) + "\n")
@@ -351,8 +401,10 @@ def cross_build(gen: Path, out: Path, replay_c: Path, jobs: int = 2) -> float:
 
 
 def qemu_command(elf: Path, out_txt: Path) -> list:
-    return ["qemu-system-arm", "-M", QEMU_MACHINE, "-cpu", "cortex-m4", "-display", "none", "-monitor", "none",
-            "-serial", "none", "-chardev", f"file,id=sh,path={out_txt}",
+    # -icount shift=0: virtual time advances 1 ns per guest instruction (deterministic), so the harness's
+    # SysTick ticks count instructions (calibrated by its C line); QEMU does not model cycles
+    return ["qemu-system-arm", "-M", QEMU_MACHINE, "-cpu", "cortex-m4", "-icount", "shift=0", "-display", "none",
+            "-monitor", "none", "-serial", "none", "-chardev", f"file,id=sh,path={out_txt}",
             "-semihosting-config", "enable=on,target=native,chardev=sh", "-kernel", str(elf)]
 
 
@@ -373,7 +425,7 @@ def run_firmware(elf: Path, out_txt: Path, timeout: float = 120.0) -> tuple[floa
 def parse_firmware(text: str, kinds: dict, dims: dict) -> dict:
     """Lines of ecu/main.c -> {'fingerprint', 'replay_fingerprint', 'dims', 'results': {index: fields}, ...}."""
     names = {v: k for k, v in kinds.items()}
-    res = {"results": {}, "errors": [], "end": None, "stack": None}
+    res = {"results": {}, "errors": [], "end": None, "stack": None, "ticks": {}, "calibration": None}
     for line in text.splitlines():
         t = line.split()
         if not t:
@@ -396,8 +448,14 @@ def parse_firmware(text: str, kinds: dict, dims: dict) -> dict:
             if pos != len(t):
                 raise ValueError(f"record {idx}: {len(t) - pos} extra tokens")
             res["results"][idx] = vals
+        elif t[0] == "C":
+            res["calibration"] = {"instructions": int(t[1]), "ticks": int(t[2])}
+        elif t[0] == "T":
+            res["ticks"][int(t[1])] = int(t[2])
         elif t[0] == "M":
-            res["stack"] = {"peak": int(t[1]), "reserved": int(t[2])}
+            res["stack"] = {"peak": int(t[1]), "reserved": int(t[2]), "peak_by_kind": {}}
+        elif t[0] == "K" and res["stack"] is not None:
+            res["stack"]["peak_by_kind"][names.get(int(t[1]), t[1])] = int(t[2])
         elif t[0] == "END":
             res["end"] = {"records": int(t[1]), "errors": int(t[2])}
         elif t[0] == "E":
@@ -455,6 +513,40 @@ def compare(records: list, host: list, fw: dict, dims: dict) -> dict:
     return {"per_kind": per_kind, "max_abs_du": max_du, "max_rel_dcost": max_dcost, "max_rel_dother": max_dother,
             "doubles_compared": n_double, "doubles_not_bit_identical": n_double_diff,
             "mismatches": len(mism), "first_mismatches": mism[:20]}
+
+
+def _stats(v: list) -> dict:
+    if not v:
+        return {"n": 0}
+    a = np.sort(np.asarray(v, float))
+    return {"n": int(a.size), "min": float(a[0]), "median": float(np.median(a)), "p90": float(np.quantile(a, 0.9)),
+            "max": float(a[-1]), "mean": float(a.mean())}
+
+
+def instruction_counts(records: list, fw: dict, n_loop: int) -> dict:
+    """Guest instructions per library call (SysTick ticks under -icount shift=0 x the calibrated
+    instructions per tick): per record kind, the closed-loop calls, resmpc_solve per n_t."""
+    cal = fw.get("calibration") or {}
+    if not cal.get("ticks") or not fw.get("ticks"):
+        return {"measured": False, "why": "no calibration / tick lines in the firmware output"}
+    ipt = cal["instructions"] / cal["ticks"]
+    ins = {i: t * ipt for i, t in fw["ticks"].items()}
+    by_kind, loop, solve = {}, {}, {}
+    for i, r in enumerate(records):
+        if i not in ins:
+            continue
+        by_kind.setdefault(r["kind"], []).append(ins[i])
+        if i < n_loop:
+            loop.setdefault(r["kind"], []).append(ins[i])
+        if r["kind"] == "SOLVE" and 1 <= r["i1"]:
+            solve.setdefault(str(r["i1"]), []).append(ins[i])
+    return {"measured": True, "instructions_per_tick": ipt, "resolution_instructions": ipt,
+            "note": ("guest instructions (qemu -icount shift=0), not cycles: QEMU has no timing model; a Cortex-M4 "
+                     "needs at least one cycle per instruction (loads, taken branches, divides more), so "
+                     "instructions / f_clk is a lower bound on the time; includes libgcc's software double"),
+            "by_kind": {k: _stats(v) for k, v in by_kind.items()},
+            "closed_loop_by_kind": {k: _stats(v) for k, v in loop.items()},
+            "solve_by_n_t": {k: _stats(v) for k, v in sorted(solve.items())}}
 
 
 def loop_consistency(records: list, host: list, checks: list) -> dict:
@@ -569,7 +661,7 @@ def df_sizes(gen: Path, sets_path: Path, out: Path, jobs: int = 2, profile_objs:
         run([sys.executable, "-m", "resmpc.codegen.df_osqp", "osqp", "--sets", sets_path, "--manifest", man,
              "--out", osqp])
     t_gen = time.perf_counter() - t0
-    mk = ["make", "-C", ECU_DIR, f"-j{jobs}", f"GEN={Path(gen).resolve()}", f"BUILD={out.resolve()}",
+    mk = ["make", "-C", ECU_DIR, f"-j{jobs}", "PROFILE=n1", f"GEN={Path(gen).resolve()}", f"BUILD={out.resolve()}",
           f"OSQP_DF={osqp.resolve()}", "df"]
     timing = out / "df_compile.json"            # the last compile of every DF object
     t_wall = time.time()
@@ -585,14 +677,14 @@ def df_sizes(gen: Path, sets_path: Path, out: Path, jobs: int = 2, profile_objs:
     gen_objs = _berkeley(sorted((out / "df" / "gen").glob("*.o")))
     osqp_objs = _berkeley(sorted((out / "df" / "osqp").glob("*.o")))
     all_objs = {"gen/" + k: v for k, v in gen_objs.items()} | {"osqp/" + k: v for k, v in osqp_objs.items()}
-    # the whole library with the DF horizons: the ECU profile's objects, resmpc_step.o replaced by its DF build
-    lib = {"lib/" + k: v for k, v in (profile_objs or {}).items() if k != "resmpc_step.o"}
+    # the whole library with the DF horizons: the N_t = 1 profile's objects, resmpc_step.o replaced by its DF build
+    lib = {"lib/" + k: v for k, v in (profile_objs or {}).items() if k not in ("resmpc_step.o", "resmpc_ff.o")}
     tot = _total(lib | all_objs)
     und = nm_undefined(sorted((out / "df").glob("*/*.o")))
     forb = sorted({s for syms in und.values() for s in syms if s in FORBIDDEN})
     return {"measured": True, "objects": lib | all_objs,
             "total_generated_resmpc_df": _total(gen_objs), "total_osqp": _total(osqp_objs), "total": tot,
-            "note": ("total = the library with the DF horizons: the ECU profile's objects (resmpc_step.c compiled "
+            "note": ("total = the library with the DF horizons: profile n1's objects (resmpc_step.c compiled "
                      "with RESMPC_WITH_DF=1) + our resmpc_df*.c + OSQP's sources and workspaces; compiled for the "
                      "Cortex-M4F (-Os), not linked; OSQP's workspaces are mutable (.data, .bss: RAM)"),
             "fits_flash": tot["flash"] <= FLASH_LIMIT, "fits_ram": tot["ram"] <= RAM_LIMIT,
@@ -601,35 +693,49 @@ def df_sizes(gen: Path, sets_path: Path, out: Path, jobs: int = 2, profile_objs:
             "full_compile": last, "this_run": this_run}
 
 
-def size_report(out: Path, fw: dict, df: dict | None) -> dict:
+def profile_sizes(out: Path, profile: str, fw: dict) -> dict:
+    """One profile's sizes (OUT/P): library objects (ours, DAQP's), totals, the linked ELF, stack."""
     lib = _berkeley(sorted((out / "lib").glob("*.o")))
+    daqp = _berkeley(sorted((out / "daqp").glob("*.o")))
     fwo = _berkeley(sorted((out / "fw").glob("*.o")))
     elf = out / "resmpc_ecu.elf"
     img = elf_regions(elf)
     stack = fw.get("stack") or {}
-    lib_tot = _total(lib)
-    cc = run(["arm-none-eabi-gcc", "--version"]).stdout.splitlines()[0]
     lmu = out / "linker_memory_usage.json"
     image = {"elf": str(elf), "flash": img["flash"], "ram": img["ram"],
              "linker_memory_usage": json.loads(lmu.read_text()) if lmu.exists() else None,
              "ram_static": img["ram"] - stack.get("reserved", 0),
              "stack_reserved": stack.get("reserved"), "stack_peak_measured": stack.get("peak"),
+             "stack_peak_by_kind": stack.get("peak_by_kind"),
+             "ram_static_plus_stack_peak": (img["ram"] - stack["reserved"] + stack["peak"]) if stack else None,
              "sections": img["sections"], "replay_vectors_outside_budget": img["replay_vectors_outside_budget"],
              "meets_flash": img["flash"] <= FLASH_LIMIT, "meets_ram": img["ram"] <= RAM_LIMIT}
+    objs = {"lib/" + k: v for k, v in lib.items()} | {"daqp/" + k: v for k, v in daqp.items()}
+    return {
+        "profile": profile, "description": PROFILES[profile]["description"],
+        "objects": objs, "total": _total(objs), "total_ours": _total(lib), "total_daqp": _total(daqp),
+        "firmware_objects": fwo, "firmware_total": _total(fwo),
+        "stack_frames": su_frames([out / "lib", out / "daqp"]),
+        "image": image,
+        "meets_targets": bool(image["meets_flash"] and image["meets_ram"]),
+    }
+
+
+def size_report(profiles: dict, ecu_profile: str, df: dict | None) -> dict:
+    cc = run(["arm-none-eabi-gcc", "--version"]).stdout.splitlines()[0]
     return {
         "target": {"cpu": "cortex-m4", "machine": f"qemu-system-arm -M {QEMU_MACHINE}", "compiler": cc,
                    "flags": "-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -Os -std=c99 -pedantic "
-                            "-Wall -Wextra -Werror -ffunction-sections -fdata-sections; link --gc-sections",
+                            "-Wall -Wextra -Werror -ffunction-sections -fdata-sections (ours); DAQP: the same "
+                            "without -pedantic -Wall -Wextra -Werror, with -w; link --gc-sections, newlib-nano",
                    "double": "software (libgcc __aeabi_d*): the FPv4-SP FPU is single precision"},
         "limits": {"flash": FLASH_LIMIT, "ram": RAM_LIMIT},
-        "units": "bytes; text includes .rodata (arm-none-eabi-size -B); flash = text + data, ram = data + bss",
-        "ecu_profile": {
-            "description": "generated library without the disturbance-feedback horizons (RESMPC_WITH_DF=0, N_t = 1)",
-            "objects": lib, "total": lib_tot, "firmware_objects": fwo, "firmware_total": _total(fwo),
-            "stack_frames": su_frames([out / "lib"]),
-            "image": image,
-            "meets_targets": bool(image["meets_flash"] and image["meets_ram"]),
-        },
+        "units": ("bytes; text includes .rodata (arm-none-eabi-size -B); flash = text + data, ram = data + bss; "
+                  "image: the linked firmware ELF (library + startup + replay harness; the replay vectors are "
+                  "outside the budget), ram includes the reserved stack"),
+        "ecu_profile_name": ecu_profile,
+        "ecu_profile": profiles.get(ecu_profile),
+        "profiles": profiles,
         "with_df": df if df is not None else {"measured": False, "why": "skipped (--no-df)"},
     }
 
@@ -637,39 +743,31 @@ def size_report(out: Path, fw: dict, df: dict | None) -> dict:
 # ----------------------------------------------------------------------------- all
 
 
-def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path = REPO / "configs" / "acc.toml",
-            runs: int = 3, seed: int = 0,
-            with_df: bool = True, jobs: int = 2, log=sys.stderr) -> dict:
-    miss = missing_tools()
-    if miss:
-        raise RuntimeError(f"missing tools: {', '.join(miss)} (make setup installs gcc-arm-none-eabi, "
-                           "libnewlib-arm-none-eabi, qemu-system-arm, cmake)")
-    from resmpc.offline.artifact import load_sets
-    from resmpc.offline.config import load_config
+def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, runs: int, seed: int,
+                jobs: int, daqp: Path | None, log=sys.stderr) -> tuple[dict, dict]:
+    """Steps 1-6 for one profile in out (OUT/P) with the host build in host (HOST/P): (report, sizes)."""
     from resmpc.runtime.cbinding import CLibrary
-
-    out, host, gen = Path(out), Path(host), Path(gen)
+    ff = PROFILES[profile]["with_ff"]
     out.mkdir(parents=True, exist_ok=True)
     times = {}
     t = time.perf_counter()
-    so = host_build(gen, host, jobs)
+    so = host_build(gen, host, profile, jobs, daqp)
     times["host_build"] = time.perf_counter() - t
     lib = CLibrary(so)
-    sets = load_sets(sets_path)
     lib.check_sets(sets)
-    if lib.horizons != [1]:
-        raise RuntimeError(f"{so} has the horizons {lib.horizons}; the ECU reference must have N_t = 1 only")
+    want = list(range(1, lib.N + 1)) if ff else [1]
+    if lib.horizons != want or lib.has_df or lib.has_ff != ff or lib.default_feedback != ("fixed" if ff else None):
+        raise RuntimeError(f"{so}: horizons {lib.horizons}, has_df {lib.has_df}, has_ff {lib.has_ff}, default feedback "
+                           f"{lib.default_feedback!r}; profile {profile} needs horizons {want} without DF")
     control = has_control(gen) and hasattr(lib, "control")
-    cfg = load_config(config)
-    if sets.name and sets.name != cfg.name:
-        raise RuntimeError(f"{sets_path} is for '{sets.name}', {config} is '{cfg.name}'")
     kinds = record_kinds()
     dims = {"nx": lib.n, "nu": lib.m, "N": lib.N, "nq": lib.nq,
             "substeps": getattr(lib, "substeps", 0), "window": getattr(lib, "window", 0)}
 
     t = time.perf_counter()
-    log.write("ecu: recording closed loops on the host library\n")
-    loop, checks, sim_meta = record_closed_loop(cfg, sets, so, runs, seed, out, control)
+    log.write(f"ecu[{profile}]: recording closed loops on the host library\n")
+    loop, checks, sim_meta = record_closed_loop(cfg, sets, so, runs, seed, out, control,
+                                                feedback="fixed" if ff else "full")
     edges = edge_records(lib, sets, seed, control, dims["substeps"])
     records = loop + edges
     times["record"] = time.perf_counter() - t
@@ -677,39 +775,50 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
     host_out = host_outputs(lib, records, slots())
     times["host_replay"] = time.perf_counter() - t
     consistency = loop_consistency(records, host_out, checks)
-    (out / "replay.json").write_text(json.dumps({"records": records, "host": host_out, "dims": dims,
+    (out / "replay.json").write_text(json.dumps({"profile": profile, "records": records, "host": host_out, "dims": dims,
                                                  "closed_loop_records": len(loop)}, default=float) + "\n")
     write_replay_c(records, kinds, lib.fingerprint, out / "replay_data.c")
 
-    log.write("ecu: cross-compiling (make -C ecu)\n")
-    times["cross_build"] = cross_build(gen, out, out / "replay_data.c", jobs)
-    log.write("ecu: running the firmware under qemu-system-arm\n")
+    log.write(f"ecu[{profile}]: cross-compiling (make -C ecu PROFILE={profile})\n")
+    times["cross_build"] = cross_build(gen, out, out / "replay_data.c", profile, jobs, daqp if ff else None)
+    log.write(f"ecu[{profile}]: running the firmware under qemu-system-arm\n")
     times["qemu_run"], qrc = run_firmware(out / "resmpc_ecu.elf", out / "firmware_output.txt")
     fw = parse_firmware((out / "firmware_output.txt").read_text(), kinds, dims)
     cmp = compare(records, host_out, fw, dims)
-
-    df = None
-    if with_df:
-        log.write("ecu: compiling the disturbance-feedback horizons for ARM (size only)\n")
-        t = time.perf_counter()
-        df = df_sizes(gen, sets_path, out, jobs, _berkeley(sorted((out / "lib").glob("*.o"))))
-        times["df_size"] = time.perf_counter() - t
-    size = size_report(out, fw, df)
-    (out / "size.json").write_text(json.dumps(size, indent=1, sort_keys=True) + "\n")
-    syms = symbol_check(sorted((out / "lib").glob("*.o")), out / "resmpc_ecu.elf")
+    size = profile_sizes(out, profile, fw)
+    insns = instruction_counts(records, fw, len(loop))
+    lib_objs = sorted((out / "lib").glob("*.o")) + sorted((out / "daqp").glob("*.o"))
+    syms = symbol_check(lib_objs, out / "resmpc_ecu.elf")
 
     count = {k: sum(1 for r in records if r["kind"] == k) for k in kinds if any(r["kind"] == k for r in records)}
+    n_t_used = {}
+    for h in host_out:
+        if "n_t" in h:
+            n_t_used[str(h["n_t"][0])] = n_t_used.get(str(h["n_t"][0]), 0) + 1
+    # results of the horizons N_t >= 2 (resmpc_step's status_h, resmpc_control's step.status_h, resmpc_solve)
+    st_hi: dict[str, int] = {}
+    for r, h in zip(records, host_out):
+        sts = h.get("status_h", h.get("step.status_h", []))[1:]
+        if r["kind"] == "CONTROL" and h["ret"][0] == 10:      # ERR_ARG: no step was computed
+            sts = []
+        if r["kind"] == "SOLVE" and r["i1"] >= 2:
+            sts = h["ret"]
+        for st in sts:
+            st_hi[str(st)] = st_hi.get(str(st), 0) + 1
+    fw_dims = fw.get("dims") or []
     report = {
+        "profile": profile, "description": PROFILES[profile]["description"], "horizons": lib.horizons,
         "records": len(records), "closed_loop_records": len(loop), "edge_records": len(edges), "by_kind": count,
+        "chosen_n_t": dict(sorted(n_t_used.items())), "status_n_t_ge_2": dict(sorted(st_hi.items())),
         "simulations": sim_meta, "replayed_entry_points": sorted(count),
         "firmware": {"qemu_exit": qrc, "end": fw["end"], "harness_errors": fw["errors"], "stack": fw["stack"],
-                     "fingerprint": fw.get("fingerprint"), "dims": fw.get("dims")},
+                     "fingerprint": fw.get("fingerprint"), "dims": fw_dims},
         "library_fingerprint": lib.fingerprint,
-        "comparison": cmp, "loop_consistency": consistency,
+        "comparison": cmp, "loop_consistency": consistency, "instructions": insns,
         "symbols": {"forbidden": syms["forbidden"], "unexpected": syms["unexpected"],
                     "elf_forbidden_defined": syms["elf_forbidden_defined"]},
-        "image": {"flash": size["ecu_profile"]["image"]["flash"], "ram": size["ecu_profile"]["image"]["ram"],
-                  "meets_targets": size["ecu_profile"]["meets_targets"]},
+        "image": {"flash": size["image"]["flash"], "ram": size["image"]["ram"],
+                  "stack_peak": size["image"]["stack_peak_measured"], "meets_targets": size["meets_targets"]},
         "seconds": {k: round(v, 2) for k, v in times.items()},
     }
     problems = []
@@ -717,6 +826,10 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
         problems.append(f"firmware did not complete cleanly (qemu exit {qrc}, end {fw['end']}, {fw['errors'][:3]})")
     if fw.get("fingerprint") != lib.fingerprint:
         problems.append("firmware fingerprint differs from the host library's")
+    # D line: NX NU NQ N has_df has_ff default_feedback has_control records
+    if len(fw_dims) < 7 or fw_dims[4] != 0 or fw_dims[5] != int(ff) or fw_dims[6] != (2 if ff else 0):
+        problems.append(f"firmware build switches {fw_dims[4:7]} (has_df, has_ff, default feedback) are not "
+                        f"profile {profile}'s")
     if cmp["mismatches"]:
         problems.append(f"{cmp['mismatches']} mismatching output fields (first: {cmp['first_mismatches'][:2]})")
     if cmp["max_abs_du"] > DU_TARGET:
@@ -725,24 +838,76 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
         problems.append(f"host replay differs from the closed-loop trace by {consistency['max_abs_du_vs_trace']}")
     if syms["forbidden"] or syms["unexpected"] or syms["elf_forbidden_defined"]:
         problems.append(f"symbols: {report['symbols']}")
-    if not size["ecu_profile"]["meets_targets"]:
+    if not size["meets_targets"]:
         problems.append("ECU image exceeds the flash/RAM budget")
     report["problems"] = problems
     report["ok"] = not problems
     (out / "replay_report.json").write_text(json.dumps(report, indent=1, sort_keys=True, default=float) + "\n")
-    return report
+    return report, size
+
+
+def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path = REPO / "configs" / "acc.toml",
+            runs: int = 3, seed: int = 0, profile: str = DEFAULT_PROFILE, only: bool = False,
+            with_df: bool = True, jobs: int = 2, daqp: Path | None = None, log=sys.stderr) -> dict:
+    """Every profile (profile first; only: that one) and the DF sizing; OUT/replay_report.json, OUT/size.json."""
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {sorted(PROFILES)}, got {profile!r}")
+    miss = missing_tools()
+    if miss:
+        raise RuntimeError(f"missing tools: {', '.join(miss)} (make setup installs gcc-arm-none-eabi, "
+                           "libnewlib-arm-none-eabi, qemu-system-arm, cmake)")
+    from resmpc.offline.artifact import load_sets
+    from resmpc.offline.config import load_config
+
+    out, host, gen = Path(out), Path(host), Path(gen)
+    order = [profile] + ([] if only else [p for p in PROFILES if p != profile])
+    dq = daqp_dir(gen, daqp) if any(PROFILES[p]["with_ff"] for p in order) else None
+    out.mkdir(parents=True, exist_ok=True)
+    sets = load_sets(sets_path)
+    cfg = load_config(config)
+    if sets.name and sets.name != cfg.name:
+        raise RuntimeError(f"{sets_path} is for '{sets.name}', {config} is '{cfg.name}'")
+    t_all = time.perf_counter()
+    reports, sizes = {}, {}
+    for p in order:
+        reports[p], sizes[p] = run_profile(p, sets, gen, out / p, host / p, cfg, runs=runs, seed=seed,
+                                           jobs=jobs, daqp=dq, log=log)
+    df = None
+    t_df = None
+    if with_df:
+        log.write("ecu: compiling the disturbance-feedback horizons for ARM (size only)\n")
+        t = time.perf_counter()
+        n1_objs = _berkeley(sorted((out / "n1" / "lib").glob("*.o"))) if "n1" in sizes else \
+            _berkeley(sorted((out / order[0] / "lib").glob("*.o")))
+        df = df_sizes(gen, sets_path, out, jobs, n1_objs)
+        t_df = time.perf_counter() - t
+    size = size_report(sizes, profile, df)
+    (out / "size.json").write_text(json.dumps(size, indent=1, sort_keys=True) + "\n")
+    problems = [f"{p}: {x}" for p in order for x in reports[p]["problems"]]
+    rep = {"ecu_profile": profile, "profiles_run": order, "profiles": reports,
+           "seconds": {"total": round(time.perf_counter() - t_all, 2),
+                       **({"df_size": round(t_df, 2)} if t_df is not None else {})},
+           "problems": problems, "ok": not problems}
+    (out / "replay_report.json").write_text(json.dumps(rep, indent=1, sort_keys=True, default=float) + "\n")
+    return rep
 
 
 def summary_lines(rep: dict, size: dict) -> list[str]:
-    c = rep["comparison"]
-    img = size["ecu_profile"]["image"]
-    lines = [f"ecu: {rep['records']} calls replayed on the Cortex-M4F ({rep['closed_loop_records']} from closed loops, "
-             f"{rep['edge_records']} edge/random; {rep['by_kind']})",
-             f"ecu: max |du| firmware vs host = {c['max_abs_du']:.3g} (target {DU_TARGET}); doubles not bit-identical: "
-             f"{c['doubles_not_bit_identical']} of {c['doubles_compared']}; mismatching fields: {c['mismatches']}",
-             f"ecu: image flash {img['flash']} B of {FLASH_LIMIT}, RAM {img['ram']} B of {RAM_LIMIT} "
-             f"(stack {img['stack_reserved']} reserved, peak {img['stack_peak_measured']}); "
-             f"library {size['ecu_profile']['total']['flash']} B flash, {size['ecu_profile']['total']['ram']} B RAM"]
+    lines = []
+    for p in rep["profiles_run"]:
+        r = rep["profiles"][p]
+        c = r["comparison"]
+        sz = size["profiles"][p]
+        img = sz["image"]
+        tag = f"ecu[{p}]" + (" (ECU profile)" if p == rep["ecu_profile"] else "")
+        lines += [f"{tag}: {r['records']} calls replayed on the Cortex-M4F ({r['closed_loop_records']} from closed loops, "
+                  f"{r['edge_records']} edge/random; {r['by_kind']}; chosen N_t {r['chosen_n_t']})",
+                  f"{tag}: max |du| firmware vs host = {c['max_abs_du']:.3g} (target {DU_TARGET}); doubles not "
+                  f"bit-identical: {c['doubles_not_bit_identical']} of {c['doubles_compared']}; mismatching fields: "
+                  f"{c['mismatches']}",
+                  f"{tag}: image flash {img['flash']} B of {FLASH_LIMIT}, RAM {img['ram']} B of {RAM_LIMIT} "
+                  f"(stack {img['stack_reserved']} reserved, peak {img['stack_peak_measured']}); library "
+                  f"{sz['total']['flash']} B flash, {sz['total']['ram']} B RAM (DAQP {sz['total_daqp']['flash']} B flash)"]
     df = size["with_df"]
     if df.get("measured"):
         lines.append(f"ecu: with the DF horizons: flash {df['total']['flash']} B, RAM {df['total']['ram']} B "
@@ -754,11 +919,15 @@ def summary_lines(rep: dict, size: dict) -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="ecu_tool.py", description=__doc__.split("\n")[0])
     ap.add_argument("command", choices=["all"])
+    ap.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE,
+                    help="the ECU profile (ff: clip + fixed-feedback horizons on DAQP; n1: N_t = 1 only)")
+    ap.add_argument("--only", action="store_true", help="build and replay only --profile (not the other one too)")
     ap.add_argument("--config", default=str(REPO / "configs" / "acc.toml"), help="config of the closed loops")
     ap.add_argument("--sets", default=str(REPO / "build" / "acc" / "sets.json"))
     ap.add_argument("--gen", default=str(REPO / "generated_c"))
     ap.add_argument("--out", default=str(REPO / "build" / "ecu"))
     ap.add_argument("--host-build", default=str(REPO / "build" / "ecu_host"))
+    ap.add_argument("--daqp-dir", default=None, help="DAQP's unpacked sdist (default build/daqp_sdist/daqp-<version>)")
     ap.add_argument("--runs", type=int, default=3, help="closed-loop runs per (mode, scenario)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2)
@@ -768,8 +937,8 @@ def main(argv=None) -> int:
         os.environ.setdefault(var, "1")
     try:
         rep = run_all(Path(a.sets), Path(a.gen), Path(a.out), Path(a.host_build), config=Path(a.config),
-                      runs=a.runs, seed=a.seed,
-                      with_df=not a.no_df, jobs=a.jobs)
+                      runs=a.runs, seed=a.seed, profile=a.profile, only=a.only,
+                      with_df=not a.no_df, jobs=a.jobs, daqp=Path(a.daqp_dir) if a.daqp_dir else None)
     except (RuntimeError, ValueError, FileNotFoundError) as e:
         print(f"ecu: error: {e}", file=sys.stderr)
         return 2

@@ -4,9 +4,12 @@
  *
  * Output, one line each:
  *   F <resmpc_sets_fingerprint> <fingerprint the vectors were recorded with>
- *   D <NX> <NU> <NQ> <N> <has_df> <has_control> <records>
+ *   D <NX> <NU> <NQ> <N> <has_df> <has_ff> <default_feedback> <has_control> <records>
+ *   C <instructions> <SysTick ticks>     (calibration loop: ticks -> instructions under -icount)
  *   R <index> <kind> <return value> <fields of the kind, see ecu_tool.py output_fields>
- *   M <stack peak bytes> <stack reserved bytes>
+ *   T <index> <SysTick ticks of the library call>   (after each R line)
+ *   M <stack peak bytes> <stack reserved bytes>     (max over the records)
+ *   K <kind> <stack peak bytes of that record kind> (the stack is repainted before every record)
  *   END <records> <harness errors>
  * CONTROL / CONTROL_INIT lines end with the caller-owned controller state after the call.
  * A harness error (malformed record) prints "E ..." and the run exits with failure. */
@@ -112,6 +115,46 @@ static void poison(void *p, uint32_t n)
     }
 }
 
+/* SysTick as a free-running 24-bit down counter on the processor clock (no interrupt): the ticks of
+ * each library call. Under `qemu-system-arm -icount shift=0` (1 ns of virtual time per instruction,
+ * the AN386 processor clock 25 MHz) a tick is 40 instructions; without -icount it is host time. */
+#define ECU_SYST_CSR (*(volatile uint32_t *)0xE000E010UL)
+#define ECU_SYST_RVR (*(volatile uint32_t *)0xE000E014UL)
+#define ECU_SYST_CVR (*(volatile uint32_t *)0xE000E018UL)
+#define ECU_SYST_MASK 0x00FFFFFFUL
+static uint32_t t_start, t_ticks;
+
+static void timer_init(void)
+{
+    ECU_SYST_CSR = 0U;
+    ECU_SYST_RVR = ECU_SYST_MASK;
+    ECU_SYST_CVR = 0U;
+    ECU_SYST_CSR = 5U;                       /* ENABLE | CLKSOURCE = processor clock, no TICKINT */
+}
+
+static void timer_start(void)
+{
+    t_start = ECU_SYST_CVR;
+}
+
+static void timer_stop(void)
+{
+    t_ticks = (t_start - ECU_SYST_CVR) & ECU_SYST_MASK;
+}
+
+/* Calibration: ticks of a loop of exactly 2 * ECU_CAL_LOOPS instructions (subs + bne), printed as
+ * "C <instructions> <ticks>" so the host converts ticks to instructions without assuming a clock. */
+#define ECU_CAL_LOOPS 100000UL
+
+static uint32_t calibrate(void)
+{
+    uint32_t n = ECU_CAL_LOOPS;
+    timer_start();
+    __asm__ volatile("1:\n\tsubs %0, %0, #1\n\tbne 1b" : "+r"(n) : : "cc");
+    timer_stop();
+    return t_ticks;
+}
+
 /* outputs and argument buffer: static, so the measured stack peak is the library's own use */
 static double args[ECU_MAX_ARGS];
 
@@ -141,7 +184,9 @@ static int replay_step(const ecu_record *r)
         return -1;
     }
     poison(&out, (uint32_t)sizeof out);
+    timer_start();
     ret = resmpc_step(r->i0, args, &out);
+    timer_stop();
     put_i(ret);
     put_step(&out);
     return 0;
@@ -155,7 +200,9 @@ static int replay_solve(const ecu_record *r)
         return -1;
     }
     poison(&out, (uint32_t)sizeof out);
+    timer_start();
     ret = resmpc_solve(r->i0, r->i1, args, &out);
+    timer_stop();
     put_i(ret);
     for (k = 0; k < RESMPC_NU; ++k) {
         put_d(out.u[k]);
@@ -195,10 +242,14 @@ static void put_state(const resmpc_controller *c)
 
 static int replay_control_init(const ecu_record *r)
 {
+    int ret;
     if (r->n != 0 || r->i0 < 0 || r->i0 >= ECU_SLOTS) {
         return -1;
     }
-    put_i(resmpc_controller_init(&slots[r->i0]));
+    timer_start();
+    ret = resmpc_controller_init(&slots[r->i0]);
+    timer_stop();
+    put_i(ret);
     put_state(&slots[r->i0]);
     return 0;
 }
@@ -212,7 +263,9 @@ static int replay_control(const ecu_record *r)
         return -1;
     }
     poison(&out, (uint32_t)sizeof out);
+    timer_start();
     ret = resmpc_control(&slots[r->i0], args, args + RESMPC_NX, r->i1, &out);
+    timer_stop();
     put_i(ret);
     for (k = 0; k < RESMPC_NU; ++k) {
         put_d(out.u[k]);
@@ -274,10 +327,15 @@ static int replay_one(uint32_t index, const ecu_record *r)
     }
 }
 
+#define ECU_KINDS 8
+static uint32_t kind_peak[ECU_KINDS];
+
 int main(void)
 {
-    uint32_t i, errors = 0;
+    uint32_t i, errors = 0, peak = 0, p;
+    int32_t k;
 
+    timer_init();
     put_s("F ");
     put_s(resmpc_sets_fingerprint);
     put_c(' ');
@@ -289,11 +347,28 @@ int main(void)
     put_i(RESMPC_NQ);
     put_i(RESMPC_N);
     put_i(resmpc_has_df());
+    put_i(resmpc_has_ff());
+    put_i(resmpc_default_feedback());
     put_i(ECU_HAVE_CONTROL);
     put_i((int32_t)ecu_n_records);
     flush();
+    p = calibrate();
+    put_s("C ");
+    put_u(2U * ECU_CAL_LOOPS);
+    put_i((int32_t)p);
+    flush();
     for (i = 0; i < ecu_n_records; ++i) {
-        if (replay_one(i, &ecu_records[i]) != 0 || line_overflow) {
+        int bad;
+        ecu_stack_paint();
+        t_ticks = 0U;
+        bad = replay_one(i, &ecu_records[i]) != 0 || line_overflow;
+        p = ecu_stack_peak();
+        peak = p > peak ? p : peak;
+        k = ecu_records[i].kind;
+        if (k >= 0 && k < ECU_KINDS && p > kind_peak[k]) {
+            kind_peak[k] = p;
+        }
+        if (bad) {
             line_len = 0;
             line_overflow = 0;
             put_s("E bad record ");
@@ -301,11 +376,24 @@ int main(void)
             ++errors;
         }
         flush();
+        put_s("T ");
+        put_u(i);
+        put_i((int32_t)t_ticks);
+        flush();
     }
+    p = ecu_stack_peak();
     put_c('M');
-    put_i((int32_t)ecu_stack_peak());
+    put_i((int32_t)(p > peak ? p : peak));
     put_i((int32_t)ecu_stack_size());
     flush();
+    for (k = 0; k < ECU_KINDS; ++k) {
+        if (kind_peak[k] != 0U) {
+            put_c('K');
+            put_i(k);
+            put_i((int32_t)kind_peak[k]);
+            flush();
+        }
+    }
     put_s("END");
     put_i((int32_t)ecu_n_records);
     put_i((int32_t)errors);

@@ -2,7 +2,7 @@
  *
  * At reset: FPU on (CPACR CP10/CP11 full access, needed by the hard-float ABI before any
  * floating-point instruction), .data copied from flash, .bss zeroed, the stack painted
- * (ecu_stack_peak), then main(); its return value leaves QEMU through semihosting
+ * (ecu_stack_paint, ecu_stack_peak), then main(); its return value leaves QEMU through semihosting
  * SYS_EXIT. Faults print one line and exit with failure. No C library start-up code. */
 #include <stdint.h>
 
@@ -87,7 +87,6 @@ __attribute__((noinline)) static void ecu_start(void)
 {
     volatile uint32_t *dst;
     const volatile uint32_t *src;
-    uint32_t sp;
     int rc;
 
     for (src = _sidata, dst = _sdata; dst < _edata; ++src, ++dst) {
@@ -96,10 +95,7 @@ __attribute__((noinline)) static void ecu_start(void)
     for (dst = _sbss; dst < _ebss; ++dst) {
         *dst = 0;
     }
-    __asm__ volatile("mov %0, sp" : "=r"(sp));
-    for (dst = _sstack; (uint32_t)dst < sp - 64U; ++dst) {   /* below this frame */
-        *dst = ECU_STACK_PAINT;
-    }
+    ecu_stack_paint();
     rc = main();
     sh_exit(rc);
 }
@@ -111,6 +107,16 @@ void Reset_Handler(void)
     ecu_start();
     for (;;) {
         /* sh_exit does not return */
+    }
+}
+
+__attribute__((noinline)) void ecu_stack_paint(void)
+{
+    volatile uint32_t *dst;
+    uint32_t sp;
+    __asm__ volatile("mov %0, sp" : "=r"(sp));
+    for (dst = _sstack; (uint32_t)dst < sp - 64U; ++dst) {   /* below this frame */
+        *dst = ECU_STACK_PAINT;
     }
 }
 

@@ -12,4 +12,8 @@ uint32_t ecu_stack_size(void);
  * itself would not count, which the harness never relies on). */
 uint32_t ecu_stack_peak(void);
 
+/* Paint the unused stack again (below the caller's frame): the next ecu_stack_peak is the
+ * peak since this call (the harness measures each replayed call on its own). */
+void ecu_stack_paint(void);
+
 #endif /* ECU_STARTUP_H */

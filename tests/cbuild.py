@@ -58,3 +58,15 @@ def build(sets_path: Path, work: Path, *, with_df: str = "OFF", with_ff: str = "
     b = CBuild(gen, bdir, bdir / "libresmpc.so", bdir / "libresmpc.a", info)
     _CACHE[key] = b
     return b
+
+
+def assert_same_traces(dir_a, dir_b, runs: int, atol: float = 1e-6) -> None:
+    """Closed-loop traces run_XXX.npz of two `resmpc simulate` outputs agree (x, u within atol, same q)."""
+    import numpy as np
+    from resmpc.runtime.simulator import load_trace_npz
+    for i in range(runs):
+        a, b = load_trace_npz(Path(dir_a) / f"run_{i:03d}.npz"), load_trace_npz(Path(dir_b) / f"run_{i:03d}.npz")
+        np.testing.assert_allclose(b.x, a.x, rtol=0, atol=atol)
+        np.testing.assert_allclose(b.u_commanded, a.u_commanded, rtol=0, atol=atol)
+        np.testing.assert_array_equal(b.q, a.q)
+

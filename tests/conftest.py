@@ -68,3 +68,17 @@ def di(di_sets_path):
 def bj(bj_sets_path):
     from resmpc.offline.artifact import load_sets
     return load_sets(bj_sets_path)
+
+
+# the N_t = 1 C library of the ACC sets (tests/cbuild.py: one build per session, shared by the C tests)
+@pytest.fixture(scope="session")
+def cacc(acc_sets_path, tmp_path_factory):
+    import cbuild
+    return cbuild.build(acc_sets_path, tmp_path_factory.mktemp("c_acc"))
+
+
+@pytest.fixture(scope="session")
+def clib(cacc):
+    from resmpc.runtime.cbinding import CLibrary
+    return CLibrary(cacc.so)
+

@@ -20,17 +20,6 @@ from resmpc.offline import qp as qpmod
 from resmpc.runtime.reference import ReferenceSolver, StateOutsideX
 
 
-@pytest.fixture(scope="session")
-def cacc(acc_sets_path, tmp_path_factory):
-    return cbuild.build(acc_sets_path, tmp_path_factory.mktemp("c_acc"))
-
-
-@pytest.fixture(scope="session")
-def clib(cacc):
-    from resmpc.runtime.cbinding import CLibrary
-    return CLibrary(cacc.so)
-
-
 def _states(sets, rng, n_each=100):
     lo, hi = sets.x_min, sets.x_max
     near = 0.1 * (lo + (hi - lo) * rng.random((n_each, sets.n)))
@@ -148,11 +137,9 @@ def test_closed_loop_c_equals_python(acc, cacc, configs_dir, tmp_path):
     assert out["c"]["backend"] == "c" and out["c"]["horizons"] == [1]
     assert out["c"]["n_t_histogram"] == out["python"]["n_t_histogram"]
     assert out["c"]["status_counts"] == out["python"]["status_counts"]
+    cbuild.assert_same_traces(tmp_path / "python", tmp_path / "c", 3)
     for i in range(3):
         a, b = load_trace_npz(tmp_path / "python" / f"run_{i:03d}.npz"), load_trace_npz(tmp_path / "c" / f"run_{i:03d}.npz")
-        np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-6)
-        np.testing.assert_allclose(b.u_commanded, a.u_commanded, rtol=0, atol=1e-6)
-        np.testing.assert_array_equal(b.q, a.q)
         np.testing.assert_array_equal(b.n_t, a.n_t)
         assert list(b.status) == list(a.status)
     assert abs(out["c"]["mean_cost"] - out["python"]["mean_cost"]) <= 1e-6 * abs(out["python"]["mean_cost"])

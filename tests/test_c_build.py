@@ -23,11 +23,6 @@ from resmpc.codegen.tables import TableError, c_double
 REPO = cbuild.REPO
 
 
-@pytest.fixture(scope="session")
-def cacc(acc_sets_path, tmp_path_factory):
-    return cbuild.build(acc_sets_path, tmp_path_factory.mktemp("c_acc"))
-
-
 # --------------------------------------------------------------------------- literals
 
 

@@ -22,17 +22,6 @@ from resmpc.runtime.resilient import select_point
 
 
 @pytest.fixture(scope="session")
-def cacc(acc_sets_path, tmp_path_factory):
-    return cbuild.build(acc_sets_path, tmp_path_factory.mktemp("c_acc"))
-
-
-@pytest.fixture(scope="session")
-def clib(cacc):
-    from resmpc.runtime.cbinding import CLibrary
-    return CLibrary(cacc.so)
-
-
-@pytest.fixture(scope="session")
 def record(acc, configs_dir):
     """Measurements of a seeded stress-scenario closed loop (Python detector-mode controller, N_t = 1)."""
     from resmpc.offline.config import load_config
@@ -105,7 +94,6 @@ def test_c_detector_equals_filterpy(acc, clib, record):
 def test_closed_loop_detector_c_equals_python(acc, cacc, configs_dir, tmp_path):
     from resmpc.offline.config import load_config
     from resmpc.runtime.simulate_cmd import run_simulation
-    from resmpc.runtime.simulator import load_trace_npz
     cfg = load_config(configs_dir / "acc.toml")
     out = {}
     for backend in ("python", "c"):
@@ -113,17 +101,16 @@ def test_closed_loop_detector_c_equals_python(acc, cacc, configs_dir, tmp_path):
                                       out=tmp_path / backend, t_final=10.0, horizons=[1], backend=backend,
                                       lib_path=cacc.so, progress=None, mode="detector")
     assert out["c"]["status_counts"] == out["python"]["status_counts"]
+    cbuild.assert_same_traces(tmp_path / "python", tmp_path / "c", 2)
+    from resmpc.runtime.simulator import load_trace_npz
     for i in range(2):
         a = load_trace_npz(tmp_path / "python" / f"run_{i:03d}.npz")
         b = load_trace_npz(tmp_path / "c" / f"run_{i:03d}.npz")
-        np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-6)
-        np.testing.assert_allclose(b.u_commanded, a.u_commanded, rtol=0, atol=1e-6)
-        np.testing.assert_array_equal(b.q, a.q)
         np.testing.assert_allclose(b.omega_hat, a.omega_hat, rtol=0, atol=1e-12)
 
 
 def test_control_faults_through_binding(acc, clib):
-    n, S = acc.n, acc.substeps
+    S = acc.substeps
     y = np.array([-5.0, 1.0, 0.0])
     ys = np.tile(y, (S, 1))
     st = clib.new_controller()

@@ -67,7 +67,6 @@ def test_step_fixed_equals_reference(acc, cff):
 def test_closed_loop_fixed_c_equals_python(mode, acc, cff, configs_dir, tmp_path):
     from resmpc.offline.config import load_config
     from resmpc.runtime.simulate_cmd import run_simulation
-    from resmpc.runtime.simulator import load_trace_npz
     cfg = load_config(configs_dir / "acc.toml")
     out = {}
     for backend in ("python", "c"):
@@ -76,9 +75,4 @@ def test_closed_loop_fixed_c_equals_python(mode, acc, cff, configs_dir, tmp_path
                                       lib_path=cff.path, progress=None, mode=mode)
     assert out["c"]["horizons"] == [1, 2, 3, 4, 5]
     assert out["c"]["n_t_histogram"] == out["python"]["n_t_histogram"]
-    for i in range(2):
-        a = load_trace_npz(tmp_path / "python" / f"run_{i:03d}.npz")
-        b = load_trace_npz(tmp_path / "c" / f"run_{i:03d}.npz")
-        np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-6)
-        np.testing.assert_allclose(b.u_commanded, a.u_commanded, rtol=0, atol=1e-6)
-        np.testing.assert_array_equal(b.q, a.q)
+    cbuild.assert_same_traces(tmp_path / "python", tmp_path / "c", 2)

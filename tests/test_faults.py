@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import pytest
 
-import cbuild
 from resmpc.runtime.faults import FAULTS, run_fault
 
 # what each fault must make the controller report (C status names / flag words)
@@ -21,11 +20,6 @@ EXPECTED = {
     "restart": ("det_first",),
     "corrupt_state": ("RESMPC_ERR_STATE", "det_state_reset"),
 }
-
-
-@pytest.fixture(scope="session")
-def cacc(acc_sets_path, tmp_path_factory):
-    return cbuild.build(acc_sets_path, tmp_path_factory.mktemp("c_acc"))
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,152 @@
+/* libFuzzer harness for resmpc_solve / resmpc_step (docs/C_API.md), test code (C99).
+ *
+ * Input (tests/fuzz/fuzz_input.h): flags byte, q (int32), n_t (int32), x0 (RESMPC_NX coordinates,
+ * mode byte + 8 bytes each). flags: bits 0-1 q mode, bits 2-3 n_t mode, bit 4 NULL-pointer probes,
+ * bits 5-6 the byte pattern the output structs are pre-filled with (0xff = NaN doubles and -1 ints),
+ * bit 7 (DF build) also call resmpc_df_solve directly with the raw arguments.
+ *
+ * Aborts (a libFuzzer crash) on: a status outside the documented set of the entry point, a return
+ * value different from out->status, a non-finite or out-of-U input, a non-finite or (when not
+ * solved) non-zero cost, n_t outside 0..N, a status that contradicts the validation contract
+ * (BAD_Q / NONFINITE / OUTSIDE_X / BAD_HORIZON in the precedence of resmpc_step.c), a fallback
+ * input different from K_q x0 saturated to U (or 0 clipped into U), a resmpc_step choice other than
+ * the least-cost horizon with the documented tie rule, and any difference between resmpc_step and
+ * resmpc_solve for the same arguments (each horizon in the ECU profile, the chosen one with DF) or
+ * between two identical calls. Built with -fsanitize=fuzzer,address,undefined by tests/fuzz/fuzz.py.
+ * RESMPC_FUZZ_TRACE=1 in the environment prints the decoded arguments and the statuses (replay). */
+#include "fuzz_checks.h"
+#if RESMPC_WITH_DF
+#include "resmpc_df.h"
+#endif
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+/* Two calls with the same arguments: bitwise equal in the ECU profile. With the DF solvers only to
+ * 1e-9 relative: the first solve of a (q, N_t) workspace after start-up runs on OSQP's generated
+ * factorisation, later ones on the one refactored after resetting the adaptive rho, which differs in
+ * the last bits (found by this harness: build/fuzz/df/crashes/, q 16, N_t 2; see the README). */
+static int repeat_close(double a, double b)
+{
+    if (!resmpc_has_df()) {
+        return same_double(a, b);
+    }
+    return fabs(a - b) <= 1e-9 * (1.0 + (fabs(a) > fabs(b) ? fabs(a) : fabs(b)));
+}
+
+#if RESMPC_WITH_DF
+static void check_df_direct(int q, int n_t, const double *x0)
+{
+    double u0[RESMPC_NU], cost;
+    int it, st, a;
+    prefill(u0, sizeof u0, 0);
+    prefill(&cost, sizeof cost, 0);
+    prefill(&it, sizeof it, 0);
+    st = resmpc_df_solve(q, n_t, x0, u0, &cost, &it);
+    FZ_REQUIRE(st == RESMPC_OK || st == RESMPC_INFEASIBLE || st == RESMPC_ERR_ITER || st == RESMPC_ERR_SOLVER
+               || st == RESMPC_ERR_BAD_HORIZON || st == RESMPC_ERR_BAD_Q || st == RESMPC_ERR_NONFINITE,
+               "resmpc_df_solve(q=%d, n_t=%d) returned %d", q, n_t, st);
+    for (a = 0; a < RESMPC_NU; ++a) {
+        FZ_REQUIRE(isfinite(u0[a]), "resmpc_df_solve: u0[%d] = %g (status %d)", a, u0[a], st);
+    }
+    FZ_REQUIRE(isfinite(cost) && (st == RESMPC_OK || cost == 0.0), "resmpc_df_solve: cost %g (status %d)", cost, st);
+    FZ_REQUIRE(it >= 0, "resmpc_df_solve: iterations %d", it);
+    FZ_REQUIRE(resmpc_df_solve(q, n_t, x0, 0, &cost, &it) == RESMPC_ERR_NULL, "resmpc_df_solve(u0 = NULL)");
+    FZ_REQUIRE(resmpc_df_solve(q, n_t, 0, u0, &cost, &it) == RESMPC_ERR_NULL, "resmpc_df_solve(x0 = NULL)");
+}
+#endif
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    fz_reader rd;
+    unsigned flags;
+    int q, n_t, k, ret, ret2, a;
+    double x0[RESMPC_NX];
+    resmpc_solution so, so2;
+    resmpc_step_result r;
+
+    rd.d = data;
+    rd.n = size;
+    rd.pos = 0;
+    flags = fz_u8(&rd);
+    q = fz_q(&rd, flags & 3u);
+    n_t = fz_nt(&rd, (flags >> 2) & 3u);
+    fz_state(&rd, x0);
+    if (getenv("RESMPC_FUZZ_TRACE") != 0) {         /* replaying a crash: the decoded arguments */
+        fprintf(stderr, "resmpc fuzz: flags 0x%02x q %d n_t %d x0", flags, q, n_t);
+        for (k = 0; k < RESMPC_NX; ++k) {
+            fprintf(stderr, " %.17g", x0[k]);
+        }
+        fprintf(stderr, "\n");
+    }
+
+    /* one horizon, twice (no hidden state may change the answer) */
+    prefill(&so, sizeof so, flags >> 5);
+    ret = resmpc_solve(q, n_t, x0, &so);
+    check_solution(q, n_t, x0, ret, &so);
+    prefill(&so2, sizeof so2, (flags >> 5) + 1u);
+    ret2 = resmpc_solve(q, n_t, x0, &so2);
+    FZ_REQUIRE(ret2 == ret && repeat_close(so2.cost, so.cost) && (resmpc_has_df() || so2.iterations == so.iterations),
+               "resmpc_solve not repeatable: %d/%d cost %.17g/%.17g", ret, ret2, so.cost, so2.cost);
+    for (a = 0; a < RESMPC_NU; ++a) {
+        FZ_REQUIRE(repeat_close(so2.u[a], so.u[a]), "resmpc_solve not repeatable: u %.17g/%.17g", so.u[a], so2.u[a]);
+    }
+
+    /* the adaptive step, against resmpc_solve per horizon */
+    prefill(&r, sizeof r, flags >> 5);
+    ret = resmpc_step(q, x0, &r);
+    check_step(q, x0, ret, &r);
+    if (getenv("RESMPC_FUZZ_TRACE") != 0) {
+        fprintf(stderr, "resmpc fuzz: solve %s; step %s n_t %d u %.17g, per horizon:", resmpc_status_name(so.status),
+                resmpc_status_name(ret), r.n_t, r.u[0]);
+        for (k = 0; k < RESMPC_N; ++k) {
+            fprintf(stderr, " %s", resmpc_status_name(r.status_h[k]));
+        }
+        fprintf(stderr, "\n");
+    }
+    for (k = 0; k < RESMPC_N; ++k) {
+        if (resmpc_has_df() && !(ret == RESMPC_OK && k + 1 == r.n_t)) {
+            continue;                               /* DF solves are slow: the chosen horizon only */
+        }
+        prefill(&so, sizeof so, flags >> 5);
+        ret2 = resmpc_solve(q, k + 1, x0, &so);
+        FZ_REQUIRE(ret2 == r.status_h[k] && repeat_close(so.cost, r.cost_h[k]),
+                   "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", k + 1, ret2, so.cost,
+                   r.status_h[k], r.cost_h[k]);
+        if (ret == RESMPC_OK && k + 1 == r.n_t) {
+            for (a = 0; a < RESMPC_NU; ++a) {
+                FZ_REQUIRE(repeat_close(so.u[a], r.u[a]), "chosen horizon %d: u %.17g vs %.17g", k + 1, so.u[a],
+                           r.u[a]);
+            }
+        }
+    }
+
+    if (flags & 0x10u) {                            /* NULL pointers: a status, outputs defined */
+        double ref[RESMPC_NU];
+        fallback_ref(0, x0, 0, ref);
+        prefill(&so, sizeof so, flags >> 5);
+        ret = resmpc_solve(q, n_t, 0, &so);
+        FZ_REQUIRE(ret == RESMPC_ERR_NULL && so.status == RESMPC_ERR_NULL, "resmpc_solve(x0 = NULL): %d", ret);
+        check_input(so.u, "resmpc_solve(x0 = NULL)");
+        check_fallback(so.u, ref, ret, "resmpc_solve(x0 = NULL)");
+        FZ_REQUIRE(so.cost == 0.0 && so.iterations == 0, "resmpc_solve(x0 = NULL): cost/iterations not written");
+        FZ_REQUIRE(resmpc_solve(q, n_t, x0, 0) == RESMPC_ERR_NULL, "resmpc_solve(out = NULL)");
+        prefill(&r, sizeof r, flags >> 5);
+        ret = resmpc_step(q, 0, &r);
+        FZ_REQUIRE(ret == RESMPC_ERR_NULL && r.status == RESMPC_ERR_NULL && r.n_t == 0 && r.q == q && r.cost == 0.0,
+                   "resmpc_step(x0 = NULL): %d", ret);
+        check_input(r.u, "resmpc_step(x0 = NULL)");
+        check_fallback(r.u, ref, ret, "resmpc_step(x0 = NULL)");
+        for (k = 0; k < RESMPC_N; ++k) {
+            FZ_REQUIRE(r.status_h[k] == RESMPC_ERR_NULL && r.cost_h[k] == 0.0, "resmpc_step(x0 = NULL): horizon %d",
+                       k + 1);
+        }
+        FZ_REQUIRE(resmpc_step(q, x0, 0) == RESMPC_ERR_NULL, "resmpc_step(out = NULL)");
+    }
+    FZ_REQUIRE(resmpc_status_name(n_t) != 0 && resmpc_status_name(q) != 0, "resmpc_status_name returned NULL");
+#if RESMPC_WITH_DF
+    if (flags & 0x80u) {                            /* the per-horizon DF solver on raw arguments */
+        check_df_direct(q, n_t, x0);
+    }
+#endif
+    return 0;
+}

@@ -215,12 +215,30 @@ static void test_bad_horizon(void)
         CHECK(resmpc_solve(q, bad[h], x, &so) == RESMPC_ERR_BAD_HORIZON, "n_t=%d", bad[h]);
         CHECK(u_in_U(so.u) && u_is_fallback(q, x, so.u) && so.cost == 0.0, "bad horizon u");
     }
-    if (!resmpc_has_df()) {
+    if (resmpc_default_feedback() == 0) {           /* N_t = 1-only library */
         for (h = 2; h <= RESMPC_N; ++h) {
             resmpc_solution so;
             CHECK(resmpc_solve(q, h, x, &so) == RESMPC_ERR_BAD_HORIZON, "no DF n_t=%d", h);
             CHECK(u_in_U(so.u) && so.iterations == 0, "no DF u");
         }
+    }
+    for (h = 2; h <= RESMPC_N; ++h) {               /* a feedback kind that is not compiled in */
+        resmpc_solution so;
+        if (!resmpc_has_df()) {
+            CHECK(resmpc_solve_with(RESMPC_FEEDBACK_FULL, q, h, x, &so) == RESMPC_ERR_BAD_HORIZON, "no DF");
+        }
+        if (!resmpc_has_ff()) {
+            CHECK(resmpc_solve_with(RESMPC_FEEDBACK_FIXED, q, h, x, &so) == RESMPC_ERR_BAD_HORIZON, "no FF");
+        }
+    }
+    {
+        resmpc_solution so;
+        resmpc_step_result st;
+        CHECK(resmpc_solve_with(7, q, 1, x, &so) == RESMPC_ERR_ARG && u_in_U(so.u), "unknown feedback (solve)");
+        CHECK(resmpc_step_with(-1, q, x, &st) == RESMPC_ERR_ARG && u_in_U(st.u) && st.n_t == 0,
+              "unknown feedback (step)");
+        CHECK(resmpc_default_feedback() == (resmpc_has_df() ? RESMPC_FEEDBACK_FULL
+                                            : (resmpc_has_ff() ? RESMPC_FEEDBACK_FIXED : 0)), "default feedback");
     }
 }
 
@@ -287,13 +305,13 @@ static void test_clip_consistency(void)
                     }
                 }
                 CHECK(fabs(c - so.cost) <= 1e-9 * (1.0 + fabs(c)), "cost %.17g vs %.17g", so.cost, c);
-                if (!resmpc_has_df()) {
+                if (resmpc_default_feedback() == 0) {
                     CHECK(r.status == RESMPC_OK && r.n_t == 1 && r.u[0] == so.u[0] && r.cost == so.cost, "step = clip");
                 }
             } else {
                 ++infeasible;
                 CHECK(so.cost == 0.0 && u_is_fallback(q, x, so.u), "infeasible u = fallback");
-                if (!resmpc_has_df()) {
+                if (resmpc_default_feedback() == 0) {
                     CHECK(r.status == RESMPC_FALLBACK && r.n_t == 0 && u_is_fallback(q, x, r.u), "step fallback");
                 }
             }

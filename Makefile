@@ -77,7 +77,7 @@ demo: setup codegen
 clean:
 	rm -rf build out
 
-# Benchmark of the online step (not a test; ~10 min on 2 cores): generated C (pure-C loop + ctypes) vs the
+# Benchmark of the online step (not a test; ~6 min on 2 shared cores): generated C (pure-C loop + ctypes) vs the
 # Python reference, CasADi + Ipopt and OSQP from Python on the same closed-loop states, N_t = 1 / FF step /
 # DF step, + callgrind counts -> build/bench/bench.json, bench.md. Needs the library of `make codegen`.
 BENCH_FLAGS ?=

@@ -36,6 +36,7 @@ def main(argv=None) -> int:
     from resmpc.codegen import df_osqp
     from resmpc.offline.artifact import load_sets
     from resmpc.runtime.reference import ReferenceSolver
+    TIGHT = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-13, tol_ktratio=1e-12, max_iter=400)
     sets = load_sets(a.sets)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -50,6 +51,9 @@ def main(argv=None) -> int:
     f.argtypes = [ctypes.c_int, ctypes.c_int, D, D, D, ctypes.POINTER(ctypes.c_int)]
     f.restype = ctypes.c_int
     ref = ReferenceSolver(sets)
+    # arbiter for |du| above the target: the reference's 1e-10 gap leaves ~1e-5 absolute on costs ~1e5,
+    # so a disagreement is re-judged against the same problem solved at 1e-14 (as tests/test_c_ff.py)
+    tight = ReferenceSolver(sets, settings=TIGHT)
     solvable = {tuple(x) for x in man["solvable"]}
     rows = []
     t_all = time.time()
@@ -59,7 +63,7 @@ def main(argv=None) -> int:
         qp = ref.problem(q, h)
         tc, tr, its = [], [], []
         worst_u = worst_c = 0.0
-        fails, wrong = [], []
+        fails, wrong, arbitrated = [], [], []
         n_ok = n_inf = 0
         for x0 in _samples(sets, q, h, a.samples):
             x = np.ascontiguousarray(x0, dtype=float)
@@ -82,7 +86,15 @@ def main(argv=None) -> int:
                 continue
             if st == 0:
                 n_ok += 1
-                worst_u = max(worst_u, float(np.max(np.abs(u - r.v[0]) / (1 + np.abs(r.v[0])))))
+                du = float(np.max(np.abs(u - r.v[0]) / (1 + np.abs(r.v[0]))))
+                if du > 1e-6:
+                    rt = tight.solve_one(q, h, x)
+                    du_t = float(np.max(np.abs(u - rt.v[0]) / (1 + np.abs(rt.v[0])))) if rt.status == "ok" else du
+                    arbitrated.append(dict(x0=x.tolist(), du_default=du, du_tight=du_t,
+                                           ref_default_vs_tight=float(np.max(np.abs(r.v[0] - rt.v[0])))
+                                           if rt.status == "ok" else None))
+                    du = du_t
+                worst_u = max(worst_u, du)
                 worst_c = max(worst_c, abs(c.value - r.cost) / (1 + abs(r.cost)))
             else:
                 n_inf += 1
@@ -90,8 +102,10 @@ def main(argv=None) -> int:
                    verdict_mismatches=len(wrong), solver_failures=len(fails), max_du_rel=worst_u,
                    max_cost_rel=worst_c, c_median_ms=statistics.median(tc) * 1e3, c_max_ms=max(tc) * 1e3,
                    ref_median_ms=statistics.median(tr) * 1e3, ref_max_ms=max(tr) * 1e3,
-                   c_iter_median=statistics.median(its), c_iter_max=max(its), mismatches=wrong, failures=fails)
-        print(json.dumps({k: v for k, v in row.items() if k not in ("mismatches", "failures")}), flush=True)
+                   c_iter_median=statistics.median(its), c_iter_max=max(its), mismatches=wrong, failures=fails,
+                   arbitrated=arbitrated)
+        print(json.dumps({k: v for k, v in row.items() if k not in ("mismatches", "failures", "arbitrated")}),
+              flush=True)
         rows.append(row)
     tot = dict(pairs=len(rows), samples=sum(r["samples"] for r in rows),
                verdict_mismatches=sum(r["verdict_mismatches"] for r in rows),

@@ -93,8 +93,8 @@ agreement: setup
 
 # libFuzzer + ASan + UBSan campaign on the generated C (tests/fuzz/fuzz.py): one fuzzer process,
 # FUZZ_SECONDS per target -> build/fuzz/fuzz.json (crash inputs under build/fuzz/<target>/crashes/).
-# FUZZ_TARGETS: ecu (resmpc_solve/resmpc_step, RESMPC_WITH_DF=0), control (resmpc_control with corrupted
-# state, ECU profile), df (resmpc_solve/resmpc_step/resmpc_df_solve with the DF solvers: slow, ~6 inputs/s)
+# FUZZ_TARGETS: ecu (resmpc_solve/_step(_with), default ECU profile ff: clip + DAQP), control (resmpc_control
+# with corrupted state, ff), n1 (clip only), df (host build DF + FF, with resmpc_df_solve: slow, ~7 inputs/s)
 FUZZ_SECONDS ?= 600
 FUZZ_TARGETS ?= ecu
 .PHONY: fuzz

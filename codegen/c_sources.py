@@ -93,9 +93,9 @@ int resmpc_fallback_input(int q, const double *x0, double *u);
 #define RESMPC_SEL_OMEGA_ABOVE  1   /* omega above the largest certified omega_q of the ||y|| level */
 #define RESMPC_SEL_YNORM_ABOVE  2   /* ||y|| above the largest level (or y not finite) */
 #define RESMPC_SEL_NO_POINT     4   /* no certified point at the level: fallback of the most robust point */
-#define RESMPC_DET_NONFINITE    8   /* a sub-step measurement was NaN/Inf: its update skipped, no alarm */
+#define RESMPC_DET_NONFINITE    8   /* a sub-step measurement was NaN/Inf or |y_i| > 1e12: update skipped, no alarm */
 #define RESMPC_DET_RESET       16   /* the state was invalid: re-initialised at y (status RESMPC_ERR_STATE) */
-#define RESMPC_DET_NUMERIC     32   /* innovation covariance not positive definite: re-initialised at y */
+#define RESMPC_DET_NUMERIC     32   /* S not positive definite or the estimate overflowed: re-initialised at y */
 #define RESMPC_DET_FIRST       64   /* first step after init: the filter started at y, omega_hat = 0 */
 #define RESMPC_DET_FROZEN     128   /* the period's sub-step measurements are bit-identical (frozen sensor) */
 #define RESMPC_DET_NO_DATA    256   /* no sub-step measurements after the first step: omega_hat not updated */
@@ -680,6 +680,20 @@ static int finite_vec(const double *v, int k)
     return 1;
 }
 
+/* A usable sub-step measurement: finite and not absurdly large (|y_i| <= RESMPC_DET_MAX_ABS, far outside
+ * any state box: such a value is a sensor fault, and feeding it would overflow the filter). */
+#define RESMPC_DET_MAX_ABS 1e12
+static int plausible(const double *y)
+{
+    int i;
+    for (i = 0; i < NX; ++i) {
+        if (!isfinite(y[i]) || fabs(y[i]) > RESMPC_DET_MAX_ABS) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 /* Start the filter at y (non-finite entries as 0): x = y, P = P0, no alarms, no previous input. */
 static void start_filter(resmpc_controller *c, const double *y)
 {
@@ -702,7 +716,22 @@ static void start_filter(resmpc_controller *c, const double *y)
     c->magic = RESMPC_CONTROLLER_MAGIC;
 }
 
-/* 1 when every field is in its domain (a corrupted or uninitialised struct gives 0). */
+static int cholesky(double S[NX][NX], double L[NX][NX]);
+
+static int pd_check(const double *P)      /* P: NX x NX row-major */
+{
+    double S[NX][NX], L[NX][NX];
+    int i, j;
+    for (i = 0; i < NX; ++i) {
+        for (j = 0; j < NX; ++j) {
+            S[i][j] = (i == j) ? P[i * NX + i] : 0.5 * P[i * NX + j] + 0.5 * P[j * NX + i];   /* no overflow */
+        }
+    }
+    return cholesky(S, L);
+}
+
+/* 1 when every field is in its domain (a corrupted or uninitialised struct gives 0):
+ * magic, counters, alarm bytes, finite x, P symmetric positive definite, u_prev in U. */
 static int state_valid(const resmpc_controller *c)
 {
     int i;
@@ -719,9 +748,19 @@ static int state_valid(const resmpc_controller *c)
         return 0;
     }
     for (i = 0; i < NX; ++i) {
+        int j;
         if (!(c->P[i][i] > 0.0)) {
             return 0;
         }
+        for (j = 0; j < i; ++j) {           /* symmetric up to rounding */
+            double d = c->P[i][j] - c->P[j][i];
+            if (fabs(d) > 1e-9 * sqrt(c->P[i][i] * c->P[j][j]) + 1e-300) {
+                return 0;
+            }
+        }
+    }
+    if (!pd_check(&c->P[0][0])) {           /* positive definite (Cholesky succeeds) */
+        return 0;
     }
     for (i = 0; i < NU; ++i) {
         if (c->u_prev[i] < resmpc_u_min[i] || c->u_prev[i] > resmpc_u_max[i]) {
@@ -783,8 +822,23 @@ static void chol_inverse(double L[NX][NX], double Si[NX][NX])
     }
 }
 
+/* After an update: P := (P + P')/2 (rounding), then 1 when x is finite and P positive definite;
+ * 0 (overflow, or definiteness lost to rounding on an ill-conditioned P): the caller re-initialises. */
+static int settle(resmpc_controller *c)
+{
+    int i, j;
+    for (i = 0; i < NX; ++i) {
+        for (j = 0; j < i; ++j) {
+            double v = 0.5 * c->P[i][j] + 0.5 * c->P[j][i];
+            c->P[i][j] = v;
+            c->P[j][i] = v;
+        }
+    }
+    return finite_vec(c->x, NX) && finite_vec(&c->P[0][0], NX * NX) && pd_check(&c->P[0][0]);
+}
+
 /* One sub-step. Returns 0, RESMPC_DET_NONFINITE (y not finite: predict only, no alarm) or
- * RESMPC_DET_NUMERIC (S not positive definite; the state is left for the caller to reset). */
+ * RESMPC_DET_NUMERIC (S or the updated P not positive definite, or an overflow; the caller resets). */
 static int filter_substep(resmpc_controller *c, const double *y, double *stat, unsigned char *alarm,
                           double *res)
 {
@@ -824,14 +878,14 @@ static int filter_substep(resmpc_controller *c, const double *y, double *stat, u
     for (i = 0; i < NX; ++i) {
         res[i] = 0.0;
     }
-    if (!finite_vec(y, NX)) {
+    if (!plausible(y)) {
         for (i = 0; i < NX; ++i) {
             c->x[i] = xp[i];
             for (j = 0; j < NX; ++j) {
                 c->P[i][j] = Pp[i][j];
             }
         }
-        return RESMPC_DET_NONFINITE;
+        return settle(c) ? RESMPC_DET_NONFINITE : RESMPC_DET_NUMERIC;
     }
     for (i = 0; i < NX; ++i) {
         r[i] = y[i] - xp[i];
@@ -902,7 +956,7 @@ static int filter_substep(resmpc_controller *c, const double *y, double *stat, u
             c->P[i][j] = v + w;
         }
     }
-    return 0;
+    return settle(c) ? 0 : RESMPC_DET_NUMERIC;
 }
 
 static void push_alarm(resmpc_controller *c, unsigned char a)
@@ -1080,6 +1134,9 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
                 out->flags |= RESMPC_DET_NUMERIC;
                 out->statistic[k] = 0.0;
                 out->alarm[k] = 0;
+                for (i = 0; i < NX; ++i) {
+                    out->residual[k][i] = 0.0;       /* not processed: as the other unused rows */
+                }
                 start_filter(ctrl, y);
                 break;
             }

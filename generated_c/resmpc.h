@@ -87,9 +87,9 @@ int resmpc_fallback_input(int q, const double *x0, double *u);
 #define RESMPC_SEL_OMEGA_ABOVE  1   /* omega above the largest certified omega_q of the ||y|| level */
 #define RESMPC_SEL_YNORM_ABOVE  2   /* ||y|| above the largest level (or y not finite) */
 #define RESMPC_SEL_NO_POINT     4   /* no certified point at the level: fallback of the most robust point */
-#define RESMPC_DET_NONFINITE    8   /* a sub-step measurement was NaN/Inf: its update skipped, no alarm */
+#define RESMPC_DET_NONFINITE    8   /* a sub-step measurement was NaN/Inf or |y_i| > 1e12: update skipped, no alarm */
 #define RESMPC_DET_RESET       16   /* the state was invalid: re-initialised at y (status RESMPC_ERR_STATE) */
-#define RESMPC_DET_NUMERIC     32   /* innovation covariance not positive definite: re-initialised at y */
+#define RESMPC_DET_NUMERIC     32   /* S not positive definite or the estimate overflowed: re-initialised at y */
 #define RESMPC_DET_FIRST       64   /* first step after init: the filter started at y, omega_hat = 0 */
 #define RESMPC_DET_FROZEN     128   /* the period's sub-step measurements are bit-identical (frozen sensor) */
 #define RESMPC_DET_NO_DATA    256   /* no sub-step measurements after the first step: omega_hat not updated */

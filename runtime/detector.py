@@ -20,6 +20,9 @@ __all__ = ["chi2_threshold", "DetectorParams", "detector_params", "detector_para
            "ResidualDetector", "detection_quality"]
 
 
+MAX_ABS = 1e12   # a sub-step measurement beyond this is a sensor fault (RESMPC_DET_MAX_ABS in the C)
+
+
 @dataclass(frozen=True, eq=False)
 class DetectorParams:
     As: np.ndarray
@@ -70,13 +73,13 @@ class ResidualDetector:
     def step(self, y: np.ndarray, u_cmd: np.ndarray) -> DetectorStep:
         """One sub-step: predict with the commanded input, test the residual, update.
 
-        A non-finite measurement (sensor fault) is not used: predict only, no flag
-        (as the generated C, resmpc_control).
+        A non-finite or absurd (|y_i| > MAX_ABS) measurement (sensor fault) is not used: predict
+        only, no flag (as the generated C, resmpc_control).
         """
         kf = self.kf
         kf.predict(u=np.asarray(u_cmd, float).reshape(-1, 1))
         z = np.asarray(y, float).reshape(-1, 1)
-        if not np.all(np.isfinite(z)):
+        if not np.all(np.isfinite(z)) or np.any(np.abs(z) > MAX_ABS):
             self.flags.append(False)
             n = len(z)
             return DetectorStep(np.full(n, np.nan), np.asarray(kf.P, float) + self.p.Rf, 0.0, False)

@@ -1,8 +1,9 @@
 """Valgrind memcheck on the host C unit tests: no errors, no leaks (issue #6, robustness).
 
-Builds the ECU profile (RESMPC_WITH_DF=OFF) of the committed generated_c/ with -O2 -g into a
-temporary CMake build, i.e. the C unit tests resmpc_ctest and resmpc_ctest_mockdf (the step/solve
-dispatch against the scripted DF solver of tests/c/mock_df.c), and runs each under
+Builds the ECU profile (RESMPC_WITH_DF=OFF; RESMPC_WITH_FF=AUTO, i.e. with the fixed-feedback DAQP
+horizons when `make daqp` has unpacked DAQP, as `make setup` does) of the committed generated_c/ with
+-O2 -g into a temporary CMake build: the C unit tests resmpc_ctest and resmpc_ctest_mockdf (the
+step/solve dispatch against the scripted DF solver of tests/c/mock_df.c); runs each under
 
     valgrind --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=all --show-leak-kinds=all
 

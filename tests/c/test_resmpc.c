@@ -386,6 +386,16 @@ static void test_control(void)
     CHECK(st == RESMPC_OK && (r.flags & RESMPC_DET_NONFINITE) && r.alarm[3] == 0 && r.statistic[3] == 0.0
           && u_in_U(r.u), "non-finite sub-step st=%d flags=%d", st, r.flags);
     CHECK(isfinite(c.x[0]) && isfinite(c.P[0][0]), "filter state stays finite");
+    for (k = 0; k < RESMPC_SUBSTEPS; ++k) {         /* finite but absurd measurements: skipped, no overflow */
+        ysub[k][0] = (k % 2) ? 1e308 : -1e308;
+    }
+    st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
+    CHECK(st == RESMPC_OK && (r.flags & RESMPC_DET_NONFINITE) && u_in_U(r.u), "huge sub-steps st=%d", st);
+    st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
+    CHECK(st == RESMPC_OK && !(r.flags & RESMPC_DET_RESET), "huge sub-steps do not corrupt the state: st=%d", st);
+    for (k = 0; k < RESMPC_SUBSTEPS; ++k) {
+        ysub[k][0] = 0.0;
+    }
     ysub[3][1] = 0.0;
     ysub[5][0] = 0.0;
     y[0] = NAN;
@@ -393,7 +403,7 @@ static void test_control(void)
     CHECK(st == RESMPC_ERR_NONFINITE && r.n_t == 0 && u_is_zero_input(r.u) && isinf(r.ynorm), "NaN y st=%d", st);
     y[0] = 0.0;
     /* corrupted state: every field in turn, then random bytes; always a defined result */
-    for (trial = 0; trial < 8 + 200; ++trial) {
+    for (trial = 0; trial < 10 + 200; ++trial) {
         unsigned char *b = (unsigned char *)&c;
         resmpc_controller_init(&c);
         (void)resmpc_control(&c, y, &ysub[0][0], 0, &r);
@@ -406,6 +416,8 @@ static void test_control(void)
         case 5: c.P[1][1] = -1.0; break;
         case 6: c.u_prev[0] = resmpc_u_max[0] * 2.0 + 1.0; break;
         case 7: c.alarm[0] = 9; break;
+        case 8: c.P[0][1] = -62.49; c.P[1][0] = 0.0; break;             /* asymmetric (fuzzer find) */
+        case 9: c.P[0][1] = c.P[1][0] = 10.0; break;                   /* symmetric, indefinite */
         default:
             for (k = 0; k < 16; ++k) {
                 b[(unsigned long)(urand() * (double)sizeof c) % sizeof c] = (unsigned char)(urand() * 256.0);
@@ -413,7 +425,7 @@ static void test_control(void)
         }
         st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
         CHECK(u_in_U(r.u) && st == r.status, "corrupted state trial %d: st=%d", trial, st);
-        CHECK(trial >= 8 || (st == RESMPC_ERR_STATE && (r.flags & RESMPC_DET_RESET)), "trial %d st=%d", trial, st);
+        CHECK(trial >= 10 || (st == RESMPC_ERR_STATE && (r.flags & RESMPC_DET_RESET)), "trial %d st=%d", trial, st);
         st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
         CHECK(st == RESMPC_OK && !(r.flags & RESMPC_DET_RESET), "after reset trial %d: st=%d", trial, st);
     }

@@ -1,19 +1,21 @@
 """libFuzzer campaign for the generated C controller (`make fuzz` -> build/fuzz/fuzz.json).
 
-    python tests/fuzz/fuzz.py [--targets ecu df] [--seconds 600 | --runs N] [--seed 1] [--out build/fuzz] [--fresh]
+    python tests/fuzz/fuzz.py [--targets ecu control n1 df] [--seconds 600 | --runs N] [--seed 1] [--out build/fuzz] [--fresh]
 
-Targets (one harness source, tests/fuzz/fuzz_resmpc.c, built twice):
-  ecu  the ECU profile (RESMPC_WITH_DF=0, RESMPC_WITH_FF=0): the generated sources listed in
-       RESMPC_SOURCES of CMakeLists.txt
-  control  the ECU profile with tests/fuzz/fuzz_control.c: resmpc_control episodes (Kalman-filter state
-       corrupted between steps, never initialised, NaN/Inf/spike/frozen/dropout sub-step data), resmpc_select
-  df   the disturbance-feedback build (RESMPC_WITH_DF=1, FF=0): also generated_c/resmpc_df*.c and OSQP's
-       sources + workspaces as cmake/osqp_df.cmake generates them into build/c/osqp_df (reused when
-       up to date with generated_c/resmpc_df_manifest.json, else regenerated into OUT/osqp_df from
-       build/acc/sets.json)
-Everything, OSQP included, is compiled with clang -O1 -g -fsanitize=fuzzer-no-link,address,undefined
--fno-sanitize-recover=all (our sources and the harness also with -std=c99 -pedantic -Wall -Wextra -Werror)
-and linked with -fsanitize=fuzzer,address,undefined: any ASan/UBSan report or harness assertion aborts.
+Targets (the harness tests/fuzz/fuzz_resmpc.c built three ways, plus tests/fuzz/fuzz_control.c):
+  ecu      the default ECU profile "ff" (RESMPC_WITH_DF=0, RESMPC_WITH_FF=1): the generated sources of
+           RESMPC_SOURCES in CMakeLists.txt + resmpc_ff.c + DAQP's csrc (build/daqp_sdist, `make daqp`)
+  n1       the ECU profile "n1" (RESMPC_WITH_DF=0, RESMPC_WITH_FF=0): N_t = 1 (clip) only
+  control  the ff profile with fuzz_control.c: resmpc_control episodes (Kalman-filter state corrupted
+           between steps, never initialised, NaN/Inf/spike/frozen/dropout sub-step data), resmpc_select
+  df       the host library's configuration (RESMPC_WITH_DF=1, RESMPC_WITH_FF=1): also
+           generated_c/resmpc_df*.c and OSQP's sources + workspaces as cmake/osqp_df.cmake generates them
+           into build/c/osqp_df (reused when up to date with generated_c/resmpc_df_manifest.json, else
+           regenerated into OUT/osqp_df from build/acc/sets.json)
+Our sources, the harness and DAQP are compiled with clang -O1 -g -fsanitize=fuzzer-no-link,address,undefined
+-fno-sanitize-recover=all (ours also with -std=c99 -pedantic -Wall -Wextra -Werror); OSQP and its workspaces
+with ASan + UBSan at -O2 without the coverage instrumentation (too slow in its ADMM loops); linked with
+-fsanitize=fuzzer,address,undefined: any ASan/UBSan report or harness assertion aborts.
 
 The seed corpus is generated at run time (`write_seeds`, seeded, deterministic) into OUT/<target>/seeds;
 new units go to OUT/<target>/corpus (kept across runs; --fresh empties it), crash inputs to
@@ -41,8 +43,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 GEN = ROOT / "generated_c"
-HARNESSES = {"ecu": "fuzz_resmpc.c", "df": "fuzz_resmpc.c", "control": "fuzz_control.c"}
-MAX_LENS = {"ecu": 64, "df": 64, "control": 2048}   # flags + q + n_t + NX * 9 = 36 bytes; episodes
+HARNESSES = {"ecu": "fuzz_resmpc.c", "n1": "fuzz_resmpc.c", "df": "fuzz_resmpc.c", "control": "fuzz_control.c"}
+MAX_LENS = {"ecu": 64, "n1": 64, "df": 64, "control": 2048}   # flags + q + n_t + NX * 9 + kind = 41 bytes
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
 CFLAGS = ["-g", "-fno-omit-frame-pointer", *SANITIZE]
 COVERAGE = ["-O1", "-fsanitize=fuzzer-no-link"]      # our sources and the harness: libFuzzer's guidance
@@ -115,15 +117,42 @@ def library_sources() -> list[str]:
     return names
 
 
+def daqp_dir() -> Path | None:
+    """DAQP's unpacked sdist (`make daqp`) for the fixed-feedback horizons, None without resmpc_ff.c."""
+    manifest = GEN / "resmpc_ff_manifest.json"
+    if not (GEN / "resmpc_ff.c").exists() or not manifest.exists():
+        return None
+    version = json.loads(manifest.read_text()).get("daqp_version", "0.11.0")
+    d = ROOT / "build" / "daqp_sdist" / f"daqp-{version}" / "csrc"
+    if not (d / "src" / "daqp.c").exists():
+        raise FuzzError(f"DAQP {version}'s C sources are not in {d}: run `make daqp` (part of `make setup`)")
+    return d
+
+
+def ff_sources() -> tuple[list[tuple[Path, list[str]]], list[str]]:
+    """resmpc_ff.c (ours, strict) + DAQP's sources (third party, sanitized and coverage-instrumented:
+    its active-set loop is microseconds, so libFuzzer may steer through it), and -D/-I flags."""
+    d = daqp_dir()
+    if d is None:
+        return [], ["-DRESMPC_WITH_FF=0"]
+    srcs = [(GEN / "resmpc_ff.c", COVERAGE + STRICT)]
+    srcs += [(f, COVERAGE + ["-std=gnu99", "-w"]) for f in sorted((d / "src").glob("*.c"))]
+    return srcs, ["-DRESMPC_WITH_FF=1", "-isystem", str(d / "include")]
+
+
 def sources(target: str, out: Path) -> tuple[list[tuple[Path, list[str]]], list[str]]:
     """[(source, per-file flags)], common include/define flags."""
     ours = [GEN / f for f in library_sources()]
     harness = HERE / HARNESSES[target]
-    if target in ("ecu", "control"):
+    if target == "n1":                              # clip only: ECU profile n1
         srcs = [(f, COVERAGE + STRICT) for f in ours + [harness]]
         return srcs, ["-I", str(GEN), "-DRESMPC_WITH_DF=0", "-DRESMPC_WITH_FF=0"]
+    ff, ff_flags = ff_sources()
+    if target in ("ecu", "control"):                # the default ECU profile: clip + fixed feedback (DAQP)
+        srcs = [(f, COVERAGE + STRICT) for f in ours + [harness]] + ff
+        return srcs, ["-I", str(GEN), "-DRESMPC_WITH_DF=0", *ff_flags]
     if target != "df":
-        raise FuzzError(f"unknown target {target!r} (ecu, df)")
+        raise FuzzError(f"unknown target {target!r} ({', '.join(sorted(HARNESSES))})")
     osq = osqp_dir(out)
     ws = [Path(x) for x in (osq / "workspaces.txt").read_text().split()]
     third = sorted((osq / "src").glob("*.c")) + ws
@@ -132,7 +161,8 @@ def sources(target: str, out: Path) -> tuple[list[tuple[Path, list[str]]], list[
     # OSQP (third party): ASan + UBSan at -O2 but no coverage instrumentation -- with libFuzzer's
     # edge/compare tracing in its ADMM loops one input took > 60 s (8 s without; 1.4 s uninstrumented)
     srcs += [(f, ["-O2", "-std=gnu99", "-w", "-I", str(osq / "inc" / "private"), "-I", str(osq)]) for f in third]
-    return srcs, ["-I", str(GEN), "-I", str(osq / "inc" / "public"), "-DRESMPC_WITH_DF=1", "-DRESMPC_WITH_FF=0"]
+    srcs += ff                                      # the host library's configuration: DF + FF
+    return srcs, ["-I", str(GEN), "-I", str(osq / "inc" / "public"), "-DRESMPC_WITH_DF=1", *ff_flags]
 
 
 def build(target: str, out: Path, jobs: int = 2) -> tuple[Path, float]:
@@ -148,9 +178,11 @@ def build(target: str, out: Path, jobs: int = 2) -> tuple[Path, float]:
 
 def compile_link(target: str, srcs: list[tuple[Path, list[str]]], common: list[str], out: Path,
                  jobs: int = 2) -> Path:
-    """OUT/<target>/fuzz_<target> from srcs, objects cached in OUT/<target>/obj."""
-    obj = out / target / "obj"
+    """OUT/<target>/fuzz_<target> from srcs; objects cached in OUT/obj, named by source and flags
+    (targets with the same configuration share them)."""
+    obj = out / "obj"
     obj.mkdir(parents=True, exist_ok=True)
+    (out / target).mkdir(parents=True, exist_ok=True)
     newest_header = max(h.stat().st_mtime for h in [*GEN.glob("*.h"), *HERE.glob("*.h")])
 
     def compile_one(item):
@@ -214,10 +246,13 @@ def seed_inputs(seed: int = 0) -> list[bytes]:
 
     out = []
     for i in range(nq):                                       # every certified point, every horizon
-        h = i % n
-        out.append(flags(2, 2) + i32(i) + i32(h) + b"".join(_raw(0.0) for _ in range(nx)))
-        out.append(flags(2, 2) + i32(i) + i32(h) + b"".join(ball() for _ in range(nx)))
+        h = i % n                                             # (feedback kind: DEFAULT, FULL, FIXED)
+        out.append(flags(2, 2) + i32(i) + i32(h) + b"".join(_raw(0.0) for _ in range(nx)) + bytes([i % 3]))
+        out.append(flags(2, 2) + i32(i) + i32(h) + b"".join(ball() for _ in range(nx)) + bytes([(i + 1) % 3]))
         out.append(flags(2, 2) + i32(i) + i32(rng.randrange(n)) + b"".join(box() for _ in range(nx)))
+    for kind in (-1, 3, -2**31, 2**31 - 1):                   # unknown feedback kinds: RESMPC_ERR_ARG
+        out.append(flags(2, 2) + i32(rng.randrange(nq)) + i32(rng.randrange(n)) + b"".join(ball() for _ in range(nx))
+                   + bytes([3]) + i32(kind))
     for k in range(FZ_N_SPECIAL):                             # each special value in each coordinate
         s = k % nx
         xs = [ball() for _ in range(nx)]
@@ -407,10 +442,12 @@ def main(argv=None) -> int:
                 target=t)
         r["build_seconds"] = round(build_s, 1)
         r["sources_sha256"] = (out / t / "sources.sha256").read_text().strip()   # generated_c + harness
-        r["profile"] = {"ecu": "ECU (RESMPC_WITH_DF=0): resmpc_solve, resmpc_step",
-                        "control": "ECU (RESMPC_WITH_DF=0): resmpc_control episodes with corrupted state, resmpc_select",
-                        "df": "DF (RESMPC_WITH_DF=1, every generated (q, N_t)): resmpc_solve, resmpc_step, "
-                              "resmpc_df_solve"}[t]
+        r["profile"] = {"ecu": "ECU profile ff (RESMPC_WITH_DF=0, RESMPC_WITH_FF=1): resmpc_solve(_with), "
+                               "resmpc_step(_with)",
+                        "n1": "ECU profile n1 (RESMPC_WITH_DF=0, RESMPC_WITH_FF=0): resmpc_solve(_with), resmpc_step(_with)",
+                        "control": "ECU profile ff: resmpc_control episodes with corrupted state, resmpc_select",
+                        "df": "host build (RESMPC_WITH_DF=1 every generated (q, N_t), RESMPC_WITH_FF=1): "
+                              "resmpc_solve(_with), resmpc_step(_with), resmpc_df_solve"}[t]
         r["harness"] = f"tests/fuzz/{HARNESSES[t]}"
         r["sanitizers"] = "fuzzer,address,undefined -fno-sanitize-recover=all"
         r["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S")

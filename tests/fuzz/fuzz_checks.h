@@ -28,15 +28,31 @@
         }                                                                              \
     } while (0)
 
-FZ_UNUSED static int solve_status_ok(int st)             /* resmpc_solve: every code but RESMPC_FALLBACK */
+FZ_UNUSED static int solve_status_ok(int st)    /* resmpc_solve(_with): every code but FALLBACK and STATE */
 {
-    return st >= RESMPC_OK && st <= RESMPC_ERR_NULL && st != RESMPC_FALLBACK;
+    return st >= RESMPC_OK && st <= RESMPC_ERR_ARG && st != RESMPC_FALLBACK;
 }
 
 FZ_UNUSED static int step_status_ok(int st)              /* resmpc_step: OK, FALLBACK or a validation error */
 {
     return st == RESMPC_OK || st == RESMPC_FALLBACK || st == RESMPC_ERR_NONFINITE
-           || st == RESMPC_ERR_OUTSIDE_X || st == RESMPC_ERR_BAD_Q || st == RESMPC_ERR_NULL;
+           || st == RESMPC_ERR_OUTSIDE_X || st == RESMPC_ERR_BAD_Q || st == RESMPC_ERR_NULL || st == RESMPC_ERR_ARG;
+}
+
+/* what a feedback kind of resmpc_*_with resolves to in this build: RESMPC_FEEDBACK_FULL / _FIXED when
+ * compiled in, 0 when not (n_t >= 2: RESMPC_ERR_BAD_HORIZON), -1 for an unknown kind (RESMPC_ERR_ARG) */
+FZ_UNUSED static int fz_resolve(int kind)
+{
+    if (kind == RESMPC_FEEDBACK_DEFAULT) {
+        return resmpc_default_feedback();
+    }
+    if (kind == RESMPC_FEEDBACK_FULL) {
+        return resmpc_has_df() ? RESMPC_FEEDBACK_FULL : 0;
+    }
+    if (kind == RESMPC_FEEDBACK_FIXED) {
+        return resmpc_has_ff() ? RESMPC_FEEDBACK_FIXED : 0;
+    }
+    return -1;
 }
 
 FZ_UNUSED static double sat_ref(double v, int a)
@@ -122,10 +138,10 @@ FZ_UNUSED static int expected_validation(fz_validity v)
     return RESMPC_OK;
 }
 
-FZ_UNUSED static void check_solution(int q, int n_t, const double *x0, int ret, const resmpc_solution *so)
+FZ_UNUSED static void check_solution(int kind, int q, int n_t, const double *x0, int ret, const resmpc_solution *so)
 {
     fz_validity v = validity(q, x0);
-    int want = expected_validation(v);
+    int want = expected_validation(v), fb = fz_resolve(kind);
     double ref[RESMPC_NU];
     FZ_REQUIRE(solve_status_ok(ret), "resmpc_solve(q=%d, n_t=%d) returned %d", q, n_t, ret);
     FZ_REQUIRE(ret == so->status, "resmpc_solve returned %d, out->status %d", ret, so->status);
@@ -134,19 +150,21 @@ FZ_UNUSED static void check_solution(int q, int n_t, const double *x0, int ret, 
     FZ_REQUIRE(isfinite(so->cost), "resmpc_solve: cost %g", so->cost);
     FZ_REQUIRE(ret == RESMPC_OK || so->cost == 0.0, "resmpc_solve: status %d with cost %g", ret, so->cost);
     FZ_REQUIRE(so->iterations >= 0, "resmpc_solve: iterations %d", so->iterations);
-    if (want == RESMPC_OK && (n_t < 1 || n_t > RESMPC_N || (n_t >= 2 && !resmpc_has_df()))) {
+    if (want == RESMPC_OK && fb < 0) {
+        want = RESMPC_ERR_ARG;
+    } else if (want == RESMPC_OK && (n_t < 1 || n_t > RESMPC_N || (n_t >= 2 && fb == 0))) {
         want = RESMPC_ERR_BAD_HORIZON;
     }
     if (want != RESMPC_OK) {
-        FZ_REQUIRE(ret == want, "resmpc_solve(q=%d, n_t=%d, x0=[%.17g, ...]) returned %s, expected %s",
-                   q, n_t, x0[0], resmpc_status_name(ret), resmpc_status_name(want));
+        FZ_REQUIRE(ret == want, "resmpc_solve(feedback %d, q=%d, n_t=%d, x0=[%.17g, ...]) returned %s, expected %s",
+                   kind, q, n_t, x0[0], resmpc_status_name(ret), resmpc_status_name(want));
     } else if (n_t == 1) {
         FZ_REQUIRE(ret == RESMPC_OK || ret == RESMPC_INFEASIBLE, "clip horizon returned %s", resmpc_status_name(ret));
         FZ_REQUIRE(so->iterations == 0, "clip horizon reports %d iterations", so->iterations);
     } else {
         FZ_REQUIRE(ret == RESMPC_OK || ret == RESMPC_INFEASIBLE || ret == RESMPC_ERR_ITER
                    || ret == RESMPC_ERR_SOLVER || ret == RESMPC_ERR_BAD_HORIZON,
-                   "DF horizon returned %s", resmpc_status_name(ret));
+                   "%s horizon returned %s", fb == RESMPC_FEEDBACK_FULL ? "DF" : "FF", resmpc_status_name(ret));
     }
     if (ret != RESMPC_OK) {
         fallback_ref(q, x0, v.q_ok && v.finite, ref);
@@ -154,10 +172,10 @@ FZ_UNUSED static void check_solution(int q, int n_t, const double *x0, int ret, 
     }
 }
 
-FZ_UNUSED static void check_step(int q, const double *x0, int ret, const resmpc_step_result *r)
+FZ_UNUSED static void check_step(int kind, int q, const double *x0, int ret, const resmpc_step_result *r)
 {
     fz_validity v = validity(q, x0);
-    int want = expected_validation(v);
+    int want = expected_validation(v), fb = fz_resolve(kind);
     int k, found = 0, first = -1;
     double best = 0.0, ref[RESMPC_NU];
     FZ_REQUIRE(step_status_ok(ret), "resmpc_step(q=%d) returned %d", q, ret);
@@ -178,9 +196,12 @@ FZ_UNUSED static void check_step(int q, const double *x0, int ret, const resmpc_
             found = 1;
         }
     }
+    if (want == RESMPC_OK && fb < 0) {
+        want = RESMPC_ERR_ARG;
+    }
     if (want != RESMPC_OK) {
-        FZ_REQUIRE(ret == want, "resmpc_step(q=%d, x0=[%.17g, ...]) returned %s, expected %s",
-                   q, x0[0], resmpc_status_name(ret), resmpc_status_name(want));
+        FZ_REQUIRE(ret == want, "resmpc_step(feedback %d, q=%d, x0=[%.17g, ...]) returned %s, expected %s",
+                   kind, q, x0[0], resmpc_status_name(ret), resmpc_status_name(want));
         for (k = 0; k < RESMPC_N; ++k) {
             FZ_REQUIRE(r->status_h[k] == want, "resmpc_step: status_h[%d] = %d on a validation error", k,
                        r->status_h[k]);
@@ -191,10 +212,11 @@ FZ_UNUSED static void check_step(int q, const double *x0, int ret, const resmpc_
         FZ_REQUIRE((ret == RESMPC_OK) == found, "resmpc_step: status %d, a feasible horizon: %d", ret, found);
         for (k = 0; k < RESMPC_N; ++k) {
             FZ_REQUIRE(r->status_h[k] != RESMPC_ERR_NONFINITE && r->status_h[k] != RESMPC_ERR_OUTSIDE_X
-                       && r->status_h[k] != RESMPC_ERR_BAD_Q && r->status_h[k] != RESMPC_ERR_NULL,
+                       && r->status_h[k] != RESMPC_ERR_BAD_Q && r->status_h[k] != RESMPC_ERR_NULL
+                       && r->status_h[k] != RESMPC_ERR_ARG,
                        "resmpc_step: status_h[%d] = %s on valid arguments", k, resmpc_status_name(r->status_h[k]));
-            FZ_REQUIRE(k == 0 || resmpc_has_df() || r->status_h[k] == RESMPC_ERR_BAD_HORIZON,
-                       "ECU profile: status_h[%d] = %s", k, resmpc_status_name(r->status_h[k]));
+            FZ_REQUIRE(k == 0 || fb != 0 || r->status_h[k] == RESMPC_ERR_BAD_HORIZON,
+                       "feedback %d not compiled in: status_h[%d] = %s", kind, k, resmpc_status_name(r->status_h[k]));
             if (first < 0 && r->status_h[k] == RESMPC_OK
                 && r->cost_h[k] <= best + RESMPC_COST_TIE_REL * (1.0 + fabs(best))) {
                 first = k;

@@ -14,10 +14,10 @@
  *
  * Aborts on: a status outside {OK, FALLBACK, NONFINITE, OUTSIDE_X, NULL, ARG, STATE}, return value !=
  * out->status, u non-finite or outside U, a state whose fields are out of their documented domain
- * (magic, started, n_flags, head, alarm bytes, non-finite x / P / u_prev, u_prev outside U, P_ii <= 0)
- * not reported as RESMPC_ERR_STATE + RESMPC_DET_RESET (or a valid one reported so), a state left
- * invalid after a call that started from a symmetric positive definite P (when the values involved
- * are <= 1e100 in magnitude: no overflow possible),
+ * (magic, started, n_flags, head, alarm bytes, non-finite x / P / u_prev, u_prev outside U, P not
+ * symmetric positive definite) not reported as RESMPC_ERR_STATE + RESMPC_DET_RESET (or a valid one
+ * reported so), a state left invalid after a call from a valid state (when the values involved are
+ * <= 1e100 in magnitude),
  * RESMPC_ERR_ARG / _NULL changing the state, unknown flag bits, omega_hat outside [0, 1], non-finite
  * statistics/residuals, alarm != (statistic > threshold), a q that is not certified, the embedded
  * resmpc_step result violating the resmpc_step contract (fuzz_checks.h), and any difference between
@@ -71,46 +71,37 @@ static int state_in_domain(const resmpc_controller *c)
             }
         }
     }
-    for (i = 0; i < RESMPC_NU; ++i) {
-        if (!isfinite(c->u_prev[i]) || c->u_prev[i] < resmpc_u_min[i] || c->u_prev[i] > resmpc_u_max[i]) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
-/* in the domain and P symmetric positive definite (what the filter update needs to keep P_ii > 0);
- * resmpc_control's own check tests P_ii > 0 only: see crashes/ and the README (found by this harness) */
-static int state_strong(const resmpc_controller *c)
-{
-    double L[RESMPC_NX][RESMPC_NX];
-    int i, j, k;
-    if (!state_in_domain(c)) {
-        return 0;
-    }
-    for (j = 0; j < RESMPC_NX; ++j) {
-        for (i = 0; i < RESMPC_NX; ++i) {
-            double a = c->P[i][j], b = c->P[j][i];
-            if (fabs(a - b) > 1e-9 * (fabs(c->P[i][i]) + fabs(c->P[j][j]))) {
+    for (i = 0; i < RESMPC_NX; ++i) {                   /* P symmetric up to rounding (as resmpc_control.c) */
+        for (j = 0; j < i; ++j) {
+            if (fabs(c->P[i][j] - c->P[j][i]) > 1e-9 * sqrt(c->P[i][i] * c->P[j][j]) + 1e-300) {
                 return 0;
             }
         }
     }
-    for (j = 0; j < RESMPC_NX; ++j) {                   /* Cholesky of P */
-        double d = c->P[j][j];
-        for (k = 0; k < j; ++k) {
-            d -= L[j][k] * L[j][k];
-        }
-        if (!(d > 0.0)) {
-            return 0;
-        }
-        L[j][j] = sqrt(d);
-        for (i = j + 1; i < RESMPC_NX; ++i) {
-            double v = c->P[i][j];
+    {                                                   /* and positive definite: Cholesky of (P + P')/2 */
+        double L[RESMPC_NX][RESMPC_NX];
+        int k;
+        for (j = 0; j < RESMPC_NX; ++j) {
+            double d = c->P[j][j];
             for (k = 0; k < j; ++k) {
-                v -= L[i][k] * L[j][k];
+                d -= L[j][k] * L[j][k];
             }
-            L[i][j] = v / L[j][j];
+            if (!(d > 0.0) || !isfinite(d)) {
+                return 0;
+            }
+            L[j][j] = sqrt(d);
+            for (i = j + 1; i < RESMPC_NX; ++i) {
+                double v = 0.5 * c->P[i][j] + 0.5 * c->P[j][i];
+                for (k = 0; k < j; ++k) {
+                    v -= L[i][k] * L[j][k];
+                }
+                L[i][j] = v / L[j][j];
+            }
+        }
+    }
+    for (i = 0; i < RESMPC_NU; ++i) {
+        if (!isfinite(c->u_prev[i]) || c->u_prev[i] < resmpc_u_min[i] || c->u_prev[i] > resmpc_u_max[i]) {
+            return 0;
         }
     }
     return 1;
@@ -244,7 +235,7 @@ static int control_checked(resmpc_controller *c, const double *y, const double *
     static resmpc_control_result out, out2;
     static resmpc_controller copy, before;
     int ret, ret2, k, s, in_domain = state_in_domain(c), processed, want_state;
-    int moderate = state_strong(c) && state_moderate(c) && (y == 0 || values_moderate(y, RESMPC_NX))
+    int moderate = in_domain && state_moderate(c) && (y == 0 || values_moderate(y, RESMPC_NX))
                    && (ys == 0 || n_sub < 0 || n_sub > RESMPC_SUBSTEPS || values_moderate(ys, n_sub * RESMPC_NX));
     memcpy(&before, c, sizeof before);
     memcpy(&copy, c, sizeof copy);
@@ -313,7 +304,7 @@ static int control_checked(resmpc_controller *c, const double *y, const double *
     FZ_REQUIRE(out.q >= 0 && out.q < RESMPC_NQ && resmpc_certified[out.q], "q %d", out.q);
     if (!(out.flags & RESMPC_SEL_NO_POINT)) {
         int st = out.step.status;
-        check_step(out.q, y, st, &out.step);
+        check_step(RESMPC_FEEDBACK_DEFAULT, out.q, y, st, &out.step);
         FZ_REQUIRE(ret == (want_state ? RESMPC_ERR_STATE : st), "status %s, step %s", resmpc_status_name(ret),
                    resmpc_status_name(st));
         FZ_REQUIRE(out.n_t == out.step.n_t && same_double(out.cost, out.step.cost), "n_t/cost differ from step");

@@ -1,7 +1,8 @@
 /* libFuzzer harness for resmpc_solve / resmpc_step (docs/C_API.md), test code (C99).
  *
  * Input (tests/fuzz/fuzz_input.h): flags byte, q (int32), n_t (int32), x0 (RESMPC_NX coordinates,
- * mode byte + 8 bytes each). flags: bits 0-1 q mode, bits 2-3 n_t mode, bit 4 NULL-pointer probes,
+ * mode byte + 8 bytes each), a feedback-kind byte for the resmpc_*_with calls (& 3: DEFAULT, FULL,
+ * FIXED, 3 = a raw int32 follows: unknown kinds -> RESMPC_ERR_ARG; absent = DEFAULT). flags: bits 0-1 q mode, bits 2-3 n_t mode, bit 4 NULL-pointer probes,
  * bits 5-6 the byte pattern the output structs are pre-filled with (0xff = NaN doubles and -1 ints),
  * bit 7 (DF build) also call resmpc_df_solve directly with the raw arguments.
  *
@@ -11,8 +12,8 @@
  * (BAD_Q / NONFINITE / OUTSIDE_X / BAD_HORIZON in the precedence of resmpc_step.c), a fallback
  * input different from K_q x0 saturated to U (or 0 clipped into U), a resmpc_step choice other than
  * the least-cost horizon with the documented tie rule, and any difference between resmpc_step and
- * resmpc_solve for the same arguments (each horizon in the ECU profile, the chosen one with DF) or
- * between two identical calls. Built with -fsanitize=fuzzer,address,undefined by tests/fuzz/fuzz.py.
+ * resmpc_solve for the same arguments (each horizon; with DF the chosen one only) or between two
+ * identical calls; resmpc_solve/step and resmpc_solve_with/step_with(kind) are both exercised. Built with -fsanitize=fuzzer,address,undefined by tests/fuzz/fuzz.py.
  * RESMPC_FUZZ_TRACE=1 in the environment prints the decoded arguments and the statuses (replay). */
 #include "fuzz_checks.h"
 #if RESMPC_WITH_DF
@@ -21,13 +22,13 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
-/* Two calls with the same arguments: bitwise equal in the ECU profile. With the DF solvers only to
+/* Two calls with the same arguments: bitwise equal (clip, FF/DAQP). With the DF solvers only to
  * 1e-9 relative: the first solve of a (q, N_t) workspace after start-up runs on OSQP's generated
  * factorisation, later ones on the one refactored after resetting the adaptive rho, which differs in
  * the last bits (found by this harness: build/fuzz/df/crashes/, q 16, N_t 2; see the README). */
-static int repeat_close(double a, double b)
+static int repeat_close(double a, double b, int df)
 {
-    if (!resmpc_has_df()) {
+    if (!df) {
         return same_double(a, b);
     }
     return fabs(a - b) <= 1e-9 * (1.0 + (fabs(a) > fabs(b) ? fabs(a) : fabs(b)));
@@ -55,14 +56,73 @@ static void check_df_direct(int q, int n_t, const double *x0)
 }
 #endif
 
+/* plain: resmpc_solve / resmpc_step; else resmpc_solve_with / resmpc_step_with(kind) */
+static int solve_k(int plain, int kind, int q, int n_t, const double *x0, resmpc_solution *o)
+{
+    return plain ? resmpc_solve(q, n_t, x0, o) : resmpc_solve_with(kind, q, n_t, x0, o);
+}
+
+static int step_k(int plain, int kind, int q, const double *x0, resmpc_step_result *o)
+{
+    return plain ? resmpc_step(q, x0, o) : resmpc_step_with(kind, q, x0, o);
+}
+
+/* one horizon twice, the adaptive step, each horizon again; the step result in *r */
+static void exercise(int plain, int kind, unsigned flags, int q, int n_t, const double *x0, resmpc_step_result *r)
+{
+    resmpc_solution so, so2;
+    int k, ret, ret2, a, fb = fz_resolve(kind);
+    int slow = fb == RESMPC_FEEDBACK_FULL;          /* DF: OSQP, up to seconds under the sanitizers */
+
+    prefill(&so, sizeof so, flags >> 5);
+    ret = solve_k(plain, kind, q, n_t, x0, &so);
+    check_solution(kind, q, n_t, x0, ret, &so);
+    prefill(&so2, sizeof so2, (flags >> 5) + 1u);
+    ret2 = solve_k(plain, kind, q, n_t, x0, &so2);
+    FZ_REQUIRE(ret2 == ret && repeat_close(so2.cost, so.cost, slow) && (slow || so2.iterations == so.iterations),
+               "resmpc_solve not repeatable: %d/%d cost %.17g/%.17g", ret, ret2, so.cost, so2.cost);
+    for (a = 0; a < RESMPC_NU; ++a) {
+        FZ_REQUIRE(repeat_close(so2.u[a], so.u[a], slow), "resmpc_solve not repeatable: u %.17g/%.17g", so.u[a],
+                   so2.u[a]);
+    }
+
+    prefill(r, sizeof *r, flags >> 5);
+    ret = step_k(plain, kind, q, x0, r);
+    check_step(kind, q, x0, ret, r);
+    if (getenv("RESMPC_FUZZ_TRACE") != 0) {
+        fprintf(stderr, "resmpc fuzz: feedback %d%s: solve %s; step %s n_t %d u %.17g, per horizon:", kind,
+                plain ? " (plain)" : "", resmpc_status_name(so.status), resmpc_status_name(ret), r->n_t, r->u[0]);
+        for (k = 0; k < RESMPC_N; ++k) {
+            fprintf(stderr, " %s", resmpc_status_name(r->status_h[k]));
+        }
+        fprintf(stderr, "\n");
+    }
+    for (k = 0; k < RESMPC_N; ++k) {               /* the step against resmpc_solve per horizon */
+        if (slow && !(ret == RESMPC_OK && k + 1 == r->n_t)) {
+            continue;                               /* DF solves are slow: the chosen horizon only */
+        }
+        prefill(&so, sizeof so, flags >> 5);
+        ret2 = solve_k(plain, kind, q, k + 1, x0, &so);
+        FZ_REQUIRE(ret2 == r->status_h[k] && repeat_close(so.cost, r->cost_h[k], slow),
+                   "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", k + 1, ret2, so.cost,
+                   r->status_h[k], r->cost_h[k]);
+        if (ret == RESMPC_OK && k + 1 == r->n_t) {
+            for (a = 0; a < RESMPC_NU; ++a) {
+                FZ_REQUIRE(repeat_close(so.u[a], r->u[a], slow), "chosen horizon %d: u %.17g vs %.17g", k + 1,
+                           so.u[a], r->u[a]);
+            }
+        }
+    }
+}
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     fz_reader rd;
-    unsigned flags;
-    int q, n_t, k, ret, ret2, a;
+    unsigned flags, kb;
+    int q, n_t, k, ret, kind;
     double x0[RESMPC_NX];
-    resmpc_solution so, so2;
-    resmpc_step_result r;
+    resmpc_solution so;
+    resmpc_step_result r, r2;
 
     rd.d = data;
     rd.n = size;
@@ -71,52 +131,22 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     q = fz_q(&rd, flags & 3u);
     n_t = fz_nt(&rd, (flags >> 2) & 3u);
     fz_state(&rd, x0);
+    kb = fz_u8(&rd);                                /* feedback kind of the _with calls (absent: DEFAULT) */
+    kind = (kb & 3u) == 3u ? (int)fz_i32(&rd) : (int)(kb & 3u);
     if (getenv("RESMPC_FUZZ_TRACE") != 0) {         /* replaying a crash: the decoded arguments */
-        fprintf(stderr, "resmpc fuzz: flags 0x%02x q %d n_t %d x0", flags, q, n_t);
+        fprintf(stderr, "resmpc fuzz: flags 0x%02x q %d n_t %d kind %d x0", flags, q, n_t, kind);
         for (k = 0; k < RESMPC_NX; ++k) {
             fprintf(stderr, " %.17g", x0[k]);
         }
         fprintf(stderr, "\n");
     }
 
-    /* one horizon, twice (no hidden state may change the answer) */
-    prefill(&so, sizeof so, flags >> 5);
-    ret = resmpc_solve(q, n_t, x0, &so);
-    check_solution(q, n_t, x0, ret, &so);
-    prefill(&so2, sizeof so2, (flags >> 5) + 1u);
-    ret2 = resmpc_solve(q, n_t, x0, &so2);
-    FZ_REQUIRE(ret2 == ret && repeat_close(so2.cost, so.cost) && (resmpc_has_df() || so2.iterations == so.iterations),
-               "resmpc_solve not repeatable: %d/%d cost %.17g/%.17g", ret, ret2, so.cost, so2.cost);
-    for (a = 0; a < RESMPC_NU; ++a) {
-        FZ_REQUIRE(repeat_close(so2.u[a], so.u[a]), "resmpc_solve not repeatable: u %.17g/%.17g", so.u[a], so2.u[a]);
-    }
-
-    /* the adaptive step, against resmpc_solve per horizon */
-    prefill(&r, sizeof r, flags >> 5);
-    ret = resmpc_step(q, x0, &r);
-    check_step(q, x0, ret, &r);
-    if (getenv("RESMPC_FUZZ_TRACE") != 0) {
-        fprintf(stderr, "resmpc fuzz: solve %s; step %s n_t %d u %.17g, per horizon:", resmpc_status_name(so.status),
-                resmpc_status_name(ret), r.n_t, r.u[0]);
-        for (k = 0; k < RESMPC_N; ++k) {
-            fprintf(stderr, " %s", resmpc_status_name(r.status_h[k]));
-        }
-        fprintf(stderr, "\n");
-    }
-    for (k = 0; k < RESMPC_N; ++k) {
-        if (resmpc_has_df() && !(ret == RESMPC_OK && k + 1 == r.n_t)) {
-            continue;                               /* DF solves are slow: the chosen horizon only */
-        }
-        prefill(&so, sizeof so, flags >> 5);
-        ret2 = resmpc_solve(q, k + 1, x0, &so);
-        FZ_REQUIRE(ret2 == r.status_h[k] && repeat_close(so.cost, r.cost_h[k]),
-                   "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", k + 1, ret2, so.cost,
-                   r.status_h[k], r.cost_h[k]);
-        if (ret == RESMPC_OK && k + 1 == r.n_t) {
-            for (a = 0; a < RESMPC_NU; ++a) {
-                FZ_REQUIRE(repeat_close(so.u[a], r.u[a]), "chosen horizon %d: u %.17g vs %.17g", k + 1, so.u[a],
-                           r.u[a]);
-            }
+    exercise(1, RESMPC_FEEDBACK_DEFAULT, flags, q, n_t, x0, &r);
+    if (fz_resolve(kind) != RESMPC_FEEDBACK_FULL) { /* the _with entry points (DF: covered by the above) */
+        exercise(0, kind, flags, q, n_t, x0, &r2);
+        if (kind == RESMPC_FEEDBACK_DEFAULT) {
+            FZ_REQUIRE(r2.status == r.status && r2.n_t == r.n_t && same_double(r2.u[0], r.u[0])
+                       && same_double(r2.cost, r.cost), "resmpc_step_with(DEFAULT) differs from resmpc_step");
         }
     }
 
@@ -130,6 +160,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         check_fallback(so.u, ref, ret, "resmpc_solve(x0 = NULL)");
         FZ_REQUIRE(so.cost == 0.0 && so.iterations == 0, "resmpc_solve(x0 = NULL): cost/iterations not written");
         FZ_REQUIRE(resmpc_solve(q, n_t, x0, 0) == RESMPC_ERR_NULL, "resmpc_solve(out = NULL)");
+        FZ_REQUIRE(resmpc_solve_with(kind, q, n_t, x0, 0) == RESMPC_ERR_NULL, "resmpc_solve_with(out = NULL)");
         prefill(&r, sizeof r, flags >> 5);
         ret = resmpc_step(q, 0, &r);
         FZ_REQUIRE(ret == RESMPC_ERR_NULL && r.status == RESMPC_ERR_NULL && r.n_t == 0 && r.q == q && r.cost == 0.0,
@@ -141,8 +172,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                        k + 1);
         }
         FZ_REQUIRE(resmpc_step(q, x0, 0) == RESMPC_ERR_NULL, "resmpc_step(out = NULL)");
+        FZ_REQUIRE(resmpc_step_with(kind, q, x0, 0) == RESMPC_ERR_NULL, "resmpc_step_with(out = NULL)");
     }
     FZ_REQUIRE(resmpc_status_name(n_t) != 0 && resmpc_status_name(q) != 0, "resmpc_status_name returned NULL");
+    FZ_REQUIRE(resmpc_default_feedback() == (resmpc_has_df() ? RESMPC_FEEDBACK_FULL
+                                             : (resmpc_has_ff() ? RESMPC_FEEDBACK_FIXED : 0)),
+               "resmpc_default_feedback %d", resmpc_default_feedback());
 #if RESMPC_WITH_DF
     if (flags & 0x80u) {                            /* the per-horizon DF solver on raw arguments */
         check_df_direct(q, n_t, x0);

@@ -78,12 +78,45 @@ int resmpc_step(int q, const double *x0, resmpc_step_result *out)
     return out->status;
 }
 
+int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_solution *out)
+{
+    int st = resmpc_solve(q, n_t, x0, out);
+    if (out != 0 && (st == RESMPC_INFEASIBLE || st == RESMPC_ERR_BAD_HORIZON)
+        && feedback != RESMPC_FEEDBACK_DEFAULT && feedback != RESMPC_FEEDBACK_FULL && feedback != RESMPC_FEEDBACK_FIXED) {
+        st = out->status = RESMPC_ERR_ARG;
+    }
+    return st;
+}
+
+int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *out)
+{
+    int st = resmpc_step(q, x0, out), k;
+    if (out != 0 && st == RESMPC_FALLBACK
+        && feedback != RESMPC_FEEDBACK_DEFAULT && feedback != RESMPC_FEEDBACK_FULL && feedback != RESMPC_FEEDBACK_FIXED) {
+        st = out->status = RESMPC_ERR_ARG;
+        for (k = 0; k < RESMPC_N; ++k) {
+            out->status_h[k] = RESMPC_ERR_ARG;
+        }
+    }
+    return st;
+}
+
 const char *resmpc_status_name(int status)
 {
-    return status >= RESMPC_OK && status <= RESMPC_ERR_NULL ? "RESMPC_KNOWN" : "RESMPC_UNKNOWN";
+    return status >= RESMPC_OK && status <= RESMPC_ERR_STATE ? "RESMPC_KNOWN" : "RESMPC_UNKNOWN";
 }
 
 int resmpc_has_df(void)
+{
+    return 0;
+}
+
+int resmpc_has_ff(void)
+{
+    return 0;
+}
+
+int resmpc_default_feedback(void)
 {
     return 0;
 }

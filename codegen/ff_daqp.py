@@ -47,7 +47,7 @@ from scipy.optimize import linprog
 
 from resmpc.offline import qp as qpmod
 
-from .tables import c_double, table_body
+from .tables import c_double, pair_table, table_body
 
 __all__ = ["DAQP_VERSION", "DAQP_SETTINGS", "FEAS_MARGIN", "REDUNDANCY_TOL", "CondensedQP", "condense",
            "never_feasible", "reduce_rows", "ldp_tables", "plan", "emit", "main", "lifted_sides"]
@@ -670,15 +670,7 @@ def emit(sets, out_dir, only=None, items=None) -> dict:
                                            sides=it["stats"]["sides"], sides_kept=it["stats"]["kept"],
                                            lp=it["stats"]["lp"], restored=it["stats"]["restored"],
                                            table_bytes=d["table_bytes"])
-    tbl = []
-    for q in range(nq):
-        for h in range(1, N + 1):
-            if (q, h) in solvable:
-                tbl.append(f"  {{&ff_q{q}_n{h}, 1}}")
-            elif (q, h) in never:
-                tbl.append("  {0, 2}")
-            else:
-                tbl.append("  {0, 0}")
+    tbl = pair_table(nq, N, solvable, never, lambda q, h: f"{{&ff_q{q}_n{h}, 1}}", "{0, 2}", "{0, 0}")
     cert = [1 if p.certified else 0 for p in sets.points]
     _write(out_dir / "resmpc_ff.h", _header(sets))
     _write(out_dir / "resmpc_ff.c", _core_c(sets, "\n".join(probs), tbl, cert, maxd))

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-__all__ = ["c_double", "c_int", "double_array", "int_array", "uchar_array", "TableError"]
+__all__ = ["c_double", "c_int", "double_array", "int_array", "uchar_array", "pair_table", "TableError"]
 
 
 class TableError(ValueError):
@@ -70,3 +70,18 @@ def nested_double(values, inner: int) -> str:
     """Brace-nested initializer for a 2-D member (e.g. `{{1.0, 2.0}, {3.0, 4.0}}`)."""
     a = np.asarray(values, dtype=float).reshape(-1, inner)
     return "{" + ", ".join("{" + ", ".join(c_double(v) for v in row) + "}" for row in a) + "}"
+
+
+def pair_table(nq: int, N: int, solvable, never, solver_entry, never_entry: str, none_entry: str) -> list[str]:
+    """Initializer rows of a per-(q, N_t) dispatch table, q-major, N_t = 1..N (the N_t >= 2 solvers):
+    solver_entry(q, h) for pairs with a solver, never_entry for pairs infeasible everywhere, none_entry else."""
+    rows = []
+    for q in range(nq):
+        for h in range(1, N + 1):
+            if (q, h) in solvable:
+                rows.append("  " + solver_entry(q, h))
+            elif (q, h) in never:
+                rows.append("  " + never_entry)
+            else:
+                rows.append("  " + none_entry)
+    return rows

@@ -112,13 +112,13 @@ def visibility_level(params) -> float:
 def run_one(ctx: Context, st: dict, seed: int, scenario: str) -> dict:
     """One seeded closed loop (scenario nominal | stress | free) with the detector setting st."""
     from resmpc.runtime.resilient import ResilientController
-    from resmpc.runtime.simulate_cmd import _attack
+    from resmpc.runtime.simulate_cmd import scenario_attack
     from resmpc.runtime.attack import no_attack
     from resmpc.runtime.simulator import simulate
     cfg, S, K = ctx.cfg, ctx.S, ctx.K
     x0, plant, ss_run = ctx.seed_data(seed)
     rng = np.random.default_rng(ss_run)
-    attack = _attack(cfg, "nominal" if scenario == "free" else scenario, K, rng)
+    attack = scenario_attack(cfg, "nominal" if scenario == "free" else scenario, K, rng)
     if scenario == "free":
         attack = no_attack(K, S)           # same random stream as the nominal run, nothing blocked
     p = ctx.params(st)

@@ -43,25 +43,31 @@ static int plausible(const double *y)
     return 1;
 }
 
-/* Start the filter at y (non-finite entries as 0): x = y, P = P0, no alarms, no previous input. */
+static double zero_in_U(int a)                 /* the input 0 clipped into U */
+{
+    return resmpc_u_min[a] > 0.0 ? resmpc_u_min[a] : (resmpc_u_max[a] < 0.0 ? resmpc_u_max[a] : 0.0);
+}
+
+/* Reset the filter: x = y (non-finite entries as 0; y NULL: x = 0), P = P0, no alarms, previous input
+ * 0 clipped into U; started = 1 when y is given (the filter runs from it), else 0 (init). */
 static void start_filter(resmpc_controller *c, const double *y)
 {
     int i, j;
     for (i = 0; i < NX; ++i) {
-        c->x[i] = isfinite(y[i]) ? y[i] : 0.0;
+        c->x[i] = (y != 0 && isfinite(y[i])) ? y[i] : 0.0;
         for (j = 0; j < NX; ++j) {
             c->P[i][j] = resmpc_det_P0[i][j];
         }
     }
     for (i = 0; i < NU; ++i) {
-        c->u_prev[i] = 0.0;
+        c->u_prev[i] = zero_in_U(i);
     }
     for (i = 0; i < RESMPC_DET_WINDOW; ++i) {
         c->alarm[i] = 0;
     }
     c->n_flags = 0;
     c->head = 0;
-    c->started = 1;
+    c->started = y != 0 ? 1 : 0;
     c->magic = RESMPC_CONTROLLER_MAGIC;
 }
 
@@ -382,26 +388,10 @@ int resmpc_select(double omega, double ynorm, int *q, int *flags)
 
 int resmpc_controller_init(resmpc_controller *ctrl)
 {
-    int i, j;
     if (ctrl == 0) {
         return RESMPC_ERR_NULL;
     }
-    ctrl->magic = RESMPC_CONTROLLER_MAGIC;
-    ctrl->started = 0;
-    ctrl->n_flags = 0;
-    ctrl->head = 0;
-    for (i = 0; i < NX; ++i) {
-        ctrl->x[i] = 0.0;
-        for (j = 0; j < NX; ++j) {
-            ctrl->P[i][j] = resmpc_det_P0[i][j];
-        }
-    }
-    for (i = 0; i < NU; ++i) {
-        ctrl->u_prev[i] = 0.0;
-    }
-    for (i = 0; i < RESMPC_DET_WINDOW; ++i) {
-        ctrl->alarm[i] = 0;
-    }
+    start_filter(ctrl, 0);
     return RESMPC_OK;
 }
 
@@ -409,7 +399,7 @@ static void clear_result(resmpc_control_result *out)
 {
     int i, k;
     for (i = 0; i < NU; ++i) {
-        out->u[i] = resmpc_u_min[i] > 0.0 ? resmpc_u_min[i] : (resmpc_u_max[i] < 0.0 ? resmpc_u_max[i] : 0.0);
+        out->u[i] = zero_in_U(i);
         out->step.u[i] = out->u[i];
     }
     out->status = RESMPC_OK;

@@ -50,6 +50,9 @@ CONTROL_FLAGS = {1: "omega_above_certified", 2: "ynorm_above_grid", 4: "no_certi
                  128: "det_frozen_sensor", 256: "det_no_substeps"}
 OK, INFEASIBLE, FALLBACK = 0, 1, 2
 FIRST_ERROR = 3
+# reason words of a fallback step, by the C status behind it
+_FALLBACK_REASON = {FALLBACK: "no N_t feasible", 3: "non-finite measurement", 4: "x0 outside X",
+                    10: "bad sub-step count"}
 # per-horizon status words of the Python reference (runtime/reference.py) for the info dicts
 _H_STATUS = {0: "ok", 1: "infeasible", 6: "bad_horizon", 7: "iteration_limit", 8: "solver_error"}
 
@@ -447,12 +450,10 @@ class CController(ResilientController):
                     for h in self.horizons}
         costs = {h: (st.cost_h[h - 1] if st.status_h[h - 1] == OK else float("nan")) for h in self.horizons}
         ok = c.n_t > 0
-        reason = ""
-        if not ok:
-            reason = {FALLBACK: "no N_t feasible", 3: "non-finite measurement", 4: "x0 outside X",
-                      10: "bad sub-step count"}.get(st.status if c.status == 11 else c.status, c.name)
-            if "no_certified_point" in words:
-                reason = "no certified grid point for this ||y|| level"
+        # why no horizon was applied: the step's own status (a state reset, RESMPC_ERR_STATE, still ran a step)
+        why = c.status if c.status == 10 else st.status
+        reason = "" if ok else ("no certified grid point for this ||y|| level" if "no_certified_point" in words
+                                else _FALLBACK_REASON.get(why, STATUS_NAMES.get(why, "RESMPC_UNKNOWN")))
         info = {"omega": c.omega, "ynorm": c.ynorm, "q": c.q, "flags": sel,
                 "omega_flag": "omega_above_certified" if "omega_above_certified" in sel else "",
                 "reason": reason, "statuses": statuses, "costs": costs, "seconds": dt,

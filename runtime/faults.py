@@ -35,8 +35,9 @@ from resmpc.offline.artifact import load_sets, write_atomic
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
 
-from .attack import AttackSchedule, n_periods_for, nominal_attack
+from .attack import AttackSchedule, n_periods_for
 from .plant import make_plant
+from .simulate_cmd import scenario_attack
 from .simulator import simulate
 
 __all__ = ["FAULTS", "run_fault", "run_faults", "add_parser"]
@@ -108,9 +109,8 @@ class _Faulty:
 
 
 def _attack(cfg, model, fault: str, K: int, k_fault: int, k_end: int, rng) -> AttackSchedule:
-    s = cfg.simulation
     S = int(model.substeps)
-    a = nominal_attack(K, S, model.tau, s.attack_start, s.omega_min, s.omega_max, rng)
+    a = scenario_attack(cfg, "nominal", K, rng)
     if fault != "long_attack":
         return a
     blocked = np.array(a.blocked, bool)

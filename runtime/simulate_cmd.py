@@ -63,7 +63,8 @@ class _Timed:
         return r
 
 
-def _attack(cfg, scenario: str, n_periods: int, rng):
+def scenario_attack(cfg, scenario: str, n_periods: int, rng):
+    """The attack schedule of a scenario ("nominal" | "stress", METHOD §6) for n_periods periods."""
     s, m = cfg.simulation, cfg.model
     if scenario == "nominal":
         return nominal_attack(n_periods, m.substeps, m.tau, s.attack_start, s.omega_min, s.omega_max, rng)
@@ -139,7 +140,7 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     t0 = time.perf_counter()
     for i, (x0, ss) in enumerate(zip(x0s, ss_runs)):
         rng = np.random.default_rng(ss)
-        attack = _attack(cfg, scenario, K, rng)
+        attack = scenario_attack(cfg, scenario, K, rng)
         n_before = len(ctl.times)
         tr = simulate(cfg, model, plant, ctl, attack, x0, rng, oracle=(mode == "oracle"))
         save_trace_npz(tr, out / f"run_{i:03d}.npz")

@@ -28,13 +28,13 @@ def record(acc, configs_dir):
     from resmpc.offline.model import discretize
     from resmpc.runtime.plant import make_plant
     from resmpc.runtime.resilient import ResilientController
-    from resmpc.runtime.simulate_cmd import _attack
+    from resmpc.runtime.simulate_cmd import scenario_attack
     from resmpc.runtime.simulator import simulate
     cfg = load_config(configs_dir / "acc.toml")
     model = discretize(cfg)
     rng = np.random.default_rng(5)
     ctl = ResilientController(acc, mode="detector", detector=detector_params_from_sets(acc), horizons=[1])
-    attack = _attack(cfg, "stress", 40, rng)
+    attack = scenario_attack(cfg, "stress", 40, rng)
     tr = simulate(cfg, model, make_plant(cfg, model, rng), ctl, attack, np.array([-30.0, 8.0, 1.0]), rng,
                   oracle=False)
     return tr

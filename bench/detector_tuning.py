@@ -8,7 +8,7 @@ Stages: (1) grid of Q_f x R_f at the chi-square threshold, with ROC and the atta
 (2) explicit thresholds calibrated to --fpr-design on the tuning seeds, re-run in the closed loop; the
 recommended setting = the stage-2 one meeting the target with the highest TPR_c at the 'bound' level;
 (3) margin and P0 variants of it, oracle reference; (4) held-out seeds 100..119 (nominal, attack-free,
-stress) for METHOD, the earlier quick look (Q_f 1e-4 I) and the recommendation; (5) the same three on
+stress) for the formulation's setting, the earlier quick look (Q_f 1e-4 I) and the recommendation; (5) the same three on
 seeds 100..199 (--extended-runs) and replayed open loop on `make demo`'s recorded traces (--replay).
 Seeds 0..9 alone (the brief's tuning set) hold no blocked sub-step with |u| >= 10.2, hence --runs 40.
 
@@ -17,7 +17,7 @@ Protocol
   `resmpc simulate --runs 1 --seed s` (x0 uniform in the half state box, kept when q(omega = 0) is feasible;
   plant Delta directions; attack schedule, disturbance and sensor noise). 20 s (config t_final), the
   resilient controller in mode 'detector' (q from omega_hat + margin), Python reference backend restricted
-  to horizons [1] with the exact clip (N_t = 1 carries the scheme, METHOD §4; the C library compiles the same
+  to horizons [1] with the exact clip (N_t = 1 carries the scheme, docs/FORMULATION.md §4; the C library compiles the same
   detector from the sets). Tuning seeds 0..runs-1, confirmation seeds 100..100+confirm_runs-1.
 - The noise, disturbance and attack of seed s do not depend on the detector setting (paired comparison);
   only the trajectory does, through q.
@@ -27,7 +27,7 @@ Protocol
   periods 0..K-2 are scored. FPR = flags on unblocked sub-steps / unblocked sub-steps; TPR = flags on
   blocked / blocked; TPR_cond = the same over blocked sub-steps with |u_commanded| >= level.
   The level is FIXED across settings (default 10.2, the value runtime/experiment.py's visibility_level()
-  gives for METHOD's Q_f = R_f = 0.01 I), because visibility_level() depends on the detector's own Q_f, R_f
+  gives for the formulation's Q_f = R_f = 0.01 I), because visibility_level() depends on the detector's own Q_f, R_f
   and would move the denominator with the setting; its per-setting value is reported too.
 - omega MAE: |omega_hat(after period k-1) - omega[k-1]| (the estimate of the period just seen);
   exceed: periods whose true omega exceeded the omega_q actually used (the bet on the coming period).
@@ -436,7 +436,7 @@ def main(argv=None) -> int:
                          "('' to skip; skipped if absent)")
     ap.add_argument("--out", default=str(ROOT / "build" / "detector_tuning"))
     ap.add_argument("--replay-only", action="store_true", dest="replay_only",
-                    help="only replay METHOD / quick look / the recommended setting (RECOMMENDED below) on --replay "
+                    help="only replay the formulation's setting / quick look / the recommended setting (RECOMMENDED below) on --replay "
                          "-> OUT/replay.json (seconds)")
     a = ap.parse_args(argv)
     if a.replay and not Path(a.replay).is_dir():
@@ -444,7 +444,7 @@ def main(argv=None) -> int:
     if a.replay_only:
         ctx = Context(a.config, a.sets)
         cd = ctx.cfg.detector
-        final = [setting("METHOD (config)", np.diag(cd.Qf), np.diag(cd.Rf), np.diag(cd.P0), threshold=cd.threshold,
+        final = [setting("formulation (config)", np.diag(cd.Qf), np.diag(cd.Rf), np.diag(cd.P0), threshold=cd.threshold,
                          false_alarm=cd.false_alarm, window=cd.window, margin=cd.margin),
                  setting("Qf 1e-4 I, Rf 0.01 I (earlier quick look)", 1e-4, 0.01), dict(RECOMMENDED)]
         rep = replay_recorded(ctx, final, Path(a.replay), levels_for(ctx, a.level))
@@ -462,10 +462,10 @@ def main(argv=None) -> int:
     say = lambda *x: print(*x, file=sys.stderr, flush=True)  # noqa: E731
     eps3 = float(ctx.eps_bar[2] ** 2 / 3)
     cfg_det = ctx.cfg.detector
-    method = setting("METHOD (config)", np.diag(cfg_det.Qf), np.diag(cfg_det.Rf), np.diag(cfg_det.P0),
+    method = setting("formulation (config)", np.diag(cfg_det.Qf), np.diag(cfg_det.Rf), np.diag(cfg_det.P0),
                      threshold=cfg_det.threshold, false_alarm=cfg_det.false_alarm, window=cfg_det.window,
                      margin=cfg_det.margin)
-    R_dw = [1.0, 1.0, 0.01]           # de-weighted delta_d, delta_v channels; a_h as METHOD
+    R_dw = [1.0, 1.0, 0.01]           # de-weighted delta_d, delta_v channels; a_h as in the formulation
 
     # -- stage 1: grid at the chi-square threshold (closed loop), ROC and null distribution ----------------
     grid = [method]

@@ -1,7 +1,7 @@
 """Problem configuration: TOML file -> validated, frozen dataclasses.
 
 Every user mistake raises `ConfigError` naming the file, the field and what was
-expected, so the CLI can print one line instead of a traceback (METHOD.md §1).
+expected, so the CLI can print one line instead of a traceback (docs/FORMULATION.md §1).
 """
 from __future__ import annotations
 
@@ -56,7 +56,7 @@ class CostConfig:
 
 @dataclass(frozen=True, eq=False)
 class DosUncertaintyConfig:
-    """The paper's noise / model-error / attack description (METHOD.md §2)."""
+    """The paper's noise / model-error / attack description (docs/FORMULATION.md §2)."""
     chi_bar: np.ndarray       # multiplicative measurement noise bound (diagonal)
     eps_bar: np.ndarray       # additive measurement noise bound
     eta: np.ndarray           # Lipschitz constants of the unmodeled dynamics

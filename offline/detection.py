@@ -1,4 +1,4 @@
-"""Detector design values resolved offline (paper §4, METHOD.md §5).
+"""Detector design values resolved offline (paper §4, docs/FORMULATION.md §5).
 
 One place that turns the [detector] table (as a DetectorConfig or as the resolved
 config dict inside sets.json) into the numbers the online detector uses, so the

@@ -1,4 +1,4 @@
-"""Terminal gain K_q and terminal weight Q^N_q (METHOD.md §3). Convention u = K x.
+"""Terminal gain K_q and terminal weight Q^N_q (docs/FORMULATION.md §3). Convention u = K x.
 
 LQR on the mean input matrix B_tau (1 - omega_q / 2), pole placement, or a
 given K; robust stability is checked at every vertex pair (dA_i, dB_j).

@@ -37,7 +37,7 @@ def _gain_omega(cfg: ProblemConfig, omega: float) -> float:
 
 
 def solve_point(cfg: ProblemConfig, model: DiscreteModel, unc: GridPointUncertainty) -> GridPointResult:
-    """K_q, Q^N_q and X_N^q for one grid point (METHOD.md §3)."""
+    """K_q, Q^N_q and X_N^q for one grid point (docs/FORMULATION.md §3)."""
     c = cfg.constraints
     gain = design_gain(model.A, model.B, cfg.cost.Q, cfg.cost.R, unc.dA, unc.dB,
                        design=cfg.gain.design, omega=_gain_omega(cfg, unc.omega),

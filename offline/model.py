@@ -1,6 +1,6 @@
 """Discretization: controller model (A_tau, B_tau) and the sub-step truth model.
 
-METHOD.md §1: `zoh` is the exact zero-order hold at tau, `euler` the paper's
+docs/FORMULATION.md §1: `zoh` is the exact zero-order hold at tau, `euler` the paper's
 A_tau = I + A tau. The plant is simulated in `substeps` held-input sub-steps
 (A_s, B_s); `mismatch` bounds |(A_true - A_tau) x + (B_true - B_tau) u| over
 X x U componentwise and is added to d_bar (zero up to rounding for `zoh`).

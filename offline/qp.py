@@ -1,4 +1,4 @@
-"""Online problems per grid point q and horizon N_t (METHOD.md §4), as pure data.
+"""Online problems per grid point q and horizon N_t (docs/FORMULATION.md §4), as pure data.
 
 Every problem is exposed in one solver-neutral standard form
 
@@ -8,7 +8,7 @@ Every problem is exposed in one solver-neutral standard form
 where only the bounds depend on the measured state x0 (affinely); P, q, A are
 constant per (q, N_t, feedback). Rows 0..n_eq-1 are equalities (l == u for every
 x0, the nominal dynamics); the other rows are inequalities, one-sided rows use
-+/-inf. The objective value (including c0 and x0'Qx0 x0) equals the METHOD §4 cost
++/-inf. The objective value (including c0 and x0'Qx0 x0) equals the docs/FORMULATION.md §4 cost
 
     sum_{k=0}^{N_t-1} (x_k' Q x_k + v_k' R v_k) + x_{N_t}' Q^N x_{N_t}
 
@@ -37,11 +37,11 @@ Problems
   Entries with wbar_s = 0 are dropped. The rows f and -f of a box (and of any
   exactly opposite pair of terminal facets) share their auxiliary variables,
   since |f' Phi| = |-f' Phi|.
-* `feedback = "fixed"` (NOT IN THE PAPER; an option of METHOD §4): M fixed offline
+* `feedback = "fixed"` (NOT IN THE PAPER; an option of docs/FORMULATION.md §4): M fixed offline
   from K_q, M_kj = K (A + B K)^(k-1-j); only v (and the nominal states) are
   decision variables -- pure constraint tightening, no auxiliary variables.
 
-* `bound = "centred"` (NOT IN THE PAPER; the option of METHOD §4 that keeps
+* `bound = "centred"` (NOT IN THE PAPER; the option of docs/FORMULATION.md §4 that keeps
   N_t > 1 alive at high omega): predict with the centred input matrix
   B_c = B (1 - omega_q / 2), re-centre Pi_B around it (dB + B - B_c), and bound
   the model mismatch only over R x U, R = the bounding box of X_N^q, while the
@@ -138,7 +138,7 @@ def bounds(qp: StandardQP, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def objective(qp: StandardQP, z: np.ndarray, x0: np.ndarray) -> float:
-    """METHOD §4 cost of decision vector z at x0 (1/2 z'Pz + q'z + c0 + x0'Qx0 x0)."""
+    """docs/FORMULATION.md §4 cost of decision vector z at x0 (1/2 z'Pz + q'z + c0 + x0'Qx0 x0)."""
     z = np.asarray(z, float)
     x0 = np.asarray(x0, float).reshape(qp.n)
     return float(0.5 * z @ (qp.P @ z) + qp.q @ z + qp.c0 + x0 @ qp.Qx0 @ x0)
@@ -239,7 +239,7 @@ def _check_point(point) -> None:
 
 
 def vertex_qp(sets, point) -> StandardQP:
-    """Exact N_t = 1 vertex problem of METHOD §4 in standard form (any m)."""
+    """Exact N_t = 1 vertex problem of docs/FORMULATION.md §4 in standard form (any m)."""
     _check_point(point)
     A, B = np.asarray(sets.A, float), np.asarray(sets.B, float)
     n, m = B.shape
@@ -296,7 +296,7 @@ class VertexClip:
 class ClipResult:
     feasible: bool
     v: float                  # nan when infeasible
-    cost: float               # METHOD cost (nan when infeasible)
+    cost: float               # formulation cost (nan when infeasible)
     lo: float                 # feasible interval [lo, hi] (lo > hi: empty)
     hi: float
     zero_rows_ok: bool        # every row with g_jr = 0 has c_r >= 0
@@ -373,7 +373,7 @@ def _pair_rows(F: np.ndarray, b: np.ndarray) -> list[tuple[np.ndarray, list[tupl
 
 
 def centred_model(sets, point) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """NOT IN THE PAPER (METHOD §4 option): (B_c, R_lo, R_hi, wbar_c) of the centred-input bound.
+    """NOT IN THE PAPER (docs/FORMULATION.md §4 option): (B_c, R_lo, R_hi, wbar_c) of the centred-input bound.
 
     B_c = B (1 - omega_q/2); R = bounding box of X_N^q (one LP per side, HiGHS);
     wbar_c = max over R x U and the vertices (dA_i, dB_j + B - B_c) of |dA x + dB u| + delta.
@@ -404,7 +404,7 @@ def centred_model(sets, point) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
 
 
 def df_qp(sets, point, n_t: int, feedback: str = "full", bound: str = "paper") -> StandardQP:
-    """Disturbance-feedback problem for horizon n_t >= 2 (METHOD §4), standard form.
+    """Disturbance-feedback problem for horizon n_t >= 2 (docs/FORMULATION.md §4), standard form.
 
     feedback: "full" (M a decision variable, Goulart et al. 2006) or "fixed"
     (NOT IN THE PAPER: M_kj = K_q (A + B K_q)^(k-1-j) fixed offline, only v free).

@@ -1,4 +1,4 @@
-"""Human-readable offline report: one line per grid point (METHOD.md §3)."""
+"""Human-readable offline report: one line per grid point (docs/FORMULATION.md §3)."""
 from __future__ import annotations
 
 from .grid import GridPointResult

@@ -1,4 +1,4 @@
-"""Maximal robust positively invariant terminal set X_N^q (METHOD.md §3).
+"""Maximal robust positively invariant terminal set X_N^q (docs/FORMULATION.md §3).
 
 S_0 = {x in X : K x in U};  S_{k+1} = S_k  intersect_{i,j} {x : H_k A_cl,ij x <= h_k - |H_k| delta}.
 Stops when S_k is contained in S_{k+1} (S_{k+1} in S_k holds by construction):

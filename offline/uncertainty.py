@@ -1,4 +1,4 @@
-"""Equivalent uncertain model per grid point (METHOD.md §2, §4, §5).
+"""Equivalent uncertain model per grid point (docs/FORMULATION.md §2, §4, §5).
 
 x+ = (A_tau + dA) x + (B_tau + dB) u + d,  dA in Pi_A, dB in Pi_B(q), |d| <= delta_q.
 The DoS form builds Pi_A, Pi_B(q), delta_q from (chi, eps, eta, d, omega_q, ||y||_q);
@@ -27,7 +27,7 @@ class GridPointUncertainty:
     dA: np.ndarray      # (nA, n, n) extreme vertices of Pi_A
     dB: np.ndarray      # (nB, n, m) extreme vertices of Pi_B(q)
     delta: np.ndarray   # additive bound |d| <= delta_q (eq. d_bound)
-    wbar: np.ndarray    # net-additive bound for N_t > 1 (METHOD.md §4)
+    wbar: np.ndarray    # net-additive bound for N_t > 1 (docs/FORMULATION.md §4)
 
 
 def sign_vertices(n: int) -> np.ndarray:
@@ -93,7 +93,7 @@ def blocked_count(omega: float, substeps: int) -> int:
 
 
 def pi_B(model: DiscreteModel, unc: DosUncertaintyConfig, omega: float) -> np.ndarray:
-    """Pi_B(q) vertices for attack level omega (METHOD.md §2 averaged, §5 exact)."""
+    """Pi_B(q) vertices for attack level omega (docs/FORMULATION.md §2 averaged, §5 exact)."""
     n, m = model.B.shape
     signs = sign_vertices(n)
     if unc.attack_model == "averaged":
@@ -125,7 +125,7 @@ def delta_q(unc: DosUncertaintyConfig, tau: float, ynorm: float, d_bar: np.ndarr
 
 
 def wbar_q(cfg: ProblemConfig, dA: np.ndarray, dB: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """Net-additive bound max_{X x U, vertices} |dA x + dB u| + delta (METHOD.md §4)."""
+    """Net-additive bound max_{X x U, vertices} |dA x + dB u| + delta (docs/FORMULATION.md §4)."""
     c = cfg.constraints
     lo = np.concatenate([c.x_min, c.u_min])
     hi = np.concatenate([c.x_max, c.u_max])
@@ -137,7 +137,7 @@ def wbar_q(cfg: ProblemConfig, dA: np.ndarray, dB: np.ndarray, delta: np.ndarray
 
 
 def d_bar(cfg: ProblemConfig, model: DiscreteModel) -> np.ndarray:
-    """d_bar = d_ext + discretization mismatch bound over X x U (METHOD.md §1).
+    """d_bar = d_ext + discretization mismatch bound over X x U (docs/FORMULATION.md §1).
 
     `model.mismatch = "ignore"` drops the mismatch (paper-faithful Euler runs);
     the guarantee then does not cover the simulated truth.

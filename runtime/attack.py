@@ -1,4 +1,4 @@
-"""Seeded DoS attack schedules on the plant's sub-step grid (METHOD.md §5, §6).
+"""Seeded DoS attack schedules on the plant's sub-step grid (docs/FORMULATION.md §5, §6).
 
 An attack blocks the actuator link on some plant sub-steps (applied input 0
 there). Time is discretised into control periods of length tau, each split into
@@ -15,7 +15,7 @@ Conventions (stated once, used by every generator here):
   rounded to the nearest integer and clipped so that the realised fraction
   stays inside the requested [min, max] range;
 - `omega[k]` is the realised fraction of blocked sub-steps in control period k
-  (METHOD.md §5: "omega for a control period is the fraction of its sub-steps
+  (docs/FORMULATION.md §5: "omega for a control period is the fraction of its sub-steps
   that were blocked"), computed from `blocked`, never from the drawn number.
 
 All generators are pure functions of their arguments and a
@@ -57,7 +57,7 @@ class AttackSchedule:
         return self.omega.size
 
     def period_mask(self, k: int) -> np.ndarray:
-        """Blocked mask (substeps,) of control period k (what the plant needs, METHOD §5)."""
+        """Blocked mask (substeps,) of control period k (what the plant needs, docs/FORMULATION.md §5)."""
         S = self.substeps
         return self.blocked[k * S:(k + 1) * S]
 
@@ -112,7 +112,7 @@ def _periodic(n_total: int, s0: int, P: int, k_lo: int, k_hi: int, lo: float, hi
 
 def nominal_attack(n_periods: int, substeps: int, tau: float, start: float,
                    omega_min: float, omega_max: float, rng: np.random.Generator) -> AttackSchedule:
-    """METHOD §6 nominal scenario: periodic DoS from t=start with period tau, varying active length.
+    """docs/FORMULATION.md §6 nominal scenario: periodic DoS from t=start with period tau, varying active length.
 
     In each attack period [start + i tau, start + (i+1) tau) omega_i ~ U[omega_min, omega_max]
     is drawn, the active length is k_i = round(omega_i * substeps) sub-steps (clipped so that
@@ -131,7 +131,7 @@ def nominal_attack(n_periods: int, substeps: int, tau: float, start: float,
 
 def stress_attack(n_periods: int, substeps: int, tau: float, start: float, period: float,
                   frac_min: float, frac_max: float, rng: np.random.Generator) -> AttackSchedule:
-    """METHOD §6 stress scenario (outside the model's assumptions): long attack periods.
+    """docs/FORMULATION.md §6 stress scenario (outside the model's assumptions): long attack periods.
 
     Attack periods of `period` seconds (rounded to whole sub-steps, default 1 s = 5 control
     periods for ACC) start at t=start; in each, frac ~ U[frac_min, frac_max] is drawn and the

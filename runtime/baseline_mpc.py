@@ -1,9 +1,9 @@
-"""Standard (non-resilient) MPC baseline, solved with CasADi + Ipopt (METHOD.md §6).
+"""Standard (non-resilient) MPC baseline, solved with CasADi + Ipopt (docs/FORMULATION.md §6).
 
 As the paper's comparison: the nominal controller model (A_tau, B_tau of
 `DiscreteModel`), the same Q, R, N, state box X and input box U, terminal cost
 P from the nominal LQR Riccati equation, no terminal set, no constraint
-tightening, no knowledge of the attack. Cost (same convention as METHOD §4):
+tightening, no knowledge of the attack. Cost (same convention as docs/FORMULATION.md §4):
     sum_{k=0}^{N-1} (x_k' Q x_k + u_k' R u_k) + x_N' P x_N,
     x_{k+1} = A x_k + B u_k, u_k in U (k = 0..N-1), x_k in X (k = 1..N),
 x_0 = the measurement (not constrained: a measured x_0 outside X must not make
@@ -30,7 +30,7 @@ class BaselineMPC:
     """Nominal MPC with LQR terminal cost; `solve(x0)` returns (u0, status, cost)."""
 
     def __init__(self, cfg, model, *, max_iter: int = 500, tol: float = 1e-9):
-        """Build the parametric QP once (METHOD §6: same Q, R, N, X, U as the resilient scheme)."""
+        """Build the parametric QP once (docs/FORMULATION.md §6: same Q, R, N, X, U as the resilient scheme)."""
         A, B = np.asarray(model.A, float), np.asarray(model.B, float)
         n, m = B.shape
         Q, R, N = np.asarray(cfg.cost.Q, float), np.asarray(cfg.cost.R, float), int(cfg.cost.N)

@@ -1,4 +1,4 @@
-"""Kalman-filter residual detector and attack-intensity estimate (paper §4, METHOD.md §5).
+"""Kalman-filter residual detector and attack-intensity estimate (paper §4, docs/FORMULATION.md §5).
 
 A filterpy Kalman filter runs on the sub-step model (A_s, B_s, C = I) with the
 *commanded* input. Each sub-step: residual r = y - C x^{t|t-1}, innovation

@@ -1,9 +1,9 @@
-"""`resmpc experiment`: the paper's §5 experiments with the detector in the loop (METHOD.md §5, §6).
+"""`resmpc experiment`: the paper's §5 experiments with the detector in the loop (docs/FORMULATION.md §5, §6).
 
     resmpc experiment --config configs/acc.toml --out out/acc [--sets S] [--runs K] [--t-final T]
                       [--seed S] [--backend c|python] [--quick] [--visibility-level L]
 
-What runs (both scenarios of METHOD §6, nominal and stress, same seeds for both controllers):
+What runs (both scenarios of docs/FORMULATION.md §6, nominal and stress, same seeds for both controllers):
 - the resilient controller (runtime/resilient.py) in mode='detector': q from the residual
   detector's omega_hat + margin (config [detector] margin), the per-step optimisation in the
   generated C library (--backend c, runtime/cbinding.py, default when build/c/libresmpc.so
@@ -19,7 +19,7 @@ Detection bookkeeping: at control step k >= 1 the detector processes the sub-ste
 k-1 (measurements y_sub and the input commanded at k-1); its statistics r' P^-1 r and flags are
 controller.infos[k]['det_statistic'] / ['det_flag']. The last period of a run is never processed
 (the run ends), so per-sub-step rates use periods 0..K-2. omega_hat after period k-1 estimates
-omega[k-1] (omega_mae) and is applied, + margin, to period k (the bet of METHOD §6: the count of
+omega[k-1] (omega_mae) and is applied, + margin, to period k (the bet of docs/FORMULATION.md §6: the count of
 periods whose true omega exceeded the omega_q used is reported).
 Runtime: per-step solver time in the closed loop (AdaptiveResult.seconds: the C call through
 ctypes, or the Python reference) for all horizons ("resilient_N5"); the same visited (q, y) are
@@ -186,7 +186,7 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
 
 
 def _replay_variant(col: _Collector, params, Qf_scale: float, level_u: float) -> dict:
-    """Detector with Q_f scaled (NOT the METHOD's setting) replayed open loop on the recorded data.
+    """Detector with Q_f scaled (NOT the formulation's setting) replayed open loop on the recorded data.
 
     The detector is passive, so re-running it on the measurements and commanded inputs of the
     closed loops gives the flags this variant would have raised on the same data (the controller
@@ -385,7 +385,7 @@ def _fig_roc(path, det: dict, variant: dict | None):
     ax.plot([det["fpr"]], [det["tpr_conditioned"]], "o", color="C0", label=f"T = {det['threshold']:.3g} (used)")
     if variant is not None:
         ax.plot([variant["fpr"]], [variant["tpr_conditioned"]], "s", color="C2",
-                label=f"variant Q_f x {variant['Qf_scale']:g} (replay, not METHOD)")
+                label=f"variant Q_f x {variant['Qf_scale']:g} (replay, not the formulation's setting)")
     ax.plot([0, 1], [0, 1], ":", color="gray", lw=0.8)
     ax.set_xlabel("false positive rate per sub-step")
     ax.set_ylabel("true positive rate per sub-step")
@@ -439,7 +439,7 @@ def _report(summary: dict, table_md: str, wall: float) -> str:
     lines = [
         f"# ResMPC experiment report: {summary['config']}",
         "",
-        "Paper §5 experiments (METHOD.md §5–§6) with the residual detector in the loop: the resilient",
+        "Paper §5 experiments (docs/FORMULATION.md §5–§6) with the residual detector in the loop: the resilient",
         "controller picks its grid point q from the detector's estimate omega_hat (not from the true",
         "attack), and is compared with a standard MPC (nominal model, CasADi + Ipopt) on the same",
         "initial conditions, attacks and noise.",
@@ -484,7 +484,7 @@ def _report(summary: dict, table_md: str, wall: float) -> str:
         "periods (the guarantee of the sets is void in those periods)",
     ]
     if v is not None:
-        lines.append(f"- variant (NOT the METHOD's setting, detection only, replayed on the same recorded data): "
+        lines.append(f"- variant (NOT the formulation's setting, detection only, replayed on the same recorded data): "
                      f"Q_f × {v['Qf_scale']:g} gives FPR {v['fpr']:.4f}, TPR {v['tpr']:.4f}, conditioned TPR "
                      f"{v['tpr_conditioned']:.4f}")
     lines += [
@@ -506,7 +506,7 @@ def _report(summary: dict, table_md: str, wall: float) -> str:
         "",
         "## What the numbers mean, and known limitations",
         "",
-        f"- Detector: with the METHOD's settings (Q_f = R_f = 0.01 I, 1 % chi-square threshold) the Kalman filter "
+        f"- Detector: with the formulation's settings (Q_f = R_f = 0.01 I, 1 % chi-square threshold) the Kalman filter "
         "attributes most of a missing input to process noise. A blocked sub-step changes the state by B_s u, "
         f"and the commanded |u| on blocked sub-steps had median {d['blocked_abs_u_median']:.3g} and 99th "
         f"percentile {d['blocked_abs_u_p99']:.3g} (the attack starts at t = 2 s, when the state has mostly "
@@ -531,7 +531,7 @@ def _report(summary: dict, table_md: str, wall: float) -> str:
                      f"{sc['stress']['improvement_pct_oracle']:+.1f} % "
                      "against the MPC: what perfect detection would change.")
     if v is not None:
-        lines.append(f"- A detector with Q_f x {v['Qf_scale']:g} (a variant, not the METHOD's setting; replayed "
+        lines.append(f"- A detector with Q_f x {v['Qf_scale']:g} (a variant, not the formulation's setting; replayed "
                      f"open loop on the same recorded data) reaches conditioned TPR {v['tpr_conditioned']:.3g} at "
                      f"FPR {v['fpr']:.3g}: the miss is a tuning property of Q_f, not of the residual test.")
     lines += [

@@ -1,6 +1,6 @@
 """The simulated truth: sub-step plant with unmodeled dynamics, disturbance, sensor noise.
 
-METHOD.md §5, §6. Decisions (all fixed here, none of them tunable at run time
+docs/FORMULATION.md §5, §6. Decisions (all fixed here, none of them tunable at run time
 except through the config's bounds):
 
 - Sub-step dynamics (t_s = tau / substeps, exact ZOH matrices As, Bs of the
@@ -79,7 +79,7 @@ def _ro(a) -> np.ndarray:
 
 
 def make_plant(cfg, model, rng: np.random.Generator, *, scale: float = DELTA_SCALE) -> TruthPlant:
-    """Build the truth plant of METHOD §5/§6 from a ProblemConfig and its DiscreteModel.
+    """Build the truth plant of docs/FORMULATION.md §5/§6 from a ProblemConfig and its DiscreteModel.
 
     Draws the unit vectors v_i of Delta once from `rng` (so a plant is one fixed
     realisation of the unmodeled dynamics); noise and disturbance bounds come from
@@ -130,7 +130,7 @@ def draw_disturbance(plant: TruthPlant, rng: np.random.Generator) -> np.ndarray:
 
 
 def effective_input_matrix(plant: TruthPlant, blocked_mask: np.ndarray) -> np.ndarray:
-    """B_eff = sum over unblocked sub-steps j of As^(S-1-j) Bs (METHOD §5, exact attack model)."""
+    """B_eff = sum over unblocked sub-steps j of As^(S-1-j) Bs (docs/FORMULATION.md §5, exact attack model)."""
     mask = _mask(plant, blocked_mask)
     return np.einsum("jab,bm->am", plant.powers[~mask], plant.Bs)
 
@@ -154,7 +154,7 @@ def _mask(plant: TruthPlant, blocked_mask) -> np.ndarray:
 def plant_period(plant: TruthPlant, x: np.ndarray, u: np.ndarray, blocked_mask: np.ndarray,
                  rng: np.random.Generator, d: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Simulate one control period of the truth (METHOD §5) under a DoS pattern.
+    """Simulate one control period of the truth (docs/FORMULATION.md §5) under a DoS pattern.
 
     Returns x_sub (S+1, n): the states at sub-steps 0..S (x_sub[0] = x, x_sub[S] = x_{k+1});
     y_sub (S, n): measurements of x_sub[1..S] (y_sub[-1] is the next control instant's);

@@ -1,4 +1,4 @@
-"""Python reference solver for the online problems (METHOD.md §4, Algorithm 2).
+"""Python reference solver for the online problems (docs/FORMULATION.md §4, Algorithm 2).
 
 Every standard-form problem of `resmpc.offline.qp` is solved with Clarabel at high
 accuracy (gap and feasibility tolerances 1e-10): equality rows -> ZeroConeT,
@@ -7,7 +7,7 @@ single-input N_t = 1 problem is solved by the exact interval clip instead (the
 general QP path is still available with `exact_clip=False`, for checking and m > 1).
 
 Adaptive horizon: all N_t in the horizon set are solved; the feasible one with the
-least METHOD cost wins (ties -> the smaller N_t). If none is feasible the fallback
+least formulation cost wins (ties -> the smaller N_t). If none is feasible the fallback
 is K_q x0 saturated to U with status 'fallback'.
 
 Errors (API decision): `check_state` raises ValueError for a wrong shape or
@@ -80,7 +80,7 @@ class QPSolution:
     """Result of one (q, N_t) problem. v (n_t, m), M (n_t, n_t, m, n); None unless status 'ok'."""
     n_t: int
     status: str                # 'ok' | 'infeasible' | 'solver_error'
-    cost: float                # METHOD §4 cost (nan unless ok)
+    cost: float                # docs/FORMULATION.md §4 cost (nan unless ok)
     v: np.ndarray | None
     M: np.ndarray | None
     z: np.ndarray | None = None
@@ -188,7 +188,7 @@ def solve_clip(vc: VertexClip, x0: np.ndarray) -> QPSolution:
 
 
 def fallback_input(sets, point, x0: np.ndarray) -> np.ndarray:
-    """K_q x0 saturated to U (METHOD §4 fallback)."""
+    """K_q x0 saturated to U (docs/FORMULATION.md §4 fallback)."""
     return np.clip(np.asarray(point.K, float) @ np.asarray(x0, float), sets.u_min, sets.u_max)
 
 

@@ -1,4 +1,4 @@
-"""Resilient controller (paper Algorithm 2, METHOD.md §4, §5): grid-point selection + adaptive horizon.
+"""Resilient controller (paper Algorithm 2, docs/FORMULATION.md §4, §5): grid-point selection + adaptive horizon.
 
 Implements the controller protocol of runtime/simulator.py (reset(), step(...) ->
 StepResult). Per control step:
@@ -36,7 +36,7 @@ MODES = ("oracle", "detector")
 
 
 def select_point(sets, omega: float, ynorm: float) -> tuple[int | None, list[str]]:
-    """Grid point q for (omega, ||y||) per METHOD §5, and flags (see module docstring).
+    """Grid point q for (omega, ||y||) per docs/FORMULATION.md §5, and flags (see module docstring).
 
     Returns (None, flags) when the ||y|| level has no certified point at all.
     """

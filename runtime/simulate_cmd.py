@@ -4,7 +4,7 @@
         --scenario nominal|stress --runs K --seed S --out DIR [--sets build/acc/sets.json] [--t-final T]
         [--backend python|c] [--lib build/c/libresmpc.so] [--horizons 1,2,...] [--mode oracle|detector]
 
-Protocol (METHOD §6):
+Protocol (docs/FORMULATION.md §6):
 - Seeds: SeedSequence(S) is split into (initial conditions, plant, one per run). The
   plant realisation (Delta directions), the attack schedule and the noise of run i
   depend only on S and i, never on the controller, so `--controller mpc` and
@@ -64,7 +64,7 @@ class _Timed:
 
 
 def scenario_attack(cfg, scenario: str, n_periods: int, rng):
-    """The attack schedule of a scenario ("nominal" | "stress", METHOD §6) for n_periods periods."""
+    """The attack schedule of a scenario ("nominal" | "stress", docs/FORMULATION.md §6) for n_periods periods."""
     s, m = cfg.simulation, cfg.model
     if scenario == "nominal":
         return nominal_attack(n_periods, m.substeps, m.tau, s.attack_start, s.omega_min, s.omega_max, rng)

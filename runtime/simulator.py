@@ -1,4 +1,4 @@
-"""Closed-loop simulation: controller at tau, truth plant in sub-steps, DoS schedule (METHOD.md §5, §6).
+"""Closed-loop simulation: controller at tau, truth plant in sub-steps, DoS schedule (docs/FORMULATION.md §5, §6).
 
 Timing convention of one control period k (t_k = k tau):
 - the controller receives y_k, the measurement of the true state x_k (for k = 0 a
@@ -10,7 +10,7 @@ Timing convention of one control period k (t_k = k tau):
   sub-steps the attack blocks (applied input 0 there);
 - the plant advances x_k -> x_{k+1} in `substeps` sub-steps (runtime.plant).
 
-Closed-loop cost (METHOD §6): sum_{k=0}^{K-1} (y_k' Q y_k + u_k' R u_k), u_k the
+Closed-loop cost (docs/FORMULATION.md §6): sum_{k=0}^{K-1} (y_k' Q y_k + u_k' R u_k), u_k the
 commanded input and y_k the measurement the controller used. Violations count
 the control instants k = 1..K whose true state is outside X (tolerance 1e-9)
 plus the commanded inputs outside U (same tolerance); sub-step excursions
@@ -114,7 +114,7 @@ def count_violations(cfg, x: np.ndarray, u: np.ndarray, tol: float = VIOLATION_T
 
 def simulate(cfg, model, plant: TruthPlant, controller: Controller, attack: AttackSchedule,
              x0: np.ndarray, rng: np.random.Generator, oracle: bool = True) -> Trace:
-    """Run the closed loop for attack.n_periods control periods from x0 (METHOD §5, §6).
+    """Run the closed loop for attack.n_periods control periods from x0 (docs/FORMULATION.md §5, §6).
 
     The controller is reset first. oracle=True passes the true omega of the coming period
     (for controllers that would otherwise estimate it); oracle=False passes None.
@@ -189,7 +189,7 @@ def load_trace_npz(path: str | Path) -> Trace:
 
 
 def summarize_runs(runs: list[tuple[np.ndarray, Trace]]) -> dict:
-    """JSON-able summary over initial conditions (summary.json, METHOD §6 table inputs)."""
+    """JSON-able summary over initial conditions (summary.json, docs/FORMULATION.md §6 table inputs)."""
     items = [{"x0": np.asarray(x0, float).tolist(), "cost": float(tr.cost),
               "violations": int(tr.violations), "infeasible_steps": int(tr.infeasible_steps),
               "fallback_steps": int(tr.fallback_steps)} for x0, tr in runs]
@@ -205,7 +205,7 @@ def summarize_runs(runs: list[tuple[np.ndarray, Trace]]) -> dict:
 def initial_conditions(cfg, n: int, rng: np.random.Generator,
                        feasible: Callable[[np.ndarray], bool] | None = None,
                        scale: float | np.ndarray = 0.5, max_tries: int | None = None) -> np.ndarray:
-    """Seeded initial states for the MPC-vs-resilient comparison (METHOD §6), shape (n, nx).
+    """Seeded initial states for the MPC-vs-resilient comparison (docs/FORMULATION.md §6), shape (n, nx).
 
     Candidates are drawn independently and uniformly in the box [scale*x_min, scale*x_max]
     (the state box scaled about the origin, then clipped to X), in order; a candidate is kept

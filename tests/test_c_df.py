@@ -102,7 +102,7 @@ def test_library_has_no_malloc(df_lib):
 
 def test_never_feasible_pairs_certified(acc, df_lib):
     never = {tuple(x) for x in df_lib["manifest"]["never"]}
-    assert {(18, h) for h in (2, 3, 4, 5)} <= never            # METHOD §4: q18 DF infeasible everywhere
+    assert {(18, h) for h in (2, 3, 4, 5)} <= never            # docs/FORMULATION.md §4: q18 DF infeasible everywhere
     assert not never & {(0, h) for h in (2, 3, 4, 5)}
     st, u, c, it = df_lib["solve"](18, 3, np.zeros(acc.n))
     assert (st, u.tolist(), c, it) == (INFEASIBLE, [0.0], 0.0, 0)

@@ -1,4 +1,4 @@
-"""The centred-input / smaller-region bound (NOT IN THE PAPER; METHOD.md §4 option).
+"""The centred-input / smaller-region bound (NOT IN THE PAPER; docs/FORMULATION.md §4 option).
 
 Checked independently of offline/qp.py's prediction code: for feasible x0 the
 returned policy (v, M) is rolled out on the true uncertain model

@@ -1,4 +1,4 @@
-"""Residual detector (paper §4, METHOD.md §5): false alarms and detection of a long attack."""
+"""Residual detector (paper §4, docs/FORMULATION.md §5): false alarms and detection of a long attack."""
 import dataclasses
 
 import numpy as np

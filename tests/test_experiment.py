@@ -1,4 +1,4 @@
-"""`resmpc experiment` (runtime/experiment.py) and the detector-in-the-loop controller (METHOD §5, §6)."""
+"""`resmpc experiment` (runtime/experiment.py) and the detector-in-the-loop controller (docs/FORMULATION.md §5, §6)."""
 from __future__ import annotations
 
 import json
@@ -47,7 +47,7 @@ def test_detector_mode_closed_loop_acc_no_violations(acc, tmp_path):
 
     Kept under a minute by short runs (t_final = 8 s: 2 s before the attack starts, 6 s under
     attack) and the N_t = 1 horizon only (exact clip, Python backend); the detector (filterpy,
-    METHOD §5 settings) runs on every sub-step. Fallback and infeasible-step counts are reported.
+    docs/FORMULATION.md §5 settings) runs on every sub-step. Fallback and infeasible-step counts are reported.
     """
     from resmpc.offline.config import load_config
     from resmpc.runtime.simulate_cmd import run_simulation

@@ -1,4 +1,4 @@
-"""Terminal gains and weights (METHOD.md §3): conventions, Lyapunov weight, shared-gain nesting."""
+"""Terminal gains and weights (docs/FORMULATION.md §3): conventions, Lyapunov weight, shared-gain nesting."""
 import dataclasses
 
 import numpy as np

@@ -8,7 +8,7 @@
   uncertain model x+ = (A+dA)x + (B+dB)u + d (vertex and random convex combinations,
   |d| <= delta), constraints X (k = 1..N_t-1), U (k = 0..N_t-1), X_N (k = N_t), tol 1e-7;
 - structure: only l, u depend on x0, no auxiliary variable for a structurally zero or
-  constant entry, fixed-feedback M = K (A+BK)^(k-1-j), cost = METHOD cost, determinism.
+  constant entry, fixed-feedback M = K (A+BK)^(k-1-j), cost = formulation cost, determinism.
 """
 import itertools
 
@@ -249,7 +249,7 @@ def test_structure_and_cost(acc):
         cols = set(Al[rows].nonzero()[1].tolist()) - {int(c)}
         assert cols and cols <= mcols
     assert qp.n_lambda == Al.shape[0] // 2
-    # cost equals the METHOD cost of the nominal rollout
+    # cost equals the formulation cost of the nominal rollout
     rng = np.random.default_rng(9)
     z = rng.standard_normal(qp.n_var)
     x0 = rng.standard_normal(acc.n)

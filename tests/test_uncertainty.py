@@ -1,7 +1,7 @@
-"""Equivalent uncertain model (METHOD.md §1, §2, §5) against values computed by hand here.
+"""Equivalent uncertain model (docs/FORMULATION.md §1, §2, §5) against values computed by hand here.
 
 Reference values are built in this file with numpy/scipy from the formulas of
-METHOD.md (own ZOH via the augmented matrix exponential, brute force over box
+docs/FORMULATION.md (own ZOH via the augmented matrix exponential, brute force over box
 corners and over all 2^20 blocking patterns), never by calling the function
 under test a second time.
 """
@@ -20,7 +20,7 @@ from resmpc.offline.model import discretize
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
-# ACC data of METHOD.md §1, typed in again (not read from the config)
+# ACC data of docs/FORMULATION.md §1, typed in again (not read from the config)
 T_HW, T_ENG, K_ENG = 1.6, 0.46, 0.732
 A_C = np.array([[0.0, 1.0, -T_HW], [0.0, 0.0, -1.0], [0.0, 0.0, -1.0 / T_ENG]])
 B_C = np.array([[0.0], [0.0], [-K_ENG / T_ENG]])
@@ -102,7 +102,7 @@ def test_euler_model_and_hand_checked_mismatch(acc_cfg):
     e = M[2]
     assert model.mismatch[2] == pytest.approx(100 * abs(e[2]) + 20 * abs(e[3]) + 100 * abs(e[1])
                                               + max(10, 100) * abs(e[0]), rel=1e-12)
-    assert model.mismatch[2] > 1.0          # "several m/s^2 per step" (METHOD.md §1)
+    assert model.mismatch[2] > 1.0          # "several m/s^2 per step" (docs/FORMULATION.md §1)
     assert np.all(model.mismatch > 0)
 
 

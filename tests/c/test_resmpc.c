@@ -264,7 +264,7 @@ static void test_origin(void)
     }
 }
 
-/* the clip's cost is the METHOD cost of its input; step without DF = the N_t = 1 problem */
+/* the clip's cost is the formulation cost of its input; step without DF = the N_t = 1 problem */
 static void test_clip_consistency(void)
 {
     int q, i, s, t, feasible = 0, infeasible = 0;

@@ -1,5 +1,6 @@
-# ResMPC embedded controller: libresmpc.so (ctypes) and libresmpc.a (ECU) from the
-# generated C in generated_c/ (`resmpc codegen`), C unit tests (ctest), install + package config.
+# ResMPC embedded controller: libresmpc.so (ctypes) and libresmpc.a (ECU) from the fixed C in
+# codegen/c/ and the generated data in generated_c/ (`resmpc codegen`), C unit tests (ctest),
+# install + package config.
 #
 #   cmake -S . -B build/c [-DRESMPC_GENERATED_DIR=DIR] [-DRESMPC_WITH_DF=ON|OFF] && cmake --build build/c
 #
@@ -46,19 +47,35 @@ else()
 endif()
 option(RESMPC_BUILD_TESTS "build the C unit tests (ctest)" ON)
 
-set(RESMPC_GEN_FILES resmpc.h resmpc_data.h resmpc_data.c resmpc_clip.c resmpc_step.c resmpc_control.c)
+# The fixed C (codegen/c/: API header, status/flag logic, clip, step, control, layout) is compiled
+# directly from the source tree (or an installed resmpc package's codegen/c) against the generated
+# data of one controller in RESMPC_GENERATED_DIR (configuration headers and const tables only).
+set(RESMPC_FIXED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/codegen/c" CACHE PATH
+    "directory of the fixed C sources (codegen/c of the repository or of the installed resmpc package)")
+set(RESMPC_GEN_FILES resmpc_config.h resmpc_status.h resmpc_prefix.h resmpc_data.c)
 foreach(_f IN LISTS RESMPC_GEN_FILES)
   if(NOT EXISTS "${RESMPC_GENERATED_DIR}/${_f}")
     message(FATAL_ERROR "resmpc: ${RESMPC_GENERATED_DIR}/${_f} is missing; run "
             "`resmpc codegen --sets build/acc/sets.json --out ${RESMPC_GENERATED_DIR}` (or `make codegen`)")
   endif()
 endforeach()
+# the library is named after the controller's symbol prefix (`resmpc codegen --prefix NAME`: libNAME)
+file(STRINGS "${RESMPC_GENERATED_DIR}/resmpc_prefix.h" _prefix_line REGEX "#define RESMPC_PREFIX_NAME")
+string(REGEX MATCH "\"([a-z0-9_]+)\"" _m "${_prefix_line}")
+set(RESMPC_PREFIX "${CMAKE_MATCH_1}")
+if(NOT RESMPC_PREFIX)
+  message(FATAL_ERROR "resmpc: no RESMPC_PREFIX_NAME in ${RESMPC_GENERATED_DIR}/resmpc_prefix.h")
+endif()
 set(RESMPC_SOURCES
     "${RESMPC_GENERATED_DIR}/resmpc_data.c"
-    "${RESMPC_GENERATED_DIR}/resmpc_clip.c"
-    "${RESMPC_GENERATED_DIR}/resmpc_step.c"
-    "${RESMPC_GENERATED_DIR}/resmpc_control.c")
-set(RESMPC_PUBLIC_HEADERS "${RESMPC_GENERATED_DIR}/resmpc.h" "${RESMPC_GENERATED_DIR}/resmpc_data.h")
+    "${RESMPC_FIXED_DIR}/resmpc_clip.c"
+    "${RESMPC_FIXED_DIR}/resmpc_step.c"
+    "${RESMPC_FIXED_DIR}/resmpc_control.c"
+    "${RESMPC_FIXED_DIR}/resmpc_layout.c")
+set(RESMPC_INCLUDE_DIRS "${RESMPC_GENERATED_DIR}" "${RESMPC_FIXED_DIR}")
+set(RESMPC_PUBLIC_HEADERS "${RESMPC_FIXED_DIR}/resmpc.h" "${RESMPC_FIXED_DIR}/resmpc_data.h"
+    "${RESMPC_GENERATED_DIR}/resmpc_config.h" "${RESMPC_GENERATED_DIR}/resmpc_status.h"
+    "${RESMPC_GENERATED_DIR}/resmpc_prefix.h")
 
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
   set(RESMPC_STRICT_FLAGS -std=c99 -pedantic -Wall -Wextra -Werror)
@@ -119,10 +136,11 @@ foreach(_kind shared static)
   string(TOUPPER "${_kind}" _KIND)
   set(_t "resmpc_${_kind}")
   add_library(${_t} ${_KIND} ${RESMPC_SOURCES} ${RESMPC_DF_SOURCES} ${RESMPC_DF_EXTRA_SOURCES} ${RESMPC_FF_SOURCES})
-  set_target_properties(${_t} PROPERTIES OUTPUT_NAME resmpc EXPORT_NAME ${_kind} C_STANDARD 99
+  set_target_properties(${_t} PROPERTIES OUTPUT_NAME ${RESMPC_PREFIX} EXPORT_NAME ${_kind} C_STANDARD 99
                         C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
   target_include_directories(${_t} PUBLIC
-      "$<BUILD_INTERFACE:${RESMPC_GENERATED_DIR}>" "$<INSTALL_INTERFACE:${RESMPC_INSTALL_INCLUDEDIR}>")
+      "$<BUILD_INTERFACE:${RESMPC_GENERATED_DIR}>" "$<BUILD_INTERFACE:${RESMPC_FIXED_DIR}>"
+      "$<INSTALL_INTERFACE:${RESMPC_INSTALL_INCLUDEDIR}>")
   target_include_directories(${_t} PRIVATE ${RESMPC_DF_INCLUDE_DIRS} ${RESMPC_FF_INCLUDE_DIRS})
   target_compile_definitions(${_t} PRIVATE RESMPC_WITH_DF=${RESMPC_WITH_DF_VALUE} ${RESMPC_DF_DEFINITIONS}
                              RESMPC_WITH_FF=${RESMPC_WITH_FF_VALUE})
@@ -151,7 +169,7 @@ if(RESMPC_BUILD_TESTS)
 
   # the step/solve dispatch against a scripted DF solver (independent of the real one)
   add_executable(resmpc_ctest_mockdf tests/c/test_step_mockdf.c tests/c/mock_df.c ${RESMPC_SOURCES})
-  target_include_directories(resmpc_ctest_mockdf PRIVATE tests/c/mock tests/c "${RESMPC_GENERATED_DIR}")
+  target_include_directories(resmpc_ctest_mockdf PRIVATE tests/c/mock tests/c ${RESMPC_INCLUDE_DIRS})
   target_compile_definitions(resmpc_ctest_mockdf PRIVATE RESMPC_WITH_DF=1)
   if(UNIX)
     target_link_libraries(resmpc_ctest_mockdf PRIVATE m)

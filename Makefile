@@ -28,7 +28,7 @@ DAQP_DIR     := build/daqp_sdist/daqp-$(DAQP_VERSION)
 daqp: $(DAQP_DIR)/csrc/src/daqp.c
 $(DAQP_DIR)/csrc/src/daqp.c: | .venv/.stamp
 	rm -rf $(DAQP_DIR)
-	$(PY) -m pip download daqp==$(DAQP_VERSION) --no-binary :all: --no-deps -d build/daqp_sdist
+	$(PY) -m pip download daqp==$(DAQP_VERSION) --no-binary daqp --no-deps -d build/daqp_sdist
 	echo "$(DAQP_SHA256)  build/daqp_sdist/daqp-$(DAQP_VERSION).tar.gz" | sha256sum -c -
 	tar -xzf build/daqp_sdist/daqp-$(DAQP_VERSION).tar.gz -C build/daqp_sdist
 	touch $@
@@ -41,23 +41,18 @@ offline: setup
 $(OUT)/sets.json: $(CONFIG) $(OFFLINE_SRC) | .venv/.stamp
 	$(PY) -m resmpc.runtime.cli offline --config $(CONFIG) --out $(OUT) --jobs $(JOBS)
 
-# WITH_DF=1 (default): also emit the disturbance-feedback solvers' C (codegen/df_osqp.py) when present;
-# the CMake option RESMPC_WITH_DF=AUTO then compiles them in (WITH_DF=0: N_t = 1 only, faster).
+# `make codegen` = one `resmpc codegen` call (data only: configuration headers + tables; the C code is
+# codegen/c/, compiled directly) + the CMake build. WITH_DF=1 (default): also the disturbance-feedback
+# horizons (--feedback full; RESMPC_WITH_DF=AUTO compiles them); WITH_DF=0: not (faster). WITH_FF=1
+# (default): the fixed-feedback horizons on DAQP (--feedback fixed, NOT IN THE PAPER; compiled when
+# DAQP's sources are in build/daqp_sdist, `make daqp`). PREFIX: the C symbol prefix (libPREFIX).
 WITH_DF ?= 1
-# WITH_FF=1 (default): also emit the fixed-feedback horizons' C on DAQP (codegen/ff_daqp.py, NOT IN THE
-# PAPER); RESMPC_WITH_FF=AUTO compiles them in when DAQP's sources are in build/daqp_sdist (`make daqp`).
 WITH_FF ?= 1
+PREFIX  ?= resmpc
+comma   := ,
+FEEDBACK = $(subst $() $(),$(comma),$(strip $(if $(filter 1,$(WITH_DF)),full) $(if $(filter 1,$(WITH_FF)),fixed)))
 codegen: $(OUT)/sets.json | .venv/.stamp
-	$(PY) -m resmpc.runtime.cli codegen --sets $(OUT)/sets.json --out $(GEN)
-	@if [ "$(WITH_DF)" = 1 ] && [ -f codegen/df_osqp.py ]; then \
-	  echo "$(PY) -m resmpc.codegen.df_osqp emit --sets $(OUT)/sets.json --out $(GEN)"; \
-	  $(PY) -m resmpc.codegen.df_osqp emit --sets $(OUT)/sets.json --out $(GEN) || exit 1; fi
-	@if [ "$(WITH_FF)" = 1 ] && [ -f codegen/ff_daqp.py ]; then \
-	  m=$(GEN)/resmpc_ff_manifest.json; \
-	  if [ ! -f $$m ] || [ $(OUT)/sets.json -nt $$m ] || [ codegen/ff_daqp.py -nt $$m ]; then \
-	    echo "$(PY) -m resmpc.codegen.ff_daqp emit --sets $(OUT)/sets.json --out $(GEN)"; \
-	    $(PY) -m resmpc.codegen.ff_daqp emit --sets $(OUT)/sets.json --out $(GEN) && touch $$m || exit 1; \
-	  else echo "$(GEN)/resmpc_ff*: up to date (ff_daqp emit: ~10 s of LPs)"; fi; fi
+	$(PY) -m resmpc.runtime.cli codegen --sets $(OUT)/sets.json --out $(GEN) --feedback '$(FEEDBACK)' --prefix $(PREFIX)
 	cmake -S . -B $(CBUILD) -DCMAKE_BUILD_TYPE=Release -DRESMPC_GENERATED_DIR=$(abspath $(GEN)) \
 	  -DRESMPC_WITH_DF=$(if $(filter 1,$(WITH_DF)),AUTO,OFF) -DRESMPC_WITH_FF=$(if $(filter 1,$(WITH_FF)),AUTO,OFF)
 	cmake --build $(CBUILD) -j $(JOBS)

@@ -98,12 +98,12 @@ def build_c(out: Path, lib_dir: Path) -> Path:
     libs = [a] + [p for p in [lib_dir / "libresmpc_daqp.a"] if p.exists()]
     src = ROOT / "bench" / "bench_main.c"
     exe = out / "bench_c"
-    deps = [src, *libs, ROOT / "generated_c" / "resmpc.h"]
+    deps = [src, *libs, ROOT / "generated_c" / "resmpc_config.h", ROOT / "codegen" / "c" / "resmpc.h"]
     if exe.exists() and all(exe.stat().st_mtime >= d.stat().st_mtime for d in deps):
         return exe
     cg = ["-DBENCH_CALLGRIND"] if Path("/usr/include/valgrind/callgrind.h").exists() else []
     subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", *cg,
-                    "-I", str(ROOT / "generated_c"), str(src), *map(str, libs), "-lm", "-o", str(exe)], check=True)
+                    "-I", str(ROOT / "generated_c"), "-I", str(ROOT / "codegen" / "c"), str(src), *map(str, libs), "-lm", "-o", str(exe)], check=True)
     return exe
 
 

@@ -1,4 +1,4 @@
-# Fixed-feedback horizons N_t >= 2 (NOT IN THE PAPER, METHOD.md §4 option) on DAQP -- owned by
+# Fixed-feedback horizons N_t >= 2 (NOT IN THE PAPER, docs/FORMULATION.md §4 option) on DAQP -- owned by
 # resmpc.codegen.ff_daqp.
 #
 # Included by the top-level CMakeLists.txt unless RESMPC_WITH_FF is OFF (RESMPC_GENERATED_DIR set,
@@ -8,18 +8,18 @@
 # resmpc_daqp (PIC, DAQP's own code without our strict flags). The version is the one the generated
 # glue was written for (resmpc_ff_manifest.json "daqp_version").
 #
-#   RESMPC_WITH_FF   AUTO: ON exactly when ${RESMPC_GENERATED_DIR}/resmpc_ff.c exists and the DAQP
+#   RESMPC_WITH_FF   AUTO: ON exactly when ${RESMPC_GENERATED_DIR}/resmpc_ff_data.c exists and the DAQP
 #                    sources are found (re-evaluated at each configure); ON: error if either is missing
 #   RESMPC_DAQP_DIR  the unpacked sdist (default build/daqp_sdist/daqp-<version>)
 #
 # Sets: RESMPC_WITH_FF_ON, RESMPC_WITH_FF_VALUE (0/1), and when ON
-#   RESMPC_FF_SOURCES        resmpc_ff.c (our generated glue: strict flags)
-#   RESMPC_FF_INCLUDE_DIRS   the generated dir
+#   RESMPC_FF_SOURCES        codegen/c/resmpc_ff.c (fixed glue) + resmpc_ff_data.c (generated tables): strict flags
+#   RESMPC_FF_INCLUDE_DIRS   the generated dir and codegen/c
 #   RESMPC_FF_LINK_LIBRARIES resmpc_daqp (its include dir comes with it, as a system include)
-#   RESMPC_FF_HEADERS        resmpc_ff.h
+#   RESMPC_FF_HEADERS        resmpc_ff.h, resmpc_ff_tables.h, resmpc_ff_config.h
 # and, with RESMPC_BUILD_TESTS, the timing loop resmpc_ff_time (tests/c/time_ff.c; not a test).
 
-set(_ff_c "${RESMPC_GENERATED_DIR}/resmpc_ff.c")
+set(_ff_c "${RESMPC_GENERATED_DIR}/resmpc_ff_data.c")
 set(_ff_manifest "${RESMPC_GENERATED_DIR}/resmpc_ff_manifest.json")
 set(_daqp_version "0.11.0")
 if(EXISTS "${_ff_manifest}")
@@ -47,7 +47,7 @@ if(RESMPC_WITH_FF STREQUAL "AUTO")
 elseif(RESMPC_WITH_FF)
   if(NOT EXISTS "${_ff_c}")
     message(FATAL_ERROR "resmpc: RESMPC_WITH_FF=ON but ${_ff_c} is missing; run "
-            "`python -m resmpc.codegen.ff_daqp emit --sets build/acc/sets.json --out ${RESMPC_GENERATED_DIR}` "
+            "`resmpc codegen --feedback fixed --sets build/acc/sets.json --out ${RESMPC_GENERATED_DIR}` "
             "(or `make codegen`), or configure with -DRESMPC_WITH_FF=OFF")
   endif()
   if(NOT _daqp_found)
@@ -78,14 +78,15 @@ if(RESMPC_WITH_FF_ON)
   endif()
   # libresmpc.a links it (only daqp.o, auxiliary.o, factorization.o are pulled: no malloc, no stdio)
   install(TARGETS resmpc_daqp EXPORT resmpcTargets ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}")
-  set(RESMPC_FF_SOURCES "${_ff_c}")
-  set(RESMPC_FF_INCLUDE_DIRS "${RESMPC_GENERATED_DIR}")
+  set(RESMPC_FF_SOURCES "${RESMPC_FIXED_DIR}/resmpc_ff.c" "${_ff_c}")
+  set(RESMPC_FF_INCLUDE_DIRS "${RESMPC_GENERATED_DIR}" "${RESMPC_FIXED_DIR}")
   set(RESMPC_FF_LINK_LIBRARIES resmpc_daqp)
-  set(RESMPC_FF_HEADERS "${RESMPC_GENERATED_DIR}/resmpc_ff.h")
+  set(RESMPC_FF_HEADERS "${RESMPC_FIXED_DIR}/resmpc_ff.h" "${RESMPC_FIXED_DIR}/resmpc_ff_tables.h"
+      "${RESMPC_GENERATED_DIR}/resmpc_ff_config.h")
   if(RESMPC_BUILD_TESTS)
     add_executable(resmpc_ff_time tests/c/time_ff.c)
     target_link_libraries(resmpc_ff_time PRIVATE resmpc_static)
-    target_include_directories(resmpc_ff_time PRIVATE "${RESMPC_GENERATED_DIR}")
+    target_include_directories(resmpc_ff_time PRIVATE ${RESMPC_FF_INCLUDE_DIRS})
     set_target_properties(resmpc_ff_time PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
   endif()
 else()

@@ -1,58 +1,57 @@
-"""`resmpc codegen --sets SETS --out DIR`: the C controller for an offline artefact.
+"""`resmpc codegen --sets SETS --out DIR [--feedback full,fixed] [--prefix NAME]`: the C controller's data.
 
-Registered in runtime/cli.py through `add_parser(sub)`. Exit status 2 with a
-message (and DIR untouched) when no grid point is certified or the sets cannot
-be read.
+Registered in runtime/cli.py through `add_parser(sub)`; the work is resmpc.codegen.generate.generate_c.
+Exit status 2 with a message (and DIR untouched) when no grid point is certified, the sets cannot be
+read or an option is invalid.
 """
 from __future__ import annotations
 
-import hashlib
 import sys
-from pathlib import Path
 
-from resmpc.offline.artifact import load_sets
-
-from .emit import CodegenError, generate, write_files
+from .emit import CodegenError
+from .generate import FEEDBACK_KINDS, generate_c
+from .symbols import DEFAULT_PREFIX
 
 __all__ = ["add_parser", "cmd_codegen", "codegen"]
 
 
-def codegen(sets_path: str | Path, out_dir: str | Path) -> dict:
-    """Generate the C sources for sets_path into out_dir; returns the generator's info."""
-    p = Path(sets_path)
-    if p.is_dir():
-        p = p / "sets.json"
-    sets = load_sets(p)
-    sha = hashlib.sha256(p.read_bytes()).hexdigest()
-    files, info = generate(sets, sha)
-    write_files(files, out_dir)
-    info["files"] = {k: len(v.encode()) for k, v in files.items()}
-    return info
+def codegen(sets_path, out_dir, *, feedback=(), prefix: str = DEFAULT_PREFIX) -> dict:
+    """generate_c with the N_t = 1 default of the tests (no N_t >= 2 data unless feedback is given)."""
+    return generate_c(sets_path, out_dir, feedback=feedback, prefix=prefix)
 
 
 def cmd_codegen(args) -> int:
     try:
-        info = codegen(args.sets, args.out)
+        info = generate_c(args.sets, args.out, feedback=args.feedback, prefix=args.prefix)
     except CodegenError as e:
         print(f"resmpc: error: {e}", file=sys.stderr)
         return 2
     tb = info["table_bytes"]
     if not args.quiet:
         print(f"generated {len(info['files'])} files into {args.out}: n = {info['n']}, m = {info['m']}, "
-              f"{info['nq']} grid points ({len(info['certified'])} certified), N = {info['N']}")
+              f"{info['nq']} grid points ({len(info['certified'])} certified), N = {info['N']}, "
+              f"prefix {info['prefix']}, feedback {','.join(info['feedback']) or 'none (N_t = 1 only)'}")
         if info["have_clip"]:
             print(f"N_t = 1 clip tables: {sum(info['rows'].values())} facet rows, {tb['total']} bytes "
                   f"(rows {tb['rows']}, dA vertex matrices {tb['Av']}, zero-row flags {tb['gzero']})")
         else:
             print("more than one input: no N_t = 1 clip (resmpc_solve returns RESMPC_ERR_BAD_HORIZON for "
-                  "n_t = 1); resmpc_step uses the fallback unless the disturbance-feedback solvers are built")
+                  "n_t = 1); resmpc_step uses the fallback unless N_t >= 2 solvers are built")
+        if "ff" in info:
+            print(f"fixed feedback (DAQP): {info['ff']['solvable']} solvable (q, N_t), {info['ff']['never']} "
+                  f"never feasible, tables {info['ff']['table_bytes']} bytes")
     return 0
 
 
 def add_parser(sub) -> None:
     """Register `codegen` on the CLI's subparsers."""
-    p = sub.add_parser("codegen", help="generated C controller (resmpc.h, tables, N_t = 1 clip) -> DIR")
+    p = sub.add_parser("codegen", help="generated data of the C controller (config headers, tables) -> DIR")
     p.add_argument("--sets", required=True, help="sets.json of `resmpc offline` (or its directory)")
     p.add_argument("--out", required=True, help="output directory, e.g. generated_c")
+    p.add_argument("--feedback", default=",".join(FEEDBACK_KINDS),
+                   help="comma list of the N_t >= 2 solvers to emit: full (disturbance feedback, the paper), "
+                        "fixed (fixed feedback on DAQP, not in the paper); '' = N_t = 1 only "
+                        f"(default {','.join(FEEDBACK_KINDS)})")
+    p.add_argument("--prefix", default=DEFAULT_PREFIX, help="C symbol prefix (default resmpc): NAME_solve, NAME_NX")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_codegen)

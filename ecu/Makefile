@@ -7,12 +7,14 @@
 #
 # PROFILE (one BUILD directory per profile; a changed PROFILE rebuilds the library objects):
 #   ff  (default) N_t = 1 by the exact interval clip + the fixed-feedback horizons N_t = 2..N on DAQP:
-#       resmpc_data.c, resmpc_clip.c, resmpc_step.c, resmpc_ff.c and, when generated, resmpc_control.c
+#       the fixed C of FIXED (codegen/c: resmpc_clip.c, resmpc_step.c, resmpc_control.c, resmpc_layout.c,
+#       resmpc_ff.c) and the generated data of GEN (resmpc_data.c, resmpc_ff_data.c)
 #       with RESMPC_WITH_DF=0 RESMPC_WITH_FF=1 (our strict flags), plus DAQP's daqp.c, auxiliary.c,
 #       factorization.c from its sdist (DAQP=..., `make daqp`; third-party: -w, not our flags)
-#   n1  N_t = 1 only: the same without resmpc_ff.c and DAQP (RESMPC_WITH_DF=0 RESMPC_WITH_FF=0)
+#   n1  N_t = 1 only: the same without resmpc_ff*.c and DAQP (RESMPC_WITH_DF=0 RESMPC_WITH_FF=0)
 # Neither compiles the disturbance-feedback (OSQP) horizons: they do not fit (target `df`, size only).
 GEN     ?= $(abspath ../generated_c)
+FIXED   ?= $(abspath ../codegen/c)
 BUILD   ?= $(abspath ../build/ecu/$(PROFILE))
 REPLAY  ?= $(BUILD)/replay_data.c
 OSQP_DF ?= $(BUILD)/osqp_df
@@ -33,10 +35,10 @@ LDLIBS  = -lm -lc -lgcc
 LDFLAGS = $(ARCH) --specs=nano.specs -T ecu.ld -nostartfiles -Wl,--gc-sections -Wl,--defsym=ECU_STACK_SIZE=$(STACK) \
           -Wl,-Map=$(BUILD)/resmpc_ecu.map -Wl,--print-memory-usage
 
-LIB_SRC = resmpc_data.c resmpc_clip.c resmpc_step.c $(notdir $(wildcard $(GEN)/resmpc_control.c))
+LIB_SRC = resmpc_data.c resmpc_clip.c resmpc_step.c resmpc_control.c resmpc_layout.c
 ifeq ($(PROFILE),ff)
 WITH_FF   = 1
-LIB_SRC  += resmpc_ff.c
+LIB_SRC  += resmpc_ff.c resmpc_ff_data.c
 DAQP_SRC  = daqp.c auxiliary.c factorization.c
 DAQP_INC  = -isystem $(DAQP)/csrc/include
 ifeq ($(wildcard $(DAQP)/csrc/src/daqp.c),)
@@ -52,7 +54,7 @@ endif
 LIB_OBJ  = $(LIB_SRC:%.c=$(BUILD)/lib/%.o)
 DAQP_OBJ = $(DAQP_SRC:%.c=$(BUILD)/daqp/%.o)
 FW_OBJ   = $(BUILD)/fw/startup.o $(BUILD)/fw/semihost.o $(BUILD)/fw/main.o
-GEN_H    = $(wildcard $(GEN)/*.h)
+GEN_H    = $(wildcard $(GEN)/*.h) $(wildcard $(FIXED)/*.h)
 FW_H     = replay.h semihost.h startup.h
 # DAQP is third-party: its own code without our warning flags (as cmake/daqp_ff.cmake)
 DAQP_CFLAGS = $(ARCH) -Os -std=c99 -w -ffunction-sections -fdata-sections -fstack-usage
@@ -66,9 +68,14 @@ $(BUILD)/profile.txt: FORCE
 	@mkdir -p $(@D)
 	@echo '$(PROFILE)' | cmp -s - $@ || echo '$(PROFILE)' > $@
 
+# generated data (GEN) and fixed C (FIXED): the same flags
 $(BUILD)/lib/%.o: $(GEN)/%.c $(GEN_H) $(BUILD)/profile.txt
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=0 -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) $(DAQP_INC) -c $< -o $@
+	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=0 -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) -I$(FIXED) $(DAQP_INC) -c $< -o $@
+
+$(BUILD)/lib/%.o: $(FIXED)/%.c $(GEN_H) $(BUILD)/profile.txt
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=0 -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) -I$(FIXED) $(DAQP_INC) -c $< -o $@
 
 $(BUILD)/daqp/%.o: $(DAQP)/csrc/src/%.c $(BUILD)/profile.txt
 	@mkdir -p $(@D)
@@ -80,7 +87,7 @@ $(BUILD)/libresmpc_ecu.a: $(LIB_OBJ) $(DAQP_OBJ)
 
 $(BUILD)/fw/%.o: %.c $(FW_H) $(GEN_H) $(BUILD)/profile.txt
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -I. -I$(GEN) -c $< -o $@
+	$(CC) $(CFLAGS) -I. -I$(GEN) -I$(FIXED) -c $< -o $@
 
 $(BUILD)/fw/replay_data.o: $(REPLAY) replay.h
 	@mkdir -p $(@D)
@@ -104,7 +111,11 @@ df: $(DF_OBJ) $(OSQP_OBJ)
 
 $(BUILD)/df/gen/%.o: $(GEN)/%.c $(GEN_H)
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=1 -DRESMPC_WITH_FF=0 -I$(GEN) -I$(OSQP_DF)/inc/public -c $< -o $@
+	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=1 -DRESMPC_WITH_FF=0 -I$(GEN) -I$(FIXED) -I$(OSQP_DF)/inc/public -c $< -o $@
+
+$(BUILD)/df/gen/%.o: $(FIXED)/%.c $(GEN_H)
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=1 -DRESMPC_WITH_FF=0 -I$(GEN) -I$(FIXED) -I$(OSQP_DF)/inc/public -c $< -o $@
 
 $(BUILD)/df/osqp/%.o: $(OSQP_DF)/src/%.c
 	@mkdir -p $(@D)

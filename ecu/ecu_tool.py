@@ -47,6 +47,8 @@ from pathlib import Path
 
 import numpy as np
 
+from resmpc.codegen.status import Status
+
 REPO = Path(__file__).resolve().parents[1]
 ECU_DIR = REPO / "ecu"
 FLASH_LIMIT = 1024 * 1024       # ECU budget (ecu/ecu.ld declares the same)
@@ -158,7 +160,8 @@ def missing_tools() -> list[str]:
 
 
 def has_control(gen: Path) -> bool:
-    return "resmpc_control(" in (Path(gen) / "resmpc.h").read_text()
+    """resmpc_control is part of every controller since the fixed C moved to codegen/c (kept for callers)."""
+    return (Path(gen) / "resmpc_config.h").is_file()
 
 
 # ----------------------------------------------------------------------------- 1. host reference
@@ -166,10 +169,10 @@ def has_control(gen: Path) -> bool:
 
 def daqp_dir(gen: Path, given: Path | None = None) -> Path:
     """DAQP's unpacked sdist (csrc/) for profile ff: given, else build/daqp_sdist/daqp-<version of the
-    generated glue>; a RuntimeError naming `make daqp` when it (or resmpc_ff.c) is missing."""
+    generated glue>; a RuntimeError naming `make daqp` when it (or resmpc_ff_data.c) is missing."""
     gen = Path(gen)
-    if not (gen / "resmpc_ff.c").exists():
-        raise RuntimeError(f"profile ff: {gen / 'resmpc_ff.c'} is missing (`make codegen` with WITH_FF=1 emits it); "
+    if not (gen / "resmpc_ff_data.c").exists():
+        raise RuntimeError(f"profile ff: {gen / 'resmpc_ff_data.c'} is missing (`make codegen` with WITH_FF=1 emits it); "
                            "use --profile n1 --only for the N_t = 1 profile")
     if given is None:
         man = gen / "resmpc_ff_manifest.json"
@@ -799,7 +802,7 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     st_hi: dict[str, int] = {}
     for r, h in zip(records, host_out):
         sts = h.get("status_h", h.get("step.status_h", []))[1:]
-        if r["kind"] == "CONTROL" and h["ret"][0] == 10:      # ERR_ARG: no step was computed
+        if r["kind"] == "CONTROL" and h["ret"][0] == Status.ERR_ARG:      # no step was computed
             sts = []
         if r["kind"] == "SOLVE" and r["i1"] >= 2:
             sts = h["ret"]

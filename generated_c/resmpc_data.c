@@ -59,7 +59,7 @@ const double resmpc_ynorm_levels[RESMPC_N_Y] = {
     58.370112215071167, 116.74022443014233, 175.11033664521349
 };
 
-/* detector (METHOD.md section 5, offline/detection.py): sub-step model and filter */
+/* detector (docs/FORMULATION.md section 5, offline/detection.py): sub-step model and filter */
 const double resmpc_det_As[RESMPC_NX][RESMPC_NX] = {
     {1.0, 0.010000000000000002, -0.015876980018264136},
     {0.0, 1.0, -0.0098920877353194173},

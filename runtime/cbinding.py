@@ -19,7 +19,10 @@ non-finite), and `CController` is runtime/resilient.py's ResilientController on 
 mode the Python select_point picks q and the per-step optimisation runs in C (the
 `solver=` hook); in detector mode the whole online step (filter, alarms, omega_hat,
 selection, all horizons, fallback) is the C `resmpc_control`, as on the ECU.
-Both refuse a library that was generated from other sets (fingerprint check).
+Both refuse a library that was generated from other sets (fingerprint check), and CLibrary refuses a
+library whose struct layouts (sizeof / offsetof exported as resmpc_layout) differ from the ctypes
+structs declared here (`LayoutError`). Status codes and flags are resmpc.codegen.status's enums, the
+same ones that render the C header. `prefix` selects a controller generated with `--prefix NAME`.
 """
 from __future__ import annotations
 
@@ -32,29 +35,31 @@ from pathlib import Path
 import numpy as np
 
 from resmpc.codegen.emit import sets_fingerprint
+from resmpc.codegen.status import FLAG_WORDS, ControlFlag, Feedback, Status
+from resmpc.codegen.symbols import DEFAULT_PREFIX, check_prefix
 
 from .reference import COST_TIE_REL, AdaptiveResult, QPSolution, StateOutsideX, fallback_input
 from .resilient import ResilientController
 from .simulator import StepResult
 
-__all__ = ["ResmpcError", "CLibrary", "CSolution", "CStep", "CControl", "CSolver", "CController", "STATUS_NAMES",
+__all__ = ["ResmpcError", "LayoutError", "CLibrary", "CSolution", "CStep", "CControl", "CSolver", "CController", "STATUS_NAMES",
            "CONTROL_FLAGS", "default_library_path", "load_library"]
 
-STATUS_NAMES = {0: "RESMPC_OK", 1: "RESMPC_INFEASIBLE", 2: "RESMPC_FALLBACK", 3: "RESMPC_ERR_NONFINITE",
-                4: "RESMPC_ERR_OUTSIDE_X", 5: "RESMPC_ERR_BAD_Q", 6: "RESMPC_ERR_BAD_HORIZON",
-                7: "RESMPC_ERR_ITER", 8: "RESMPC_ERR_SOLVER", 9: "RESMPC_ERR_NULL", 10: "RESMPC_ERR_ARG",
-                11: "RESMPC_ERR_STATE"}
-# resmpc_control_result.flags bits (resmpc.h) -> the words of runtime/resilient.py's info['flags']
-CONTROL_FLAGS = {1: "omega_above_certified", 2: "ynorm_above_grid", 4: "no_certified_point",
-                 8: "det_nonfinite_measurement", 16: "det_state_reset", 32: "det_numeric_reset", 64: "det_first",
-                 128: "det_frozen_sensor", 256: "det_no_substeps"}
-OK, INFEASIBLE, FALLBACK = 0, 1, 2
-FIRST_ERROR = 3
+STATUS_NAMES = {int(s): s.c_name for s in Status}
+# resmpc_control_result.flags bits (resmpc_status.h) -> the words of runtime/resilient.py's info['flags']
+CONTROL_FLAGS = {int(f): FLAG_WORDS[f] for f in ControlFlag}
+OK, INFEASIBLE, FALLBACK = Status.OK, Status.INFEASIBLE, Status.FALLBACK
+FIRST_ERROR = Status.ERR_NONFINITE
 # reason words of a fallback step, by the C status behind it
-_FALLBACK_REASON = {FALLBACK: "no N_t feasible", 3: "non-finite measurement", 4: "x0 outside X",
-                    10: "bad sub-step count"}
+_FALLBACK_REASON = {Status.FALLBACK: "no N_t feasible", Status.ERR_NONFINITE: "non-finite measurement",
+                    Status.ERR_OUTSIDE_X: "x0 outside X", Status.ERR_ARG: "bad sub-step count"}
 # per-horizon status words of the Python reference (runtime/reference.py) for the info dicts
-_H_STATUS = {0: "ok", 1: "infeasible", 6: "bad_horizon", 7: "iteration_limit", 8: "solver_error"}
+_H_STATUS = {Status.OK: "ok", Status.INFEASIBLE: "infeasible", Status.ERR_BAD_HORIZON: "bad_horizon",
+             Status.ERR_ITER: "iteration_limit", Status.ERR_SOLVER: "solver_error"}
+
+
+class LayoutError(RuntimeError):
+    """The library's struct layout (resmpc_layout) differs from the binding's ctypes structs."""
 
 
 class ResmpcError(RuntimeError):
@@ -122,40 +127,82 @@ class CControl:
         return [w for b, w in CONTROL_FLAGS.items() if self.flags & b]
 
 
-FEEDBACK_CODES = {None: 0, "full": 1, "fixed": 2}
-FEEDBACK_NAMES = {1: "full", 2: "fixed"}
+FEEDBACK_NAMES = {int(f): f.word for f in Feedback if f.word}
 
 
 def _fb_code(feedback) -> int:
-    if feedback not in FEEDBACK_CODES:
-        raise ValueError(f"feedback must be 'full', 'fixed' or None (library default), got {feedback!r}")
-    return FEEDBACK_CODES[feedback]
+    return int(Feedback.from_word(feedback))
 
 
-def default_library_path() -> Path:
-    """$RESMPC_LIB, else <repo>/build/c/libresmpc.so (what `make codegen` builds)."""
+class _LayoutEntry(ctypes.Structure):
+    _fields_ = [("name", ctypes.c_char * 32), ("value", ctypes.c_ulong)]
+
+
+def check_layout(exported: dict[str, int], structs: dict[str, type]) -> None:
+    """LayoutError unless every struct's sizeof and field offsets equal the library's exported values."""
+    diff = []
+    for key, cls in structs.items():
+        want = {key: ctypes.sizeof(cls)} | {f"{key}.{f[0]}": getattr(cls, f[0]).offset for f in cls._fields_}
+        for k, v in want.items():
+            if k not in exported:
+                diff.append(f"{k}: not exported by the library")
+            elif int(exported[k]) != int(v):
+                diff.append(f"{k}: library {exported[k]}, binding {v}")
+    if diff:
+        raise LayoutError("the C library's struct layout differs from runtime/cbinding.py's ctypes structs ("
+                          + "; ".join(diff) + "); rebuild the library from this checkout (make codegen) or "
+                          "update the binding")
+
+
+def default_library_path(prefix: str = DEFAULT_PREFIX) -> Path:
+    """$RESMPC_LIB, else <repo>/build/c/lib<prefix>.so (what `make codegen` builds)."""
     env = os.environ.get("RESMPC_LIB")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[1] / "build" / "c" / "libresmpc.so"
+    return Path(__file__).resolve().parents[1] / "build" / "c" / f"lib{prefix}.so"
+
+
+class _Symbols:
+    """The library's symbols under its prefix: .resmpc_step -> <prefix>_step."""
+
+    def __init__(self, lib, prefix: str):
+        self._lib, self._prefix = lib, prefix
+
+    def name(self, default_name: str) -> str:
+        return self._prefix + default_name[len(DEFAULT_PREFIX):]
+
+    def __getattr__(self, default_name: str):
+        try:
+            return getattr(self._lib, self.name(default_name))
+        except AttributeError:
+            raise AttributeError(f"the library has no symbol {self.name(default_name)} (prefix {self._prefix!r}: "
+                                 "generated with another --prefix?)") from None
 
 
 class CLibrary:
-    """The generated controller loaded with ctypes."""
+    """The generated controller loaded with ctypes (prefix: its `resmpc codegen --prefix`)."""
 
-    def __init__(self, path: str | Path | None = None):
-        self.path = Path(path) if path is not None else default_library_path()
+    def __init__(self, path: str | Path | None = None, prefix: str = DEFAULT_PREFIX):
+        self.prefix = check_prefix(prefix)
+        self.path = Path(path) if path is not None else default_library_path(prefix)
         if not self.path.exists():
             raise FileNotFoundError(f"{self.path}: no compiled controller; run `make codegen` "
                                     "(resmpc codegen + cmake build into build/c)")
-        lib = ctypes.CDLL(str(self.path))
+        raw = ctypes.CDLL(str(self.path))
+        self._raw = raw
+        lib = _Symbols(raw, self.prefix)
         self._lib = lib
-        dims = (ctypes.c_int * 8).in_dll(lib, "resmpc_dimensions")
+        sym = lib.name
+        try:
+            dims = (ctypes.c_int * 8).in_dll(raw, sym("resmpc_dimensions"))
+        except ValueError:
+            raise ValueError(f"{self.path} has no {sym('resmpc_dimensions')}: not a ResMPC controller with "
+                             f"prefix {self.prefix!r}") from None
         self.n, self.m, self.nq, self.N, self.n_omega, self.n_y, self.substeps, self.window = (int(v) for v in dims)
-        self.fingerprint = ctypes.cast(ctypes.addressof(ctypes.c_char.in_dll(lib, "resmpc_sets_fingerprint")),
+        self.fingerprint = ctypes.cast(ctypes.addressof(ctypes.c_char.in_dll(raw, sym("resmpc_sets_fingerprint"))),
                                        ctypes.c_char_p).value.decode("ascii")
-        self.certified = np.array(list((ctypes.c_ubyte * self.nq).in_dll(lib, "resmpc_certified")), bool)
-        box = lambda name, k: np.array(list((ctypes.c_double * k).in_dll(lib, name)))  # noqa: E731
+        self.certified = np.array(list((ctypes.c_ubyte * self.nq).in_dll(raw, sym("resmpc_certified"))), bool)
+        box = lambda name, k: np.array(list((ctypes.c_double * k).in_dll(raw, sym(name))))  # noqa: E731
         self.x_min, self.x_max = box("resmpc_x_min", self.n), box("resmpc_x_max", self.n)
         self.u_min, self.u_max = box("resmpc_u_min", self.m), box("resmpc_u_max", self.m)
         nu, N = self.m, self.N
@@ -184,6 +231,8 @@ class CLibrary:
                         ("residual", ctypes.c_double * (S * n)), ("step", _Step)]
 
         self.ControllerState = _Controller
+        self._check_layout(dict(solution=_Solution, step_result=_Step, controller=_Controller,
+                                control_result=_Control))
         x_t = np.ctypeslib.ndpointer(dtype=np.float64, ndim=1, shape=(self.n,), flags="C_CONTIGUOUS")
         lib.resmpc_solve_with.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Solution)]
         lib.resmpc_solve_with.restype = ctypes.c_int
@@ -205,14 +254,27 @@ class CLibrary:
         self._ctl = _Control()
         self._ctl_p = ctypes.byref(self._ctl)
         self._no_sub = np.zeros((1, self.n))
-        self.threshold = float(ctypes.c_double.in_dll(lib, "resmpc_det_threshold").value)
-        self.margin = float(ctypes.c_double.in_dll(lib, "resmpc_det_margin").value)
+        self.threshold = float(ctypes.c_double.in_dll(raw, sym("resmpc_det_threshold")).value)
+        self.margin = float(ctypes.c_double.in_dll(raw, sym("resmpc_det_margin")).value)
         self._sol, self._step = _Solution(), _Step()
         self._sol_p, self._step_p = ctypes.byref(self._sol), ctypes.byref(self._step)
         self.has_df = bool(lib.resmpc_has_df())
         self.has_ff = bool(lib.resmpc_has_ff())
         # what RESMPC_FEEDBACK_DEFAULT (resmpc_step, resmpc_control) resolves to: "full", "fixed" or None
         self.default_feedback = FEEDBACK_NAMES.get(int(lib.resmpc_default_feedback()))
+
+    def layout(self) -> dict[str, int]:
+        """The library's exported struct layout {"solution": sizeof, "solution.u": offsetof, ...}."""
+        try:
+            count = int(ctypes.c_int.in_dll(self._raw, self._lib.name("resmpc_layout_count")).value)
+            table = (_LayoutEntry * count).in_dll(self._raw, self._lib.name("resmpc_layout"))
+        except ValueError:
+            raise LayoutError(f"{self.path} exports no struct layout ({self._lib.name('resmpc_layout')}): built from "
+                              "an older code generation; rebuild it (make codegen)") from None
+        return {e.name.decode("ascii"): int(e.value) for e in table}
+
+    def _check_layout(self, structs: dict) -> None:
+        check_layout(self.layout(), structs)
 
     @property
     def horizons(self) -> list[int]:
@@ -297,15 +359,15 @@ class CLibrary:
                              f"these sets {fp[:12]}...); regenerate it: resmpc codegen --sets SETS --out generated_c")
 
 
-_LIBS: dict[str, CLibrary] = {}
+_LIBS: dict[tuple[str, str], CLibrary] = {}
 
 
-def load_library(path: str | Path | None = None) -> CLibrary:
+def load_library(path: str | Path | None = None, prefix: str = DEFAULT_PREFIX) -> CLibrary:
     """CLibrary for path (cached per resolved path: ctypes cannot unload a library)."""
-    p = str((Path(path) if path is not None else default_library_path()).resolve())
-    if p not in _LIBS:
-        _LIBS[p] = CLibrary(p)
-    return _LIBS[p]
+    p = str((Path(path) if path is not None else default_library_path(prefix)).resolve())
+    if (p, prefix) not in _LIBS:
+        _LIBS[(p, prefix)] = CLibrary(p, prefix=prefix)
+    return _LIBS[(p, prefix)]
 
 
 class CSolver:
@@ -337,13 +399,13 @@ class CSolver:
 
     def _raise_input_error(self, e: ResmpcError, x0) -> None:
         """The reference's exceptions for invalid x0 (so ResilientController's handling applies)."""
-        if e.status == 4:
+        if e.status == Status.ERR_OUTSIDE_X:
             x = np.asarray(x0, float).reshape(-1)
             lo, hi = self.sets.x_min, self.sets.x_max
             bad = [(i, float(x[i]), float(lo[i]), float(hi[i])) for i in range(len(x))
                    if x[i] < lo[i] - 1e-9 or x[i] > hi[i] + 1e-9]
             raise StateOutsideX(x, bad) from e
-        if e.status == 3:
+        if e.status == Status.ERR_NONFINITE:
             raise ValueError(f"x0 has non-finite entries: {np.asarray(x0, float).tolist()}") from e
         raise ValueError(str(e)) from e
 
@@ -357,7 +419,7 @@ class CSolver:
         try:
             s = self.lib.solve(q, n_t, x0, feedback=self._fb)
         except ResmpcError as e:
-            if e.status == 6 or e.status >= 7:        # bad horizon / iteration cap / solver: a result
+            if e.status == Status.ERR_BAD_HORIZON or e.status >= Status.ERR_ITER:   # a result, not an input error
                 return self._qpsol(n_t, e.status, 0.0, e.u)
             self._raise_input_error(e, x0)
         return self._qpsol(n_t, s.status, s.cost, s.u)
@@ -451,7 +513,7 @@ class CController(ResilientController):
         costs = {h: (st.cost_h[h - 1] if st.status_h[h - 1] == OK else float("nan")) for h in self.horizons}
         ok = c.n_t > 0
         # why no horizon was applied: the step's own status (a state reset, RESMPC_ERR_STATE, still ran a step)
-        why = c.status if c.status == 10 else st.status
+        why = c.status if c.status == Status.ERR_ARG else st.status
         reason = "" if ok else ("no certified grid point for this ||y|| level" if "no_certified_point" in words
                                 else _FALLBACK_REASON.get(why, STATUS_NAMES.get(why, "RESMPC_UNKNOWN")))
         info = {"omega": c.omega, "ynorm": c.ynorm, "q": c.q, "flags": sel,

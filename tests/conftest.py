@@ -4,7 +4,9 @@ Each `*_sets_path` fixture runs the offline grid (resmpc.offline.grid.run_grid)
 for one shipped config and writes sets.json (resmpc.offline.artifact.write_sets)
 into a session tmp dir; the fixture value is the path of that sets.json. Built
 lazily: a test session that uses none of them pays nothing. ACC takes ~50-60 s
-with 2 workers; the small configs take about a second.
+with 2 workers (much longer on a loaded machine); the small configs take about a second.
+`acc_sets_path` reuses build/acc/sets.json when it is up to date (not older than configs/acc.toml
+and offline/*.py: the Makefile's rule, and the grid is deterministic) unless RESMPC_TEST_FRESH_SETS=1.
 """
 from __future__ import annotations
 
@@ -36,9 +38,18 @@ def configs_dir() -> Path:
     return CONFIGS
 
 
+def fresh_build_sets(name: str) -> Path | None:
+    """build/<name>/sets.json of `make offline` when it is newer than its config and offline/*.py."""
+    p = CONFIGS.parent / "build" / name / "sets.json"
+    deps = [CONFIGS / f"{name}.toml", *sorted((CONFIGS.parent / "offline").glob("*.py"))]
+    if os.environ.get("RESMPC_TEST_FRESH_SETS") == "1" or not p.is_file():
+        return None
+    return p if all(p.stat().st_mtime >= d.stat().st_mtime for d in deps) else None
+
+
 @pytest.fixture(scope="session")
 def acc_sets_path(tmp_path_factory) -> Path:
-    return build_sets("acc", tmp_path_factory.mktemp("sets_acc"))
+    return fresh_build_sets("acc") or build_sets("acc", tmp_path_factory.mktemp("sets_acc"))
 
 
 @pytest.fixture(scope="session")

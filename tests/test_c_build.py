@@ -17,8 +17,13 @@ import numpy as np
 import pytest
 
 import cbuild
-from resmpc.codegen.emit import GENERATED_FILES, CodegenError, generate
+from resmpc.codegen.emit import CORE_FILES, CodegenError, core_files
+from resmpc.codegen.generate import FIXED_SOURCES, banner_for, fixed_c_dir
 from resmpc.codegen.tables import TableError, c_double
+from resmpc.codegen.writer import MANIFEST_NAME, check_manifest, read_manifest
+
+# what a core-only `resmpc codegen` writes besides its manifest
+GENERATED_FILES = (*CORE_FILES, "resmpc_prefix.h", "resmpc_status.h")
 
 REPO = cbuild.REPO
 
@@ -47,19 +52,26 @@ def test_c_double_round_trips():
 def test_codegen_deterministic_and_matches_committed(acc, acc_sets_path, cacc):
     import hashlib
     sha = hashlib.sha256(Path(acc_sets_path).read_bytes()).hexdigest()
-    files, _ = generate(acc, sha)
-    files2, _ = generate(acc, sha)
+    files, _ = core_files(acc, banner_for(acc, sha))
+    files2, _ = core_files(acc, banner_for(acc, sha))
     assert files == files2
     for name in GENERATED_FILES:
         text = (cacc.gen / name).read_text()
-        assert text == files[name]
+        if name in files:
+            assert text == files[name]
         assert "/tmp" not in text and str(REPO) not in text
+    assert check_manifest(cacc.gen) == []
     # (c) the committed generated_c/ is byte-identical to a fresh generation from the same config
     committed = REPO / "generated_c"
     diff = [n for n in GENERATED_FILES
             if not (committed / n).is_file() or (committed / n).read_bytes() != (cacc.gen / n).read_bytes()]
     assert not diff, (f"generated_c/ differs from `resmpc codegen` of configs/acc.toml for {diff}; "
                       "regenerate: make codegen")
+    # (d) the committed manifest pins every generated file by sha256 (also those not committed), and the
+    # core files' hashes are those of this fresh generation
+    assert check_manifest(committed) == [], "generated_c/ does not match its resmpc_codegen.json: make codegen"
+    pinned = read_manifest(committed)["files"]
+    assert {n: pinned.get(n) for n in GENERATED_FILES} == {n: read_manifest(cacc.gen)["files"][n] for n in GENERATED_FILES}
 
 
 def _no_certified_sets(di_sets_path: Path, out: Path) -> Path:
@@ -78,6 +90,7 @@ def test_codegen_no_certified_point_exit_2(di_sets_path, tmp_path):
     (out / "resmpc.h").write_text("old contents\n")
     (out / "keep.txt").write_text("x\n")
     before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.iterdir()}
+    assert "sets" not in before and MANIFEST_NAME not in before
     r = subprocess.run([sys.executable, "-m", "resmpc.runtime.cli", "codegen", "--sets", str(sets), "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 2
@@ -86,7 +99,7 @@ def test_codegen_no_certified_point_exit_2(di_sets_path, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["gen", "sets.json"]    # no temp dir left behind
     from resmpc.offline.artifact import load_sets
     with pytest.raises(CodegenError):
-        generate(load_sets(sets))
+        core_files(load_sets(sets), banner_for(load_sets(sets), None))
 
 
 def test_codegen_keeps_foreign_files_and_mtimes(di_sets_path, tmp_path):
@@ -98,6 +111,24 @@ def test_codegen_keeps_foreign_files_and_mtimes(di_sets_path, tmp_path):
     codegen(di_sets_path, out)
     assert (out / "resmpc_df.h").read_text() == "/* the DF solver's */\n"
     assert {n: (out / n).stat().st_mtime_ns for n in GENERATED_FILES} == m0
+    # files a previous run wrote and this one does not are removed (here: an old name planted in the manifest)
+    man = json.loads((out / MANIFEST_NAME).read_text())
+    man["files"]["resmpc_old_table.c"] = "0" * 64
+    (out / MANIFEST_NAME).write_text(json.dumps(man))
+    (out / "resmpc_old_table.c").write_text("/* stale */\n")
+    codegen(di_sets_path, out)
+    assert not (out / "resmpc_old_table.c").exists() and (out / "resmpc_df.h").exists()
+    assert check_manifest(out) == []
+
+
+def test_codegen_cli_options(di_sets_path, tmp_path):
+    """--prefix is validated; an unknown --feedback word is an error (exit 2, nothing written)."""
+    for extra, msg in ((["--prefix", "Bad-Name"], "prefix"), (["--feedback", "full,nope"], "feedback")):
+        out = tmp_path / f"g_{msg}"
+        r = subprocess.run([sys.executable, "-m", "resmpc.runtime.cli", "codegen", "--sets", str(di_sets_path),
+                            "--out", str(out), *extra], capture_output=True, text=True)
+        assert r.returncode == 2 and msg in r.stderr, r.stderr
+        assert not out.exists()
 
 
 def test_other_configs_compile_strict(di_sets_path, bj_sets_path, tmp_path):
@@ -107,9 +138,9 @@ def test_other_configs_compile_strict(di_sets_path, bj_sets_path, tmp_path):
     for k, sp in enumerate((di_sets_path, bj_sets_path)):
         gen = tmp_path / f"g{k}"
         codegen(sp, gen)
-        for src in ("resmpc_data.c", "resmpc_clip.c", "resmpc_step.c", "resmpc_control.c"):
-            cbuild.run(["cc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-c", gen / src,
-                        "-o", tmp_path / f"{k}_{src}.o"])
+        for src in (gen / "resmpc_data.c", *(fixed_c_dir() / f for f in FIXED_SOURCES)):
+            cbuild.run(["cc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-I", gen,
+                        "-I", fixed_c_dir(), "-c", src, "-o", tmp_path / f"{k}_{src.name}.o"])
 
 
 # --------------------------------------------------------------------------- build products
@@ -127,7 +158,8 @@ FORBIDDEN = ("malloc", "calloc", "realloc", "free", "printf", "fprintf", "sprint
 
 def test_objects_reference_no_heap_or_stdio(cacc):
     objs = sorted((cacc.build / "CMakeFiles" / "resmpc_static.dir").rglob("*.o"))
-    assert {o.name.split(".")[0] for o in objs} == {"resmpc_data", "resmpc_clip", "resmpc_step", "resmpc_control"}
+    assert {o.name.split(".")[0] for o in objs} == {"resmpc_data", "resmpc_clip", "resmpc_step", "resmpc_control",
+                                                    "resmpc_layout"}
     defined, undefined = set(), set()
     for o in objs:
         out = subprocess.run(["nm", "-P", str(o)], capture_output=True, text=True, check=True).stdout
@@ -147,6 +179,7 @@ def test_install_and_find_package(cacc, tmp_path):
     prefix = tmp_path / "prefix"
     cbuild.run(["cmake", "--install", cacc.build, "--prefix", prefix])
     for rel in ("lib/libresmpc.a", "lib/libresmpc.so", "include/resmpc/resmpc.h", "include/resmpc/resmpc_data.h",
+                "include/resmpc/resmpc_config.h", "include/resmpc/resmpc_status.h", "include/resmpc/resmpc_prefix.h",
                 "lib/cmake/resmpc/resmpcConfig.cmake", "lib/cmake/resmpc/resmpcConfigVersion.cmake",
                 "lib/cmake/resmpc/resmpcTargets.cmake"):
         assert (prefix / rel).exists(), rel

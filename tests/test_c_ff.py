@@ -1,8 +1,8 @@
 """Generated C fixed-feedback solver (resmpc_ff_solve on DAQP, N_t >= 2; NOT IN THE PAPER) against the
 Python reference ReferenceSolver(feedback="fixed").
 
-A session fixture emits our FF C (resmpc.codegen.ff_daqp.emit) from the ACC fixture sets into a tmp dir,
-compiles resmpc_ff.c with the strict flags and DAQP's csrc/ (from its PyPI sdist, `make daqp`; DAQP's
+A session fixture emits the FF data (resmpc.codegen.ff_daqp.emit) from the ACC fixture sets into a tmp dir,
+compiles the fixed glue codegen/c/resmpc_ff.c and the generated resmpc_ff_data.c with the strict flags and DAQP's csrc/ (from its PyPI sdist, `make daqp`; DAQP's
 own flags) into a static archive, links a shared library and calls resmpc_ff_solve through a test-only
 ctypes binding. Every certified q and every N_t = 2..N, 200 seeded x0 each (uniform in X shrunk towards
 the origin by r^2: inside and outside the feasible regions). Tolerances are the agreement target:
@@ -21,6 +21,7 @@ fails (never a silent skip).
 from __future__ import annotations
 
 import ctypes
+import json
 import os
 import shutil
 import subprocess
@@ -31,6 +32,8 @@ import pytest
 from scipy.optimize import linprog
 
 from resmpc.codegen import df_osqp, ff_daqp
+from resmpc.codegen.generate import fixed_c_dir, generate_c
+from resmpc.codegen.status import Status
 from resmpc.offline import qp as qpmod
 from resmpc.runtime.reference import ReferenceSolver
 
@@ -40,7 +43,9 @@ SAMPLES = 200
 BOUNDARY_MARGIN = 1e-7          # a different verdict is allowed only this close to the feasibility boundary
 TIGHT = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-13, tol_ktratio=1e-12, max_iter=400)
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
-OK, INFEASIBLE, ERR_NONFINITE, ERR_BAD_Q, ERR_BAD_HORIZON, ERR_ITER, ERR_SOLVER, ERR_NULL = 0, 1, 3, 5, 6, 7, 8, 9
+OK, INFEASIBLE, ERR_NONFINITE, ERR_BAD_Q = Status.OK, Status.INFEASIBLE, Status.ERR_NONFINITE, Status.ERR_BAD_Q
+ERR_BAD_HORIZON, ERR_ITER, ERR_SOLVER, ERR_NULL = Status.ERR_BAD_HORIZON, Status.ERR_ITER, Status.ERR_SOLVER, Status.ERR_NULL
+FF_FILES = ("resmpc_ff_config.h", "resmpc_ff_data.c", "resmpc_ff_manifest.json")
 FORBIDDEN = ("malloc", "calloc", "realloc", "free", "printf", "fprintf", "sprintf", "snprintf", "puts",
              "fopen", "fwrite", "abort", "exit")
 
@@ -67,7 +72,8 @@ def run(cmd, **kw):
 
 
 def build_library(gen: Path, out: Path, daqp: Path, defines=()) -> Path:
-    """resmpc_ff.c (strict flags) + DAQP (its csrc/, own flags, static archive) -> shared library."""
+    """codegen/c/resmpc_ff.c + gen/resmpc_ff_data.c (strict flags) + DAQP (its csrc/, own flags, static
+    archive) -> shared library."""
     inc = daqp / "csrc" / "include"
     arch = out / "libdaqp_test.a"
     if not arch.exists():
@@ -78,11 +84,14 @@ def build_library(gen: Path, out: Path, daqp: Path, defines=()) -> Path:
             objs.append(o)
         run(["ar", "rcs", arch, *objs])
     tag = "_".join(d.replace("=", "") for d in defines) or "default"
-    o = out / f"resmpc_ff_{tag}.o"
-    run(["gcc", *STRICT, "-O2", "-fPIC", *[f"-D{d}" for d in defines], "-I", gen, "-isystem", inc,
-         "-c", gen / "resmpc_ff.c", "-o", o])
+    objs = []
+    for src in (fixed_c_dir() / "resmpc_ff.c", gen / "resmpc_ff_data.c"):
+        o = out / f"{src.stem}_{tag}.o"
+        run(["gcc", *STRICT, "-O2", "-fPIC", *[f"-D{d}" for d in defines], "-I", gen, "-I", fixed_c_dir(),
+             "-isystem", inc, "-c", src, "-o", o])
+        objs.append(o)
     lib = out / f"libresmpc_ff_{tag}.so"
-    run(["gcc", "-shared", "-o", lib, o, arch, "-lm"])
+    run(["gcc", "-shared", "-o", lib, *objs, arch, "-lm"])
     return lib
 
 
@@ -125,13 +134,14 @@ def acc(ff_sets_path):
 
 
 @pytest.fixture(scope="session")
-def ff_build(acc, tmp_path_factory):
+def ff_build(acc, ff_sets_path, tmp_path_factory):
     need_compiler()
     daqp = daqp_dir()
     work = tmp_path_factory.mktemp("ff_c")
     gen = work / "gen"
     items = ff_daqp.plan(acc)
-    man = ff_daqp.emit(acc, gen, items=items)
+    generate_c(ff_sets_path, gen, feedback="fixed", ff_items=items)       # the one entry point (make codegen)
+    man = json.loads((gen / "resmpc_ff_manifest.json").read_text())
     lib = build_library(gen, work, daqp)
     return dict(gen=gen, work=work, items=items, manifest=man, lib=FFLib(lib, int(acc.n), int(acc.m)),
                 daqp=daqp)
@@ -346,7 +356,7 @@ def test_emit_is_deterministic(acc, tmp_path):
     b = ff_daqp.emit(acc, tmp_path / "b", only=only)
     assert a == b
     names = sorted(f.name for f in (tmp_path / "a").iterdir())
-    assert names == ["resmpc_ff.c", "resmpc_ff.h", "resmpc_ff_manifest.json"]
+    assert names == sorted([*FF_FILES, "resmpc_prefix.h", "resmpc_status.h"])
     for n in names:
         assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes(), n
 
@@ -354,9 +364,9 @@ def test_emit_is_deterministic(acc, tmp_path):
 def test_committed_files_match(ff_build):
     """generated_c/resmpc_ff* is byte-identical to a fresh emission from configs/acc.toml's sets."""
     committed = REPO / "generated_c"
-    diff = [n for n in ("resmpc_ff.h", "resmpc_ff.c", "resmpc_ff_manifest.json")
+    diff = [n for n in FF_FILES
             if not (committed / n).is_file() or (committed / n).read_bytes() != (ff_build["gen"] / n).read_bytes()]
-    assert not diff, f"generated_c/{diff} differ from `python -m resmpc.codegen.ff_daqp emit`: regenerate"
+    assert not diff, f"generated_c/{diff} differ from `resmpc codegen --feedback fixed`: regenerate (make codegen)"
 
 
 def test_cmake_module(ff_sets_path, ff_build, tmp_path):
@@ -365,7 +375,7 @@ def test_cmake_module(ff_sets_path, ff_build, tmp_path):
     from resmpc.codegen.cli import codegen
     gen = tmp_path / "generated_c"
     codegen(ff_sets_path, gen)
-    for n in ("resmpc_ff.h", "resmpc_ff.c", "resmpc_ff_manifest.json"):
+    for n in FF_FILES:
         shutil.copy(ff_build["gen"] / n, gen / n)
     base = ["cmake", "-S", REPO, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}", "-DRESMPC_WITH_DF=OFF"]
     bad = subprocess.run([*map(str, base), "-B", str(tmp_path / "b_bad"), "-DRESMPC_WITH_FF=ON",

@@ -22,12 +22,10 @@ def cff(acc, acc_sets_path, tmp_path_factory):
     daqp = sorted((REPO / "build" / "daqp_sdist").glob("daqp-*/csrc/src/daqp.c"))
     if not daqp:
         pytest.fail("DAQP sources missing: run `make setup` (make daqp downloads the sdist into build/daqp_sdist)")
-    from resmpc.codegen import ff_daqp
-    from resmpc.codegen.cli import codegen
+    from resmpc.codegen.generate import generate_c
     work = tmp_path_factory.mktemp("c_ff_step")
     gen, bdir = work / "generated_c", work / "build"
-    codegen(acc_sets_path, gen)
-    ff_daqp.emit(acc, gen)
+    generate_c(acc_sets_path, gen, feedback="fixed")
     cbuild.run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}",
                 "-DRESMPC_WITH_DF=OFF", "-DRESMPC_WITH_FF=ON", "-DRESMPC_BUILD_TESTS=OFF"])
     cbuild.run(["cmake", "--build", bdir, "-j", "2"])

@@ -60,7 +60,8 @@ def test_fuzz_control_seeded_run(toolchain, out):
 def test_fuzz_harness_catches_a_planted_defect(toolchain, out):
     srcs = [(fz.GEN / "resmpc_data.c", fz.COVERAGE + fz.STRICT), (fz.HERE / "mock_broken.c", fz.COVERAGE + fz.STRICT),
             (fz.HERE / "fuzz_resmpc.c", fz.COVERAGE + fz.STRICT)]
-    exe = fz.compile_link("broken", srcs, ["-I", str(fz.GEN), "-DRESMPC_WITH_DF=0", "-DRESMPC_WITH_FF=0"], out)
+    exe = fz.compile_link("broken", srcs, ["-I", str(fz.GEN), "-I", str(fz.FIXED), "-DRESMPC_WITH_DF=0",
+                                           "-DRESMPC_WITH_FF=0"], out)
     r = fz.run(exe, out / "broken", runs=20000, seed=1)
     assert r["exit_code"] != 0 and r["crashes"] == 1, r["log_tail"]
     assert any("is not finite" in ln for ln in r["failure"]), r["failure"]

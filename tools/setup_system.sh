@@ -2,7 +2,7 @@
 # Install the Debian packages the C/ECU/fuzz targets and their tests need, when missing.
 # Called by `make setup`; idempotent (dpkg -s check first, apt-get only for what is missing).
 set -euo pipefail
-PKGS=(cmake gcc valgrind clang libclang-rt-14-dev gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)
+PKGS=(cmake gcc valgrind clang libclang-rt-14-dev gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm cppcheck)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

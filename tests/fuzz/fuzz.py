@@ -43,6 +43,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 GEN = ROOT / "generated_c"
+FIXED = ROOT / "codegen" / "c"        # the fixed C, compiled against GEN's generated data
 HARNESSES = {"ecu": "fuzz_resmpc.c", "n1": "fuzz_resmpc.c", "df": "fuzz_resmpc.c", "control": "fuzz_control.c"}
 MAX_LENS = {"ecu": 64, "n1": 64, "df": 64, "control": 2048}   # flags + q + n_t + NX * 9 + kind = 41 bytes
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
@@ -76,9 +77,9 @@ def toolchain_problem() -> str | None:
 
 
 def header_int(name: str) -> int:
-    m = re.search(rf"#define {name} (\d+)", (GEN / "resmpc.h").read_text())
+    m = re.search(rf"#define {name} (\d+)", (GEN / "resmpc_config.h").read_text())
     if not m:
-        raise FuzzError(f"{GEN / 'resmpc.h'}: no #define {name}")
+        raise FuzzError(f"{GEN / 'resmpc_config.h'}: no #define {name}")
     return int(m.group(1))
 
 
@@ -107,20 +108,21 @@ def osqp_dir(out: Path) -> Path:
     return dst
 
 
-def library_sources() -> list[str]:
-    """The generated sources of the library without the optional solver modules: the list
-    RESMPC_SOURCES of CMakeLists.txt (resmpc_data.c, resmpc_clip.c, resmpc_step.c, resmpc_control.c)."""
+def library_sources() -> list[Path]:
+    """The sources of the library without the optional solver modules: the list RESMPC_SOURCES of
+    CMakeLists.txt (generated resmpc_data.c; fixed resmpc_clip.c, resmpc_step.c, resmpc_control.c, ...)."""
     m = re.search(r"set\(RESMPC_SOURCES(.*?)\)", (ROOT / "CMakeLists.txt").read_text(), re.S)
-    names = re.findall(r"\$\{RESMPC_GENERATED_DIR\}/([\w.]+\.c)", m.group(1)) if m else []
-    if not names:
-        raise FuzzError("CMakeLists.txt: no set(RESMPC_SOURCES ...) list of generated sources")
-    return names
+    dirs = {"RESMPC_GENERATED_DIR": GEN, "RESMPC_FIXED_DIR": FIXED}
+    found = re.findall(r"\$\{(RESMPC_GENERATED_DIR|RESMPC_FIXED_DIR)\}/([\w.]+\.c)", m.group(1)) if m else []
+    if not found:
+        raise FuzzError("CMakeLists.txt: no set(RESMPC_SOURCES ...) list of sources")
+    return [dirs[d] / f for d, f in found]
 
 
 def daqp_dir() -> Path | None:
     """DAQP's unpacked sdist (`make daqp`) for the fixed-feedback horizons, None without resmpc_ff.c."""
     manifest = GEN / "resmpc_ff_manifest.json"
-    if not (GEN / "resmpc_ff.c").exists() or not manifest.exists():
+    if not (GEN / "resmpc_ff_data.c").exists() or not manifest.exists():
         return None
     version = json.loads(manifest.read_text()).get("daqp_version", "0.11.0")
     d = ROOT / "build" / "daqp_sdist" / f"daqp-{version}" / "csrc"
@@ -135,22 +137,22 @@ def ff_sources() -> tuple[list[tuple[Path, list[str]]], list[str]]:
     d = daqp_dir()
     if d is None:
         return [], ["-DRESMPC_WITH_FF=0"]
-    srcs = [(GEN / "resmpc_ff.c", COVERAGE + STRICT)]
+    srcs = [(FIXED / "resmpc_ff.c", COVERAGE + STRICT), (GEN / "resmpc_ff_data.c", COVERAGE + STRICT)]
     srcs += [(f, COVERAGE + ["-std=gnu99", "-w"]) for f in sorted((d / "src").glob("*.c"))]
     return srcs, ["-DRESMPC_WITH_FF=1", "-isystem", str(d / "include")]
 
 
 def sources(target: str, out: Path) -> tuple[list[tuple[Path, list[str]]], list[str]]:
     """[(source, per-file flags)], common include/define flags."""
-    ours = [GEN / f for f in library_sources()]
+    ours = library_sources()
     harness = HERE / HARNESSES[target]
     if target == "n1":                              # clip only: ECU profile n1
         srcs = [(f, COVERAGE + STRICT) for f in ours + [harness]]
-        return srcs, ["-I", str(GEN), "-DRESMPC_WITH_DF=0", "-DRESMPC_WITH_FF=0"]
+        return srcs, ["-I", str(GEN), "-I", str(FIXED), "-DRESMPC_WITH_DF=0", "-DRESMPC_WITH_FF=0"]
     ff, ff_flags = ff_sources()
     if target in ("ecu", "control"):                # the default ECU profile: clip + fixed feedback (DAQP)
         srcs = [(f, COVERAGE + STRICT) for f in ours + [harness]] + ff
-        return srcs, ["-I", str(GEN), "-DRESMPC_WITH_DF=0", *ff_flags]
+        return srcs, ["-I", str(GEN), "-I", str(FIXED), "-DRESMPC_WITH_DF=0", *ff_flags]
     if target != "df":
         raise FuzzError(f"unknown target {target!r} ({', '.join(sorted(HARNESSES))})")
     osq = osqp_dir(out)
@@ -162,7 +164,8 @@ def sources(target: str, out: Path) -> tuple[list[tuple[Path, list[str]]], list[
     # edge/compare tracing in its ADMM loops one input took > 60 s (8 s without; 1.4 s uninstrumented)
     srcs += [(f, ["-O2", "-std=gnu99", "-w", "-I", str(osq / "inc" / "private"), "-I", str(osq)]) for f in third]
     srcs += ff                                      # the host library's configuration: DF + FF
-    return srcs, ["-I", str(GEN), "-I", str(osq / "inc" / "public"), "-DRESMPC_WITH_DF=1", *ff_flags]
+    return srcs, ["-I", str(GEN), "-I", str(FIXED), "-I", str(osq / "inc" / "public"), "-DRESMPC_WITH_DF=1",
+                  *ff_flags]
 
 
 def build(target: str, out: Path, jobs: int = 2) -> tuple[Path, float]:
@@ -183,7 +186,7 @@ def compile_link(target: str, srcs: list[tuple[Path, list[str]]], common: list[s
     obj = out / "obj"
     obj.mkdir(parents=True, exist_ok=True)
     (out / target).mkdir(parents=True, exist_ok=True)
-    newest_header = max(h.stat().st_mtime for h in [*GEN.glob("*.h"), *HERE.glob("*.h")])
+    newest_header = max(h.stat().st_mtime for h in [*GEN.glob("*.h"), *FIXED.glob("*.h"), *HERE.glob("*.h")])
 
     def compile_one(item):
         src, flags = item
@@ -201,7 +204,7 @@ def compile_link(target: str, srcs: list[tuple[Path, list[str]]], common: list[s
         objs = list(ex.map(compile_one, srcs))
     digest = hashlib.sha256()
     for src, _ in srcs:
-        if src.parent == GEN or src.parent == HERE:
+        if src.parent in (GEN, FIXED, HERE):
             digest.update(src.name.encode() + b"\0" + src.read_bytes())
     (out / target / "sources.sha256").write_text(digest.hexdigest() + "\n")
     exe = out / target / f"fuzz_{target}"

@@ -1,0 +1,114 @@
+/* resmpc_clip.c -- fixed source (codegen/c/), compiled against the generated resmpc_config.h. */
+/* Exact N_t = 1 problem (docs/FORMULATION.md section 4) for a single input: an interval clip.
+ *
+ *   min_v  R v^2 + x1' QN x1 + x0' Q x0,   x1 = A x0 + B v,
+ *   s.t.   v in U,  H_r ((A + dA_i) x0 + (B + dB_j) v) <= h_r - |H_r| delta  for all i, j, r.
+ *
+ * Per facet row r: c_r = c0_r - max_i H_r (A + dA_i) x0, then g_jr v <= c_r for every
+ * dB vertex j gives v <= c_r / g_jr (g > 0) or v >= c_r / g_jr (g < 0); the extremes of
+ * g_jr over j are tabulated, so a row costs nA * NX multiply-adds and at most two
+ * divisions. The cost is a strictly convex parabola in v, so the minimiser over the
+ * interval [lo, hi] is clip(kv x0, lo, hi). Same arithmetic as offline/qp.py clip_solve. */
+#include <math.h>
+#include "resmpc_data.h"
+
+int resmpc_clip_solve(const resmpc_point *p, const double *x0, double *v, double *cost)
+{
+#if RESMPC_HAVE_CLIP
+    double y[RESMPC_NA_MAX][RESMPC_NX];
+    double x1[RESMPC_NX];
+    double lo = resmpc_u_min[0];
+    double hi = resmpc_u_max[0];
+    double vs = 0.0;
+    double acc;
+    const double *row = p->rows;
+    int i, r, s, t;
+
+    *v = 0.0;
+    *cost = 0.0;
+    if (p->n_a < 1 || p->n_a > RESMPC_NA_MAX || p->rows == 0 || p->Av == 0) {
+        return RESMPC_ERR_SOLVER;
+    }
+    for (i = 0; i < p->n_a; ++i) {
+        const double *M = p->Av + i * (RESMPC_NX * RESMPC_NX);
+        for (s = 0; s < RESMPC_NX; ++s) {
+            acc = 0.0;
+            for (t = 0; t < RESMPC_NX; ++t) {
+                acc += M[s * RESMPC_NX + t] * x0[t];
+            }
+            y[i][s] = acc;
+        }
+    }
+    for (r = 0; r < p->n_rows; ++r, row += RESMPC_ROW_STRIDE) {
+        double mx = -HUGE_VAL;
+        double c, b;
+        const double gp_max = row[RESMPC_NX + 1];
+        const double gp_min = row[RESMPC_NX + 2];
+        const double gn_max = row[RESMPC_NX + 3];
+        const double gn_min = row[RESMPC_NX + 4];
+        for (i = 0; i < p->n_a; ++i) {
+            acc = 0.0;
+            for (s = 0; s < RESMPC_NX; ++s) {
+                acc += row[s] * y[i][s];
+            }
+            if (acc > mx) {
+                mx = acc;
+            }
+        }
+        c = row[RESMPC_NX] - mx;
+        if (gp_max > 0.0) {                       /* v <= min_j c / g_jr over g_jr > 0 */
+            b = c / (c >= 0.0 ? gp_max : gp_min);
+            if (b < hi) {
+                hi = b;
+            }
+        }
+        if (gn_min < 0.0) {                       /* v >= max_j c / g_jr over g_jr < 0 */
+            b = c / (c >= 0.0 ? gn_min : gn_max);
+            if (b > lo) {
+                lo = b;
+            }
+        }
+        if (p->gzero != 0 && p->gzero[r] != 0 && !(c >= 0.0)) {
+            return RESMPC_INFEASIBLE;
+        }
+        if (!(lo <= hi)) {                        /* lo only grows, hi only shrinks */
+            return RESMPC_INFEASIBLE;
+        }
+    }
+    for (s = 0; s < RESMPC_NX; ++s) {
+        vs += p->kv[s] * x0[s];
+    }
+    if (vs < lo) {
+        vs = lo;
+    }
+    if (vs > hi) {
+        vs = hi;
+    }
+    for (s = 0; s < RESMPC_NX; ++s) {
+        acc = 0.0;
+        for (t = 0; t < RESMPC_NX; ++t) {
+            acc += resmpc_A[s][t] * x0[t];
+        }
+        x1[s] = acc + resmpc_B[s][0] * vs;
+    }
+    acc = resmpc_R[0][0] * vs * vs;
+    for (t = 0; t < RESMPC_NX; ++t) {
+        double w1 = 0.0, w0 = 0.0;
+        for (s = 0; s < RESMPC_NX; ++s) {
+            w1 += x1[s] * p->QN[s][t];
+            w0 += x0[s] * resmpc_Q[s][t];
+        }
+        acc += w1 * x1[t] + w0 * x0[t];
+    }
+    *v = vs;
+    *cost = acc;
+    return RESMPC_OK;
+#else
+    /* more than one input: the N_t = 1 vertex QP is not an interval clip; not generated */
+    (void)p;
+    (void)x0;
+    *v = 0.0;
+    *cost = 0.0;
+    return RESMPC_ERR_BAD_HORIZON;
+#endif
+}

@@ -1,0 +1,60 @@
+/* resmpc_data.h -- the generated tables' types and declarations (fixed source: codegen/c/resmpc_data.h).
+ * The definitions are generated into resmpc_data.c by `resmpc codegen`. */
+#ifndef RESMPC_DATA_H
+#define RESMPC_DATA_H
+
+#include "resmpc.h"
+
+#define RESMPC_ROW_STRIDE (RESMPC_NX + 5)  /* clip row: H_r, c0, gp_max, gp_min, gn_max, gn_min */
+#define RESMPC_OUTSIDE_TOL 1e-9            /* x0 in X up to this (as runtime/reference.py) */
+#define RESMPC_COST_TIE_REL 1e-9           /* tie rule of runtime/reference.py */
+
+/* Per grid point q = i_omega * n_y + i_y. Uncertified points: certified = 0, no tables. */
+typedef struct {
+    int certified;
+    int i_omega;
+    int i_y;
+    double omega;                       /* omega level (upper bound of the cell) */
+    double ynorm;                       /* ||y|| level (upper cell edge) */
+    double K[RESMPC_NU][RESMPC_NX];     /* fallback / terminal gain, u = K x */
+    double QN[RESMPC_NX][RESMPC_NX];    /* terminal weight */
+    /* N_t = 1 interval clip (codegen/clip_tables.py) */
+    int n_rows;                         /* facets of the terminal set X_N^q */
+    int n_a;                            /* dA vertices */
+    const double *rows;                 /* n_rows x RESMPC_ROW_STRIDE */
+    const unsigned char *gzero;         /* 1: some g_jr == 0 (row needs c_r >= 0); 0 pointer: none */
+    const double *Av;                   /* n_a x NX x NX: A + dA_i */
+    double kv[RESMPC_NX];               /* unconstrained minimiser v* = kv x0 */
+} resmpc_point;
+
+extern const resmpc_point resmpc_points[RESMPC_NQ];
+extern const double resmpc_A[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_B[RESMPC_NX][RESMPC_NU];
+extern const double resmpc_Q[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_R[RESMPC_NU][RESMPC_NU];
+extern const double resmpc_x_min[RESMPC_NX];
+extern const double resmpc_x_max[RESMPC_NX];
+extern const double resmpc_u_min[RESMPC_NU];
+extern const double resmpc_u_max[RESMPC_NU];
+extern const double resmpc_omega_levels[RESMPC_N_OMEGA];
+/* for bindings: {NX, NU, NQ, N, N_OMEGA, N_Y, SUBSTEPS, DET_WINDOW}, certified flags, sha256 fingerprint of the sets
+ * (codegen/emit.py sets_fingerprint) */
+extern const int resmpc_dimensions[8];
+extern const unsigned char resmpc_certified[RESMPC_NQ];
+extern const char resmpc_sets_fingerprint[65];
+extern const double resmpc_ynorm_levels[RESMPC_N_Y];
+/* detector (docs/FORMULATION.md section 5): sub-step model, filter covariances, threshold, omega margin */
+extern const double resmpc_det_As[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_Bs[RESMPC_NX][RESMPC_NU];
+extern const double resmpc_det_Qf[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_Rf[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_P0[RESMPC_NX][RESMPC_NX];
+extern const double resmpc_det_threshold;
+extern const double resmpc_det_margin;
+
+/* Exact N_t = 1 problem at a certified point for a validated x0 (finite, in X).
+ * RESMPC_OK: *v, *cost set; RESMPC_INFEASIBLE: *v = *cost = 0;
+ * RESMPC_ERR_BAD_HORIZON when RESMPC_HAVE_CLIP is 0 (more than one input). */
+int resmpc_clip_solve(const resmpc_point *p, const double *x0, double *v, double *cost);
+
+#endif /* RESMPC_DATA_H */

@@ -1,0 +1,150 @@
+/* resmpc_ff.c -- fixed-feedback horizons N_t >= 2 (NOT IN THE PAPER) on DAQP's dual active-set core
+ * (fixed source: codegen/c/resmpc_ff.c). The tables come from `resmpc codegen --feedback fixed`
+ * (resmpc_ff_data.c, resmpc_ff_config.h; offline: condensing, row reduction, LDP transform, see
+ * resmpc.codegen.ff_daqp). Online: d = d0 + D x0, v = V x0 + v0, daqp_ldp on a static workspace (cold
+ * start: deterministic, history independent), acceptance check of every row, x = Rinv (u - v),
+ * formulation cost. No malloc, no recursion, no VLAs, no stdio. */
+#include "resmpc_ff_tables.h"
+#include "daqp.h"
+
+/* DAQP must be built in double precision (c_float == double): the const tables are passed as-is */
+typedef char resmpc_ff_c_float_is_double[sizeof(c_float) == sizeof(double) ? 1 : -1];
+
+/* static DAQP workspace and scratch (one solve at a time) */
+static double s_du[RESMPC_FF_MAX_NR], s_dl[RESMPC_FF_MAX_NR], s_Mu[RESMPC_FF_MAX_NR];
+static int s_sense[RESMPC_FF_MAX_NR];
+static double s_u[RESMPC_FF_MAX_NV + 1], s_xold[RESMPC_FF_MAX_NV + 1], s_v[RESMPC_FF_MAX_NV + 1];
+static double s_lam[RESMPC_FF_MAX_NV + 1], s_lam_star[RESMPC_FF_MAX_NV + 1], s_D[RESMPC_FF_MAX_NV + 1];
+static double s_xldl[RESMPC_FF_MAX_NV + 1], s_zldl[RESMPC_FF_MAX_NV + 1];
+static double s_L[(RESMPC_FF_MAX_NV + 1) * (RESMPC_FF_MAX_NV + 2) / 2];
+static int s_WS[RESMPC_FF_MAX_NV + 1], s_prox[RESMPC_FF_MAX_NV + 1];
+static DAQPSettings s_settings;
+static DAQPWorkspace s_work;
+
+static double ff_abs(double a) { return a < 0.0 ? -a : a; }
+static int ff_finite(double a) { return a == a && a < 1e300 && a > -1e300; }
+
+static void ff_settings(DAQPSettings *s)
+{
+  s->primal_tol = RESMPC_FF_PRIMAL_TOL;
+  s->dual_tol = RESMPC_FF_DUAL_TOL;
+  s->zero_tol = RESMPC_FF_ZERO_TOL;
+  s->pivot_tol = RESMPC_FF_PIVOT_TOL;
+  s->progress_tol = RESMPC_FF_PROGRESS_TOL;
+  s->cycle_tol = RESMPC_FF_CYCLE_TOL;
+  s->iter_limit = RESMPC_FF_MAX_ITER + 1;  /* daqp_ldp runs iterations 1 .. iter_limit - 1 */
+  s->fval_bound = RESMPC_FF_FVAL_BOUND;
+  s->eps_prox = 0.0;
+  s->eta_prox = 0.0;
+  s->rho_soft = RESMPC_FF_RHO_SOFT;
+  s->rel_subopt = 0.0;
+  s->abs_subopt = 0.0;
+  s->sing_tol = RESMPC_FF_SING_TOL;
+  s->refactor_tol = RESMPC_FF_REFACTOR_TOL;
+  s->time_limit = 0.0;
+  s->w_soft = 0.0;
+  s->eq_reduction = DAQP_EQ_REDUCTION_OFF;
+  s->presolve = 0;
+}
+
+/* the workspace DAQP's setup would build, from our tables and static buffers (no allocation);
+   DAQP only reads M, scaling and Rinv (the casts drop const, nothing writes through them) */
+static void ff_workspace(DAQPWorkspace *w, const resmpc_ff_problem *p)
+{
+  w->qp = 0;
+  w->n = p->nv; w->m = p->nr; w->ms = 0;
+  w->M = (c_float *)p->M; w->dupper = s_du; w->dlower = s_dl;
+  w->Rinv = (c_float *)p->Rinv; w->v = s_v; w->sense = s_sense;
+  w->scaling = (c_float *)p->scaling; w->RinvD = 0;
+  w->x = s_u; w->xold = s_xold;                /* x aliases u, as in DAQP's own workspace */
+  w->lam = s_lam; w->lam_star = s_lam_star; w->u = s_u; w->fval = 0.0;
+  w->L = s_L; w->D = s_D; w->xldl = s_xldl; w->zldl = s_zldl; w->reuse_ind = 0;
+  w->WS = s_WS; w->n_active = 0;
+  w->iterations = 0; w->sing_ind = DAQP_EMPTY_IND;
+  w->prox_mask = s_prox; w->n_prox = 0;
+  w->soft_slack = 0.0;
+  w->settings = &s_settings;
+  w->bnb = 0; w->outer_iter = 1; w->hierarchy = 0; w->avi = 0; w->eq = 0; w->timer = 0;
+  w->Mu = s_Mu;
+  w->rho_ls = 0; w->rho_us = 0; w->w_ls = 0; w->w_us = 0;
+  w->state = 0;
+}
+
+int resmpc_ff_available(int q, int n_t)
+{
+  if (q < 0 || q >= RESMPC_FF_NQ || n_t < 1 || n_t > RESMPC_FF_N) return 0;
+  return resmpc_ff_table[q * RESMPC_FF_N + (n_t - 1)].avail;
+}
+
+int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
+{
+  const resmpc_ff_problem *p;
+  DAQPWorkspace *w = &s_work;
+  int i, j, nv, nr, flag, has_eq = 0;
+  double c;
+  if (u0) for (i = 0; i < RESMPC_FF_NU; ++i) u0[i] = 0.0;
+  if (cost) *cost = 0.0;
+  if (iterations) *iterations = 0;
+  if (!x0 || !u0 || !cost || !iterations) return RESMPC_ERR_NULL;
+  if (q < 0 || q >= RESMPC_FF_NQ || !resmpc_ff_certified[q]) return RESMPC_ERR_BAD_Q;
+  if (n_t < 2 || n_t > RESMPC_FF_N) return RESMPC_ERR_BAD_HORIZON;
+  for (i = 0; i < RESMPC_FF_NX; ++i) if (!ff_finite(x0[i])) return RESMPC_ERR_NONFINITE;
+  {
+    const resmpc_ff_entry *t = &resmpc_ff_table[q * RESMPC_FF_N + (n_t - 1)];
+    if (t->avail == 2) return RESMPC_INFEASIBLE;       /* certified offline: infeasible for every x0 in X */
+    if (t->avail != 1) return RESMPC_ERR_BAD_HORIZON;
+    p = t->p;
+  }
+  nv = p->nv; nr = p->nr;
+  ff_settings(&s_settings);
+  ff_workspace(w, p);
+  /* LDP right-hand sides and v at this x0; crossed bounds are infeasible, equal ones become
+     equalities (what DAQP's daqp_check_bounds does on an update) */
+  for (i = 0; i < nr; ++i) {
+    const double *du = p->Du + i * RESMPC_FF_NX, *dl = p->Dl + i * RESMPC_FF_NX;
+    double a = p->du0[i], b = p->dl0[i];
+    for (j = 0; j < RESMPC_FF_NX; ++j) { a += du[j] * x0[j]; b += dl[j] * x0[j]; }
+    s_du[i] = a; s_dl[i] = b; s_sense[i] = 0;
+    if (a - b < -s_settings.primal_tol * p->scaling[i]) return RESMPC_INFEASIBLE;
+    if (a - b < s_settings.zero_tol) { s_sense[i] = DAQP_ACTIVE | DAQP_IMMUTABLE | DAQP_AUTO_EQUALITY; has_eq = 1; }
+  }
+  for (i = 0; i < nv; ++i) {
+    double a = p->v0 ? p->v0[i] : 0.0;
+    for (j = 0; j < RESMPC_FF_NX; ++j) a += p->V[i * RESMPC_FF_NX + j] * x0[j];
+    s_v[i] = a; s_u[i] = 0.0;
+  }
+  if (has_eq && daqp_reactivate_constraints(w) < 0) return RESMPC_INFEASIBLE;   /* inconsistent equalities */
+  flag = daqp_ldp(w);
+  *iterations = w->iterations > RESMPC_FF_MAX_ITER ? RESMPC_FF_MAX_ITER : w->iterations;
+  if (flag == DAQP_EXIT_INFEASIBLE) return RESMPC_INFEASIBLE;
+  if (flag == DAQP_EXIT_ITERLIMIT) return RESMPC_ERR_ITER;
+  if (flag != DAQP_EXIT_OPTIMAL) return RESMPC_ERR_SOLVER;
+  /* acceptance: every row within RESMPC_FF_CHECK_TOL (1 + |bound|) in the units of the QP (row i of the LDP is
+     scaling_i times row i of the QP), u finite */
+  for (i = 0; i < nv; ++i) if (!ff_finite(s_u[i])) return RESMPC_ERR_SOLVER;
+  for (i = 0; i < nr; ++i) {
+    const double *mi = p->M + i * nv;
+    double a = 0.0;
+    for (j = 0; j < nv; ++j) a += mi[j] * s_u[j];
+    if (s_du[i] < RESMPC_FF_INF && a - s_du[i] > RESMPC_FF_CHECK_TOL * (p->scaling[i] + ff_abs(s_du[i]))) return RESMPC_ERR_SOLVER;
+    if (s_dl[i] > -RESMPC_FF_INF && s_dl[i] - a > RESMPC_FF_CHECK_TOL * (p->scaling[i] + ff_abs(s_dl[i]))) return RESMPC_ERR_SOLVER;
+  }
+  ldp2qp_solution(w);                                  /* s_u <- x = Rinv (u - v) */
+  c = p->c;
+  for (i = 0; i < nv; ++i) {
+    double hx = 0.0, f = p->f0 ? p->f0[i] : 0.0;
+    for (j = 0; j < nv; ++j) hx += p->H[i * nv + j] * s_u[j];
+    for (j = 0; j < RESMPC_FF_NX; ++j) f += p->F[i * RESMPC_FF_NX + j] * x0[j];
+    c += s_u[i] * (0.5 * hx + f);
+  }
+  for (i = 0; i < RESMPC_FF_NX; ++i) {
+    double yx = p->y1 ? p->y1[i] : 0.0;
+    for (j = 0; j < RESMPC_FF_NX; ++j) yx += p->Y[i * RESMPC_FF_NX + j] * x0[j];
+    c += x0[i] * yx;
+  }
+  if (!ff_finite(c)) return RESMPC_ERR_SOLVER;
+  for (i = 0; i < RESMPC_FF_NU; ++i) if (!ff_finite(s_u[i])) return RESMPC_ERR_SOLVER;
+  for (i = 0; i < RESMPC_FF_NU; ++i) u0[i] = s_u[i];
+  *cost = c;
+  return RESMPC_OK;
+}

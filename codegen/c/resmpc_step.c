@@ -1,0 +1,305 @@
+/* resmpc_step.c -- fixed source (codegen/c/), compiled against the generated resmpc_config.h. */
+/* Entry points resmpc_solve / resmpc_step (docs/C_API.md).
+ *
+ * n_t = 1: the exact interval clip (resmpc_clip.c). n_t >= 2: resmpc_df_solve
+ * (resmpc_df.h, disturbance feedback) when compiled with RESMPC_WITH_DF=1,
+ * resmpc_ff_solve (resmpc_ff.c, DAQP, fixed feedback) with RESMPC_WITH_FF=1; a kind
+ * that is not compiled in returns RESMPC_ERR_BAD_HORIZON for those horizons, and resmpc_step then
+ * chooses among what is there (N_t = 1 only when neither is built). */
+#include <math.h>
+#include "resmpc_data.h"
+
+#ifndef RESMPC_WITH_DF
+#define RESMPC_WITH_DF 0
+#endif
+#if RESMPC_WITH_DF
+#include "resmpc_df.h"
+#endif
+#ifndef RESMPC_WITH_FF
+#define RESMPC_WITH_FF 0
+#endif
+#if RESMPC_WITH_FF
+#include "resmpc_ff.h"
+#endif
+
+/* RESMPC_FEEDBACK_DEFAULT resolved at build time */
+#if RESMPC_WITH_DF
+#define DEFAULT_FEEDBACK RESMPC_FEEDBACK_FULL
+#elif RESMPC_WITH_FF
+#define DEFAULT_FEEDBACK RESMPC_FEEDBACK_FIXED
+#else
+#define DEFAULT_FEEDBACK 0
+#endif
+
+static double sat(double v, int a)
+{
+    if (v < resmpc_u_min[a]) {
+        return resmpc_u_min[a];
+    }
+    if (v > resmpc_u_max[a]) {
+        return resmpc_u_max[a];
+    }
+    return v;
+}
+
+static void zero_input(double *u)          /* 0 clipped into U */
+{
+    int a;
+    for (a = 0; a < RESMPC_NU; ++a) {
+        u[a] = sat(0.0, a);
+    }
+}
+
+static void fallback(const resmpc_point *p, const double *x0, double *u)   /* K_q x0 saturated to U */
+{
+    int a, s;
+    for (a = 0; a < RESMPC_NU; ++a) {
+        double acc = 0.0;
+        for (s = 0; s < RESMPC_NX; ++s) {
+            acc += p->K[a][s] * x0[s];
+        }
+        u[a] = isfinite(acc) ? sat(acc, a) : sat(0.0, a);
+    }
+}
+
+static const resmpc_point *point_of(int q)
+{
+    if (q < 0 || q >= RESMPC_NQ || !resmpc_points[q].certified) {
+        return 0;
+    }
+    return &resmpc_points[q];
+}
+
+/* Validation shared by both entry points; on failure u holds the defined fallback. */
+static int check(int q, const double *x0, double *u, const resmpc_point **pp)
+{
+    const resmpc_point *p = point_of(q);
+    int s;
+    *pp = p;
+    if (x0 == 0) {
+        zero_input(u);
+        return RESMPC_ERR_NULL;
+    }
+    if (p == 0) {
+        zero_input(u);
+        return RESMPC_ERR_BAD_Q;
+    }
+    for (s = 0; s < RESMPC_NX; ++s) {
+        if (!isfinite(x0[s])) {
+            zero_input(u);
+            return RESMPC_ERR_NONFINITE;
+        }
+    }
+    for (s = 0; s < RESMPC_NX; ++s) {
+        if (x0[s] < resmpc_x_min[s] - RESMPC_OUTSIDE_TOL || x0[s] > resmpc_x_max[s] + RESMPC_OUTSIDE_TOL) {
+            fallback(p, x0, u);
+            return RESMPC_ERR_OUTSIDE_X;
+        }
+    }
+    return RESMPC_OK;
+}
+
+/* One horizon at a certified point for a validated x0; u, cost, iterations always written. */
+static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, const double *x0,
+                         double *u, double *cost, int *iterations)
+{
+    int st;
+    *cost = 0.0;
+    *iterations = 0;
+    if (n_t < 1 || n_t > RESMPC_N) {
+        st = RESMPC_ERR_BAD_HORIZON;
+    } else if (n_t == 1) {
+        double v = 0.0, c = 0.0;
+        st = resmpc_clip_solve(p, x0, &v, &c);
+#if RESMPC_HAVE_CLIP
+        if (st == RESMPC_OK) {
+            u[0] = sat(v, 0);                 /* v is in U already; sat() is a no-op */
+            *cost = c;
+            return RESMPC_OK;
+        }
+#endif
+    } else {
+        double u0[RESMPC_NU];
+        double c = 0.0;
+        int it = 0, a, ok = 1;
+        for (a = 0; a < RESMPC_NU; ++a) {
+            u0[a] = 0.0;
+        }
+        st = RESMPC_ERR_BAD_HORIZON;          /* the requested kind is not compiled in */
+#if RESMPC_WITH_DF
+        if (feedback == RESMPC_FEEDBACK_FULL) {
+            st = resmpc_df_solve(q, n_t, x0, u0, &c, &it);
+        }
+#endif
+#if RESMPC_WITH_FF
+        if (feedback == RESMPC_FEEDBACK_FIXED) {
+            st = resmpc_ff_solve(q, n_t, x0, u0, &c, &it);
+        }
+#endif
+        (void)q;
+        (void)feedback;
+        *iterations = it > 0 ? it : 0;
+        if (st == RESMPC_OK) {
+            for (a = 0; a < RESMPC_NU; ++a) {
+                ok = ok && isfinite(u0[a]);
+            }
+            if (ok && isfinite(c)) {
+                for (a = 0; a < RESMPC_NU; ++a) {
+                    u[a] = sat(u0[a], a);     /* clip a solver's tolerance-size excess */
+                }
+                *cost = c;
+                return RESMPC_OK;
+            }
+            st = RESMPC_ERR_SOLVER;           /* "solved" with non-finite outputs */
+        } else if (st != RESMPC_INFEASIBLE && st != RESMPC_ERR_ITER && st != RESMPC_ERR_SOLVER
+                   && st != RESMPC_ERR_BAD_HORIZON) {
+            st = RESMPC_ERR_SOLVER;           /* unexpected status */
+        }
+    }
+    fallback(p, x0, u);
+    return st;
+}
+
+static int resolve_feedback(int feedback)   /* -1: unknown kind */
+{
+    if (feedback == RESMPC_FEEDBACK_DEFAULT) {
+        return DEFAULT_FEEDBACK;
+    }
+    return (feedback == RESMPC_FEEDBACK_FULL || feedback == RESMPC_FEEDBACK_FIXED) ? feedback : -1;
+}
+
+int resmpc_solve(int q, int n_t, const double *x0, resmpc_solution *out)
+{
+    return resmpc_solve_with(RESMPC_FEEDBACK_DEFAULT, q, n_t, x0, out);
+}
+
+int resmpc_step(int q, const double *x0, resmpc_step_result *out)
+{
+    return resmpc_step_with(RESMPC_FEEDBACK_DEFAULT, q, x0, out);
+}
+
+int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_solution *out)
+{
+    const resmpc_point *p;
+    int st, fb = resolve_feedback(feedback);
+    if (out == 0) {
+        return RESMPC_ERR_NULL;
+    }
+    out->cost = 0.0;
+    out->iterations = 0;
+    st = check(q, x0, out->u, &p);
+    if (st == RESMPC_OK && fb < 0) {
+        fallback(p, x0, out->u);
+        st = RESMPC_ERR_ARG;
+    }
+    if (st == RESMPC_OK) {
+        st = solve_checked(p, q, n_t, fb, x0, out->u, &out->cost, &out->iterations);
+    }
+    out->status = st;
+    return st;
+}
+
+int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *out)
+{
+    const resmpc_point *p;
+    double uh[RESMPC_N][RESMPC_NU];
+    double best = 0.0;
+    int st, k, a, it, found = 0, fb = resolve_feedback(feedback);
+    if (out == 0) {
+        return RESMPC_ERR_NULL;
+    }
+    out->n_t = 0;
+    out->q = q;
+    out->cost = 0.0;
+    st = check(q, x0, out->u, &p);
+    if (st == RESMPC_OK && fb < 0) {
+        fallback(p, x0, out->u);
+        st = RESMPC_ERR_ARG;
+    }
+    for (k = 0; k < RESMPC_N; ++k) {
+        out->status_h[k] = st;
+        out->cost_h[k] = 0.0;
+    }
+    if (st != RESMPC_OK) {
+        out->status = st;
+        return st;
+    }
+    for (k = 0; k < RESMPC_N; ++k) {
+        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, uh[k], &out->cost_h[k], &it);
+        if (out->status_h[k] == RESMPC_OK && (!found || out->cost_h[k] < best)) {
+            best = out->cost_h[k];
+            found = 1;
+        }
+    }
+    if (!found) {
+        fallback(p, x0, out->u);
+        out->status = RESMPC_FALLBACK;
+        return RESMPC_FALLBACK;
+    }
+    for (k = 0; k < RESMPC_N; ++k) {          /* ties (within 1e-9 relative) -> the smaller N_t */
+        if (out->status_h[k] == RESMPC_OK
+            && out->cost_h[k] <= best + RESMPC_COST_TIE_REL * (1.0 + (best < 0.0 ? -best : best))) {
+            break;
+        }
+    }
+    for (a = 0; a < RESMPC_NU; ++a) {
+        out->u[a] = uh[k][a];
+    }
+    out->n_t = k + 1;
+    out->cost = out->cost_h[k];
+    out->status = RESMPC_OK;
+    return RESMPC_OK;
+}
+
+const char *resmpc_status_name(int status)
+{
+    switch (status) {
+    case RESMPC_OK: return "RESMPC_OK";
+    case RESMPC_INFEASIBLE: return "RESMPC_INFEASIBLE";
+    case RESMPC_FALLBACK: return "RESMPC_FALLBACK";
+    case RESMPC_ERR_NONFINITE: return "RESMPC_ERR_NONFINITE";
+    case RESMPC_ERR_OUTSIDE_X: return "RESMPC_ERR_OUTSIDE_X";
+    case RESMPC_ERR_BAD_Q: return "RESMPC_ERR_BAD_Q";
+    case RESMPC_ERR_BAD_HORIZON: return "RESMPC_ERR_BAD_HORIZON";
+    case RESMPC_ERR_ITER: return "RESMPC_ERR_ITER";
+    case RESMPC_ERR_SOLVER: return "RESMPC_ERR_SOLVER";
+    case RESMPC_ERR_NULL: return "RESMPC_ERR_NULL";
+    case RESMPC_ERR_ARG: return "RESMPC_ERR_ARG";
+    case RESMPC_ERR_STATE: return "RESMPC_ERR_STATE";
+    default: return "RESMPC_UNKNOWN";
+    }
+}
+
+int resmpc_has_df(void)
+{
+    return RESMPC_WITH_DF ? 1 : 0;
+}
+
+int resmpc_has_ff(void)
+{
+    return RESMPC_WITH_FF ? 1 : 0;
+}
+
+int resmpc_default_feedback(void)
+{
+    return DEFAULT_FEEDBACK;
+}
+
+int resmpc_fallback_input(int q, const double *x0, double *u)
+{
+    const resmpc_point *p = point_of(q);
+    double x[RESMPC_NX];
+    int s;
+    if (u == 0) {
+        return RESMPC_ERR_NULL;
+    }
+    if (x0 == 0 || p == 0) {
+        zero_input(u);
+        return x0 == 0 ? RESMPC_ERR_NULL : RESMPC_ERR_BAD_Q;
+    }
+    for (s = 0; s < RESMPC_NX; ++s) {
+        x[s] = isfinite(x0[s]) ? x0[s] : 0.0;
+    }
+    fallback(p, x, u);
+    return RESMPC_OK;
+}

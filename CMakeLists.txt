@@ -3,21 +3,21 @@
 #
 #   cmake -S . -B build/c [-DRESMPC_GENERATED_DIR=DIR] [-DRESMPC_WITH_DF=ON|OFF] && cmake --build build/c
 #
-# RESMPC_WITH_DF (AUTO = ON when ${RESMPC_GENERATED_DIR}/resmpc_df.c exists; ON; OFF): compile the
+# RESMPC_WITH_DF (AUTO = ON when ${RESMPC_GENERATED_DIR}/resmpc_df_data.c exists; ON; OFF): compile the
 # disturbance-feedback solvers (N_t >= 2, resmpc_df_solve). OFF: resmpc_solve returns
 # RESMPC_ERR_BAD_HORIZON for n_t >= 2 and resmpc_step uses N_t = 1 only (a build
 # configuration, reported by resmpc_has_df()).
 #
-# Contract with cmake/osqp_df.cmake (optional, owned by the DF solver; included only when
+# Contract with cmake/df_cg.cmake (owned by the DF solver; included only when
 # RESMPC_WITH_DF is ON, before the library targets exist, with RESMPC_GENERATED_DIR set).
 # It may set:
 #   RESMPC_DF_SOURCES        our-style C sources (e.g. resmpc_df.c): built with the strict flags
-#   RESMPC_DF_EXTRA_SOURCES  third-party sources (OSQP): built without the strict flags
+#   RESMPC_DF_EXTRA_SOURCES  third-party sources: built without the strict flags
 #   RESMPC_DF_INCLUDE_DIRS   private include directories of those sources
 #   RESMPC_DF_DEFINITIONS    private compile definitions
 #   RESMPC_DF_LINK_LIBRARIES libraries to link (targets must be installable/exportable)
 #   RESMPC_DF_HEADERS        headers to install next to resmpc.h (default: resmpc_df.h)
-# Without that file, ${RESMPC_GENERATED_DIR}/resmpc_df.c is compiled directly.
+# (DAQP comes as the library resmpc_daqp, shared with cmake/daqp_ff.cmake.)
 cmake_minimum_required(VERSION 3.16)
 project(resmpc VERSION 0.1.0 LANGUAGES C)
 
@@ -34,7 +34,7 @@ set(RESMPC_GENERATED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/generated_c" CACHE PATH
 set(RESMPC_WITH_DF AUTO CACHE STRING "compile the disturbance-feedback horizons N_t >= 2: AUTO, ON or OFF")
 set_property(CACHE RESMPC_WITH_DF PROPERTY STRINGS AUTO ON OFF)
 if(RESMPC_WITH_DF STREQUAL "AUTO")
-  if(EXISTS "${RESMPC_GENERATED_DIR}/resmpc_df.c")
+  if(EXISTS "${RESMPC_GENERATED_DIR}/resmpc_df_data.c")
     set(RESMPC_WITH_DF_ON ON)
   else()
     set(RESMPC_WITH_DF_ON OFF)
@@ -73,19 +73,9 @@ set(RESMPC_DF_DEFINITIONS "")
 set(RESMPC_DF_LINK_LIBRARIES "")
 set(RESMPC_DF_HEADERS "")
 if(RESMPC_WITH_DF_ON)
-  include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/osqp_df.cmake" OPTIONAL RESULT_VARIABLE _resmpc_df_cmake)
-  if(NOT _resmpc_df_cmake)
-    if(NOT EXISTS "${RESMPC_GENERATED_DIR}/resmpc_df.c")
-      message(FATAL_ERROR "resmpc: RESMPC_WITH_DF=ON but neither cmake/osqp_df.cmake nor "
-              "${RESMPC_GENERATED_DIR}/resmpc_df.c exists (configure with -DRESMPC_WITH_DF=OFF for N_t = 1 only)")
-    endif()
-    set(RESMPC_DF_SOURCES "${RESMPC_GENERATED_DIR}/resmpc_df.c")
-  endif()
-  if(NOT RESMPC_DF_HEADERS AND EXISTS "${RESMPC_GENERATED_DIR}/resmpc_df.h")
-    set(RESMPC_DF_HEADERS "${RESMPC_GENERATED_DIR}/resmpc_df.h")
-  endif()
+  include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/df_cg.cmake")
   set(RESMPC_WITH_DF_VALUE 1)
-  # the DF solver (OSQP) calls sqrt etc.: libm where it is a separate library (our own sources need none)
+  # the DF solver calls sqrt: libm where it is a separate library (our own sources need none)
   find_library(RESMPC_MATH_LIBRARY m)
   if(RESMPC_MATH_LIBRARY)
     list(APPEND RESMPC_DF_LINK_LIBRARIES m)
@@ -111,7 +101,7 @@ if((RESMPC_WITH_FF STREQUAL "AUTO" OR RESMPC_WITH_FF) AND EXISTS "${CMAKE_CURREN
   include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/daqp_ff.cmake")
 endif()
 
-# strict flags on our sources only (OSQP's own sources keep their flags)
+# strict flags on our sources only (third-party sources keep their flags)
 set_source_files_properties(${RESMPC_SOURCES} ${RESMPC_DF_SOURCES} ${RESMPC_FF_SOURCES} PROPERTIES COMPILE_OPTIONS "${RESMPC_STRICT_FLAGS}")
 
 set(RESMPC_INSTALL_INCLUDEDIR "${CMAKE_INSTALL_INCLUDEDIR}/resmpc")

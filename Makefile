@@ -41,17 +41,18 @@ offline: setup
 $(OUT)/sets.json: $(CONFIG) $(OFFLINE_SRC) | .venv/.stamp
 	$(PY) -m resmpc.runtime.cli offline --config $(CONFIG) --out $(OUT) --jobs $(JOBS)
 
-# WITH_DF=1 (default): also emit the disturbance-feedback solvers' C (codegen/df_osqp.py) when present;
-# the CMake option RESMPC_WITH_DF=AUTO then compiles them in (WITH_DF=0: N_t = 1 only, faster).
+# WITH_DF=1 (default): also emit the disturbance-feedback solver's data (codegen/df_tables.py: tables for
+# codegen/c/resmpc_df.c, the constraint-generation solver on DAQP); the CMake option RESMPC_WITH_DF=AUTO
+# then compiles it in (WITH_DF=0: N_t = 1 only).
 WITH_DF ?= 1
 # WITH_FF=1 (default): also emit the fixed-feedback horizons' C on DAQP (codegen/ff_daqp.py, NOT IN THE
 # PAPER); RESMPC_WITH_FF=AUTO compiles them in when DAQP's sources are in build/daqp_sdist (`make daqp`).
 WITH_FF ?= 1
 codegen: $(OUT)/sets.json | .venv/.stamp
 	$(PY) -m resmpc.runtime.cli codegen --sets $(OUT)/sets.json --out $(GEN)
-	@if [ "$(WITH_DF)" = 1 ] && [ -f codegen/df_osqp.py ]; then \
-	  echo "$(PY) -m resmpc.codegen.df_osqp emit --sets $(OUT)/sets.json --out $(GEN)"; \
-	  $(PY) -m resmpc.codegen.df_osqp emit --sets $(OUT)/sets.json --out $(GEN) || exit 1; fi
+	@if [ "$(WITH_DF)" = 1 ] && [ -f codegen/df_tables.py ]; then \
+	  echo "$(PY) -m resmpc.codegen.df_tables emit --sets $(OUT)/sets.json --out $(GEN)"; \
+	  $(PY) -m resmpc.codegen.df_tables emit --sets $(OUT)/sets.json --out $(GEN) || exit 1; fi
 	@if [ "$(WITH_FF)" = 1 ] && [ -f codegen/ff_daqp.py ]; then \
 	  m=$(GEN)/resmpc_ff_manifest.json; \
 	  if [ ! -f $$m ] || [ $(OUT)/sets.json -nt $$m ] || [ codegen/ff_daqp.py -nt $$m ]; then \

@@ -30,7 +30,8 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from resmpc.codegen import df_osqp, ff_daqp
+from resmpc.codegen import ff_daqp
+from resmpc.offline.df_rows import min_violation
 from resmpc.offline import qp as qpmod
 from resmpc.runtime.reference import ReferenceSolver
 
@@ -179,7 +180,7 @@ def test_agreement_with_reference(acc, ff_build, ref, tight):
             assert r.status in ("ok", "infeasible"), (q, h, x0.tolist(), r.status, r.detail)
             tot["samples"] += 1
             if (st == OK) != (r.status == "ok"):
-                margin = df_osqp.min_violation(ref.problem(q, h), x0)
+                margin = min_violation(ref.problem(q, h), x0)
                 assert abs(margin) <= BOUNDARY_MARGIN, (q, h, x0.tolist(), st, r.status, margin)
                 tot["boundary"] += 1
                 continue

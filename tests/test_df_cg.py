@@ -60,6 +60,13 @@ def _check_agree(sets, ref, q, n_t, rows, xs, pool=None):
     for x0 in xs:
         r = df_cg.solve(rows, x0, pool)
         s = ref.solve_one(q, n_t, x0)
+        if r.status == "solver_error" and r.detail == "infeasible relaxation without certificate":
+            # defined behaviour at tolerance level: an infeasible relaxation whose Farkas margin stays below
+            # farkas_tol is reported unproven (C: RESMPC_ERR_SOLVER, which resmpc_step treats as not
+            # feasible), allowed only within BOUNDARY of the feasible region's boundary
+            assert abs(dr.min_violation(qp, x0)) <= BOUNDARY, (x0.tolist(), r.detail)
+            stats["boundary"] += 1
+            continue
         assert r.status in ("ok", "infeasible"), (x0.tolist(), r.detail)
         stats["rounds"].append(r.rounds)
         if (r.status == "ok") != (s.status == "ok"):
@@ -158,6 +165,7 @@ def test_near_boundary_bisection(acc, tight):
         pts += [a + lo * (b - a), a + hi * (b - a)]
     assert len(pts) >= 8
     st = _check_agree(acc, tight, q, n_t, rows, np.array(pts))
+    print(f"near boundary: {st}")
     assert st["ok"] + st["inf"] + st["boundary"] == len(pts)
 
 

@@ -1,0 +1,46 @@
+# Disturbance-feedback horizons N_t >= 2 (the paper's method): the constraint-generation solver
+# codegen/c/resmpc_df.c on DAQP's dual active-set core, compiled against the generated data
+# ${RESMPC_GENERATED_DIR}/resmpc_df_data.c + resmpc_df_config.h (resmpc.codegen.df_tables).
+#
+# Included by the top-level CMakeLists.txt when RESMPC_WITH_DF is ON (RESMPC_GENERATED_DIR set, before
+# the library targets). DAQP's C sources: the same PyPI source distribution as cmake/daqp_ff.cmake
+# (`make daqp`, build/daqp_sdist/daqp-<version>, or -DRESMPC_DAQP_DIR=DIR); the static library
+# resmpc_daqp is shared with the fixed-feedback module (created by whichever module comes first).
+# Sets, per the top-level contract: RESMPC_DF_SOURCES, RESMPC_DF_INCLUDE_DIRS, RESMPC_DF_LINK_LIBRARIES,
+# RESMPC_DF_HEADERS.
+
+set(_df_data "${RESMPC_GENERATED_DIR}/resmpc_df_data.c")
+set(_df_src "${CMAKE_CURRENT_SOURCE_DIR}/codegen/c/resmpc_df.c")
+if(NOT EXISTS "${_df_data}" OR NOT EXISTS "${RESMPC_GENERATED_DIR}/resmpc_df_config.h")
+  message(FATAL_ERROR "resmpc: RESMPC_WITH_DF=ON but ${_df_data} (or resmpc_df_config.h) is missing; run "
+          "`python -m resmpc.codegen.df_tables emit --sets build/acc/sets.json --out ${RESMPC_GENERATED_DIR}` "
+          "(or `make codegen`), or configure with -DRESMPC_WITH_DF=OFF")
+endif()
+set(_df_daqp_version "0.11.0")
+if(RESMPC_DAQP_DIR)
+  set(_df_daqp_dir "${RESMPC_DAQP_DIR}")
+else()
+  set(_df_daqp_dir "${CMAKE_CURRENT_SOURCE_DIR}/build/daqp_sdist/daqp-${_df_daqp_version}")
+endif()
+if(NOT EXISTS "${_df_daqp_dir}/csrc/src/daqp.c" OR NOT EXISTS "${_df_daqp_dir}/csrc/include/daqp.h")
+  message(FATAL_ERROR "resmpc: the DF solver needs DAQP ${_df_daqp_version}'s C sources in ${_df_daqp_dir} "
+          "(`make daqp`, or -DRESMPC_DAQP_DIR=DIR), or configure with -DRESMPC_WITH_DF=OFF")
+endif()
+if(NOT TARGET resmpc_daqp)
+  file(GLOB _df_daqp_src "${_df_daqp_dir}/csrc/src/*.c")
+  list(SORT _df_daqp_src)
+  add_library(resmpc_daqp STATIC ${_df_daqp_src})
+  target_include_directories(resmpc_daqp SYSTEM PUBLIC "$<BUILD_INTERFACE:${_df_daqp_dir}/csrc/include>")
+  set_target_properties(resmpc_daqp PROPERTIES POSITION_INDEPENDENT_CODE ON C_STANDARD 99 EXPORT_NAME daqp)
+  if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(resmpc_daqp PRIVATE -w)     # third-party code: its own warnings are not ours
+  endif()
+  if(UNIX)
+    target_link_libraries(resmpc_daqp PRIVATE m)
+  endif()
+  install(TARGETS resmpc_daqp EXPORT resmpcTargets ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}")
+endif()
+set(RESMPC_DF_SOURCES "${_df_src}" "${_df_data}")
+set(RESMPC_DF_INCLUDE_DIRS "${CMAKE_CURRENT_SOURCE_DIR}/codegen/c" "${RESMPC_GENERATED_DIR}")
+set(RESMPC_DF_LINK_LIBRARIES resmpc_daqp)
+set(RESMPC_DF_HEADERS "${CMAKE_CURRENT_SOURCE_DIR}/codegen/c/resmpc_df.h" "${RESMPC_GENERATED_DIR}/resmpc_df_config.h")

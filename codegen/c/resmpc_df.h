@@ -1,0 +1,61 @@
+/* Disturbance-feedback horizons N_t >= 2 (the paper's method): exact constraint-generation solver on
+ * z = (v, M) with DAQP's dual active-set core (codegen/c/resmpc_df.c; formulation: docs/DF_SOLVER.md).
+ * Sizes and settings come from the generated resmpc_df_config.h (resmpc.codegen.df_tables). */
+#ifndef RESMPC_DF_H
+#define RESMPC_DF_H
+
+#include "resmpc_df_config.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#ifndef RESMPC_OK
+#define RESMPC_OK              0
+#define RESMPC_INFEASIBLE      1
+#define RESMPC_FALLBACK        2
+#define RESMPC_ERR_NONFINITE   3
+#define RESMPC_ERR_OUTSIDE_X   4
+#define RESMPC_ERR_BAD_Q       5
+#define RESMPC_ERR_BAD_HORIZON 6
+#define RESMPC_ERR_ITER        7
+#define RESMPC_ERR_SOLVER      8
+#define RESMPC_ERR_NULL        9
+#endif
+
+/* Caller-owned warm-start state: the cut pool of the last (q, n_t) solved with it. Cuts do not depend
+   on x0 (only their right-hand sides do), so the pool of the previous period is valid at the next one.
+   Initialise with resmpc_df_warm_reset. */
+typedef struct {
+  int q, n_t, n_cuts;
+  int row[RESMPC_DF_MAX_CUTS];
+  unsigned long long signs[RESMPC_DF_MAX_CUTS];   /* bit t set: sign of term t is -1 */
+} resmpc_df_warm;
+
+/* Solve the DF problem of grid point q, horizon n_t (2..N) at x0 (RESMPC_DF_NX entries), cold start
+   (deterministic, history independent). u0 = v_0 (RESMPC_DF_NU entries), cost = METHOD cost (x0'Qx0
+   included), iterations = DAQP iterations over all rounds; all written, 0 unless RESMPC_OK.
+   Returns RESMPC_OK, RESMPC_INFEASIBLE (proved by a Farkas vector checked here), RESMPC_ERR_ITER (round
+   or cut cap), RESMPC_ERR_SOLVER, RESMPC_ERR_BAD_HORIZON, RESMPC_ERR_BAD_Q, RESMPC_ERR_NONFINITE,
+   RESMPC_ERR_NULL. x0 is not checked against X (resmpc_solve does that). Not reentrant (one static
+   workspace sized for the largest (q, n_t)). */
+int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations);
+
+/* As resmpc_df_solve, starting from (and updating) the cut pool in w. */
+int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, double *u0, double *cost,
+                       int *iterations);
+
+/* Empty pool. Returns RESMPC_OK or RESMPC_ERR_NULL. */
+int resmpc_df_warm_reset(resmpc_df_warm *w);
+
+/* 1 if (q, n_t) has DF data, 0 otherwise */
+int resmpc_df_available(int q, int n_t);
+
+/* Diagnostics of the last solve: robust-row rounds, cuts in the relaxation, Farkas margin (infeasible) */
+int resmpc_df_last_info(int *rounds, int *cuts, double *farkas);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif

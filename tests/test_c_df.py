@@ -178,7 +178,8 @@ def test_agreement(acc, df_lib, tight, q, n_t):
             assert farkas > df_tables.SETTINGS["farkas_tol"] and u.tolist() == [0.0] and c == 0.0
             assert dr.min_violation(qp, x0) > 0
     print(f"(q={q}, N_t={n_t}) {SAMPLES} x0: {n_ok} ok, {n_inf} infeasible")
-    assert n_ok > 0
+    assert n_ok + n_inf == SAMPLES
+    assert n_ok > 0 or (q, n_t) == (12, 5)          # (12, 5): infeasible at every sample (certified each time)
 
 
 def test_warm_start_same_answers(acc, df_lib):

@@ -7,14 +7,12 @@ to the one writer (writer.write_files: atomic, unchanged files keep their mtime,
 
 Emitters: "core" (always: resmpc_config.h, resmpc_data.c), "fixed" (fixed-feedback horizons on DAQP:
 resmpc_ff_config.h, resmpc_ff_data.c, resmpc_ff_manifest.json) and "full" (disturbance-feedback
-horizons). A new solver's data emitter plugs in as one more entry of EMITTERS: a function
+horizons: resmpc_df_config.h, resmpc_df_data.c, resmpc_df_manifest.json). A new solver's data emitter plugs in as one more entry of EMITTERS: a function
 (ctx: EmitContext) -> (files, info), selected by its --feedback word.
 """
 from __future__ import annotations
 
 import hashlib
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -82,20 +80,11 @@ def _emit_fixed(ctx: EmitContext):
 
 
 def _emit_full(ctx: EmitContext):
-    """Disturbance-feedback horizons: the OSQP emitter (codegen/df_osqp.py) writes into a scratch dir;
-    its files are then written by the one writer like every other. The DF solver's data-only emitter
-    replaces this function (same signature)."""
-    from . import df_osqp
-    if ctx.prefix != DEFAULT_PREFIX:
-        raise CodegenError("--prefix with --feedback full needs a DF solver whose sources use the prefix map "
-                           "(resmpc_prefix.h); the OSQP emitter does not: use --feedback fixed")
-    scratch = Path(tempfile.mkdtemp(prefix="resmpc_df_emit."))
-    try:
-        manifest = df_osqp.emit(ctx.sets, scratch)
-        files = {p.name: p.read_text(encoding="ascii") for p in sorted(scratch.iterdir()) if p.is_file()}
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
-    return files, {"df": {"solvable": len(manifest.get("solvable", [])), "files": len(files)}}
+    """Disturbance-feedback horizons: the tables of the constraint-generation solver (codegen/c/resmpc_df.c)."""
+    from .df_tables import DF_CONFIG_MACROS, df_files
+    files, manifest = df_files(ctx.sets)
+    return files, {"df": {"solvable": len(manifest["pairs"]), "data_bytes": manifest["data_bytes"]},
+                   "config_macros": list(DF_CONFIG_MACROS)}
 
 
 # name -> emitter; "core" always runs, the others when their word is in --feedback

@@ -14,7 +14,7 @@ REPO = Path(__file__).resolve().parents[1]
 FORBIDDEN = ("../" + "shared", "shared" + "/", "METHOD" + ".md", "resilient-mpc-dos-acc" + ".tex")
 # owned by the disturbance-feedback solver that replaces them (its OSQP emitter and its output): to be
 # dropped from this list together with those files
-LEGACY = ("codegen/df_osqp.py", "generated_c/resmpc_df")
+LEGACY = ()
 
 
 def _tracked() -> list[Path]:

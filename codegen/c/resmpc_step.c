@@ -13,7 +13,7 @@
 #define RESMPC_WITH_DF 0
 #endif
 #if RESMPC_WITH_DF
-#include "resmpc_df.h"
+#include <resmpc_df.h>   /* <>: found on the include path, so a test double (tests/c/mock) can stand in */
 #endif
 #ifndef RESMPC_WITH_FF
 #define RESMPC_WITH_FF 0

@@ -119,3 +119,25 @@ ECU_FLAGS   ?=
 ecu: setup $(OUT)/sets.json
 	$(PY) ecu/ecu_tool.py all --profile $(ECU_PROFILE) --config $(CONFIG) --sets $(OUT)/sets.json --gen $(GEN) \
 	  --out $(ECU_OUT) --host-build $(ECU_HOST) --daqp-dir $(DAQP_DIR) --jobs $(JOBS) $(ECU_FLAGS)
+
+# Monte-Carlo campaign on Dask (runtime/campaign.py, docs/CAMPAIGNS.md): CAMPAIGN_RUNS seeded 20 s runs per cell
+# (nominal, stress) x (oracle, detector) on the ECU-profile library -- build it first with `make codegen WITH_DF=0`.
+# -> $(CAMPAIGN_OUT)/records.parquet, summary.json, summary.txt. RESUME=1 finishes an interrupted campaign.
+CAMPAIGN_RUNS  ?= 10000
+CAMPAIGN_OUT   ?= build/campaign
+CAMPAIGN_FLAGS ?= --scenarios nominal,stress --modes oracle,detector --seed 0
+RESUME         ?= 0
+.PHONY: campaign campaign-bench grid-fine
+campaign: setup
+	@if [ "$(RESUME)" != 1 ]; then rm -rf $(CAMPAIGN_OUT); fi
+	$(PY) -m resmpc.runtime.cli campaign --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
+	  --runs $(CAMPAIGN_RUNS) --out $(CAMPAIGN_OUT) $(CAMPAIGN_FLAGS) $(if $(filter 1,$(RESUME)),--resume)
+
+# campaign throughput (not a test): runs/s per core, per-run loop vs batched engine, 1 vs 2 workers
+campaign-bench: setup
+	$(PY) bench/campaign_bench.py --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
+	  --out build/campaign_bench
+
+# finer ACC grid (n_omega = 40, n_y = 6) on Dask with 1 and 2 workers: wall time, certified count, identical sets.json
+grid-fine: setup
+	$(PY) bench/fine_grid.py --config $(CONFIG) --n-omega 40 --n-y 6 --out build/fine_grid

@@ -1,10 +1,9 @@
-"""Algorithm 1: terminal ingredients for every grid point q, in a process pool."""
+"""Algorithm 1: terminal ingredients for every grid point q, as Dask tasks (offline/cluster.py)."""
 from __future__ import annotations
 
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from uuid import uuid4
 
 import numpy as np
 
@@ -51,40 +50,51 @@ def solve_point(cfg: ProblemConfig, model: DiscreteModel, unc: GridPointUncertai
     return GridPointResult(unc, gain, ts)
 
 
-def _work(args):
-    cfg, model, unc = args
-    return solve_point(cfg, model, unc)
+def _bar(total: int, stream):
+    """tqdm progress bar over grid points on `stream` (None: no bar)."""
+    from tqdm import tqdm
+    return tqdm(total=total, desc="  grid points", unit="pt", file=stream, disable=stream is None,
+                dynamic_ncols=True, leave=True)
 
 
-def _progress(done: int, total: int, t0: float, stream) -> None:
-    if stream is None:
-        return
-    width = 30
-    fill = int(width * done / total)
-    stream.write(f"\r  grid points [{'#' * fill}{'.' * (width - fill)}] {done}/{total}"
-                 f"  {time.perf_counter() - t0:6.1f} s")
-    if done == total:
-        stream.write("\n")
-    stream.flush()
+def run_grid(cfg: ProblemConfig, jobs: int = 1, progress=sys.stderr, *, scheduler: str | None = None,
+             client=None) -> tuple[DiscreteModel, list[GridPointResult]]:
+    """Solve every grid point; results in q order whatever the number of workers.
 
-
-def run_grid(cfg: ProblemConfig, jobs: int = 1, progress=sys.stderr) -> tuple[DiscreteModel, list[GridPointResult]]:
-    """Solve every grid point; results in q order whatever the number of jobs."""
+    Where the points run: on `client` (a distributed.Client) if given; else on the Dask
+    scheduler at `scheduler`; else, for jobs > 1, on an embedded Dask LocalCluster of `jobs`
+    worker processes (offline/cluster.py); jobs <= 1 without a scheduler runs them here, one
+    after the other. Each point is one Dask task (solve_point), so the result of a point never
+    depends on where it ran: sets.json is byte-identical for any worker count.
+    """
     model = discretize(cfg)
     uncs = grid_uncertainties(cfg, model)
-    t0 = time.perf_counter()
+    if client is None and scheduler is None and jobs <= 1:
+        with _bar(len(uncs), progress) as bar:
+            results = []
+            for u in uncs:
+                results.append(solve_point(cfg, model, u))
+                bar.update(1)
+        return model, results
+    if client is not None:
+        return model, _on_dask(client, cfg, model, uncs, progress)
+    from .cluster import dask_client
+    with dask_client(workers=jobs, scheduler=scheduler) as c:
+        return model, _on_dask(c, cfg, model, uncs, progress)
+
+
+def _on_dask(client, cfg, model, uncs, progress) -> list[GridPointResult]:
+    """One task per grid point, largest (slowest) omega levels first; gathered in q order."""
+    from distributed import as_completed
+    order = sorted(range(len(uncs)), key=lambda i: -uncs[i].omega)
+    cfg_f, model_f = client.scatter([cfg, model], broadcast=True)
+    futs = {}
+    for rank, i in enumerate(order):
+        futs[client.submit(solve_point, cfg_f, model_f, uncs[i], key=f"grid-point-{i}-{uuid4().hex}",
+                           priority=len(order) - rank, pure=False)] = i
     results: list[GridPointResult | None] = [None] * len(uncs)
-    _progress(0, len(uncs), t0, progress)
-    if jobs <= 1:
-        for i, u in enumerate(uncs):
-            results[i] = solve_point(cfg, model, u)
-            _progress(i + 1, len(uncs), t0, progress)
-    else:
-        # largest (slowest) omega levels first keeps both workers busy to the end
-        order = sorted(range(len(uncs)), key=lambda i: -uncs[i].omega)
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
-            futs = {ex.submit(_work, (cfg, model, uncs[i])): i for i in order}
-            for done, fut in enumerate(as_completed(futs), start=1):
-                results[futs[fut]] = fut.result()
-                _progress(done, len(uncs), t0, progress)
-    return model, results  # type: ignore[return-value]
+    with _bar(len(uncs), progress) as bar:
+        for fut in as_completed(futs):
+            results[futs[fut]] = fut.result()
+            bar.update(1)
+    return results  # type: ignore[return-value]

@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 
 # Small dense matrices only: multithreaded BLAS just oversubscribes the cores
-# when grid points run in a process pool (47 s vs 65 s for the ACC grid).
+# when grid points / campaign runs run in Dask worker processes (47 s vs 65 s for the ACC grid).
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
@@ -22,7 +22,8 @@ from resmpc.offline.report import report_table
 def cmd_offline(args) -> int:
     cfg = load_config(args.config)
     t0 = time.perf_counter()
-    model, results = run_grid(cfg, jobs=args.jobs, progress=None if args.quiet else sys.stderr)
+    model, results = run_grid(cfg, jobs=args.jobs, progress=None if args.quiet else sys.stderr,
+                              scheduler=args.scheduler)
     wall = time.perf_counter() - t0
     path = write_sets(args.out, cfg, model, results)
     text = report_table(cfg.name, results, wall)
@@ -38,7 +39,10 @@ def build_parser() -> argparse.ArgumentParser:
     o = sub.add_parser("offline", help="Algorithm 1: robust sets for every grid point -> DIR/sets.json")
     o.add_argument("--config", required=True)
     o.add_argument("--out", required=True)
-    o.add_argument("--jobs", type=int, default=2)
+    o.add_argument("--jobs", type=int, default=2,
+                   help="worker processes of the embedded Dask cluster (1: in this process)")
+    o.add_argument("--scheduler", default=None,
+                   help="address of an existing Dask scheduler (e.g. tcp://host:8786) instead of the embedded one")
     o.add_argument("--quiet", action="store_true")
     o.set_defaults(func=cmd_offline)
     from resmpc.runtime import simulate_cmd
@@ -49,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_parser(sub)
     from resmpc.runtime import faults
     faults.add_parser(sub)
+    from resmpc.runtime import campaign_cmd
+    campaign_cmd.add_parser(sub)
     from resmpc.codegen import cli as codegen_cli
     codegen_cli.add_parser(sub)
     return p

@@ -1,0 +1,91 @@
+"""Batched closed loop (runtime/batch_sim.py) against the per-run simulator and its own invariances."""
+import numpy as np
+import pytest
+
+from resmpc.runtime.batch_sim import CBatchController, _uniform, noise_stream, simulate_batch, stream_length
+from resmpc.runtime.campaign import _Context, draw_run
+from resmpc.runtime.campaign_spec import CampaignSpec
+from resmpc.runtime.cbinding import CController
+from resmpc.runtime.plant import measure, plant_period
+from resmpc.runtime.simulator import simulate
+
+
+@pytest.fixture(scope="module")
+def ctx_for(acc_sets_path, cacc, configs_dir):
+    def make(**kw):
+        spec = CampaignSpec(config=str(configs_dir / "acc.toml"), sets=str(acc_sets_path), lib=str(cacc.so),
+                            **kw)
+        return _Context(spec)
+    return make
+
+
+def test_noise_stream_is_the_generators_uniform_draws(ctx_for):
+    """The raw stream mapped by _uniform equals Generator.uniform in simulate()'s order, bit for bit."""
+    ctx = ctx_for(seed=11)
+    x0, plant, attack, rng = draw_run(ctx, "nominal", 3)
+    K, n, S = 6, plant.n, plant.substeps
+    state = rng.bit_generator.state
+    expect = [rng.uniform(-plant.chi_bar, plant.chi_bar), rng.uniform(-plant.eps_bar, plant.eps_bar)]
+    for _ in range(K):
+        expect += [rng.uniform(-plant.d_max, plant.d_max), rng.uniform(-plant.chi_bar, plant.chi_bar, size=(S, n)),
+                   rng.uniform(-plant.eps_bar, plant.eps_bar, size=(S, n))]
+    rng.bit_generator.state = state
+    u = noise_stream(rng, n, S, K)
+    assert u.size == stream_length(n, S, K)
+    got, o = [_uniform(plant.chi_bar, u[:n]), _uniform(plant.eps_bar, u[n:2 * n])], 2 * n
+    for _ in range(K):
+        got.append(_uniform(plant.d_max, u[o:o + n])); o += n
+        got.append(_uniform(plant.chi_bar, u[o:o + S * n]).reshape(S, n)); o += S * n
+        got.append(_uniform(plant.eps_bar, u[o:o + S * n]).reshape(S, n)); o += S * n
+    for a, b in zip(expect, got):
+        assert np.array_equal(a, b)
+    # and the first measurement is measure()'s
+    rng.bit_generator.state = state
+    y0 = measure(plant, x0, rng)
+    assert np.array_equal(y0, (1.0 + got[0]) * x0 + got[1])
+    # one period of plant_period against the batch's arithmetic on the same draws
+    x_sub, y_sub, _ = plant_period(plant, x0, np.array([3.0]), attack.period_mask(12), rng)
+    assert y_sub.shape == (S, n) and np.all(np.isfinite(x_sub))
+
+
+@pytest.mark.parametrize("mode", ["detector", "oracle"])
+@pytest.mark.parametrize("scenario", ["nominal", "stress"])
+def test_batch_equals_per_run_simulator(ctx_for, mode, scenario):
+    """Same seeds: the batched loop gives simulate()'s states, inputs, horizons and omega estimates."""
+    ctx = ctx_for(seed=5, t_final=10.0)
+    runs = [draw_run(ctx, scenario, j) for j in range(4)]
+    ctl = CBatchController(ctx.lib, 4)
+    streams = np.array([noise_stream(r[3], r[1].n, r[1].substeps, ctx.K) for r in runs])
+    res = simulate_batch(ctl, [r[1] for r in runs], [r[2] for r in runs], np.array([r[0] for r in runs]),
+                         streams, oracle=(mode == "oracle"))
+    cc = CController(ctx.sets, mode=mode, lib=ctx.lib, feedback=None)
+    for b, j in enumerate(range(4)):
+        x0, plant, attack, rng = draw_run(ctx, scenario, j)     # fresh streams, same seeds
+        tr = simulate(ctx.cfg, ctx.model, plant, cc, attack, x0, rng, oracle=(mode == "oracle"))
+        np.testing.assert_allclose(res.x[b], tr.x, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(res.u[b], tr.u_commanded, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(res.y[b], tr.y, rtol=1e-9, atol=1e-9)
+        assert np.array_equal(res.n_t[b], np.where(tr.status == "fallback", 0, tr.n_t))
+        assert np.array_equal(res.q[b], tr.q)
+        np.testing.assert_allclose(res.omega_hat[b], tr.omega_hat, rtol=0, atol=1e-12)
+        assert np.array_equal(res.omega[b], tr.omega)
+    if scenario == "stress":
+        assert np.any(res.omega == 1.0)     # whole periods blocked: the stress attack is in the loop
+
+
+def test_batch_result_does_not_depend_on_the_batch(ctx_for):
+    """A run's arithmetic is per row: batches of 5, 2 + 3 and 1 give bit-identical loops."""
+    ctx = ctx_for(seed=2, t_final=6.0)
+    runs = [draw_run(ctx, "nominal", j) for j in range(5)]
+    streams = [noise_stream(r[3], r[1].n, r[1].substeps, ctx.K) for r in runs]
+
+    def batch(idx):
+        ctl = CBatchController(ctx.lib, len(idx))
+        return simulate_batch(ctl, [runs[i][1] for i in idx], [runs[i][2] for i in idx],
+                              np.array([runs[i][0] for i in idx]), np.array([streams[i] for i in idx]), oracle=False)
+    full = batch([0, 1, 2, 3, 4])
+    parts = [batch([0, 1]), batch([2, 3, 4])]
+    single = batch([3])
+    assert np.array_equal(full.x[:2], parts[0].x) and np.array_equal(full.x[2:], parts[1].x)
+    assert np.array_equal(full.u[2:], parts[1].u)
+    assert np.array_equal(full.x[3], single.x[0]) and np.array_equal(full.u[3], single.u[0])

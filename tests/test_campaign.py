@@ -32,6 +32,11 @@ def reference(spec):
     return read_records_from([r for c, j0, j1 in spec.chunks() for r in run_chunk(spec, c, j0, j1)])
 
 
+def same(a, b) -> bool:
+    """Bit-identical tables (NaN == NaN: Table.equals says NaN != NaN); floats compared by repr."""
+    return a.schema == b.schema and json.dumps(a.to_pydict()) == json.dumps(b.to_pydict())
+
+
 def read_records_from(rows):
     import pyarrow as pa
     return pa.Table.from_pylist(rows, schema=SCHEMA).sort_by([("cell", "ascending"), ("j", "ascending")])
@@ -42,10 +47,10 @@ def test_records_identical_for_1_and_2_workers_and_any_chunking(spec_for, tmp_pa
     s1 = run_campaign(spec, tmp_path / "w1", workers=1, progress=None)
     s2 = run_campaign(spec, tmp_path / "w2", workers=2, progress=None)
     t1, t2 = pq.read_table(tmp_path / "w1" / "records.parquet"), pq.read_table(tmp_path / "w2" / "records.parquet")
-    assert t1.num_rows == 24 and t1.equals(t2)
+    assert t1.num_rows == 24 and same(t1, t2)
     assert s1["workers"] == 1 and s2["workers"] == 2
     # records do not depend on the chunking (a chunk is a numpy batch)
-    assert reference(spec.with_(chunk=5)).equals(t1)
+    assert same(reference(spec.with_(chunk=5)), t1)
     d = t1.to_pydict()
     assert all(e == "" for e in d["error"])
     # paired cells: replicate j starts from the same x0 in every cell
@@ -79,8 +84,8 @@ def test_occupied_out_and_resume_mismatch_are_errors(spec_for, tmp_path):
 
 
 def test_raising_run_is_recorded_not_dropped(spec_for):
-    """x0 drawn from the whole state box with one try: runs whose draw is infeasible raise; they are records."""
-    spec = spec_for(runs=16, chunk=16, t_final=2.0, ic_scale=1.0, ic_max_tries=1)
+    """One initial-state draw per run: runs whose draw is infeasible at t = 0 raise; they are records."""
+    spec = spec_for(runs=16, chunk=16, t_final=2.0, ic_scale=0.3, ic_max_tries=1)
     rows = run_chunk(spec, 0, 0, 16)
     assert [r["j"] for r in rows] == list(range(16))
     bad = [r for r in rows if r["error"]]
@@ -113,7 +118,7 @@ def test_worker_killed_mid_campaign_loses_no_run(spec_for, tmp_path):
     assert killed["pid"] not in after.values()                       # that worker process is gone
     t = pq.read_table(tmp_path / "k" / "records.parquet")
     assert t.num_rows == 120 and s["cells"][0]["errors"] == 0
-    assert t.equals(reference(spec))
+    assert same(t, reference(spec))
 
 
 @pytest.mark.slow
@@ -144,7 +149,7 @@ def test_sigterm_leaves_valid_records_and_resume_finishes(spec_for, tmp_path):
     assert s["chunks_computed"] == len(spec.chunks()) - len(done)   # nothing recomputed
     for f in done:
         assert (f.stat().st_ino, f.stat().st_mtime_ns) == stamps[f.name]
-    assert pq.read_table(out / "records.parquet").equals(reference(spec))
+    assert same(pq.read_table(out / "records.parquet"), reference(spec))
 
 
 def test_resume_recomputes_a_damaged_part(spec_for, tmp_path):
@@ -156,4 +161,4 @@ def test_resume_recomputes_a_damaged_part(spec_for, tmp_path):
     p0.write_bytes(b"not parquet")
     s = run_campaign(spec, out, workers=1, progress=None, resume=True)
     assert s["chunks_computed"] == 1
-    assert pq.read_table(out / "records.parquet").equals(ref)
+    assert same(pq.read_table(out / "records.parquet"), ref)

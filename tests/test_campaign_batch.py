@@ -35,8 +35,8 @@ def test_noise_stream_is_the_generators_uniform_draws(ctx_for):
     got, o = [_uniform(plant.chi_bar, u[:n]), _uniform(plant.eps_bar, u[n:2 * n])], 2 * n
     for _ in range(K):
         got.append(_uniform(plant.d_max, u[o:o + n])); o += n
-        got.append(_uniform(plant.chi_bar, u[o:o + S * n]).reshape(S, n)); o += S * n
-        got.append(_uniform(plant.eps_bar, u[o:o + S * n]).reshape(S, n)); o += S * n
+        got.append(_uniform(plant.chi_bar, u[o:o + S * n].reshape(S, n))); o += S * n
+        got.append(_uniform(plant.eps_bar, u[o:o + S * n].reshape(S, n))); o += S * n
     for a, b in zip(expect, got):
         assert np.array_equal(a, b)
     # and the first measurement is measure()'s

@@ -4,10 +4,9 @@
 
 Detector mode, nominal scenario, 20 s ACC runs. "loop": simulator.simulate with CController per run
 (what `resmpc simulate --backend c --mode detector` does per run); "batch": runtime/batch_sim.py.
-Single-process numbers time run_chunk in this process (no Dask); the worker numbers run the whole
-campaign on an embedded LocalCluster of 1 and 2 workers (cluster start-up excluded: the wall time
-of run_campaign's task phase is what summary['wall_seconds'] measures... start-up included there,
-so it is also reported separately).
+Single-process numbers time run_chunk in this process (no Dask, one core, records checked error-free);
+the worker numbers time a whole run_campaign (embedded LocalCluster start-up and shutdown included)
+with 1 and 2 workers.
 """
 from __future__ import annotations
 
@@ -40,13 +39,15 @@ def main(argv=None) -> int:
     for engine, n in (("loop", a.loop_runs), ("batch", a.batch_runs)):
         spec = base.with_(engine=engine, runs=n, chunk=min(n, 100))
         run_chunk(spec, 0, 0, 2)                      # warm-up (imports, library load)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for c, j0, j1 in spec.chunks():
             rows = run_chunk(spec, c, j0, j1)
             assert not any(r["error"] for r in rows), rows[0]["error"]
-        dt = time.perf_counter() - t0
-        res[f"{engine}_single_process"] = {"runs": n, "seconds": dt, "runs_per_second": n / dt}
-        print(f"{engine:5s} in-process: {n} runs in {dt:.2f} s = {n / dt:.1f} runs/s (one core)", flush=True)
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+        res[f"{engine}_single_process"] = {"runs": n, "seconds": dt, "cpu_seconds": cpu, "runs_per_second": n / dt,
+                                           "runs_per_cpu_second": n / cpu}
+        print(f"{engine:5s} in-process: {n} runs in {dt:.2f} s wall ({n / dt:.1f} runs/s), {cpu:.2f} s CPU "
+              f"({n / cpu:.1f} runs per CPU second)", flush=True)
     for w in (1, 2):
         spec = base.with_(runs=a.worker_runs, chunk=100)
         d = out / f"workers{w}"
@@ -55,8 +56,11 @@ def main(argv=None) -> int:
         s = run_campaign(spec, d, workers=w, progress=None)
         dt = time.perf_counter() - t0
         res[f"batch_workers{w}"] = {"runs": a.worker_runs, "seconds_incl_cluster_start": dt,
-                                    "runs_per_second": a.worker_runs / dt, "runs_per_second_per_worker": a.worker_runs / dt / w}
-        print(f"batch on {w} worker(s): {a.worker_runs} runs in {dt:.1f} s = {a.worker_runs / dt:.1f} runs/s", flush=True)
+                                    "task_phase_seconds": s["wall_seconds"], "runs_per_second": a.worker_runs / dt,
+                                    "runs_per_cpu_second": s["runs_per_cpu_second"],
+                                    "task_cpu_seconds": s["task_cpu_seconds"]}
+        print(f"batch on {w} worker(s): {a.worker_runs} runs in {dt:.1f} s = {a.worker_runs / dt:.1f} runs/s wall; "
+              f"{s['runs_per_cpu_second']:.1f} runs per task CPU second", flush=True)
     (out / "campaign_bench.json").write_text(json.dumps(res, indent=1) + "\n")
     print(f"wrote {out / 'campaign_bench.json'}")
     return 0

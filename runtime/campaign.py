@@ -26,6 +26,7 @@ import shlex
 import signal
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from uuid import uuid4
 
@@ -60,6 +61,8 @@ class _Context:
         self.sets = load_sets(spec.sets)
         self.K = n_periods_for(float(self.cfg.simulation.t_final if spec.t_final is None else spec.t_final),
                                self.cfg.model.tau)
+        # make_plant once: the runs' plants differ only in the Delta directions (draw_run)
+        self.plant = make_plant(self.cfg, self.model, np.random.default_rng(0))
         self.lib = None
         if spec.backend == "c" and spec.controller == "resilient":
             from .cbinding import CSolver, load_library
@@ -84,10 +87,20 @@ def draw_run(ctx: _Context, scenario: str, j: int):
     ss_ic, ss_plant, ss_run = np.random.SeedSequence(ctx.spec.seed, spawn_key=(int(j),)).spawn(3)
     x0 = initial_conditions(ctx.cfg, 1, np.random.default_rng(ss_ic), feasible=ctx.feasible,
                             scale=ctx.spec.ic_scale, max_tries=ctx.spec.ic_max_tries)[0]
-    plant = make_plant(ctx.cfg, ctx.model, np.random.default_rng(ss_plant))
+    plant = _with_directions(ctx.plant, np.random.default_rng(ss_plant))
     rng = np.random.default_rng(ss_run)
     attack = no_attack(ctx.K, plant.substeps) if scenario == "none" else scenario_attack(ctx.cfg, scenario, ctx.K, rng)
     return x0, plant, attack, rng
+
+
+def _with_directions(template, rng: np.random.Generator):
+    """make_plant(cfg, model, rng) without redoing its rng-free part: the same draw of the unit
+    vectors v_i (its only use of rng) on a plant made once (tests/test_campaign_batch.py checks
+    that this equals make_plant)."""
+    V = rng.standard_normal((template.n, template.n))
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    V.setflags(write=False)
+    return replace(template, V=V)
 
 
 def _ident(spec: CampaignSpec, c: int, j: int) -> dict:
@@ -171,6 +184,13 @@ def run_chunk(spec: CampaignSpec, c: int, j0: int, j1: int) -> list[dict]:
     if spec.engine == "batch":
         return _run_batch(ctx, c, js)
     return [run_one(ctx, c, j) for j in js]
+
+
+def _timed_chunk(spec: CampaignSpec, c: int, j0: int, j1: int) -> tuple[list[dict], float, float]:
+    """run_chunk plus the task's CPU and wall seconds (throughput accounting, not part of the records)."""
+    c0, w0 = time.process_time(), time.perf_counter()
+    rows = run_chunk(spec, c, j0, j1)
+    return rows, time.process_time() - c0, time.perf_counter() - w0
 
 
 def replay_command(spec: CampaignSpec, c: int, j: int, out: str | Path) -> str:
@@ -268,13 +288,13 @@ def run_campaign(spec: CampaignSpec, out: str | Path, *, workers: int | None = N
         with _Signals():
             if todo:
                 if client is not None:
-                    n_workers = _submit_all(client, spec, todo, parts, total, progress, on_part)
+                    n_workers, cpu, task_wall = _submit_all(client, spec, todo, parts, total, progress, on_part)
                 else:
                     from resmpc.offline.cluster import dask_client
                     with dask_client(workers=workers, scheduler=scheduler) as cl:
-                        n_workers = _submit_all(cl, spec, todo, parts, total, progress, on_part)
+                        n_workers, cpu, task_wall = _submit_all(cl, spec, todo, parts, total, progress, on_part)
             else:
-                n_workers = 0
+                n_workers, cpu, task_wall = 0, 0.0, 0.0
     except KeyboardInterrupt:
         done = sum(1 for c, j0, j1 in spec.chunks() if _part_path(parts, c, j0).is_file())
         _write_meta(out, spec, "interrupted", chunks_done=done, chunks=len(spec.chunks()))
@@ -289,9 +309,12 @@ def run_campaign(spec: CampaignSpec, out: str | Path, *, workers: int | None = N
     pq.write_table(table, tmp)
     tmp.replace(out / "records.parquet")
     summary = summarize(table, spec, lambda c, j: replay_command(spec, c, j, out))
-    summary.update({"wall_seconds": wall, "chunks_computed": len(todo), "workers": n_workers,
-                    "runs_computed_per_second": (sum(j1 - j0 for _, j0, j1 in todo) / wall) if todo and wall > 0
-                    else None})
+    n_new = sum(j1 - j0 for _, j0, j1 in todo)
+    summary.update({"wall_seconds": wall, "chunks_computed": len(todo), "runs_computed": n_new, "workers": n_workers,
+                    "runs_computed_per_second": (n_new / wall) if todo and wall > 0 else None,
+                    # per core: runs per CPU second of the tasks (robust to other load on the machine)
+                    "task_cpu_seconds": cpu, "task_wall_seconds": task_wall,
+                    "runs_per_cpu_second": (n_new / cpu) if cpu > 0 else None})
     write_atomic(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True, allow_nan=True) + "\n")
     text = summary_text(summary, wall)
     write_atomic(out / "summary.txt", text + "\n")
@@ -299,23 +322,28 @@ def run_campaign(spec: CampaignSpec, out: str | Path, *, workers: int | None = N
     return summary
 
 
-def _submit_all(client, spec, todo, parts, total, progress, on_part) -> int:
-    """One task per chunk; write each part as it arrives; tqdm bar over runs."""
+def _submit_all(client, spec, todo, parts, total, progress, on_part) -> tuple[int, float, float]:
+    """One task per chunk; write each part as it arrives; tqdm bar over runs.
+
+    Returns (workers at the start, summed task CPU seconds, summed task wall seconds)."""
     from distributed import as_completed
     from tqdm import tqdm
     n_workers = len(client.scheduler_info().get("workers", {}))
     spec_f = client.scatter(spec, broadcast=True)
     tag = uuid4().hex[:8]
-    futs = {client.submit(run_chunk, spec_f, c, j0, j1, key=f"campaign-{tag}-c{c}-j{j0}", pure=False): (c, j0, j1)
+    futs = {client.submit(_timed_chunk, spec_f, c, j0, j1, key=f"campaign-{tag}-c{c}-j{j0}", pure=False): (c, j0, j1)
             for c, j0, j1 in todo}
     done0 = total - sum(j1 - j0 for _, j0, j1 in todo)
+    cpu = task_wall = 0.0
     try:
         with tqdm(total=total, initial=done0, desc="  runs", unit="run", file=progress, disable=progress is None,
                   dynamic_ncols=True, smoothing=0.1) as bar:
             for fut in as_completed(futs):
                 c, j0, j1 = futs[fut]
                 path = _part_path(parts, c, j0)
-                write_part(path, fut.result())
+                rows, c_s, w_s = fut.result()
+                write_part(path, rows)
+                cpu, task_wall = cpu + c_s, task_wall + w_s
                 fut.release()
                 bar.update(j1 - j0)
                 if on_part is not None:
@@ -323,4 +351,4 @@ def _submit_all(client, spec, todo, parts, total, progress, on_part) -> int:
     except BaseException:
         client.cancel(list(futs))
         raise
-    return n_workers
+    return n_workers, cpu, task_wall

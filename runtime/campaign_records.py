@@ -166,7 +166,10 @@ def _num(v):
 def summary_text(s: dict, wall: float | None = None) -> str:
     """The one-screen summary printed at the end of a campaign."""
     lines = [f"campaign seed {s['seed']}: {s['runs_per_cell']} runs per cell"
-             + (f", {wall:.1f} s wall" if wall is not None else "")]
+             + (f", {wall:.1f} s wall" if wall is not None else "")
+             + (f", {s['runs_computed']} runs computed on {s['workers']} workers: {s['runs_computed_per_second']:.1f} "
+                f"runs/s, {s['runs_per_cpu_second']:.1f} runs per task CPU second"
+                if s.get("runs_computed_per_second") and s.get("runs_per_cpu_second") else "")]
     lines.append(f"{'cell':18s} {'runs':>6s} {'err':>4s} {'viol.runs':>9s} {'rate':>8s} {'CP95 up':>9s} "
                  f"{'cost p50':>10s} {'cost p95':>10s} {'cost max':>10s} {'fallback':>8s}")
     for c in s["cells"]:

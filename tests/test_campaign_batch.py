@@ -48,6 +48,18 @@ def test_noise_stream_is_the_generators_uniform_draws(ctx_for):
     assert y_sub.shape == (S, n) and np.all(np.isfinite(x_sub))
 
 
+def test_draw_run_plant_is_make_plants(ctx_for):
+    """draw_run's plant (template + Delta directions) equals plant.make_plant on the plant stream."""
+    from dataclasses import fields
+    from resmpc.runtime.plant import make_plant
+    ctx = ctx_for(seed=9)
+    _, plant, _, _ = draw_run(ctx, "stress", 4)
+    ss_plant = np.random.SeedSequence(9, spawn_key=(4,)).spawn(3)[1]
+    ref = make_plant(ctx.cfg, ctx.model, np.random.default_rng(ss_plant))
+    for f in fields(ref):
+        assert np.array_equal(getattr(plant, f.name), getattr(ref, f.name)), f.name
+
+
 @pytest.mark.parametrize("mode", ["detector", "oracle"])
 @pytest.mark.parametrize("scenario", ["nominal", "stress"])
 def test_batch_equals_per_run_simulator(ctx_for, mode, scenario):

@@ -180,8 +180,9 @@ def summary_text(s: dict, wall: float | None = None) -> str:
     for c in s["cells"]:
         if c["worst_runs"] and (c["worst_runs"][0]["violations"] > 0 or c is s["cells"][0]):
             w = c["worst_runs"][0]
-            lines.append(f"worst {c['scenario']}/{c['mode']}: j={w['j']} violations {w['violations']} "
-                         f"(max {w['max_violation']:.3g} on x{w['worst_state']}), cost {w['cost']:.4g}")
+            what = (f"violations {w['violations']} (max {w['max_violation']:.3g} on x{w['worst_state']})"
+                    if w["violations"] > 0 else "no violation")
+            lines.append(f"worst {c['scenario']}/{c['mode']}: j={w['j']} {what}, cost {w['cost']:.4g}")
             lines.append(f"  replay: {w['replay']}")
         for e in c["first_errors"][:1]:
             lines.append(f"error {c['scenario']}/{c['mode']} j={e['j']}: {e['error'][:150]}")

@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from resmpc.runtime.campaign import _part_path, run_campaign, run_chunk
-from resmpc.runtime.campaign_records import SCHEMA, read_records, write_part
+from resmpc.runtime.campaign_records import SCHEMA
 from resmpc.runtime.campaign_spec import CampaignError, CampaignSpec
 
 REPO = Path(__file__).resolve().parents[1]

@@ -152,12 +152,15 @@ class CBatchController:
 
 
 def simulate_batch(ctl: CBatchController, plants: list[TruthPlant], attacks: list[AttackSchedule],
-                   x0: np.ndarray, streams: np.ndarray, oracle: bool) -> BatchResult:
+                   x0: np.ndarray, streams: np.ndarray, oracle: bool,
+                   blind: tuple[int, int] | None = None) -> BatchResult:
     """Run len(plants) closed loops together (simulate()'s protocol; see the module docstring).
 
     plants: one TruthPlant per run, all from the same model (only the Delta directions V
     differ); attacks: one schedule per run, same n_periods; x0 (B, n); streams (B, L): each
     run's noise_stream. ctl must have at least B states; they are re-initialised here.
+    blind = (k0, k1): in periods k0 <= k < k1 the detector gets no sub-step data (n_sub = 0, the
+    blind_detector fault; simulate() with y_sub = None there).
     """
     B = len(plants)
     p0 = plants[0]
@@ -199,7 +202,7 @@ def simulate_batch(ctl: CBatchController, plants: list[TruthPlant], attacks: lis
                 ST[i, k], NT[i, k], Qs[i, k], FL[i, k] = ctl.oracle(w, float(ynorm[i]), y_base + i * y_row, u[i])
                 W_hat[i, k] = w
         else:
-            n_sub = 0 if k == 0 else S
+            n_sub = 0 if k == 0 or (blind is not None and blind[0] <= k < blind[1]) else S
             for i in range(B):
                 ST[i, k], NT[i, k], Qs[i, k], FL[i, k], W_hat[i, k] = ctl.control(
                     i, y_base + i * y_row, ysub_base + i * ysub_row, n_sub, u[i])

@@ -8,7 +8,10 @@ Protocol of one run (seed, cell, j), the same in both engines:
   controller is feasible at t = 0 for the grid point of omega = 0: some horizon feasible);
 - the plant realisation (Delta directions) from plant.make_plant on the plant stream;
 - on the run stream: the scenario's attack (simulate_cmd.scenario_attack; "none" = no attack),
-  then simulate()'s noise and disturbance draws.
+  then simulate()'s noise and disturbance draws;
+- the cell's fault family (campaign_spec.FAULTS) acts in the window FAULT_WINDOW without
+  drawing random numbers: long_attack adds blocked sub-steps to the attack, blind_detector
+  withholds the sub-step data from the controller.
 So a record depends on (seed, cell, j) and the spec only: not on the chunking, the worker
 count or the scheduler. engine "batch" steps a chunk of runs together (runtime/batch_sim.py);
 engine "loop" runs simulator.simulate per run (any controller / backend; the reference).
@@ -36,10 +39,10 @@ from resmpc.offline.artifact import load_sets, write_atomic
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
 
-from .attack import n_periods_for, no_attack
+from .attack import AttackSchedule, n_periods_for, no_attack
 from .campaign_records import error_record, read_part, read_records, record_from_loop, summarize, summary_text, \
     write_part
-from .campaign_spec import CampaignError, CampaignSpec
+from .campaign_spec import FAULT_WINDOW, CampaignError, CampaignSpec
 from .plant import make_plant
 from .simulate_cmd import feasible_at_start, scenario_attack
 from .simulator import initial_conditions, simulate
@@ -82,7 +85,7 @@ class _Feas:
         self.sets, self.solver = sets, solver
 
 
-def draw_run(ctx: _Context, scenario: str, j: int):
+def draw_run(ctx: _Context, scenario: str, j: int, fault: str = "none"):
     """(x0, plant, attack, rng) of replicate j (module docstring); rng is left at simulate()'s first draw."""
     ss_ic, ss_plant, ss_run = np.random.SeedSequence(ctx.spec.seed, spawn_key=(int(j),)).spawn(3)
     x0 = initial_conditions(ctx.cfg, 1, np.random.default_rng(ss_ic), feasible=ctx.feasible,
@@ -90,7 +93,44 @@ def draw_run(ctx: _Context, scenario: str, j: int):
     plant = _with_directions(ctx.plant, np.random.default_rng(ss_plant))
     rng = np.random.default_rng(ss_run)
     attack = no_attack(ctx.K, plant.substeps) if scenario == "none" else scenario_attack(ctx.cfg, scenario, ctx.K, rng)
+    if fault == "long_attack":
+        attack = _long_attack(attack, *fault_periods(ctx))
     return x0, plant, attack, rng
+
+
+def fault_periods(ctx: _Context) -> tuple[int, int]:
+    """Control periods [k0, k1) of the fault window."""
+    tau = ctx.cfg.model.tau
+    return tuple(min(ctx.K, int(round(t / tau))) for t in FAULT_WINDOW)
+
+
+def _long_attack(attack: AttackSchedule, k0: int, k1: int) -> AttackSchedule:
+    """The attack plus the first 80 % of every period in [k0, k1) blocked (runtime/faults.py's long_attack)."""
+    S = attack.substeps
+    blocked = np.array(attack.blocked, bool)
+    for k in range(k0, k1):
+        blocked[k * S:k * S + int(round(0.8 * S))] = True
+    return AttackSchedule(blocked, blocked.reshape(-1, S).mean(axis=1), S)
+
+
+class _Blind:
+    """Controller wrapper: no sub-step data (y_sub = None) in periods [k0, k1) (blind_detector)."""
+
+    def __init__(self, inner, k0: int, k1: int):
+        self.inner, self.k0, self.k1, self.k = inner, k0, k1, 0
+
+    @property
+    def infos(self):
+        return getattr(self.inner, "infos", [])
+
+    def reset(self):
+        self.inner.reset()
+        self.k = 0
+
+    def step(self, y, y_sub, u_prev, omega_next):
+        blind = self.k0 <= self.k < self.k1
+        self.k += 1
+        return self.inner.step(y, None if blind else y_sub, u_prev, omega_next)
 
 
 def _with_directions(template, rng: np.random.Generator):
@@ -105,7 +145,8 @@ def _with_directions(template, rng: np.random.Generator):
 
 def _ident(spec: CampaignSpec, c: int, j: int) -> dict:
     cell = spec.cells[c]
-    return {"seed": spec.seed, "cell": c, "j": int(j), "scenario": cell.scenario, "mode": cell.mode}
+    return {"seed": spec.seed, "cell": c, "j": int(j), "scenario": cell.scenario, "mode": cell.mode,
+            "fault": cell.fault}
 
 
 def _controller(ctx: _Context, mode: str):
@@ -131,8 +172,10 @@ def run_one(ctx: _Context, c: int, j: int, trace_out: Path | None = None) -> dic
     ident = _ident(ctx.spec, c, j)
     x0 = None
     try:
-        x0, plant, attack, rng = draw_run(ctx, cell.scenario, j)
+        x0, plant, attack, rng = draw_run(ctx, cell.scenario, j, cell.fault)
         ctl = _controller(ctx, cell.mode)
+        if cell.fault == "blind_detector":
+            ctl = _Blind(ctl, *fault_periods(ctx))
         tr = simulate(ctx.cfg, ctx.model, plant, ctl, attack, x0, rng, oracle=(cell.mode == "oracle"))
         above = sum(1 for inf in getattr(ctl, "infos", []) if inf.get("omega_flag") == "omega_above_certified")
         n_t = np.where(tr.status == "fallback", 0, tr.n_t)
@@ -153,7 +196,7 @@ def _run_batch(ctx: _Context, c: int, js: range) -> list[dict]:
     for j in js:
         x0 = None
         try:
-            x0, plant, attack, rng = draw_run(ctx, cell.scenario, j)
+            x0, plant, attack, rng = draw_run(ctx, cell.scenario, j, cell.fault)
             streams.append(noise_stream(rng, plant.n, plant.substeps, ctx.K))
         except Exception as e:  # noqa: BLE001
             out[j] = error_record(_ident(spec, c, j), e, x0)
@@ -162,7 +205,8 @@ def _run_batch(ctx: _Context, c: int, js: range) -> list[dict]:
     if good:
         try:
             ctl = CBatchController(ctx.lib, len(good))
-            r = simulate_batch(ctl, plants, attacks, np.array(x0s), np.array(streams), oracle=(cell.mode == "oracle"))
+            r = simulate_batch(ctl, plants, attacks, np.array(x0s), np.array(streams), oracle=(cell.mode == "oracle"),
+                               blind=fault_periods(ctx) if cell.fault == "blind_detector" else None)
             for b, j in enumerate(good):
                 nt = r.n_t[b]
                 out[j] = record_from_loop(ctx.cfg, _ident(spec, c, j), r.x[b], r.y[b], r.u[b], r.omega[b],
@@ -200,6 +244,8 @@ def replay_command(spec: CampaignSpec, c: int, j: int, out: str | Path) -> str:
          "--scenarios", cell.scenario, "--controller", spec.controller, "--backend", spec.backend]
     if spec.controller == "resilient":
         a += ["--modes", cell.mode]
+    if cell.fault != "none":
+        a += ["--faults", cell.fault]
     if spec.lib:
         a += ["--lib", spec.lib]
     if spec.t_final is not None:
@@ -207,7 +253,7 @@ def replay_command(spec: CampaignSpec, c: int, j: int, out: str | Path) -> str:
     a += ["--ic-scale", repr(float(spec.ic_scale)), "--ic-max-tries", str(spec.ic_max_tries)]
     if not spec.ic_filter:
         a += ["--no-ic-filter"]
-    a += ["--replay", str(j), "--out", str(Path(out) / f"replay_{cell.scenario}_{cell.mode}_{j}")]
+    a += ["--replay", str(j), "--out", str(Path(out) / f"replay_{cell.name.replace('/', '_')}_{j}")]
     return " ".join(shlex.quote(x) for x in a)
 
 

@@ -26,7 +26,8 @@ def _names(text):
 def spec_from_args(args) -> CampaignSpec:
     """CampaignSpec from the parsed flags (and --campaign-file); CampaignError on bad arguments."""
     kw = {"config": args.config, "sets": args.sets, "seed": args.seed, "runs": args.runs,
-          "scenarios": _names(args.scenarios), "modes": _names(args.modes), "controller": args.controller,
+          "scenarios": _names(args.scenarios), "modes": _names(args.modes),
+          "faults": _names(args.faults), "controller": args.controller,
           "backend": args.backend, "lib": args.lib, "engine": args.engine, "t_final": args.t_final,
           "ic_scale": args.ic_scale, "ic_max_tries": args.ic_max_tries, "chunk": args.chunk,
           "ic_filter": False if args.no_ic_filter else None}
@@ -66,7 +67,7 @@ def _replay(spec: CampaignSpec, args) -> int:
     """One run (seed, cell, j) with simulator.simulate; its trace (npz) and record (json) into --out."""
     from .campaign import _Context, run_one
     if len(spec.cells) != 1:
-        raise CampaignError("campaign: --replay needs exactly one cell (one --scenarios and one --modes value)")
+        raise CampaignError("campaign: --replay needs exactly one cell (one --scenarios, --modes and --faults value)")
     j = int(args.replay)
     if not 0 <= j:
         raise CampaignError(f"campaign: --replay must be a replicate index >= 0, got {j}")
@@ -90,6 +91,8 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="campaign seed (default 0)")
     p.add_argument("--scenarios", default=None, help="comma-separated: nominal,stress,none (default nominal)")
     p.add_argument("--modes", default=None, help="comma-separated: oracle,detector (default detector)")
+    p.add_argument("--faults", default=None, help="comma-separated fault families from 4 s to 10 s: none, "
+                   "long_attack, blind_detector (default none)")
     p.add_argument("--controller", default=None, help="resilient (default) or mpc")
     p.add_argument("--backend", default=None, help="c (default) or python")
     p.add_argument("--engine", default=None, help="batch (default: runs stepped together) or loop (simulate per run)")

@@ -2,7 +2,7 @@
 
 Record fields (all runs; a run that raised has error != "" and NaN / -1 elsewhere):
   seed, cell, j                 identity: campaign seed, cell index, replicate (runtime/campaign_spec.py)
-  scenario, mode                the cell
+  scenario, mode, fault         the cell
   x0                            initial state (list)
   cost                          closed-loop cost (simulator.simulate's definition)
   violations                    state instants k = 1..K outside X + commanded inputs outside U
@@ -40,7 +40,7 @@ __all__ = ["SCHEMA", "record_from_loop", "error_record", "write_part", "read_par
 
 SCHEMA = pa.schema([
     ("seed", pa.int64()), ("cell", pa.int32()), ("j", pa.int64()),
-    ("scenario", pa.string()), ("mode", pa.string()),
+    ("scenario", pa.string()), ("mode", pa.string()), ("fault", pa.string()),
     ("x0", pa.list_(pa.float64())),
     ("cost", pa.float64()), ("violations", pa.int32()), ("state_violations", pa.int32()),
     ("input_violations", pa.int32()), ("max_violation", pa.float64()), ("worst_state", pa.int32()),
@@ -141,7 +141,8 @@ def summarize(table: pa.Table, spec, replay_cmd) -> dict:
         worst = sorted(ok, key=lambda i: (-d["max_violation"][i], -d["violations"][i], -d["cost"][i], d["j"][i]))[:5]
         n_ok = len(ok)
         cells.append({
-            "cell": c_idx, "scenario": cell.scenario, "mode": cell.mode, "runs": len(rows), "errors": len(rows) - n_ok,
+            "cell": c_idx, "name": cell.name, "scenario": cell.scenario, "mode": cell.mode, "fault": cell.fault,
+            "runs": len(rows), "errors": len(rows) - n_ok,
             "runs_with_violation": len(viol),
             "violation_rate": (len(viol) / n_ok) if n_ok else float("nan"),
             "violation_rate_upper95": clopper_pearson_upper(len(viol), n_ok) if n_ok else float("nan"),
@@ -170,10 +171,10 @@ def summary_text(s: dict, wall: float | None = None) -> str:
              + (f", {s['runs_computed']} runs computed on {s['workers']} workers: {s['runs_computed_per_second']:.1f} "
                 f"runs/s, {s['runs_per_cpu_second']:.1f} runs per task CPU second"
                 if s.get("runs_computed_per_second") and s.get("runs_per_cpu_second") else "")]
-    lines.append(f"{'cell':18s} {'runs':>6s} {'err':>4s} {'viol.runs':>9s} {'rate':>8s} {'CP95 up':>9s} "
+    lines.append(f"{'cell':30s} {'runs':>6s} {'err':>4s} {'viol.runs':>9s} {'rate':>8s} {'CP95 up':>9s} "
                  f"{'cost p50':>10s} {'cost p95':>10s} {'cost max':>10s} {'fallback':>8s}")
     for c in s["cells"]:
-        lines.append(f"{c['scenario'] + '/' + c['mode']:18s} {c['runs']:6d} {c['errors']:4d} "
+        lines.append(f"{c['name']:30s} {c['runs']:6d} {c['errors']:4d} "
                      f"{c['runs_with_violation']:9d} {c['violation_rate']:8.4f} {c['violation_rate_upper95']:9.2e} "
                      f"{c['cost']['p50']:10.4g} {c['cost']['p95']:10.4g} {c['cost']['max']:10.4g} "
                      f"{c['fallback_steps_total']:8d}")
@@ -182,8 +183,8 @@ def summary_text(s: dict, wall: float | None = None) -> str:
             w = c["worst_runs"][0]
             what = (f"violations {w['violations']} (max {w['max_violation']:.3g} on x{w['worst_state']})"
                     if w["violations"] > 0 else "no violation")
-            lines.append(f"worst {c['scenario']}/{c['mode']}: j={w['j']} {what}, cost {w['cost']:.4g}")
+            lines.append(f"worst {c['name']}: j={w['j']} {what}, cost {w['cost']:.4g}")
             lines.append(f"  replay: {w['replay']}")
         for e in c["first_errors"][:1]:
-            lines.append(f"error {c['scenario']}/{c['mode']} j={e['j']}: {e['error'][:150]}")
+            lines.append(f"error {c['name']} j={e['j']}: {e['error'][:150]}")
     return "\n".join(lines)

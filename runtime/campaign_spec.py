@@ -1,7 +1,7 @@
 """What a Monte-Carlo campaign runs: a frozen, validated spec and the cells of its scenario mix.
 
-A campaign is `runs` seeded replicates j = 0..runs-1 of every cell (scenario x mode) of the
-mix. Replicate j's random streams (initial state, plant realisation, attack, noise) depend on
+A campaign is `runs` seeded replicates j = 0..runs-1 of every cell (scenario x mode x fault) of
+the mix. Replicate j's random streams (initial state, plant realisation, attack, noise) depend on
 (seed, j) only (runtime/campaign.py `draw_run`), so the cells of one replicate are paired: the
 nominal/oracle and nominal/detector runs of replicate j start from the same x0 on the same plant
 with the same noise. A record is identified by (seed, cell, j).
@@ -12,10 +12,17 @@ import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-__all__ = ["CampaignSpec", "Cell", "SCENARIOS", "MODES", "ENGINES", "spec_from_file", "CampaignError"]
+__all__ = ["CampaignSpec", "Cell", "SCENARIOS", "MODES", "FAULTS", "FAULT_WINDOW", "ENGINES", "spec_from_file",
+           "CampaignError"]
 
 SCENARIOS = ("nominal", "stress", "none")
 MODES = ("oracle", "detector")
+# fault families (the window of runtime/faults.py's run_fault: from 4 s to 10 s):
+#   long_attack     the actuator link is also blocked on the first 80 % of every period (omega >= 0.8,
+#                   above every certified omega_q of ACC);
+#   blind_detector  the detector receives no sub-step data (n_sub = 0): omega_hat frozen
+FAULTS = ("none", "long_attack", "blind_detector")
+FAULT_WINDOW = (4.0, 10.0)
 ENGINES = ("batch", "loop")
 CONTROLLERS = ("resilient", "mpc")
 BACKENDS = ("c", "python")
@@ -27,13 +34,14 @@ class CampaignError(ValueError):
 
 @dataclass(frozen=True)
 class Cell:
-    """One combination of the mix: attack scenario and how the controller learns omega."""
+    """One combination of the mix: attack scenario, how the controller learns omega, engine-side fault."""
     scenario: str
     mode: str        # "oracle" | "detector" ("-" for the MPC baseline, which ignores omega)
+    fault: str = "none"
 
     @property
     def name(self) -> str:
-        return f"{self.scenario}/{self.mode}"
+        return f"{self.scenario}/{self.mode}" + ("" if self.fault == "none" else f"/{self.fault}")
 
 
 @dataclass(frozen=True)
@@ -45,6 +53,7 @@ class CampaignSpec:
     runs: int = 100                       # replicates per cell
     scenarios: tuple[str, ...] = ("nominal",)
     modes: tuple[str, ...] = ("detector",)
+    faults: tuple[str, ...] = ("none",)
     controller: str = "resilient"
     backend: str = "c"
     lib: str | None = None                # C library (default build/c/libresmpc.so)
@@ -59,6 +68,7 @@ class CampaignSpec:
     def __post_init__(self):
         object.__setattr__(self, "scenarios", tuple(self.scenarios))
         object.__setattr__(self, "modes", tuple(self.modes))
+        object.__setattr__(self, "faults", tuple(self.faults))
         self.validate()
 
     def validate(self) -> None:
@@ -78,6 +88,8 @@ class CampaignSpec:
         if self.controller == "resilient" and (not self.modes or any(m not in MODES for m in self.modes)
                                                or len(set(self.modes)) != len(self.modes)):
             bad("modes", f"distinct names from {', '.join(MODES)}", ",".join(self.modes))
+        if not self.faults or any(f not in FAULTS for f in self.faults) or len(set(self.faults)) != len(self.faults):
+            bad("faults", f"distinct names from {', '.join(FAULTS)}", ",".join(self.faults))
         if self.backend not in BACKENDS:
             bad("backend", " or ".join(BACKENDS), self.backend)
         if self.engine not in ENGINES:
@@ -100,7 +112,7 @@ class CampaignSpec:
     @property
     def cells(self) -> tuple[Cell, ...]:
         modes = self.modes if self.controller == "resilient" else ("-",)
-        return tuple(Cell(s, m) for s in self.scenarios for m in modes)
+        return tuple(Cell(s, m, f) for s in self.scenarios for m in modes for f in self.faults)
 
     def chunks(self) -> list[tuple[int, int, int]]:
         """(cell index, first j, end j) of every task, in a fixed order."""
@@ -110,7 +122,7 @@ class CampaignSpec:
     def to_json(self) -> dict:
         d = asdict(self)
         d.pop("extra")
-        d["scenarios"], d["modes"] = list(self.scenarios), list(self.modes)
+        d["scenarios"], d["modes"], d["faults"] = list(self.scenarios), list(self.modes), list(self.faults)
         return d
 
     def with_(self, **kw) -> "CampaignSpec":

@@ -85,6 +85,30 @@ def test_batch_equals_per_run_simulator(ctx_for, mode, scenario):
         assert np.any(res.omega == 1.0)     # whole periods blocked: the stress attack is in the loop
 
 
+@pytest.mark.parametrize("fault", ["long_attack", "blind_detector"])
+def test_fault_families_batch_equals_loop(ctx_for, fault):
+    """The fault families give the same records in the batch engine and the per-run simulator."""
+    from resmpc.runtime.campaign import run_chunk
+    ctx = ctx_for(seed=8, t_final=12.0, faults=(fault,), runs=3, chunk=3)
+    spec = ctx.spec
+    batch = run_chunk(spec, 0, 0, 3)
+    loop = run_chunk(spec.with_(engine="loop"), 0, 0, 3)
+    plain = run_chunk(spec.with_(faults=("none",)), 0, 0, 3)
+    for b, lp, p in zip(batch, loop, plain):
+        assert b["error"] == lp["error"] == "" and b["fault"] == fault
+        assert b["cost"] == pytest.approx(lp["cost"], rel=1e-9)
+        assert (b["violations"], b["fallback_steps"], b["mean_n_t"]) == \
+            (lp["violations"], lp["fallback_steps"], lp["mean_n_t"])
+        assert b["x0"] == p["x0"] and b["cost"] != p["cost"]     # same run, the fault changed the loop
+    if fault == "long_attack":
+        _, _, attack, _ = draw_run(ctx, "nominal", 0, fault)
+        _, _, plain_attack, _ = draw_run(ctx, "nominal", 0)
+        k0, k1 = 20, 50        # 4 s .. 10 s at tau = 0.2
+        assert np.all(attack.omega[k0:k1] >= 0.8)
+        assert np.array_equal(attack.blocked[:k0 * 20], plain_attack.blocked[:k0 * 20])
+        assert np.array_equal(attack.blocked[k1 * 20:], plain_attack.blocked[k1 * 20:])
+
+
 def test_batch_result_does_not_depend_on_the_batch(ctx_for):
     """A run's arithmetic is per row: batches of 5, 2 + 3 and 1 give bit-identical loops."""
     ctx = ctx_for(seed=2, t_final=6.0)

@@ -66,7 +66,7 @@ def _spec(**kw):
 @pytest.mark.parametrize("kw,word", [
     ({"runs": 0}, "--runs"), ({"seed": -1}, "--seed"), ({"chunk": 0}, "--chunk"),
     ({"scenarios": ("nominal", "bogus")}, "--scenarios"), ({"scenarios": ("stress", "stress")}, "--scenarios"),
-    ({"modes": ("psychic",)}, "--modes"), ({"controller": "pid"}, "--controller"),
+    ({"modes": ("psychic",)}, "--modes"), ({"faults": ("gremlins",)}, "--faults"), ({"controller": "pid"}, "--controller"),
     ({"engine": "batch", "controller": "mpc"}, "--engine"), ({"backend": "python"}, "--engine"),
     ({"t_final": -1.0}, "--t-final"), ({"ic_scale": 1.5}, "--ic-scale"), ({"sets": "/nonexistent.json"}, "--sets"),
     ({"lib": "/nonexistent.so"}, "--lib"),

@@ -49,6 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_parser(sub)
     from resmpc.runtime import faults
     faults.add_parser(sub)
+    from resmpc.runtime import worstcase
+    worstcase.add_parser(sub)
     from resmpc.codegen import cli as codegen_cli
     codegen_cli.add_parser(sub)
     return p

@@ -38,6 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .report import render_experiment
+
 __all__ = ["add_parser", "cmd_experiment", "run_experiment", "PAPER", "visibility_level", "roc_points"]
 
 PAPER = {"mpc_mean_cost": 9.2163e5, "resilient_mean_cost": 5.7300e5, "improvement_pct": 38.0}
@@ -167,6 +169,8 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
     visible = np.max(np.abs(u.reshape(len(flag), -1)), axis=1) >= level
     roc = roc_points(stat, blk, visible)
     auc = float(abs(_trapz([p["tpr_conditioned"] for p in roc], [p["fpr"] for p in roc])))
+    auc_all = float(abs(_trapz([p["tpr"] for p in roc], [p["fpr"] for p in roc])))
+    n_hat0 = sum(int(np.sum(np.asarray(tr.omega_hat, float) - margin <= 0.0)) for tr in col.traces)
     return {
         "tpr": _finite(dq["tpr"]), "tpr_conditioned": _finite(dq["tpr_conditioned"]),
         "fpr": _finite(dq["fpr"]), "omega_mae": _finite(np.mean(err_est) if err_est else 0.0),
@@ -181,7 +185,10 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
         "statistic_max": _finite(np.max(stat) if stat.size else 0.0),
         "blocked_abs_u_median": _finite(np.median(np.abs(u[blk])) if blk.any() else 0.0),
         "blocked_abs_u_p99": _finite(np.percentile(np.abs(u[blk]), 99) if blk.any() else 0.0),
-        "periods_omega_q_zero": int(n_zero), "roc_auc_conditioned": auc, "roc": roc,
+        "periods_omega_q_zero": int(n_zero), "roc_auc_conditioned": auc, "roc": roc, "roc_auc": auc_all,
+        "periods_omega_hat_zero": int(n_hat0),
+        "blocked_below_visibility_fraction": _finite(np.mean(np.max(np.abs(u[blk]).reshape(int(blk.sum()), -1),
+                                                                    axis=1) < level) if blk.any() else 0.0),
     }
 
 
@@ -431,123 +438,6 @@ def _protocol_text(p: dict) -> str:
     return "\n".join(f"- **{k}**: {v}" for k, v in p.items()) + "\n"
 
 
-def _report(summary: dict, table_md: str, wall: float) -> str:
-    d, p = summary["detection"], summary["protocol"]
-    rt = summary["runtime_us"]
-    sc = summary["scenarios"]
-    v = summary.get("detection_variant")
-    lines = [
-        f"# ResMPC experiment report: {summary['config']}",
-        "",
-        "Paper §5 experiments (METHOD.md §5–§6) with the residual detector in the loop: the resilient",
-        "controller picks its grid point q from the detector's estimate omega_hat (not from the true",
-        "attack), and is compared with a standard MPC (nominal model, CasADi + Ipopt) on the same",
-        "initial conditions, attacks and noise.",
-        f"Wall time of this experiment: {wall:.0f} s.",
-        "",
-        "## Protocol",
-        "",
-        _protocol_text(p),
-        "## Closed-loop cost (table.md / table.csv)",
-        "",
-        table_md,
-        "Cost = sum over the run of y_k' Q y_k + u_k' R u_k (u the commanded input), averaged over the",
-        "initial conditions. Improvement = (MPC − resilient) / MPC. Violations: control instants whose",
-        "true state is outside X plus commanded inputs outside U. Infeasible steps: steps whose status",
-        "was not 'ok' (for the resilient controller every such step is a fallback: no N_t feasible, or",
-        "the measured state outside X; for the MPC, Ipopt not converging). The paper's numbers come",
-        "from an unspecified protocol and are given for reference only; nothing here was tuned toward them.",
-        "",
-        f"- nominal: MPC {sc['nominal']['mpc']['mean_cost']:.4g}, "
-        f"resilient {sc['nominal']['resilient']['mean_cost']:.4g} "
-        f"({sc['nominal']['improvement_pct']:+.1f} %); stress: MPC {sc['stress']['mpc']['mean_cost']:.4g}, "
-        f"resilient {sc['stress']['resilient']['mean_cost']:.4g} ({sc['stress']['improvement_pct']:+.1f} %).",
-        "",
-        "## Detection (detection.png, roc.png; nominal scenario, all runs pooled)",
-        "",
-        f"- threshold T = {d['threshold']:.4g} (chi-square quantile, n degrees of freedom), "
-        f"window {d['window']} sub-steps, "
-        f"margin {d['margin']}",
-        f"- per-sub-step FPR {d['fpr']:.4f}, TPR {d['tpr']:.4f} over {d['n_blocked']} blocked sub-steps",
-        f"- conditioned TPR {d['tpr_conditioned']:.4f} over the {d['n_blocked_visible']} blocked sub-steps whose "
-        f"commanded |u| >= {d['visibility_level']:.3g} (the visibility level: the |u| whose one-sub-step effect "
-        "B_s u has unit Mahalanobis norm in the filter's steady innovation covariance)"
-        + ("" if d["tpr_conditioned_defined"]
-           else " — no blocked sub-step reached that level, the value 0 is a placeholder"),
-        f"- over all blocked sub-steps the ROC lies on the diagonal (detection at chance); the conditioned curve "
-        f"rests on {d['n_blocked_visible']} sub-steps only",
-        f"- median statistic on free sub-steps {d['statistic_median_free']:.3g}, on visible blocked sub-steps "
-        f"{d['statistic_median_blocked_visible']:.3g}; ROC area (conditioned) {d['roc_auc_conditioned']:.3f}",
-        f"- omega_hat error: mean |omega_hat − omega| of the period it observed {d['omega_mae']:.4f}; against the "
-        f"period it was applied to {d['omega_mae_applied']:.4f}",
-        f"- the true omega exceeded the omega_q used in {d['periods_omega_above_omega_q']} of {d['periods']} "
-        "periods (the guarantee of the sets is void in those periods)",
-    ]
-    if v is not None:
-        lines.append(f"- variant (NOT the METHOD's setting, detection only, replayed on the same recorded data): "
-                     f"Q_f × {v['Qf_scale']:g} gives FPR {v['fpr']:.4f}, TPR {v['tpr']:.4f}, conditioned TPR "
-                     f"{v['tpr_conditioned']:.4f}")
-    lines += [
-        "",
-        "## Runtime (runtime.png; medians)",
-        "",
-        f"- MPC (CasADi + Ipopt): {rt['mpc']:.1f} µs; resilient N = 1: {rt['resilient_N1']:.1f} µs; "
-        f"{summary['runtime_labels']['resilient_N5']}: {rt['resilient_N5']:.1f} µs "
-        f"(backend {p['backend']}).",
-        "",
-        "## Figures",
-        "",
-        "- detection.png: attack signal, detector statistic with threshold (log), omega_hat vs omega (run 0, nominal)",
-        "- closed_loop.png: states and commanded vs applied input of the resilient controller (run 0, nominal)",
-        "- mpc_vs_resilient.png: mean and min/max band of each state over the initial conditions, both scenarios",
-        "- cost.png: mean cumulative stage cost over time, both controllers and scenarios",
-        "- runtime.png: per-step solve-time distributions",
-        "- roc.png: ROC over T from the recorded statistics",
-        "",
-        "## What the numbers mean, and known limitations",
-        "",
-        f"- Detector: with the METHOD's settings (Q_f = R_f = 0.01 I, 1 % chi-square threshold) the Kalman filter "
-        "attributes most of a missing input to process noise. A blocked sub-step changes the state by B_s u, "
-        f"and the commanded |u| on blocked sub-steps had median {d['blocked_abs_u_median']:.3g} and 99th "
-        f"percentile {d['blocked_abs_u_p99']:.3g} (the attack starts at t = 2 s, when the state has mostly "
-        f"converged), below the visibility level {d['visibility_level']:.3g} almost always. Measured: TPR "
-        f"{d['tpr']:.3g}, conditioned TPR {d['tpr_conditioned']:.3g}; the statistic does separate visible blocked "
-        f"sub-steps from free ones (ROC area {d['roc_auc_conditioned']:.2f}), but its median on them "
-        f"({d['statistic_median_blocked_visible']:.3g}) is below T = {d['threshold']:.3g}.",
-        f"- Consequence: omega_hat stays near 0, the controller used omega_q = 0 in {d['periods_omega_q_zero']} of "
-        f"{d['periods']} periods, and the true omega exceeded the omega_q used in {d['periods_omega_above_omega_q']} "
-        "periods: in those periods the robustness guarantee of the sets does not cover the attack. Resilient and MPC "
-        "then behave almost alike (the cost difference above); the oracle reference below shows how much of that is "
-        "due to detection."
-        + (" No constraint was violated by either controller in these runs; with blocked inputs this small"
-           " that says little about the guarantee." if all(sc[k]['resilient']['violations'] == 0 and
-                                                           sc[k]['mpc']['violations'] == 0 for k in sc) else ""),
-    ]
-    if "resilient_oracle" in sc["nominal"]:
-        lines.append(f"- Reference (not the method): the same resilient controller told the true omega of each coming "
-                     f"period (oracle) costs {sc['nominal']['resilient_oracle']['mean_cost']:.4g} (nominal) and "
-                     f"{sc['stress']['resilient_oracle']['mean_cost']:.4g} (stress), i.e. "
-                     f"{sc['nominal']['improvement_pct_oracle']:+.1f} % / "
-                     f"{sc['stress']['improvement_pct_oracle']:+.1f} % "
-                     "against the MPC: what perfect detection would change.")
-    if v is not None:
-        lines.append(f"- A detector with Q_f x {v['Qf_scale']:g} (a variant, not the METHOD's setting; replayed "
-                     f"open loop on the same recorded data) reaches conditioned TPR {v['tpr_conditioned']:.3g} at "
-                     f"FPR {v['fpr']:.3g}: the miss is a tuning property of Q_f, not of the residual test.")
-    lines += [
-        "- Fallback steps of the resilient controller (no N_t feasible for the chosen q) are counted in the table;",
-        "  the initial conditions are only checked for feasibility at t = 0.",
-        "- The stress scenario (whole control periods blocked, omega = 1) is outside the model's assumptions;",
-        "  no certified grid point covers it.",
-        "- Runtime is the solver call measured in this Python process (ctypes call overhead included for C;",
-        "  CasADi call overhead included for Ipopt), on this machine, not on an embedded target.",
-        "- The paper's 38 % improvement was measured under a protocol it does not fully specify (initial",
-        "  conditions, attack realisation, noise); the numbers here are what this protocol gives.",
-        "",
-    ]
-    return "\n".join(lines)
-
-
 # ----------------------------------------------------------------------------- main
 
 def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = None, seed: int = 0,
@@ -656,7 +546,9 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
         "detector": f"filterpy Kalman filter on the {cfg.model.tau / S:g} s model with the commanded input, "
                     f"Q_f = diag({np.diag(params.Qf).tolist()}), R_f = diag({np.diag(params.Rf).tolist()}), "
                     f"P_0 = diag({np.diag(params.P0).tolist()}), T = {params.threshold:.4g} "
-                    f"(false-alarm {cfg.detector.false_alarm}), window {params.window} sub-steps, margin {margin}",
+                    + ("(explicit in the config)" if cfg.detector.threshold is not None else
+                       f"(chi-square quantile at false-alarm {cfg.detector.false_alarm})")
+                    + f", window {params.window} sub-steps, margin {margin}",
         "resilient controller": f"mode 'detector', horizons N_t in {hs}, backend {backend}",
         "baseline": "nominal MPC, same Q, R, N, X, U, LQR terminal cost, no terminal set, CasADi + Ipopt",
         "backend": backend,
@@ -674,6 +566,13 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
     }
     if variant is not None:
         summary["detection_variant"] = variant
+    qf, rf = np.diag(params.Qf).tolist(), np.diag(params.Rf).tolist()
+    summary["detector_settings"] = {
+        "Qf_diag": qf, "Rf_diag": rf, "false_alarm": float(cfg.detector.false_alarm),
+        "threshold_source": "explicit" if cfg.detector.threshold is not None else "chi2",
+        "method_defaults": bool(np.allclose(params.Qf, 0.01 * np.eye(cfg.n)) and np.allclose(params.Rf, 0.01 * np.eye(cfg.n))
+                                and cfg.detector.threshold is None)}
+    summary["attack_start"] = float(sim.attack_start)
 
     tr0 = results["nominal"]["resilient"].traces[0]
     _fig_detection(out / "detection.png", tr0, results["nominal"]["resilient"].stat[0], params.threshold, margin, sets)
@@ -687,10 +586,11 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
     write_atomic(out / "table.md", f"# Mean closed-loop cost ({cfg.name})\n\n" + table_md
                  + "\nPaper (ACC, protocol not fully specified): MPC 9.2163e5, resilient 5.7300e5, 38 %.\n\n"
                  "## Protocol\n\n" + _protocol_text(protocol))
-    wall = time.perf_counter() - t_start
-    summary["wall_seconds"] = wall
+    summary["table_md"] = table_md
+    summary["wall_seconds"] = time.perf_counter() - t_start
     write_atomic(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True, allow_nan=False) + "\n")
-    write_atomic(out / "REPORT.md", _report(summary, table_md, wall))
+    # REPORT.md from the summary alone (runtime/report.py; `python -m resmpc.runtime.report check` re-checks it)
+    write_atomic(out / "REPORT.md", render_experiment(json.loads((out / "summary.json").read_text())))
     return summary
 
 

@@ -28,6 +28,7 @@ import numpy as np
 from resmpc.offline.uncertainty import blocked_count
 
 from .adversary import Adversary, excess, simulate_adversarial
+from .report import render_worstcase
 from .simulator import BaselineController, StepResult, initial_conditions
 
 __all__ = ["MostRobust", "SaturatedGain", "default_budget", "default_adversaries", "run_worstcase",
@@ -213,9 +214,12 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
         "per_run": {a: {c: v["runs"] for c, v in d.items()} for a, d in res.items()},
     }
     _figures(out, cfg, summary, example)
+    summary["table_md"] = table_md(summary)
     summary["wall_seconds"] = time.perf_counter() - t0
     write_atomic(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True, allow_nan=False) + "\n")
-    write_atomic(out / "table.md", table_md(summary))
+    write_atomic(out / "table.md", summary["table_md"])
+    # WORSTCASE.md from the summary alone (runtime/report.py)
+    write_atomic(out / "WORSTCASE.md", render_worstcase(json.loads((out / "summary.json").read_text())))
     return summary
 
 
@@ -300,7 +304,7 @@ def cmd_worstcase(args) -> int:
             print(f"{a:8s} {c:28s} violated runs {r['runs_with_violation']:3d}/{r['runs']}  instants "
                   f"{r['violation_instants']:4d}  max excess {r['max_excess']:.3g}  cost {r['mean_cost']:.5g}  "
                   f"fallback {r['fallback_steps']}")
-    print(f"wrote {args.out}/summary.json table.md worstcase.png worstcase_run0.png ({s['wall_seconds']:.0f} s)")
+    print(f"wrote {args.out}/summary.json table.md WORSTCASE.md worstcase.png worstcase_run0.png ({s['wall_seconds']:.0f} s)")
     return 0
 
 

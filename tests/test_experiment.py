@@ -5,6 +5,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from resmpc.runtime.cli import main
 
@@ -16,12 +17,19 @@ def _finite(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def test_experiment_smoke_double_integrator(di_sets_path, configs_dir, tmp_path):
-    """--quick on the double integrator, Python backend (2 runs, 3 s, horizons [1, 2]): every output, finite keys."""
-    out = tmp_path / "exp"
+@pytest.fixture(scope="module")
+def di_quick(di_sets_path, configs_dir, tmp_path_factory):
+    """`resmpc experiment --quick` on the double integrator, Python backend: its output folder."""
+    out = tmp_path_factory.mktemp("exp_di") / "exp"
     rc = main(["experiment", "--config", str(configs_dir / "double_integrator.toml"), "--sets", str(di_sets_path),
                "--out", str(out), "--quick", "--backend", "python", "--quiet"])
     assert rc == 0
+    return out
+
+
+def test_experiment_smoke_double_integrator(di_quick):
+    """--quick on the double integrator, Python backend (2 runs, 3 s, horizons [1, 2]): every output, finite keys."""
+    out = di_quick
     for name in OUTPUTS:
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     s = json.loads((out / "summary.json").read_text())
@@ -72,3 +80,38 @@ def test_detector_mode_closed_loop_acc_no_violations(acc, tmp_path):
     K, S = s["n_periods"], cfg.model.substeps
     assert infos_seen == [(K - 1) * S] * 20
     assert np.isfinite(s["mean_cost"])
+
+
+def test_report_is_computed_from_its_summary(di_quick, tmp_path):
+    """REPORT.md = render(summary.json); a planted contradiction or a stale number in a copy is caught."""
+    from resmpc.runtime.report import check_report, comparison_errors, render_experiment
+    s = json.loads((di_quick / "summary.json").read_text())
+    text = (di_quick / "REPORT.md").read_text()
+    assert check_report(text, s, render_experiment) == []
+    # the comparison word follows the numbers
+    d = s["detection"]
+    word = "above" if d["statistic_median_blocked_visible"] > d["threshold"] else "below"
+    assert f"which is {word} T = " in text or d["statistic_median_blocked_visible"] == d["threshold"]
+    # 1. flip the comparison in a copy: caught twice (differs from the summary, and contradicts its own numbers)
+    flipped = text.replace(f"which is {word} T", "which is " + ("below" if word == "above" else "above") + " T")
+    assert flipped != text
+    probs = check_report(flipped, s, render_experiment)
+    assert any(p.startswith("contradiction") for p in probs) and any(p.startswith("line differs") for p in probs)
+    # 2. a number edited by hand
+    fpr = f"FPR {d['fpr']:.4f}"
+    assert fpr in text
+    edited = text.replace(fpr, f"FPR {d['fpr'] + 0.5:.4f}")
+    assert any("line differs" in p and "FPR" in p for p in check_report(edited, s, render_experiment))
+    # 3. the report left stale after the summary changed
+    s2 = json.loads(json.dumps(s))
+    s2["scenarios"]["nominal"]["mpc"]["mean_cost"] *= 2
+    assert check_report(text, s2, render_experiment)
+    # the sentence of the old REPORT.md that contradicted itself is flagged by the numeric check alone
+    assert comparison_errors("its median on them (59.2) is below T = 7.6.")
+    assert not comparison_errors("its median on them (59.2) is above T = 7.6.")
+    # the CLI check exits 1 on the planted copy, 0 on the original
+    from resmpc.runtime.report import main as report_main
+    bad = tmp_path / "REPORT.md"
+    bad.write_text(flipped)
+    assert report_main(["check", "--summary", str(di_quick / "summary.json"), "--report", str(bad)]) == 1
+    assert report_main(["check", "--summary", str(di_quick / "summary.json"), "--report", str(di_quick / "REPORT.md")]) == 0

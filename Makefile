@@ -7,7 +7,7 @@ GEN     ?= generated_c
 CBUILD  ?= build/c
 OFFLINE_SRC := $(wildcard offline/*.py)
 
-.PHONY: setup test demo offline codegen ctest clean
+.PHONY: setup test demo offline codegen ctest clean worstcase plant2
 
 .venv/.stamp: pyproject.toml
 	python3 -m venv .venv
@@ -72,7 +72,27 @@ test: setup
 # (detector in the loop, C controller, MPC baseline; ~2 min on 2 cores) into out/acc
 demo: setup codegen
 	$(PY) -m resmpc.runtime.cli experiment --config $(CONFIG) --sets $(OUT)/sets.json --out out/$(basename $(notdir $(CONFIG)))
-	@echo "demo outputs: out/$(basename $(notdir $(CONFIG)))/ (REPORT.md, table.md, summary.json, *.png); offline report: $(OUT)/report.txt"
+	$(MAKE) --no-print-directory worstcase
+	$(MAKE) --no-print-directory plant2
+	@echo "demo outputs: out/$(basename $(notdir $(CONFIG)))/ (REPORT.md, table.md, summary.json, *.png, worstcase/WORSTCASE.md); offline report: $(OUT)/report.txt"
+
+# Worst case inside the certified budget (runtime/worstcase.py): every controller against the adversary of
+# runtime/adversary.py on the same seeds -> out/<config>/worstcase/ (WORSTCASE.md, table.md, summary.json, *.png)
+WC_RUNS  ?= 100
+WC_FLAGS ?= --t-final 6
+worstcase: setup
+	$(PY) -m resmpc.runtime.cli worstcase --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
+	  --runs $(WC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/worstcase $(WC_FLAGS)
+
+# The second plant (open-loop unstable pendulum, configs/unstable_pendulum.toml) through the whole pipeline:
+# offline sets, generated C (N_t = 1 + fixed-feedback horizons), experiment, worst case -> out/unstable_pendulum/
+PLANT2 ?= configs/unstable_pendulum.toml
+P2 := $(basename $(notdir $(PLANT2)))
+plant2: setup
+	$(MAKE) --no-print-directory codegen CONFIG=$(PLANT2) OUT=build/$(P2) GEN=build/gen_$(P2) CBUILD=build/c_$(P2) WITH_DF=0
+	$(PY) -m resmpc.runtime.cli experiment --config $(PLANT2) --sets build/$(P2)/sets.json --lib build/c_$(P2)/libresmpc.so \
+	  --out out/$(P2)
+	$(MAKE) --no-print-directory worstcase CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2) WC_FLAGS="--t-final 3"
 
 clean:
 	rm -rf build out

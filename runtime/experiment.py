@@ -442,7 +442,8 @@ def _protocol_text(p: dict) -> str:
 
 def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = None, seed: int = 0,
                    backend: str = "c", lib_path=None, horizons=None, visibility: float | None = None,
-                   variant_qf_scale: float | None = 1e-2, oracle_reference: bool = True, progress=sys.stderr) -> dict:
+                   variant_qf_scale: float | None = 1e-2, oracle_reference: bool = True, progress=sys.stderr,
+                   feedback: str | None = None) -> dict:
     """Both scenarios x both controllers, detection, runtime; writes every output into out."""
     import matplotlib
     matplotlib.use("Agg")
@@ -468,7 +469,10 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
         level = visibility_level(params)
     if backend == "c":
         from .cbinding import CController
-        all_h = CController(sets, lib_path=lib_path).horizons
+        probe = CController(sets, lib_path=lib_path, feedback=feedback)
+        all_h = probe.horizons
+        # the library's default kind unless given: "full" (DF horizons) or "fixed" (FF horizons, WITH_DF=0)
+        feedback = feedback or probe.solver.feedback or "full"
     else:
         all_h = list(range(1, int(sets.N) + 1))
     hs = sorted(set(int(h) for h in horizons)) if horizons is not None else all_h
@@ -487,7 +491,8 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
             summaries[scen][name] = run_simulation(
                 cfg, sets, controller=ctl, scenario=scen, runs=int(runs), seed=int(seed),
                 out=out / "runs" / f"{scen}_{name}", t_final=T, horizons=hs, progress=None,
-                backend=backend, lib_path=lib_path, mode=mode, margin=margin, on_run=col)
+                backend=backend, lib_path=lib_path, mode=mode, margin=margin, on_run=col,
+                feedback=feedback or "full")
             results[scen][name] = col
     bar.update(0, "runtime N = 1")
     n1 = _time_n1(sets, [v for scen in SCENARIOS for v in results[scen]["resilient"].visited], backend, lib_path)
@@ -549,7 +554,8 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
                     + ("(explicit in the config)" if cfg.detector.threshold is not None else
                        f"(chi-square quantile at false-alarm {cfg.detector.false_alarm})")
                     + f", window {params.window} sub-steps, margin {margin}",
-        "resilient controller": f"mode 'detector', horizons N_t in {hs}, backend {backend}",
+        "resilient controller": f"mode 'detector', horizons N_t in {hs}, feedback {feedback or 'full'}, "
+                                f"backend {backend}",
         "baseline": "nominal MPC, same Q, R, N, X, U, LQR terminal cost, no terminal set, CasADi + Ipopt",
         "backend": backend,
     }
@@ -624,7 +630,7 @@ def cmd_experiment(args) -> int:
         horizons = [h for h in horizons if h <= int(sets.N)]
     s = run_experiment(cfg, sets, out, runs=runs, t_final=t_final, seed=args.seed, backend=backend,
                        lib_path=args.lib, horizons=horizons, visibility=args.visibility_level,
-                       progress=None if quiet else sys.stderr)
+                       progress=None if quiet else sys.stderr, feedback=args.feedback)
     sc = s["scenarios"]
     for scen in SCENARIOS:
         print(f"{scen:8s} MPC {sc[scen]['mpc']['mean_cost']:.5g}  resilient {sc[scen]['resilient']['mean_cost']:.5g}"
@@ -662,5 +668,8 @@ def add_parser(sub) -> None:
     p.add_argument("--visibility-level", type=float, default=None, dest="visibility_level",
                    help="|u| level for the conditioned TPR (default: unit-SNR level of one blocked sub-step)")
     p.add_argument("--jobs", type=int, default=2, help="offline grid workers when the sets are computed")
+    p.add_argument("--feedback", choices=("full", "fixed"), default=None,
+                   help="N_t >= 2 kind: full disturbance feedback (paper) or fixed from K_q (NOT IN THE PAPER); "
+                        "default: the C library's default kind, full for --backend python")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_experiment)

@@ -29,14 +29,21 @@ _INFEASIBLE = {"Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infea
 class BaselineMPC:
     """Nominal MPC with LQR terminal cost; `solve(x0)` returns (u0, status, cost)."""
 
-    def __init__(self, cfg, model, *, max_iter: int = 500, tol: float = 1e-9):
-        """Build the parametric QP once (METHOD §6: same Q, R, N, X, U as the resilient scheme)."""
+    def __init__(self, cfg, model, *, max_iter: int = 500, tol: float = 1e-9, terminal: str = "lqr"):
+        """Build the parametric QP once (METHOD §6: same Q, R, N, X, U as the resilient scheme).
+
+        terminal="none" drops the terminal cost (a labelled variant for runtime/paper_claim.py, not the baseline).
+        """
+        if terminal not in ("lqr", "none"):
+            raise ValueError(f"terminal must be 'lqr' or 'none', got {terminal!r}")
         A, B = np.asarray(model.A, float), np.asarray(model.B, float)
         n, m = B.shape
         Q, R, N = np.asarray(cfg.cost.Q, float), np.asarray(cfg.cost.R, float), int(cfg.cost.N)
         c = cfg.constraints
         self.A, self.B, self.Q, self.R, self.N, self.n, self.m = A, B, Q, R, N, n, m
         self.K, self.P = lqr(A, B, Q, R)      # nominal LQR: terminal cost P, terminal law u = K x
+        if terminal == "none":
+            self.P = np.zeros_like(self.P)
         self.u_min, self.u_max = np.asarray(c.u_min, float), np.asarray(c.u_max, float)
         self.x_min, self.x_max = np.asarray(c.x_min, float), np.asarray(c.x_max, float)
 

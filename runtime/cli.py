@@ -51,6 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     faults.add_parser(sub)
     from resmpc.runtime import worstcase
     worstcase.add_parser(sub)
+    from resmpc.runtime import paper_claim
+    paper_claim.add_parser(sub)
     from resmpc.codegen import cli as codegen_cli
     codegen_cli.add_parser(sub)
     return p

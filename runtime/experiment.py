@@ -149,6 +149,7 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
     S = col.S
     stats, flags, blocked, ucmd = [], [], [], []
     err_est, err_next, exceed, n_periods, n_zero = [], [], 0, 0, 0
+    w_all = w_above = 0.0          # blocked |u| (sub-steps x |u_k|) over all periods / those with omega > omega_q
     for tr, st, fl in zip(col.traces, col.stat, col.flag):
         K = len(tr.omega)
         m = slice(0, (K - 1) * S)             # periods the detector processed
@@ -157,12 +158,16 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
         est = np.asarray(tr.omega_hat, float)[1:] - margin        # estimate of omega[k-1]
         err_est.extend(np.abs(est - tr.omega[:-1]))
         err_next.extend(np.abs(np.asarray(tr.omega_hat, float) - tr.omega))
+        removed = np.abs(np.asarray(tr.u_commanded, float)).max(axis=1) * np.asarray(tr.omega, float) * S
         for k in range(K):
             q = int(tr.q[k])
             if q >= 0:
                 n_periods += 1
-                exceed += int(tr.omega[k] > sets.points[q].omega + 1e-12)
+                above = bool(tr.omega[k] > sets.points[q].omega + 1e-12)
+                exceed += int(above)
                 n_zero += int(sets.points[q].omega == 0.0)
+                w_all += removed[k]
+                w_above += removed[k] if above else 0.0
     stat, flag = np.concatenate(stats), np.concatenate(flags)
     blk, u = np.concatenate(blocked), np.concatenate(ucmd)
     dq = detection_quality(flag, blk, u, level)
@@ -187,6 +192,9 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
         "blocked_abs_u_p99": _finite(np.percentile(np.abs(u[blk]), 99) if blk.any() else 0.0),
         "periods_omega_q_zero": int(n_zero), "roc_auc_conditioned": auc, "roc": roc, "roc_auc": auc_all,
         "periods_omega_hat_zero": int(n_hat0),
+        # the omega_q bet weighted by the input the attack removed (sum over blocked sub-steps of |u|)
+        "omega_above_omega_q_weighted_by_blocked_u": _finite(w_above / w_all if w_all > 0 else 0.0),
+        "blocked_u_removed": _finite(w_all),
         "blocked_below_visibility_fraction": _finite(np.mean(np.max(np.abs(u[blk]).reshape(int(blk.sum()), -1),
                                                                     axis=1) < level) if blk.any() else 0.0),
     }

@@ -121,6 +121,11 @@ def render_experiment(s: dict) -> str:
         f"periods, and omega_q = 0 was used in {d['periods_omega_q_zero']} (the guarantee of the sets does not "
         "cover the attack in the first kind)",
     ]
+    if "omega_above_omega_q_weighted_by_blocked_u" in d:
+        lines.append(f"- weighted by the input the attack removed (blocked sub-steps x |u|, total "
+                     f"{d['blocked_u_removed']:.4g}), {100 * d['omega_above_omega_q_weighted_by_blocked_u']:.1f} % of "
+                     f"it fell in periods whose true omega exceeded the omega_q used (unweighted: "
+                     f"{100 * d['periods_omega_above_omega_q'] / max(1, d['periods']):.1f} % of the periods)")
     if "blocked_below_visibility_fraction" in d:
         lines.append(f"- commanded |u| on blocked sub-steps: median {d['blocked_abs_u_median']:.3g}, 99th percentile "
                      f"{d['blocked_abs_u_p99']:.3g}; {100 * d['blocked_below_visibility_fraction']:.1f} % of the "

@@ -113,3 +113,22 @@ def test_worstcase_quick_resilient_keeps_x(pend, tmp_path):
             # the capped adversary stayed inside the certificate of the grid point used
             assert r["periods_omega_above_omega_q"] == 0, (adv, ctl, r)
         assert d["mpc"]["periods_attacked"] > 0
+
+
+def test_paper_claim_quick(pend, tmp_path):
+    """Baseline variants x protocols (C library of the pendulum sets): every cell has a labelled improvement."""
+    import cbuild
+
+    from resmpc.runtime.paper_claim import VARIANTS, run_paper_claim
+    cfg, sets, path = pend
+    lib = cbuild.build(path, tmp_path / "c")
+    s = run_paper_claim(cfg, sets, tmp_path / "pc", runs=2, t_final=1.0, lib_path=lib.so,
+                        variants=["default", "no_terminal_cost"], progress=False)
+    assert set(s["results"]) == {"default", "attack_t0_whole_X"}
+    for p, d in s["results"].items():
+        for v in ("default", "no_terminal_cost"):
+            r = d["rows"][f"mpc_{v}"]
+            m, rc = r["mean_cost"], d["rows"]["resilient_detector"]["mean_cost"]
+            assert r["improvement_pct"] == pytest.approx(100 * (m - rc) / m)
+    assert "no_terminal_cost" in (tmp_path / "pc" / "table.md").read_text()
+    assert set(VARIANTS) >= {"default", "no_terminal_cost", "horizon_N2", "euler_model", "zero_on_failure"}

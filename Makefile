@@ -7,7 +7,7 @@ GEN     ?= generated_c
 CBUILD  ?= build/c
 OFFLINE_SRC := $(wildcard offline/*.py)
 
-.PHONY: setup test demo offline codegen ctest clean worstcase plant2
+.PHONY: setup test demo offline codegen ctest clean worstcase plant2 paperclaim
 
 .venv/.stamp: pyproject.toml
 	python3 -m venv .venv
@@ -73,6 +73,7 @@ test: setup
 demo: setup codegen
 	$(PY) -m resmpc.runtime.cli experiment --config $(CONFIG) --sets $(OUT)/sets.json --out out/$(basename $(notdir $(CONFIG)))
 	$(MAKE) --no-print-directory worstcase
+	$(MAKE) --no-print-directory paperclaim
 	$(MAKE) --no-print-directory plant2
 	@echo "demo outputs: out/$(basename $(notdir $(CONFIG)))/ (REPORT.md, table.md, summary.json, *.png, worstcase/WORSTCASE.md); offline report: $(OUT)/report.txt"
 
@@ -84,6 +85,12 @@ worstcase: setup
 	$(PY) -m resmpc.runtime.cli worstcase --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
 	  --runs $(WC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/worstcase $(WC_FLAGS)
 
+# The paper's 38 % (runtime/paper_claim.py): labelled baseline variants x protocols -> out/<config>/paper_claim/
+PC_RUNS ?= 5
+paperclaim: setup
+	$(PY) -m resmpc.runtime.cli paperclaim --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
+	  --runs $(PC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/paper_claim
+
 # The second plant (open-loop unstable pendulum, configs/unstable_pendulum.toml) through the whole pipeline:
 # offline sets, generated C (N_t = 1 + fixed-feedback horizons), experiment, worst case -> out/unstable_pendulum/
 PLANT2 ?= configs/unstable_pendulum.toml
@@ -93,6 +100,7 @@ plant2: setup
 	$(PY) -m resmpc.runtime.cli experiment --config $(PLANT2) --sets build/$(P2)/sets.json --lib build/c_$(P2)/libresmpc.so \
 	  --out out/$(P2)
 	$(MAKE) --no-print-directory worstcase CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2) WC_FLAGS="--t-final 3"
+	$(MAKE) --no-print-directory paperclaim CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2)
 
 clean:
 	rm -rf build out

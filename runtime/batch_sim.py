@@ -27,7 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .attack import AttackSchedule
-from .cbinding import FEEDBACK_CODES, CLibrary
+from resmpc.codegen.status import Feedback
+
+from .cbinding import CLibrary
 from .plant import TruthPlant
 
 __all__ = ["noise_stream", "BatchResult", "CBatchController", "simulate_batch", "stream_length"]
@@ -121,7 +123,7 @@ class CBatchController:
         self._qf = (ctypes.c_int * 2)()
         self._q_p = ctypes.addressof(self._qf)
         self._f_p = self._q_p + ctypes.sizeof(ctypes.c_int)
-        self.feedback_code = FEEDBACK_CODES.get(lib.default_feedback, 0)
+        self.feedback_code = int(Feedback.from_word(lib.default_feedback))
 
     def state_ptr(self, i: int) -> int:
         return self._base + i * self._state_size

@@ -1,6 +1,99 @@
 """ResMPC: resilient robust MPC against actuator DoS, with generated embedded C.
 
-The sub-packages live in the repository's top-level folders `offline/`,
-`codegen/` and `runtime/` and are mapped here by pyproject.toml.
+The public face (everything a user needs; examples/bring_your_own_plant.py uses only this):
+
+    cfg = resmpc.load_config("configs/double_integrator.toml")
+    sets = resmpc.compute_sets(cfg, "build/di")            # Algorithm 1 offline -> build/di/sets.json
+    sets = resmpc.load_sets("build/di/sets.json")
+    resmpc.generate_c(sets, "build/di/gen")                # data of the C controller
+    lib = resmpc.build_c("build/di/gen", "build/di/c")     # CMake build -> libresmpc.so / .a
+    ctl = resmpc.load_controller(sets, lib)                # Algorithm 2 online, in the compiled C
+    summary = resmpc.simulate(cfg, sets, "build/di/sim", backend="c", lib=lib)
+
+The sub-packages live in the repository's top-level folders `offline/`, `codegen/` and `runtime/`
+and are mapped here by pyproject.toml; heavy imports happen on first use.
 """
+from __future__ import annotations
+
+from pathlib import Path
+
 __version__ = "0.1.0"
+__all__ = ["load_config", "compute_sets", "load_sets", "generate_c", "build_c", "load_controller", "simulate",
+           "__version__"]
+
+
+def load_config(path):
+    """The problem of a TOML config (ProblemConfig; ConfigError with the offending field otherwise)."""
+    from resmpc.offline.config import load_config as _load
+    return _load(path)
+
+
+def compute_sets(config, out_dir, *, jobs: int = 2, progress=None):
+    """Algorithm 1: robust sets of every grid point of `config` (a ProblemConfig or a TOML path),
+    written to out_dir/sets.json (+ report.txt); returns the loaded OfflineSets."""
+    from resmpc.offline.artifact import load_sets as _load_sets
+    from resmpc.offline.artifact import write_sets
+    from resmpc.offline.grid import run_grid
+    from resmpc.offline.report import report_table
+    cfg = load_config(config) if isinstance(config, (str, Path)) else config
+    model, results = run_grid(cfg, jobs=jobs, progress=progress)
+    path = write_sets(out_dir, cfg, model, results)
+    (Path(out_dir) / "report.txt").write_text(report_table(cfg.name, results, 0.0) + "\n")
+    return _load_sets(path)
+
+
+def load_sets(path):
+    """An OfflineSets artefact from sets.json (or its directory)."""
+    from resmpc.offline.artifact import load_sets as _load
+    p = Path(path)
+    return _load(p / "sets.json" if p.is_dir() else p)
+
+
+def generate_c(sets, out_dir, *, feedback=(), prefix: str = "resmpc") -> dict:
+    """Write the generated data of the C controller (configuration headers, const tables) into out_dir.
+
+    sets: OfflineSets or a sets.json path. feedback: N_t >= 2 solvers to emit ("fixed", "full", both,
+    or () for N_t = 1 only). prefix: C symbol prefix. The C code is the fixed sources of codegen/c/,
+    compiled against out_dir by the project's CMakeLists.txt (build_c)."""
+    from resmpc.codegen.generate import generate_c as _gen
+    return _gen(sets, out_dir, feedback=feedback, prefix=prefix)
+
+
+def build_c(gen_dir, build_dir, *, with_ff: bool = False, jobs: int = 2) -> Path:
+    """CMake build of the generated controller in gen_dir into build_dir; returns the shared library.
+
+    with_ff: compile the fixed-feedback horizons (needs DAQP's sources: `make daqp`)."""
+    import subprocess
+    root = Path(__file__).resolve().parents[1]
+    gen, bdir = Path(gen_dir).resolve(), Path(build_dir).resolve()
+    for cmd in (["cmake", "-S", str(root), "-B", str(bdir), "-DCMAKE_BUILD_TYPE=Release",
+                 f"-DRESMPC_GENERATED_DIR={gen}", "-DRESMPC_WITH_DF=OFF",
+                 f"-DRESMPC_WITH_FF={'ON' if with_ff else 'OFF'}", "-DRESMPC_BUILD_TESTS=OFF"],
+                ["cmake", "--build", str(bdir), "-j", str(jobs)]):
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        if p.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed:\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}")
+    prefix = (gen / "resmpc_prefix.h").read_text().split('RESMPC_PREFIX_NAME "')[1].split('"')[0]
+    return bdir / f"lib{prefix}.so"
+
+
+def load_controller(sets, lib_path, *, mode: str = "oracle", prefix: str = "resmpc", **kw):
+    """The compiled controller as a Python object (runtime.cbinding.CController): step(y, y_sub,
+    u_prev, omega_next) runs Algorithm 2 in the C library (mode "detector": detector, selection and
+    step all in C). Refuses a library generated from other sets or with another struct layout."""
+    from resmpc.runtime.cbinding import CController, load_library
+    return CController(sets, mode=mode, lib=load_library(lib_path, prefix=prefix), **kw)
+
+
+def simulate(config, sets, out_dir, *, scenario: str = "nominal", runs: int = 5, seed: int = 0,
+             backend: str = "python", lib=None, mode: str = "oracle", t_final=None, horizons=None,
+             feedback: str = "full") -> dict:
+    """Closed-loop runs of the resilient controller against the sub-step truth plant under the DoS
+    attack of `scenario` ("nominal" | "stress"); writes out_dir/summary.json + run_XXX.npz and returns
+    the summary (mean cost, violations, fallback steps, ...). backend "c" runs the compiled library lib.
+    horizons: the N_t to solve (None: 1..N for the Python reference, every horizon the library has for C)."""
+    from resmpc.runtime.simulate_cmd import run_simulation
+    cfg = load_config(config) if isinstance(config, (str, Path)) else config
+    return run_simulation(cfg, sets, controller="resilient", scenario=scenario, runs=runs, seed=seed,
+                          out=Path(out_dir), t_final=t_final, backend=backend, lib_path=lib, mode=mode,
+                          progress=None, horizons=horizons, feedback=feedback)

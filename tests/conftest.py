@@ -93,3 +93,19 @@ def clib(cacc):
     from resmpc.runtime.cbinding import CLibrary
     return CLibrary(cacc.so)
 
+
+
+# markers (registered in pyproject.toml): `pytest -m "not slow"` is the fast inner loop. A test that needs
+# the ACC grid (minutes on a fresh clone) is slow wherever it lives; one that uses the session's C library
+# of the ACC sets is also a C test. Whole modules add their own marks (pytestmark) for builds, ECU, fuzzing.
+_SLOW_FIXTURES = {"acc_sets_path", "ff_sets_path"}
+_C_FIXTURES = {"cacc", "clib", "cff"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        names = set(getattr(item, "fixturenames", ()))
+        if names & _SLOW_FIXTURES:
+            item.add_marker(pytest.mark.slow)
+        if names & _C_FIXTURES:
+            item.add_marker(pytest.mark.c)

@@ -19,6 +19,8 @@ import cbuild
 from resmpc.offline import qp as qpmod
 from resmpc.runtime.reference import ReferenceSolver, StateOutsideX
 
+pytestmark = [pytest.mark.c, pytest.mark.slow]
+
 
 def _states(sets, rng, n_each=100):
     lo, hi = sets.x_min, sets.x_max

@@ -22,6 +22,8 @@ from resmpc.codegen.generate import FIXED_SOURCES, banner_for, fixed_c_dir
 from resmpc.codegen.tables import TableError, c_double
 from resmpc.codegen.writer import MANIFEST_NAME, check_manifest, read_manifest
 
+pytestmark = [pytest.mark.c, pytest.mark.slow]
+
 # what a core-only `resmpc codegen` writes besides its manifest
 GENERATED_FILES = (*CORE_FILES, "resmpc_prefix.h", "resmpc_status.h")
 

@@ -20,6 +20,8 @@ from resmpc.runtime.detector import ResidualDetector, detector_params_from_sets
 from resmpc.runtime.reference import ReferenceSolver
 from resmpc.runtime.resilient import select_point
 
+pytestmark = [pytest.mark.c, pytest.mark.slow]
+
 
 @pytest.fixture(scope="session")
 def record(acc, configs_dir):

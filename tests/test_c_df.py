@@ -24,6 +24,8 @@ import pytest
 from resmpc.codegen import df_osqp
 from resmpc.runtime.reference import ReferenceSolver
 
+pytestmark = [pytest.mark.c, pytest.mark.slow]
+
 RTOL = 1e-6
 # No solver failure (ERR_ITER / ERR_SOLVER) is allowed where the reference finds a solution. Measured open
 # limitation, named: on ~1% of the x0 the reference calls INFEASIBLE, ADMM neither reaches eps 1e-2 nor

@@ -37,6 +37,8 @@ from resmpc.codegen.status import Status
 from resmpc.offline import qp as qpmod
 from resmpc.runtime.reference import ReferenceSolver
 
+pytestmark = [pytest.mark.c, pytest.mark.slow]
+
 REPO = Path(__file__).resolve().parents[1]
 RTOL = 1e-6
 SAMPLES = 200

@@ -68,6 +68,7 @@ def test_two_prefixed_controllers_in_one_binary(acc, di, acc_sets_path, di_sets_
         assert abs(float(m.group(5)) - float(ref.u[0])) <= 1e-9 * (1 + abs(ref.u[0])), (name, m.group(5), ref.u)
 
 
+@pytest.mark.slow
 def test_prefixed_library_through_the_binding(di, di_sets_path, tmp_path):
     """CMake names the library after the prefix (libdi.so); CLibrary(prefix='di') runs it, the default
     prefix finds none of its symbols."""

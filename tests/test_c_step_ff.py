@@ -13,6 +13,8 @@ import pytest
 import cbuild
 from resmpc.runtime.reference import ReferenceSolver
 
+pytestmark = [pytest.mark.c, pytest.mark.slow]
+
 REPO = cbuild.REPO
 
 

@@ -1,6 +1,8 @@
 """`resmpc experiment` (runtime/experiment.py) and the detector-in-the-loop controller (docs/FORMULATION.md §5, §6)."""
 from __future__ import annotations
 
+import pytest
+
 import json
 import math
 
@@ -16,6 +18,7 @@ def _finite(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+@pytest.mark.slow
 def test_experiment_smoke_double_integrator(di_sets_path, configs_dir, tmp_path):
     """--quick on the double integrator, Python backend (2 runs, 3 s, horizons [1, 2]): every output, finite keys."""
     out = tmp_path / "exp"

@@ -40,6 +40,7 @@ def _contained(Hin, hin, Hout, hout, tol=1e-6) -> bool:
     return True
 
 
+@pytest.mark.slow
 def test_shared_gain_nests_terminal_sets():
     """One K per ||y|| level: a set invariant for larger omega is invariant for smaller omega."""
     cfg = load_config("configs/double_integrator.toml")

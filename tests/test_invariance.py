@@ -237,6 +237,7 @@ def test_checker_detects_enlarged_set(name, acc, di):
     assert rv.violations(), f"set with facet {i} dropped passed the vertex check"
 
 
+@pytest.mark.slow
 def test_checker_detects_larger_disturbance(di):
     """Invariance itself (not containment) fails when delta is inflated."""
     p = max(di.certified, key=lambda p: len(p.h))

@@ -31,6 +31,7 @@ def _offline(config: str, out: Path, jobs: int) -> bytes:
     return (out / "sets.json").read_bytes()
 
 
+@pytest.mark.slow
 def test_offline_is_byte_deterministic(tmp_path, di_sets_path):
     a = _offline("double_integrator.toml", tmp_path / "a", jobs=1)
     b = _offline("double_integrator.toml", tmp_path / "b", jobs=1)

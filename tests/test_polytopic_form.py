@@ -17,6 +17,7 @@ from resmpc.offline.qp import df_qp
 from resmpc.runtime.reference import ReferenceSolver
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("q", [0, 4])
 def test_dos_point_equals_its_polytopic_form(q):
     cfg = load_config("configs/double_integrator.toml")

@@ -52,6 +52,7 @@ def _worst_case_runs(bj, x0, n_t, v, M, rng, n_seq=6):
             yield np.array(xs), np.array(us)
 
 
+@pytest.mark.slow
 def test_feasible_samples_survive_worst_case(bj, roa):
     """From every feasible sample, the policy keeps X, U (and X_N at N_t) for vertex models."""
     solver = ReferenceSolver(bj)

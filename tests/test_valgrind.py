@@ -19,6 +19,8 @@ import pytest
 
 import cbuild
 
+pytestmark = [pytest.mark.fuzz, pytest.mark.c, pytest.mark.slow]
+
 REPO = cbuild.REPO
 EXES = ("resmpc_ctest", "resmpc_ctest_mockdf")
 VALGRIND = ["valgrind", "--error-exitcode=1", "--leak-check=full", "--errors-for-leak-kinds=all",

@@ -114,3 +114,9 @@ ECU_FLAGS   ?=
 ecu: setup $(OUT)/sets.json
 	$(PY) ecu/ecu_tool.py all --profile $(ECU_PROFILE) --config $(CONFIG) --sets $(OUT)/sets.json --gen $(GEN) \
 	  --out $(ECU_OUT) --host-build $(ECU_HOST) --daqp-dir $(DAQP_DIR) --jobs $(JOBS) $(ECU_FLAGS)
+
+# docs/RESULTS.md generated from the artefacts of make demo / ecu / fuzz / bench (tools/results.py): the ones
+# that exist are copied into docs/results/, the page names each one's sha256 (tests/test_results_doc.py checks it)
+.PHONY: results
+results: | .venv/.stamp
+	$(PY) tools/results.py --collect

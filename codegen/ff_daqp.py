@@ -28,11 +28,13 @@ v = V x0 + v0, DAQP's dual active-set core `daqp_ldp` on a workspace whose every
 static buffer of ours or one of our const tables, then x = Rinv (u - v) (`ldp2qp_solution`).
 Every product is summed with math.fsum (correctly rounded), so the tables do not depend on the BLAS.
 
-Two steps, kept apart because DAQP is third-party and never committed:
-* `emit` (our code, committed, byte-deterministic for the same sets) writes generated_c/resmpc_ff.h,
-  resmpc_ff.c (tables + glue) and resmpc_ff_manifest.json;
-* DAQP's C sources come from its PyPI source distribution (`make daqp`: pip download into
-  build/daqp_sdist) and are compiled by cmake/daqp_ff.cmake as a separate static library.
+Three parts, kept apart:
+* `ff_files` (the "fixed" emitter of resmpc.codegen.generate, byte-deterministic for the same sets) gives
+  the data only: resmpc_ff_config.h (sizes, DAQP settings), resmpc_ff_data.c (tables) and
+  resmpc_ff_manifest.json;
+* the glue around DAQP is fixed C: codegen/c/resmpc_ff.c, resmpc_ff.h, resmpc_ff_tables.h;
+* DAQP's C sources (third-party, never committed) come from its PyPI source distribution (`make daqp`:
+  pip download into build/daqp_sdist) and are compiled by cmake/daqp_ff.cmake as a separate static library.
 """
 from __future__ import annotations
 
@@ -50,7 +52,7 @@ from resmpc.offline import qp as qpmod
 from .tables import c_double, pair_table, table_body
 
 __all__ = ["DAQP_VERSION", "DAQP_SETTINGS", "FEAS_MARGIN", "REDUNDANCY_TOL", "CondensedQP", "condense",
-           "never_feasible", "reduce_rows", "ldp_tables", "plan", "emit", "main", "lifted_sides"]
+           "never_feasible", "reduce_rows", "ldp_tables", "plan", "ff_files", "emit", "main", "lifted_sides"]
 
 DAQP_VERSION = "0.11.0"
 # DAQP settings written into the generated C (DAQPSettings fields of the same name). max_iter: hard cap

@@ -158,7 +158,7 @@ static void chol_inverse(double L[NX][NX], double Si[NX][NX])
 {
     int c, i, k;
     for (c = 0; c < NX; ++c) {
-        double z[NX];
+        double z[NX] = {0.0};
         for (i = 0; i < NX; ++i) {
             double v = (i == c) ? 1.0 : 0.0;
             for (k = 0; k < i; ++k) {
@@ -430,8 +430,7 @@ static void clear_result(resmpc_control_result *out)
 int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub, int n_sub,
                    resmpc_control_result *out)
 {
-    int reset = 0, st, i, k, sel_flags = 0, q = -1;
-    double ss = 0.0;
+    int reset = 0, st, i, sel_flags = 0, q = -1;
     if (out == 0) {
         return RESMPC_ERR_NULL;
     }
@@ -453,6 +452,7 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
         start_filter(ctrl, y);
         out->flags |= RESMPC_DET_FIRST;
     } else {
+        int k;
         if (n_sub == 0) {
             out->flags |= RESMPC_DET_NO_DATA;
         } else if (n_sub >= 2) {
@@ -486,6 +486,7 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
     out->omega_hat = omega_hat(ctrl);
     out->omega = out->omega_hat + resmpc_det_margin;
     if (finite_vec(y, NX)) {
+        double ss = 0.0;
         for (i = 0; i < NX; ++i) {
             ss += y[i] * y[i];
         }

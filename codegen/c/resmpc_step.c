@@ -119,6 +119,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
         }
 #endif
     } else {
+#if RESMPC_WITH_DF || RESMPC_WITH_FF
         double u0[RESMPC_NU];
         double c = 0.0;
         int it = 0, a, ok = 1;
@@ -155,6 +156,11 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
                    && st != RESMPC_ERR_BAD_HORIZON) {
             st = RESMPC_ERR_SOLVER;           /* unexpected status */
         }
+#else
+        (void)q;
+        (void)feedback;
+        st = RESMPC_ERR_BAD_HORIZON;          /* no N_t >= 2 solver compiled in */
+#endif
     }
     fallback(p, x0, u);
     return st;
@@ -204,7 +210,7 @@ int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *
     const resmpc_point *p;
     double uh[RESMPC_N][RESMPC_NU];
     double best = 0.0;
-    int st, k, a, it, found = 0, fb = resolve_feedback(feedback);
+    int st, k, a, it, kb = -1, fb = resolve_feedback(feedback);
     if (out == 0) {
         return RESMPC_ERR_NULL;
     }
@@ -226,17 +232,17 @@ int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *
     }
     for (k = 0; k < RESMPC_N; ++k) {
         out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, uh[k], &out->cost_h[k], &it);
-        if (out->status_h[k] == RESMPC_OK && (!found || out->cost_h[k] < best)) {
+        if (out->status_h[k] == RESMPC_OK && (kb < 0 || out->cost_h[k] < best)) {
             best = out->cost_h[k];
-            found = 1;
+            kb = k;
         }
     }
-    if (!found) {
+    if (kb < 0) {
         fallback(p, x0, out->u);
         out->status = RESMPC_FALLBACK;
         return RESMPC_FALLBACK;
     }
-    for (k = 0; k < RESMPC_N; ++k) {          /* ties (within 1e-9 relative) -> the smaller N_t */
+    for (k = 0; k < kb; ++k) {                /* ties (within 1e-9 relative) -> the smaller N_t; kb itself ties */
         if (out->status_h[k] == RESMPC_OK
             && out->cost_h[k] <= best + RESMPC_COST_TIE_REL * (1.0 + (best < 0.0 ? -best : best))) {
             break;

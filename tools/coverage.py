@@ -1,0 +1,94 @@
+"""gcov line coverage of the fixed C (codegen/c/*.c) -> build/coverage/coverage.json, coverage.md.
+
+    python tools/coverage.py [--gen generated_c] [--out build/coverage] [--sets build/acc/sets.json]
+
+Builds the library and the C unit tests with --coverage (-O0; RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON: the
+ECU profile), runs ctest (tests/c: the validation paths, the mock-DF dispatch, the detector regressions),
+then drives the same instrumented libresmpc.so from Python: `resmpc faults` (sensor spikes, frozen and
+NaN sensors, over-certified attack, blind detector, restarts, corrupted state) and a detector-mode
+`resmpc simulate` closed loop. gcov then reports executed / executable lines per fixed source.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXED = ROOT / "codegen" / "c"
+
+
+def run(cmd, **kw) -> subprocess.CompletedProcess:
+    p = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
+    if p.returncode != 0:
+        raise SystemExit(f"{' '.join(map(str, cmd))} failed ({p.returncode}):\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}")
+    return p
+
+
+def gcov_lines(bdir: Path) -> dict:
+    """{source name: (executed, executable)} of the fixed C objects of the static library's target."""
+    out = {}
+    for gcda in sorted(bdir.rglob("*.gcda")):
+        if "resmpc_shared.dir" not in str(gcda) and "resmpc_static.dir" not in str(gcda):
+            continue
+        src = gcda.name.replace(".gcda", "")
+        src = src[:-2] if src.endswith(".o") else src
+        if not (FIXED / src).is_file():
+            continue
+        obj = gcda.with_name(gcda.name[:-len(".gcda")] + ".o")     # CMake names objects <source>.c.o
+        p = run(["gcov", "-n", "-o", obj, FIXED / src], cwd=bdir)
+        m = re.search(r"File '[^']*" + re.escape(src) + r"'\s*\nLines executed:([\d.]+)% of (\d+)", p.stdout)
+        if m:
+            total = int(m.group(2))
+            done = round(float(m.group(1)) * total / 100.0)
+            e, t = out.get(src, (0, total))
+            out[src] = (max(e, done), total)     # shared + static objects: the better-covered one counts
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--gen", type=Path, default=ROOT / "generated_c")
+    ap.add_argument("--sets", type=Path, default=ROOT / "build" / "acc" / "sets.json")
+    ap.add_argument("--out", type=Path, default=ROOT / "build" / "coverage")
+    ap.add_argument("--daqp-dir", type=Path, default=ROOT / "build" / "daqp_sdist" / "daqp-0.11.0")
+    a = ap.parse_args(argv)
+    bdir = a.out / "build"
+    for g in bdir.rglob("*.gcda"):
+        g.unlink()
+    run(["cmake", "-S", ROOT, "-B", bdir, "-DCMAKE_BUILD_TYPE=Debug", "-DCMAKE_C_FLAGS=--coverage -O0",
+         f"-DRESMPC_GENERATED_DIR={a.gen.resolve()}", "-DRESMPC_WITH_DF=OFF", "-DRESMPC_WITH_FF=ON",
+         f"-DRESMPC_DAQP_DIR={a.daqp_dir.resolve()}"])
+    run(["cmake", "--build", bdir, "-j", "2"])
+    run(["ctest", "--output-on-failure"], cwd=bdir)
+    lib = bdir / "libresmpc.so"
+    py = [sys.executable, "-m", "resmpc.runtime.cli"]
+    run([*py, "faults", "--config", ROOT / "configs" / "acc.toml", "--sets", a.sets, "--out", a.out / "faults",
+         "--lib", lib, "--t-final", "8"])
+    run([*py, "simulate", "--config", ROOT / "configs" / "acc.toml", "--sets", a.sets, "--controller", "resilient",
+         "--scenario", "stress", "--runs", "2", "--seed", "0", "--t-final", "6", "--backend", "c", "--lib", lib,
+         "--mode", "detector", "--feedback", "fixed", "--out", a.out / "sim", "--quiet"])
+    files = gcov_lines(bdir)
+    done, total = sum(e for e, _ in files.values()), sum(t for _, t in files.values())
+    doc = {"drivers": ["ctest (tests/c)", "resmpc faults --lib (coverage build)",
+                       "resmpc simulate --backend c --mode detector --scenario stress (coverage build)"],
+           "build": "RESMPC_WITH_DF=OFF RESMPC_WITH_FF=ON, --coverage -O0",
+           "files": {k: {"lines_executed": e, "lines": t, "percent": round(100.0 * e / t, 2) if t else None}
+                     for k, (e, t) in sorted(files.items())},
+           "total": {"lines_executed": done, "lines": total, "percent": round(100.0 * done / total, 2) if total else None}}
+    a.out.mkdir(parents=True, exist_ok=True)
+    (a.out / "coverage.json").write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+    md = ["# gcov line coverage of the fixed C (codegen/c)", "", f"Drivers: {'; '.join(doc['drivers'])}.", "",
+          "| file | lines executed | lines | % |", "|---|---|---|---|"]
+    md += [f"| {k} | {v['lines_executed']} | {v['lines']} | {v['percent']} |" for k, v in doc["files"].items()]
+    md += [f"| total | {done} | {total} | {doc['total']['percent']} |", ""]
+    (a.out / "coverage.md").write_text("\n".join(md))
+    print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,180 @@
+"""docs/RESULTS.md from the measurement artefacts: no number in it is typed by hand.
+
+    python tools/results.py --collect     # copy the artefacts of the last runs into docs/results/, then render
+    python tools/results.py               # render docs/RESULTS.md from docs/results/*.json
+    python tools/results.py --check       # exit 1 unless docs/RESULTS.md is the rendering of docs/results/
+
+Artefacts (`make results` collects whichever exist):
+  summary.json  out/acc/summary.json       `make demo` (resmpc experiment: MPC vs resilient, detection, runtime)
+  size.json     build/ecu/size.json        `make ecu` (flash / RAM of the ECU profiles, stack)
+  fuzz.json     build/fuzz/fuzz.json       `make fuzz` (libFuzzer campaign per target)
+  bench.json    build/bench/bench.json     `make bench` (online-step timing, C vs Python / Ipopt / OSQP)
+The page names each artefact's sha256 and says when one is missing; tests/test_results_doc.py re-renders it.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ARTEFACTS = {  # name -> (where the run writes it, the command that makes it)
+    "summary.json": (ROOT / "out" / "acc" / "summary.json", "make demo"),
+    "size.json": (ROOT / "build" / "ecu" / "size.json", "make ecu"),
+    "fuzz.json": (ROOT / "build" / "fuzz" / "fuzz.json", "make fuzz"),
+    "bench.json": (ROOT / "build" / "bench" / "bench.json", "make bench"),
+}
+DEFAULT_DIR = ROOT / "docs" / "results"
+DEFAULT_OUT = ROOT / "docs" / "RESULTS.md"
+
+
+def _g(x, digits: int = 6) -> str:
+    """A number as measured (no rounding beyond `digits` significant digits); '-' for None."""
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, int):
+        return str(x)
+    if isinstance(x, float):
+        return f"{x:.{digits}g}"
+    return str(x)
+
+
+def _table(head: list[str], rows: list[list]) -> list[str]:
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    out += ["| " + " | ".join(_g(c) for c in r) + " |" for r in rows]
+    return out + [""]
+
+
+def _summary(d: dict) -> list[str]:
+    out = [f"Config `{d.get('config')}`, {d.get('runs')} runs per scenario and controller, t_final "
+           f"{_g(d.get('t_final'))} s, seed {d.get('seed')}, backend {d.get('backend')}, horizons "
+           f"{d.get('horizons')}.", ""]
+    rows = []
+    for scen, s in sorted(d.get("scenarios", {}).items()):
+        for ctl, v in sorted((k, v) for k, v in s.items() if isinstance(v, dict)):
+            rows.append([scen, ctl, v.get("mean_cost"), v.get("violations"), v.get("infeasible_steps"),
+                         v.get("fallback_steps")])
+        rows.append([scen, "improvement of resilient over MPC [%]", s.get("improvement_pct"), "", "", ""])
+    out += _table(["scenario", "controller", "mean cost", "violations", "infeasible steps", "fallback steps"], rows)
+    det = d.get("detection", {})
+    scal = [[k, v] for k, v in sorted(det.items()) if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    if scal:
+        out += ["Detection (nominal scenario):", ""] + _table(["quantity", "value"], scal)
+    rt = d.get("runtime_us", {})
+    if rt:
+        lab = d.get("runtime_labels", {})
+        out += ["Run time per control step (median, p95) [µs]:", ""]
+        out += _table(["controller", "median", "p95", "samples"],
+                      [[lab.get(k, k), v, d.get("runtime_us_p95", {}).get(k), d.get("runtime_samples", {}).get(k)]
+                       for k, v in sorted(rt.items())])
+    if d.get("paper"):
+        out += [f"The paper reports (protocol not fully specified): {json.dumps(d['paper'], sort_keys=True)}.", ""]
+    return out
+
+
+def _size(d: dict) -> list[str]:
+    lim = d.get("limits", {})
+    out = [f"Target: {d.get('target', {}).get('cpu')} on `{d.get('target', {}).get('machine')}`; budget flash "
+           f"{_g(lim.get('flash'))} B, RAM {_g(lim.get('ram'))} B; ECU profile `{d.get('ecu_profile_name')}`.", ""]
+    rows = []
+    for name, p in sorted(d.get("profiles", {}).items()):
+        img, tot = p.get("image", {}), p.get("total", {})
+        rows.append([name, tot.get("flash"), tot.get("ram"), img.get("flash"), img.get("ram"),
+                     img.get("stack_peak_measured"), p.get("meets_targets")])
+    out += _table(["profile", "library flash [B]", "library RAM [B]", "image flash [B]", "image RAM [B]",
+                   "stack peak [B]", "meets the budget"], rows)
+    df = d.get("with_df", {})
+    if df.get("measured"):
+        t = df.get("total", {})
+        out += [f"With the disturbance-feedback horizons (compiled for ARM, not linked): flash {_g(t.get('flash'))} B, "
+                f"RAM {_g(t.get('ram'))} B; fits flash: {_g(df.get('fits_flash'))}, fits RAM: {_g(df.get('fits_ram'))}.", ""]
+    else:
+        out += [f"Disturbance-feedback horizons: not measured ({df.get('why', 'no data')}).", ""]
+    return out
+
+
+def _fuzz(d: dict) -> list[str]:
+    rows = []
+    for name, t in sorted(d.get("targets", {}).items()):
+        cov = t.get("coverage", {})
+        rows.append([name, t.get("seconds"), t.get("executions"), t.get("exec_per_sec"), cov.get("edges"),
+                     cov.get("features"), t.get("crashes"), t.get("exit_code")])
+    out = _table(["target", "seconds", "executions", "inputs/s", "edges", "features", "crashes", "exit code"], rows)
+    return out + ["What the fuzzer found, and the fixes: CHANGELOG.md.", ""]
+
+
+def _bench(d: dict) -> list[str]:
+    rows = []
+    for kind, o in sorted(d.get("overall", {}).items()):
+        rows.append([kind, o.get("c_min_median_us"), o.get("c_min_max_us"), o.get("target_median_us"),
+                     o.get("meets_median"), o.get("target_max_us"), o.get("meets_max")])
+    out = _table(["step", "C median [µs]", "C max [µs]", "target median [µs]", "met", "target max [µs]", "met"], rows)
+    host = d.get("meta", {}).get("host")
+    if host:
+        out += [f"Host: {json.dumps(host, sort_keys=True)}.", ""]
+    return out
+
+
+SECTIONS = [("summary.json", "Closed-loop experiment (`make demo`)", _summary),
+            ("size.json", "ECU footprint (`make ecu`)", _size),
+            ("fuzz.json", "Fuzzing (`make fuzz`)", _fuzz),
+            ("bench.json", "Online-step benchmark (`make bench`)", _bench)]
+
+
+def render(art_dir: Path) -> str:
+    """The page for the artefacts in art_dir (deterministic: the same files give the same bytes)."""
+    art_dir = Path(art_dir)
+    out = ["# Measured results", "",
+           "Generated by `tools/results.py` (`make results`) from the artefacts in `docs/results/`; do not edit.",
+           "Each section names its artefact and its sha256; a missing artefact is said so, not filled in.", ""]
+    for name, title, fn in SECTIONS:
+        out += [f"## {title}", ""]
+        p = art_dir / name
+        src, cmd = ARTEFACTS[name]
+        if not p.is_file():
+            out += [f"Not measured: `docs/results/{name}` is missing (run `{cmd}`, then `make results`).", ""]
+            continue
+        sha = hashlib.sha256(p.read_bytes()).hexdigest()
+        out += [f"Artefact `docs/results/{name}` (from `{src.relative_to(ROOT)}`, `{cmd}`), sha256 `{sha}`.", ""]
+        out += fn(json.loads(p.read_text()))
+    return "\n".join(out).rstrip() + "\n"
+
+
+def collect(art_dir: Path) -> list[str]:
+    """Copy the artefacts that exist into art_dir; returns their names."""
+    art_dir.mkdir(parents=True, exist_ok=True)
+    got = []
+    for name, (src, _) in ARTEFACTS.items():
+        if src.is_file():
+            json.loads(src.read_text())                      # refuse a broken artefact
+            shutil.copyfile(src, art_dir / name)
+            got.append(name)
+    return got
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--artefacts", type=Path, default=DEFAULT_DIR)
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    ap.add_argument("--collect", action="store_true", help="copy the latest artefacts into --artefacts first")
+    ap.add_argument("--check", action="store_true", help="exit 1 if --out is not the rendering of --artefacts")
+    a = ap.parse_args(argv)
+    if a.collect:
+        print(f"results: collected {collect(a.artefacts) or 'nothing'} into {a.artefacts}")
+    text = render(a.artefacts)
+    if a.check:
+        ok = a.out.is_file() and a.out.read_text() == text
+        print(f"results: {a.out} {'matches' if ok else 'does NOT match'} {a.artefacts}")
+        return 0 if ok else 1
+    a.out.write_text(text)
+    print(f"results: wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

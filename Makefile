@@ -120,3 +120,11 @@ ecu: setup $(OUT)/sets.json
 .PHONY: results
 results: | .venv/.stamp
 	$(PY) tools/results.py --collect
+
+# static analysis and line coverage of the fixed C (codegen/c): cppcheck with the checks of
+# tests/test_static_analysis.py (also run by `make test`); gcov -> build/coverage/coverage.{json,md}
+.PHONY: lint coverage
+lint: | .venv/.stamp
+	$(PY) -m pytest -q tests/test_static_analysis.py
+coverage: $(OUT)/sets.json | .venv/.stamp
+	$(PY) tools/coverage.py --sets $(OUT)/sets.json --gen $(GEN)

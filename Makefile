@@ -164,3 +164,17 @@ campaign-bench: setup
 # finer ACC grid (n_omega = 40, n_y = 6) on Dask with 1 and 2 workers: wall time, certified count, identical sets.json
 grid-fine: setup
 	$(PY) bench/fine_grid.py --config $(CONFIG) --n-omega 40 --n-y 6 --out build/fine_grid
+
+# docs/RESULTS.md generated from the artefacts of make demo / ecu / fuzz / bench (tools/results.py): the ones
+# that exist are copied into docs/results/, the page names each one's sha256 (tests/test_results_doc.py checks it)
+.PHONY: results
+results: | .venv/.stamp
+	$(PY) tools/results.py --collect
+
+# static analysis and line coverage of the fixed C (codegen/c): cppcheck with the checks of
+# tests/test_static_analysis.py (also run by `make test`); gcov -> build/coverage/coverage.{json,md}
+.PHONY: lint coverage
+lint: | .venv/.stamp
+	$(PY) -m pytest -q tests/test_static_analysis.py
+coverage: $(OUT)/sets.json | .venv/.stamp
+	$(PY) tools/coverage.py --sets $(OUT)/sets.json --gen $(GEN)

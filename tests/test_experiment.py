@@ -27,6 +27,7 @@ def di_quick(di_sets_path, configs_dir, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_experiment_smoke_double_integrator(di_quick):
     """--quick on the double integrator, Python backend (2 runs, 3 s, horizons [1, 2]): every output, finite keys."""
     out = di_quick
@@ -82,6 +83,7 @@ def test_detector_mode_closed_loop_acc_no_violations(acc, tmp_path):
     assert np.isfinite(s["mean_cost"])
 
 
+@pytest.mark.slow
 def test_report_is_computed_from_its_summary(di_quick, tmp_path):
     """REPORT.md = render(summary.json); a planted contradiction or a stale number in a copy is caught."""
     from resmpc.runtime.report import check_report, comparison_errors, render_experiment

@@ -47,4 +47,5 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         os.environ.setdefault(var, "1")
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        client.wait_for_workers(n)        # all of them up before the first task (worker counts are reported)
         yield client

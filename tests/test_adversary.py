@@ -132,3 +132,18 @@ def test_paper_claim_quick(pend, tmp_path):
             assert r["improvement_pct"] == pytest.approx(100 * (m - rc) / m)
     assert "no_terminal_cost" in (tmp_path / "pc" / "table.md").read_text()
     assert set(VARIANTS) >= {"default", "no_terminal_cost", "horizon_N2", "euler_model", "zero_on_failure"}
+
+
+@pytest.mark.parametrize("name", ["acc", "unstable_pendulum"])
+def test_baseline_terminal_none_variant(configs_dir, name):
+    """terminal='none' (labelled variant for the paper-claim table) drops P only; a bad value is rejected."""
+    from resmpc.runtime.baseline_mpc import BaselineMPC
+    cfg = load_config(configs_dir / f"{name}.toml")
+    model = discretize(cfg)
+    m0, m1 = BaselineMPC(cfg, model), BaselineMPC(cfg, model, terminal="none")
+    assert np.all(m1.P == 0) and np.any(m0.P != 0)
+    np.testing.assert_array_equal(m0.K, m1.K)
+    x = 0.3 * np.asarray(cfg.constraints.x_max)
+    assert m1.solve(x)[1] == "ok"
+    with pytest.raises(ValueError, match="terminal"):
+        BaselineMPC(cfg, model, terminal="maybe")

@@ -80,7 +80,8 @@ demo: setup codegen
 # Worst case inside the certified budget (runtime/worstcase.py): every controller against the adversary of
 # runtime/adversary.py on the same seeds -> out/<config>/worstcase/ (WORSTCASE.md, table.md, summary.json, *.png)
 WC_RUNS  ?= 100
-WC_FLAGS ?= --t-final 6
+# ACC: two adversaries in the demo (Ipopt dominates: ~20 ms per MPC step on the loaded 2-core machine)
+WC_FLAGS ?= --t-final 6 --adversaries greedy,large_u
 worstcase: setup
 	$(PY) -m resmpc.runtime.cli worstcase --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
 	  --runs $(WC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/worstcase $(WC_FLAGS)

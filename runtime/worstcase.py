@@ -296,8 +296,18 @@ def cmd_worstcase(args) -> int:
     if backend is None:
         from .experiment import _c_usable
         backend = "c" if _c_usable(sets, args.lib)[0] else "python"
+    advs = None
+    if args.adversaries:
+        W = default_budget(sets) if args.omega_budget is None else float(args.omega_budget)
+        known = {a.name: a for a in default_adversaries(cfg, W)}
+        names = [n.strip() for n in args.adversaries.split(",") if n.strip()]
+        bad = [n for n in names if n not in known]
+        if bad or not names:
+            print(f"resmpc: error: --adversaries: unknown {bad or names}; choose from {sorted(known)}", file=sys.stderr)
+            return 2
+        advs = [known[n] for n in names]
     s = run_worstcase(cfg, sets, args.out, runs=runs, t_final=T, seed=args.seed, backend=backend, lib_path=args.lib,
-                      feedback=args.feedback, budget=args.omega_budget, ic_scale=args.ic_scale,
+                      feedback=args.feedback, budget=args.omega_budget, ic_scale=args.ic_scale, adversaries=advs,
                       horizons=[1] if backend == "python" else None, progress=not args.quiet)
     for a, d in s["results"].items():
         for c, r in d.items():
@@ -323,6 +333,8 @@ def add_parser(sub) -> None:
     p.add_argument("--omega-budget", type=float, default=None, dest="omega_budget",
                    help="adversary's per-period omega bound (default: largest omega_q certified at every level)")
     p.add_argument("--ic-scale", type=float, default=1.0, dest="ic_scale")
+    p.add_argument("--adversaries", default=None,
+                   help="comma-separated subset of greedy, drift5, large_u (default: all three)")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_worstcase)

@@ -147,3 +147,11 @@ def test_baseline_terminal_none_variant(configs_dir, name):
     assert m1.solve(x)[1] == "ok"
     with pytest.raises(ValueError, match="terminal"):
         BaselineMPC(cfg, model, terminal="maybe")
+
+
+def test_worstcase_rejects_unknown_adversary(pend, tmp_path, capsys):
+    from resmpc.runtime.cli import main
+    _, _, path = pend
+    rc = main(["worstcase", "--config", "configs/unstable_pendulum.toml", "--sets", str(path), "--out",
+               str(tmp_path / "wc"), "--adversaries", "greedy,foo", "--quiet", "--backend", "python"])
+    assert rc == 2 and "foo" in capsys.readouterr().err

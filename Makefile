@@ -80,8 +80,8 @@ demo: setup codegen
 # Worst case inside the certified budget (runtime/worstcase.py): every controller against the adversary of
 # runtime/adversary.py on the same seeds -> out/<config>/worstcase/ (WORSTCASE.md, table.md, summary.json, *.png)
 WC_RUNS  ?= 100
-# ACC: two adversaries in the demo (Ipopt dominates: ~20 ms per MPC step on the loaded 2-core machine)
-WC_FLAGS ?= --t-final 6 --adversaries greedy,large_u
+# ACC demo: the greedy adversary only (all three: `make worstcase WC_FLAGS="--t-final 6"`) (Ipopt dominates: ~20 ms per MPC step on the loaded 2-core machine)
+WC_FLAGS ?= --t-final 6 --adversaries greedy
 worstcase: setup
 	$(PY) -m resmpc.runtime.cli worstcase --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
 	  --runs $(WC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/worstcase $(WC_FLAGS)
@@ -100,7 +100,7 @@ plant2: setup
 	$(MAKE) --no-print-directory codegen CONFIG=$(PLANT2) OUT=build/$(P2) GEN=build/gen_$(P2) CBUILD=build/c_$(P2) WITH_DF=0
 	$(PY) -m resmpc.runtime.cli experiment --config $(PLANT2) --sets build/$(P2)/sets.json --lib build/c_$(P2)/libresmpc.so \
 	  --out out/$(P2)
-	$(MAKE) --no-print-directory worstcase CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2) WC_FLAGS="--t-final 3"
+	$(MAKE) --no-print-directory worstcase CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2) WC_FLAGS="--t-final 3 --adversaries greedy,large_u"
 	$(MAKE) --no-print-directory paperclaim CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2)
 
 clean:

@@ -88,9 +88,10 @@ worstcase: setup
 
 # The paper's 38 % (runtime/paper_claim.py): labelled baseline variants x protocols -> out/<config>/paper_claim/
 PC_RUNS ?= 5
+PC_FLAGS ?=
 paperclaim: setup
 	$(PY) -m resmpc.runtime.cli paperclaim --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
-	  --runs $(PC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/paper_claim
+	  --runs $(PC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/paper_claim $(PC_FLAGS)
 
 # The second plant (open-loop unstable pendulum, configs/unstable_pendulum.toml) through the whole pipeline:
 # offline sets, generated C (N_t = 1 + fixed-feedback horizons), experiment, worst case -> out/unstable_pendulum/

@@ -53,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     worstcase.add_parser(sub)
     from resmpc.runtime import paper_claim
     paper_claim.add_parser(sub)
+    from resmpc.runtime import regime
+    regime.add_parser(sub)
     from resmpc.codegen import cli as codegen_cli
     codegen_cli.add_parser(sub)
     return p

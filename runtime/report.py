@@ -18,7 +18,7 @@ import re
 import sys
 from pathlib import Path
 
-__all__ = ["render_experiment", "render_worstcase", "check_report", "comparison_errors", "compare_word",
+__all__ = ["render_experiment", "render_worstcase", "render_regime", "check_report", "comparison_errors", "compare_word",
            "main"]
 
 NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
@@ -181,7 +181,39 @@ def render_worstcase(s: dict) -> str:
     return "\n".join(lines)
 
 
-RENDERERS = {"experiment": render_experiment, "worstcase": render_worstcase}
+def render_regime(s: dict) -> str:
+    """REGIME.md of `resmpc regime` from its regime.json (runtime/regime.py)."""
+    ax = s["axes"]
+    st, sc, ws = ax["attack_start_s"], ax["ic_scale"], ax["intensity_omega"]
+    imp, vm, vr = (s["maps"][k] for k in ("improvement_pct", "violation_rate_mpc", "violation_rate_resilient"))
+    lines = [f"# Regime map: {s['config']}", "",
+             f"{s['cells']} cells (attack start {', '.join(f'{x:g}' for x in st)} s x initial-state scale "
+             f"{', '.join(f'{x:g}' for x in sc)} x intensity omega {', '.join(f'{x:g}' for x in ws)}), "
+             f"{s['runs']} seeded run(s) of {s['t_final']:g} s per cell (seed {s['seed']}; the same initial states, "
+             "attacks and noise for both controllers). Improvement = (MPC - resilient) / MPC in mean cost; "
+             "violation rate = fraction of runs that left X or U.", "",
+             f"Command: `{s['command']}`", "", "![regime map](regime.png)", "",
+             "| omega | attack start [s] | x0 scale | MPC mean cost | resilient mean cost | improvement | "
+             "MPC violation rate | resilient violation rate |", "|---|---|---|---|---|---|---|---|"]
+    for l, w in enumerate(ws):
+        for i, a in enumerate(st):
+            for j, c in enumerate(sc):
+                lines.append(f"| {w:g} | {a:g} | {c:g} | {s['maps']['mean_cost_mpc'][i][j][l]:.5g} | "
+                             f"{s['maps']['mean_cost_resilient'][i][j][l]:.5g} | {_pct(imp[i][j][l])} | "
+                             f"{vm[i][j][l]:.2f} | {vr[i][j][l]:.2f} |")
+    b = s["best_cell"]
+    lines += ["", f"- Improvement ranges from {_pct(s['improvement_pct_min'])} to {_pct(s['improvement_pct_max'])}; "
+              f"the resilient controller is cheaper in {s['cells_resilient_cheaper']} of {s['cells']} cells. "
+              f"Best cell: omega {b['intensity_omega']:g}, attack start {b['attack_start_s']:g} s, x0 scale "
+              f"{b['ic_scale']:g} ({_pct(b['improvement_pct'])}).",
+              f"- The MPC left X or U in some run in {s['cells_mpc_violates']} of {s['cells']} cells, the resilient "
+              f"controller in {s['cells_resilient_violates']} of {s['cells']}.",
+              f"- {s['runs']} run(s) per cell: a cell's rate has a resolution of 1/{s['runs']}; read the map as "
+              "where, not how much.", "", f"Wall time {s['wall_seconds']:.0f} s.", ""]
+    return "\n".join(lines)
+
+
+RENDERERS = {"experiment": render_experiment, "worstcase": render_worstcase, "regime": render_regime}
 
 
 def main(argv=None) -> int:

@@ -24,7 +24,7 @@ __all__ = ["emit", "main", "C_FILES", "SETTINGS", "DAQP_VERSION"]
 
 # the solver's settings: the same numbers as runtime/df_cg.DEFAULTS (tests check they agree)
 SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, max_cuts=1024, eps_prox=1e-3, eps_phase1=1e-6,
-                prox_tol=1e-11,
+                phase1_steps=16, prox_tol=1e-11,
                 farkas_tol=1e-9, primal_tol=1e-12, daqp_iter_limit=2000)
 C_FILES = ("resmpc_df.c", "resmpc_df.h")     # the solver's own C (codegen/c/), compiled against the data
 
@@ -112,6 +112,7 @@ def emit(sets, out_dir, only=None) -> dict:
 #define RESMPC_DF_VIOL_TOL {g(S['viol_tol'])}
 #define RESMPC_DF_EPS_PROX {g(S['eps_prox'])}
 #define RESMPC_DF_EPS_PHASE1 {g(S["eps_phase1"])}
+#define RESMPC_DF_PHASE1_STEPS {int(S['phase1_steps'])}   /* phase-1 steps when DAQP's ray gives no certificate */
 #define RESMPC_DF_PROX_TOL {g(S['prox_tol'])}
 #define RESMPC_DF_FARKAS_TOL {g(S['farkas_tol'])}
 #define RESMPC_DF_PRIMAL_TOL {g(S['primal_tol'])}

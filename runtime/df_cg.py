@@ -42,6 +42,7 @@ class CGSettings:
     max_cuts: int = 1024
     eps_prox: float = 1e-3        # proximal weight on the M entries (zero Hessian)
     eps_phase1: float = 1e-6      # proximal weight on z in the phase-1 problem (certificates)
+    phase1_steps: int = 16        # phase-1 steps; none certifies: tolerance level at the boundary, 'solver_error'
     prox_tol: float = 1e-11       # proximal step converged: eps |dM|_inf <= prox_tol (1 + |f|_inf)
     farkas_tol: float = 1e-9      # certificate margin: boxmin(D'y)'z - y'rhs > farkas_tol (1 + |y'rhs|)
     primal_tol: float = 1e-12     # DAQP's primal tolerance (on the normalised LDP rows)
@@ -130,7 +131,7 @@ def _certificate(rows: DFRows, D: np.ndarray, rhs: np.ndarray, st: CGSettings) -
     hi = np.concatenate([rows.hi, [1e30]])
     c = np.zeros(nz)
     mg = float("nan")
-    for it in range(1, st.max_rounds + 1):
+    for it in range(1, st.phase1_steps + 1):
         x, flag, lam = _daqp(H, np.concatenate([-st.eps_phase1 * c, [0.0]]), Dt, rhs, lo, hi, st)
         if flag < 1:
             return False, float("nan"), it
@@ -138,7 +139,7 @@ def _certificate(rows: DFRows, D: np.ndarray, rhs: np.ndarray, st: CGSettings) -
         if mg > st.farkas_tol:
             return True, mg, it
         c = x[:nz]
-    return False, mg, st.max_rounds
+    return False, mg, st.phase1_steps
 
 
 def solve(rows: DFRows, x0, pool: CutPool | None = None, settings: CGSettings = DEFAULTS) -> CGResult:

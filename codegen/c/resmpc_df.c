@@ -36,6 +36,13 @@ static double s_fa[RESMPC_DF_MAX_NR][NT][NX];        /* f'A^p, p = 0..k-1 */
 static double s_g[RESMPC_DF_MAX_NR][NT][NU];         /* f'A^(k-1-i) B, i = 0..k-1 */
 static double s_rhs[RESMPC_DF_MAX_NR], s_scale[RESMPC_DF_MAX_NR], s_viol[RESMPC_DF_MAX_NR];
 static unsigned long long s_mask[RESMPC_DF_MAX_NR];
+/* the terms of every row, flattened by df_terms (separation and cuts read only these):
+   row r has terms s_rt[r]..s_rt[r+1]-1; term t: beta s_tb[t], weight s_tw[t], entries
+   s_te[t]..s_te[t+1]-1 of (z index s_ei, coefficient s_ec) */
+#define MTT (RESMPC_DF_MAX_NR * MTERM)
+#define MTE (RESMPC_DF_MAX_NR * NX * NU * (NT * (NT - 1) / 2 > 0 ? NT * (NT - 1) / 2 : 1))
+static int s_rt[RESMPC_DF_MAX_NR + 1], s_te[MTT + 1], s_ei[MTE];
+static double s_tb[MTT], s_tw[MTT], s_ec[MTE];
 static double s_lo[MW], s_hi[MW], s_w[NX];
 static double s_Ap[NT + 1][NX][NX];
 static const resmpc_df_pair *s_pair;
@@ -112,6 +119,33 @@ static void df_workspace(int n)
 
 /* ---------------------------------------------------------------- robust rows */
 
+/* flatten the terms of rows 0..s_nr-1 (order j, s with wbar_s > 0, as the sign-mask bits):
+   input row: alpha' z = sign M_kj[a, s]; state/terminal row: alpha' z = sum_{i=j+1}^{k-1} g_i M_ij[:, s],
+   beta = (f'A^(k-1-j))_s */
+static void df_terms(void)
+{
+  int r, j, s, i, a, t = 0, e = 0;
+  for (r = 0; r < s_nr; ++r) {
+    int k = s_stage[r];
+    s_rt[r] = t;
+    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
+      if (!(s_w[s] > 0.0)) continue;
+      s_tw[t] = s_w[s];
+      s_te[t] = e;
+      if (s_kind[r] == 0) {
+        s_tb[t] = 0.0;
+        s_ei[e] = s_idx[k][j][s_ia[r]][s]; s_ec[e] = s_sign[r]; ++e;
+      } else {
+        s_tb[t] = s_fa[r][k - 1 - j][s];
+        for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) { s_ei[e] = s_idx[i][j][a][s]; s_ec[e] = s_g[r][i][a]; ++e; }
+      }
+      ++t;
+    }
+  }
+  s_rt[s_nr] = t;
+  s_te[t] = e;
+}
+
 static int df_build(int q, int T)
 {
   const resmpc_df_point *pt = &resmpc_df_points[q];
@@ -175,6 +209,7 @@ static int df_build(int q, int T)
     }
   }
   s_nr = r;
+  df_terms();
   /* implied simple bounds */
   for (k = 0; k < T; ++k) for (a = 0; a < NU; ++a) {
     s_lo[k * NU + a] = resmpc_df_u_min[a];
@@ -189,31 +224,18 @@ static int df_build(int q, int T)
   return 1;
 }
 
-/* alpha_t' z + beta_t of term (j, s) of row r */
-static double df_term(int r, int j, int s, const double *z)
-{
-  int k = s_stage[r], i, a;
-  double e;
-  if (s_kind[r] == 0) return s_sign[r] * z[s_idx[k][j][s_ia[r]][s]];
-  e = s_fa[r][k - 1 - j][s];
-  for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) e += s_g[r][i][a] * z[s_idx[i][j][a][s]];
-  return e;
-}
-
 /* lhs - rhs of robust row r at z (s_rhs set for x0); signs of its terms into *mask */
 static double df_row(int r, const double *z, unsigned long long *mask)
 {
-  int k = s_stage[r], i, j, a, s, t = 0;
+  int k = s_stage[r], i, a, t, e, t0 = s_rt[r];
   double acc = 0.0;
   unsigned long long mk = 0;
   if (s_kind[r] == 0) acc = s_sign[r] * z[k * NU + s_ia[r]];
   else for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) acc += s_g[r][i][a] * z[i * NU + a];
-  for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-    double e;
-    if (!(s_w[s] > 0.0)) continue;
-    e = df_term(r, j, s, z);
-    if (e < 0.0) { mk |= 1ULL << t; acc -= s_w[s] * e; } else acc += s_w[s] * e;
-    ++t;
+  for (t = t0; t < s_rt[r + 1]; ++t) {
+    double v = s_tb[t];
+    for (e = s_te[t]; e < s_te[t + 1]; ++e) v += s_ec[e] * z[s_ei[e]];
+    if (v < 0.0) { mk |= 1ULL << (t - t0); acc -= s_tw[t] * v; } else acc += s_tw[t] * v;
   }
   *mask = mk;
   return acc - s_rhs[r];
@@ -222,19 +244,15 @@ static double df_row(int r, const double *z, unsigned long long *mask)
 /* cut of row r for the signs in mask: d' z <= e - cx' x0 */
 static void df_cut(int r, unsigned long long mask, double *d, double *e)
 {
-  int k = s_stage[r], i, j, a, s, t = 0;
+  int k = s_stage[r], i, a, t, q, t0 = s_rt[r];
   double c = s_b[r];
   for (i = 0; i < s_nz; ++i) d[i] = 0.0;
   if (s_kind[r] == 0) d[k * NU + s_ia[r]] = s_sign[r];
   else for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) d[i * NU + a] = s_g[r][i][a];
-  for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-    double ws;
-    if (!(s_w[s] > 0.0)) continue;
-    ws = (mask >> t) & 1ULL ? -s_w[s] : s_w[s];
-    ++t;
-    if (s_kind[r] == 0) { d[s_idx[k][j][s_ia[r]][s]] += ws * s_sign[r]; continue; }
-    c -= ws * s_fa[r][k - 1 - j][s];
-    for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) d[s_idx[i][j][a][s]] += ws * s_g[r][i][a];
+  for (t = t0; t < s_rt[r + 1]; ++t) {
+    double ws = (mask >> (t - t0)) & 1ULL ? -s_tw[t] : s_tw[t];
+    c -= ws * s_tb[t];
+    for (q = s_te[t]; q < s_te[t + 1]; ++q) d[s_ei[q]] += ws * s_ec[q];
   }
   *e = c;
 }
@@ -252,10 +270,22 @@ static int df_add_cut(int r, unsigned long long mask)
 
 /* ---------------------------------------------------------------- LDP rows */
 
-/* Rinv of diag blocks: Rv^-1 on the first nv variables (0 = none), rdiag on the others; n variables */
+/* Rinv of the LDP, block diagonal: Rv^-1 (upper triangular) on the first nb = nv variables, the
+   diagonal s_rd on the others. Kept both dense by block (s_Rvi, s_rd: the products below exploit the
+   structure) and packed upper in s_Rinv (DAQP's layout). Returns 0 if Hv is not positive definite. */
+static double s_Rvi[MZ][MZ], s_rd[MW];
+static int s_nb;
+
+static void df_pack_rinv(int n)
+{
+  int i, j, disp;
+  for (i = 0, disp = 0; i < n; ++i)
+    for (j = i; j < n; ++j) s_Rinv[disp++] = i < s_nb ? (j < s_nb ? s_Rvi[i][j] : 0.0) : (i == j ? s_rd[i] : 0.0);
+}
+
 static int df_rinv(int n, int nv, double rdiag)
 {
-  int i, j, k, disp;
+  int i, j, k;
   /* Cholesky Hv = R'R, R upper, in s_Rv */
   for (i = 0; i < nv; ++i)
     for (j = i; j < nv; ++j) {
@@ -268,33 +298,34 @@ static int df_rinv(int n, int nv, double rdiag)
         s_Rv[i][j] = acc / s_Rv[i][i];
       }
     }
-  /* Rinv packed upper (row i: columns i..n-1) */
-  for (i = 0, disp = 0; i < n; ++i) for (j = i; j < n; ++j) s_Rinv[disp++] = 0.0;
   for (j = nv - 1; j >= 0; --j) {            /* column j of R^-1 by back substitution, rows <= j */
-    double col[MZ];
     for (i = j; i >= 0; --i) {
       double acc = i == j ? 1.0 : 0.0;
-      for (k = i + 1; k <= j; ++k) acc -= s_Rv[i][k] * col[k];
-      col[i] = acc / s_Rv[i][i];
+      for (k = i + 1; k <= j; ++k) acc -= s_Rv[i][k] * s_Rvi[k][j];
+      s_Rvi[i][j] = acc / s_Rv[i][i];
     }
-    for (i = 0; i <= j; ++i) s_Rinv[i * n - i * (i - 1) / 2 + (j - i)] = col[i];
+    for (i = j + 1; i < nv; ++i) s_Rvi[i][j] = 0.0;
   }
-  for (i = nv; i < n; ++i) s_Rinv[i * n - i * (i - 1) / 2] = rdiag;
+  s_nb = nv;
+  for (i = nv; i < n; ++i) s_rd[i] = rdiag;
+  df_pack_rinv(n);
   return 1;
 }
-
-static double df_rinv_at(int n, int i, int j) { return j < i ? 0.0 : s_Rinv[i * n - i * (i - 1) / 2 + (j - i)]; }
 
 /* LDP row `row` from the QP row a (n entries), bounds [bl, bu]: M = scaling a'Rinv */
 static int df_set_row(int n, int row, const double *a, double bl, double bu)
 {
   double *m = s_M + row * n, nrm = 0.0;
   int i, j;
-  for (j = 0; j < n; ++j) {
+  for (j = 0; j < s_nb; ++j) {
     double acc = 0.0;
-    for (i = 0; i <= j; ++i) acc += a[i] * df_rinv_at(n, i, j);
+    for (i = 0; i <= j; ++i) acc += a[i] * s_Rvi[i][j];
     m[j] = acc;
     nrm += acc * acc;
+  }
+  for (j = s_nb; j < n; ++j) {
+    m[j] = a[j] * s_rd[j];
+    nrm += m[j] * m[j];
   }
   if (!(nrm > 0.0)) return 0;
   nrm = 1.0 / sqrt(nrm);
@@ -307,11 +338,12 @@ static int df_set_row(int n, int row, const double *a, double bl, double bu)
 static void df_set_rhs(int n, int m)
 {
   int i, j;
-  for (j = 0; j < n; ++j) {
+  for (j = 0; j < s_nb; ++j) {
     double acc = 0.0;
-    for (i = 0; i <= j; ++i) acc += df_rinv_at(n, i, j) * s_f[i];
+    for (i = 0; i <= j; ++i) acc += s_Rvi[i][j] * s_f[i];
     s_v[j] = acc;
   }
+  for (j = s_nb; j < n; ++j) s_v[j] = s_rd[j] * s_f[j];
   for (i = 0; i < m; ++i) {
     double mv = 0.0;
     const double *mi = s_M + i * n;
@@ -335,11 +367,12 @@ static void df_cold(int m)
 static void df_primal(int n, double *z)
 {
   int i, j;
-  for (i = 0; i < n; ++i) {
+  for (i = 0; i < s_nb; ++i) {
     double acc = 0.0;
-    for (j = i; j < n; ++j) acc += df_rinv_at(n, i, j) * (s_u[j] - s_v[j]);
+    for (j = i; j < s_nb; ++j) acc += s_Rvi[i][j] * (s_u[j] - s_v[j]);
     z[i] = acc;
   }
+  for (i = s_nb; i < n; ++i) z[i] = s_rd[i] * (s_u[i] - s_v[i]);
 }
 
 /* ---------------------------------------------------------------- Farkas certificate */
@@ -362,6 +395,23 @@ static double df_farkas_margin(const double *y)
   return (bm - yr) / (1.0 + df_abs(yr));
 }
 
+/* Farkas vector from DAQP's infeasibility exit: the singular dual direction (lam_star over the working
+   set, sign-folded; the relaxation's rows n.. are the cuts, QP units = LDP units x scaling). Returns the
+   checked margin (> RESMPC_DF_FARKAS_TOL: certified), -1e300 if no direction is available. */
+static double df_ray_margin(int n)
+{
+  double y[RESMPC_DF_MAX_CUTS];
+  int i, c;
+  if (s_work.sing_ind == DAQP_EMPTY_IND) return -1e300;
+  for (c = 0; c < s_nc; ++c) y[c] = 0.0;
+  for (i = 0; i < s_work.n_active; ++i) {
+    int id = s_WS[i];
+    double yi = (s_sense[id] & 2) ? -s_lam_star[i] : s_lam_star[i];     /* DAQP_IS_LOWER */
+    if (id >= n && yi > 0.0) y[id - n] = yi * s_scal[id];
+  }
+  return df_farkas_margin(y);
+}
+
 /* phase 1 (runtime/df_cg._certificate): min 1/2 t^2 + eps/2 |z - c|^2 s.t. D z - s t <= rhs, box, t >= 0;
    proximal steps until the multipliers certify infeasibility. Returns 1 certified, 0 not, -1 error. */
 static int df_certify(int *iters, double *margin)
@@ -370,9 +420,10 @@ static int df_certify(int *iters, double *margin)
   double y[RESMPC_DF_MAX_CUTS], row[MW];
   *margin = 0.0;
   /* Rinv: diagonal 1/sqrt(eps) on z, 1 on t */
-  for (i = 0; i < n * (n + 1) / 2; ++i) s_Rinv[i] = 0.0;
-  for (i = 0; i < s_nz; ++i) s_Rinv[i * n - i * (i - 1) / 2] = 1.0 / sqrt(RESMPC_DF_EPS_PHASE1);
-  s_Rinv[s_nz * n - s_nz * (s_nz - 1) / 2] = 1.0;
+  s_nb = 0;
+  for (i = 0; i < s_nz; ++i) s_rd[i] = 1.0 / sqrt(RESMPC_DF_EPS_PHASE1);
+  s_rd[s_nz] = 1.0;
+  df_pack_rinv(n);
   df_workspace(n);
   for (i = 0; i < n; ++i) row[i] = 0.0;
   for (i = 0; i < s_nz; ++i) {
@@ -388,7 +439,7 @@ static int df_certify(int *iters, double *margin)
     if (!df_set_row(n, n + c, row, -DF_INF, s_cutrhs[c])) return -1;
   }
   for (i = 0; i < s_nz; ++i) s_c[i] = 0.0;
-  for (step = 0; step < RESMPC_DF_MAX_ROUNDS; ++step) {
+  for (step = 0; step < RESMPC_DF_PHASE1_STEPS; ++step) {
     int flag;
     for (i = 0; i < s_nz; ++i) s_f[i] = -RESMPC_DF_EPS_PHASE1 * s_c[i];
     s_f[s_nz] = 0.0;
@@ -461,14 +512,24 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
       df_set_rhs(n, n + s_nc);
       flag = daqp_ldp(&s_work);
       *iterations += s_work.iterations;
+      if (flag == DAQP_EXIT_ITERLIMIT || flag == DAQP_EXIT_CYCLE) {   /* hot start stalled: once cold */
+        df_cold(n + s_nc);
+        flag = daqp_ldp(&s_work);
+        *iterations += s_work.iterations;
+      }
       s_last_rounds = rounds; s_last_cuts = s_nc;
       if (flag == DAQP_EXIT_INFEASIBLE) {
-        double mg = 0.0;
-        int cf = df_certify(iterations, &mg);
+        double mg = df_ray_margin(n);
+        int cf;
+        if (mg > RESMPC_DF_FARKAS_TOL) {
+          s_last_farkas = mg;
+          return RESMPC_INFEASIBLE;
+        }
+        cf = df_certify(iterations, &mg);
         s_last_farkas = mg;
         return cf == 1 ? RESMPC_INFEASIBLE : RESMPC_ERR_SOLVER;
       }
-      if (flag != DAQP_EXIT_OPTIMAL) return flag == DAQP_EXIT_ITERLIMIT ? RESMPC_ERR_ITER : RESMPC_ERR_SOLVER;
+      if (flag != DAQP_EXIT_OPTIMAL) return RESMPC_ERR_SOLVER;   /* DAQP failed cold too (tolerance level) */
       df_primal(n, s_z);
       for (i = 0; i < n; ++i) if (!df_finite(s_z[i])) return RESMPC_ERR_SOLVER;
       for (r = 0; r < s_nr; ++r) {

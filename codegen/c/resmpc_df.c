@@ -43,6 +43,10 @@ static unsigned long long s_mask[RESMPC_DF_MAX_NR];
 #define MTE (RESMPC_DF_MAX_NR * NX * NU * (NT * (NT - 1) / 2 > 0 ? NT * (NT - 1) / 2 : 1))
 static int s_rt[RESMPC_DF_MAX_NR + 1], s_te[MTT + 1], s_ei[MTE];
 static double s_tb[MTT], s_tw[MTT], s_ec[MTE];
+/* screening of the separation (exact): s_lip[r] bounds |g_r(z') - g_r(z)| / |z' - z|_inf, s_ub[r] is an upper
+   bound of g_r (lhs - rhs) at the current z; a row with s_ub[r] <= 0 is provably not violated and is not
+   evaluated (its term signs are only needed when it is violated) */
+static double s_lip[RESMPC_DF_MAX_NR], s_ub[RESMPC_DF_MAX_NR], s_zprev[MZ];
 static double s_lo[MW], s_hi[MW], s_w[NX];
 static double s_Ap[NT + 1][NX][NX];
 static const resmpc_df_pair *s_pair;
@@ -144,6 +148,18 @@ static void df_terms(void)
   }
   s_rt[s_nr] = t;
   s_te[t] = e;
+  for (r = 0; r < s_nr; ++r) {
+    int k = s_stage[r];
+    double L = 0.0;
+    if (s_kind[r] == 0) L = 1.0;
+    else for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) L += df_abs(s_g[r][i][a]);
+    for (t = s_rt[r]; t < s_rt[r + 1]; ++t) {
+      double la = 0.0;
+      for (e = s_te[t]; e < s_te[t + 1]; ++e) la += df_abs(s_ec[e]);
+      L += s_tw[t] * la;
+    }
+    s_lip[r] = L * (1.0 + 1e-12);      /* rounding of the bound itself */
+  }
 }
 
 static int df_build(int q, int T)
@@ -532,10 +548,25 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
       if (flag != DAQP_EXIT_OPTIMAL) return RESMPC_ERR_SOLVER;   /* DAQP failed cold too (tolerance level) */
       df_primal(n, s_z);
       for (i = 0; i < n; ++i) if (!df_finite(s_z[i])) return RESMPC_ERR_SOLVER;
-      for (r = 0; r < s_nr; ++r) {
-        double g = df_row(r, s_z, &s_mask[r]) / s_scale[r];
-        s_viol[r] = g;
-        if (g > worst) worst = g;
+      {
+        double dz = 0.0;
+        for (i = 0; i < n; ++i) {
+          double d = rounds == 1 ? 0.0 : df_abs(s_z[i] - s_zprev[i]);
+          if (d > dz) dz = d;
+          s_zprev[i] = s_z[i];
+        }
+        for (r = 0; r < s_nr; ++r) {
+          double g;
+          if (rounds > 1 && s_ub[r] + s_lip[r] * dz <= 0.0) {     /* provably satisfied at z */
+            s_ub[r] += s_lip[r] * dz;
+            g = s_ub[r] / s_scale[r];
+          } else {
+            s_ub[r] = df_row(r, s_z, &s_mask[r]);
+            g = s_ub[r] / s_scale[r];
+          }
+          s_viol[r] = g;
+          if (g > worst) worst = g;
+        }
       }
       for (i = s_nv; i < n; ++i) {
         double d = df_abs(s_z[i] - s_c[i]);

@@ -3,7 +3,7 @@
 #
 #   make -C ecu BUILD=$PWD/build/ecu/ff REPLAY=$PWD/build/ecu/ff/replay_data.c               # profile ff (default)
 #   make -C ecu PROFILE=n1 BUILD=$PWD/build/ecu/n1 REPLAY=$PWD/build/ecu/n1/replay_data.c    # profile n1
-#   make -C ecu BUILD=$PWD/build/ecu OSQP_DF=$PWD/build/ecu/osqp_df df                      # DF objects (size only)
+#   make -C ecu BUILD=$PWD/build/ecu df                                                     # DF objects (size only)
 #
 # PROFILE (one BUILD directory per profile; a changed PROFILE rebuilds the library objects):
 #   ff  (default) N_t = 1 by the exact interval clip + the fixed-feedback horizons N_t = 2..N on DAQP:
@@ -11,11 +11,10 @@
 #       with RESMPC_WITH_DF=0 RESMPC_WITH_FF=1 (our strict flags), plus DAQP's daqp.c, auxiliary.c,
 #       factorization.c from its sdist (DAQP=..., `make daqp`; third-party: -w, not our flags)
 #   n1  N_t = 1 only: the same without resmpc_ff.c and DAQP (RESMPC_WITH_DF=0 RESMPC_WITH_FF=0)
-# Neither compiles the disturbance-feedback (OSQP) horizons: they do not fit (target `df`, size only).
+# Neither compiles the disturbance-feedback horizons (target `df`: codegen/c/resmpc_df.c on DAQP, size only).
 GEN     ?= $(abspath ../generated_c)
 BUILD   ?= $(abspath ../build/ecu/$(PROFILE))
 REPLAY  ?= $(BUILD)/replay_data.c
-OSQP_DF ?= $(BUILD)/osqp_df
 STACK   ?= 8192
 PROFILE ?= ff
 DAQP    ?= $(abspath ../build/daqp_sdist/daqp-0.11.0)
@@ -89,30 +88,27 @@ $(BUILD)/fw/replay_data.o: $(REPLAY) replay.h
 $(BUILD)/resmpc_ecu.elf: $(FW_OBJ) $(BUILD)/fw/replay_data.o $(BUILD)/libresmpc_ecu.a ecu.ld
 	$(CC) $(LDFLAGS) -o $@ $(FW_OBJ) $(BUILD)/fw/replay_data.o $(BUILD)/libresmpc_ecu.a $(LDLIBS)
 
-# --- with the disturbance-feedback horizons: compile only (size report; it does not fit an ECU) -------
-# Same split as cmake/osqp_df.cmake: our generated resmpc_df*.c and resmpc_step.c (RESMPC_WITH_DF=1)
-# with the strict flags, OSQP's sources and workspaces (third-party, generated into OSQP_DF) with -w.
-DF_SRC   = $(sort $(wildcard $(GEN)/resmpc_df*.c))
-DF_OBJ   = $(DF_SRC:$(GEN)/%.c=$(BUILD)/df/gen/%.o) $(BUILD)/df/gen/resmpc_step.o
-OSQP_SRC = $(sort $(wildcard $(OSQP_DF)/src/*.c))
-WS_SRC   = $(sort $(wildcard $(OSQP_DF)/df_*_workspace.c))
-OSQP_OBJ = $(OSQP_SRC:$(OSQP_DF)/src/%.c=$(BUILD)/df/osqp/%.o) $(WS_SRC:$(OSQP_DF)/%.c=$(BUILD)/df/osqp/%.o)
-OSQP_INC = -I$(OSQP_DF)/inc/public -I$(OSQP_DF)/inc/private -I$(OSQP_DF)
-OSQP_CFLAGS = $(ARCH) -Os -std=c99 -w -ffunction-sections -fdata-sections
+# --- with the disturbance-feedback horizons: compile only (size report) -------------------------------
+# Same split as cmake/df_cg.cmake: the constraint-generation solver ../codegen/c/resmpc_df.c, the generated
+# tables resmpc_df_data.c and resmpc_step.c (RESMPC_WITH_DF=1) with the strict flags, DAQP's core with -w.
+DF_C      = $(abspath ../codegen/c)
+DF_OBJ    = $(BUILD)/df/gen/resmpc_df.o $(BUILD)/df/gen/resmpc_df_data.o $(BUILD)/df/gen/resmpc_step.o
+DF_DAQP   = $(addprefix $(BUILD)/df/daqp/,daqp.o auxiliary.o factorization.o)
+DF_INC    = -I$(GEN) -I$(DF_C) -isystem $(DAQP)/csrc/include
 
-df: $(DF_OBJ) $(OSQP_OBJ)
+df: $(DF_OBJ) $(DF_DAQP)
+
+$(BUILD)/df/gen/resmpc_df.o: $(DF_C)/resmpc_df.c $(DF_C)/resmpc_df.h $(GEN_H)
+	@mkdir -p $(@D)
+	$(CC) $(CFLAGS) $(DF_INC) -c $< -o $@
 
 $(BUILD)/df/gen/%.o: $(GEN)/%.c $(GEN_H)
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=1 -DRESMPC_WITH_FF=0 -I$(GEN) -I$(OSQP_DF)/inc/public -c $< -o $@
+	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=1 -DRESMPC_WITH_FF=0 $(DF_INC) -c $< -o $@
 
-$(BUILD)/df/osqp/%.o: $(OSQP_DF)/src/%.c
+$(BUILD)/df/daqp/%.o: $(DAQP)/csrc/src/%.c
 	@mkdir -p $(@D)
-	$(CC) $(OSQP_CFLAGS) $(OSQP_INC) -c $< -o $@
-
-$(BUILD)/df/osqp/%.o: $(OSQP_DF)/%.c
-	@mkdir -p $(@D)
-	$(CC) $(OSQP_CFLAGS) $(OSQP_INC) -c $< -o $@
+	$(CC) $(DAQP_CFLAGS) -I$(DAQP)/csrc/include -c $< -o $@
 
 clean:
 	rm -rf $(BUILD)/lib $(BUILD)/daqp $(BUILD)/fw $(BUILD)/df $(BUILD)/libresmpc_ecu.a $(BUILD)/resmpc_ecu.elf \

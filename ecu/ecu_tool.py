@@ -4,7 +4,7 @@
                                          [--gen generated_c] [--out build/ecu] [--host-build build/ecu_host]
                                          [--runs 3] [--seed 0] [--no-df] [--daqp-dir DIR]
 
-ECU profiles (PROFILES; ecu/Makefile PROFILE=...), neither with the disturbance-feedback (OSQP) horizons:
+ECU profiles (PROFILES; ecu/Makefile PROFILE=...), neither with the disturbance-feedback horizons (size only):
   ff  (default) N_t = 1 (exact interval clip) + the fixed-feedback horizons N_t = 2..N on DAQP
       (RESMPC_WITH_DF=0, RESMPC_WITH_FF=1; DAQP's daqp.c, auxiliary.c, factorization.c from `make daqp`)
   n1  N_t = 1 only (RESMPC_WITH_DF=0, RESMPC_WITH_FF=0)
@@ -650,19 +650,12 @@ def su_frames(dirs: list[Path]) -> dict:
 
 
 def df_sizes(gen: Path, sets_path: Path, out: Path, jobs: int = 2, profile_objs: dict | None = None) -> dict:
-    """The DF horizons (resmpc_df*.c + OSQP workspaces) compiled for the Cortex-M4F, compile only."""
-    osqp = out / "osqp_df"
+    """The DF horizons (codegen/c/resmpc_df.c + resmpc_df_data.c + DAQP's core) compiled for the Cortex-M4F,
+    compile only."""
     man = Path(gen) / "resmpc_df_manifest.json"
     if not man.exists():
         return {"measured": False, "why": f"{man} missing: generated_c has no disturbance-feedback solvers"}
-    t0 = time.perf_counter()
-    stamp = osqp / "workspaces.txt"
-    if not stamp.exists() or stamp.stat().st_mtime < max(man.stat().st_mtime, Path(sets_path).stat().st_mtime):
-        run([sys.executable, "-m", "resmpc.codegen.df_osqp", "osqp", "--sets", sets_path, "--manifest", man,
-             "--out", osqp])
-    t_gen = time.perf_counter() - t0
-    mk = ["make", "-C", ECU_DIR, f"-j{jobs}", "PROFILE=n1", f"GEN={Path(gen).resolve()}", f"BUILD={out.resolve()}",
-          f"OSQP_DF={osqp.resolve()}", "df"]
+    mk = ["make", "-C", ECU_DIR, f"-j{jobs}", "PROFILE=n1", f"GEN={Path(gen).resolve()}", f"BUILD={out.resolve()}", "df"]
     timing = out / "df_compile.json"            # the last compile of every DF object
     t_wall = time.time()
     t0 = time.perf_counter()
@@ -675,22 +668,22 @@ def df_sizes(gen: Path, sets_path: Path, out: Path, jobs: int = 2, profile_objs:
         timing.write_text(json.dumps(this_run) + "\n")
     last = json.loads(timing.read_text())
     gen_objs = _berkeley(sorted((out / "df" / "gen").glob("*.o")))
-    osqp_objs = _berkeley(sorted((out / "df" / "osqp").glob("*.o")))
-    all_objs = {"gen/" + k: v for k, v in gen_objs.items()} | {"osqp/" + k: v for k, v in osqp_objs.items()}
+    daqp_objs = _berkeley(sorted((out / "df" / "daqp").glob("*.o")))
+    all_objs = {"gen/" + k: v for k, v in gen_objs.items()} | {"daqp/" + k: v for k, v in daqp_objs.items()}
     # the whole library with the DF horizons: the N_t = 1 profile's objects, resmpc_step.o replaced by its DF build
     lib = {"lib/" + k: v for k, v in (profile_objs or {}).items() if k not in ("resmpc_step.o", "resmpc_ff.o")}
     tot = _total(lib | all_objs)
     und = nm_undefined(sorted((out / "df").glob("*/*.o")))
     forb = sorted({s for syms in und.values() for s in syms if s in FORBIDDEN})
     return {"measured": True, "objects": lib | all_objs,
-            "total_generated_resmpc_df": _total(gen_objs), "total_osqp": _total(osqp_objs), "total": tot,
+            "total_generated_resmpc_df": _total(gen_objs), "total_daqp": _total(daqp_objs), "total": tot,
             "note": ("total = the library with the DF horizons: profile n1's objects (resmpc_step.c compiled "
-                     "with RESMPC_WITH_DF=1) + our resmpc_df*.c + OSQP's sources and workspaces; compiled for the "
-                     "Cortex-M4F (-Os), not linked; OSQP's workspaces are mutable (.data, .bss: RAM)"),
+                     "with RESMPC_WITH_DF=1) + codegen/c/resmpc_df.c, resmpc_df_data.c and DAQP's core; compiled "
+                     "for the Cortex-M4F (-Os), not linked; the solver's one static workspace is .bss (RAM), sized "
+                     "by RESMPC_DF_MAX_CUTS and the largest (q, N_t)"),
             "fits_flash": tot["flash"] <= FLASH_LIMIT, "fits_ram": tot["ram"] <= RAM_LIMIT,
             "forbidden_symbols_referenced": forb,
-            "osqp_generate_seconds": round(t_gen, 2), "compile_seconds": last["compile_seconds"],
-            "full_compile": last, "this_run": this_run}
+            "compile_seconds": last["compile_seconds"], "full_compile": last, "this_run": this_run}
 
 
 def profile_sizes(out: Path, profile: str, fw: dict) -> dict:

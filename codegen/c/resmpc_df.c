@@ -36,13 +36,6 @@ static double s_fa[RESMPC_DF_MAX_NR][NT][NX];        /* f'A^p, p = 0..k-1 */
 static double s_g[RESMPC_DF_MAX_NR][NT][NU];         /* f'A^(k-1-i) B, i = 0..k-1 */
 static double s_rhs[RESMPC_DF_MAX_NR], s_scale[RESMPC_DF_MAX_NR], s_viol[RESMPC_DF_MAX_NR];
 static unsigned long long s_mask[RESMPC_DF_MAX_NR];
-/* the terms of every row, flattened by df_terms (separation and cuts read only these):
-   row r has terms s_rt[r]..s_rt[r+1]-1; term t: beta s_tb[t], weight s_tw[t], entries
-   s_te[t]..s_te[t+1]-1 of (z index s_ei, coefficient s_ec) */
-#define MTT (RESMPC_DF_MAX_NR * MTERM)
-#define MTE (RESMPC_DF_MAX_NR * NX * NU * (NT * (NT - 1) / 2 > 0 ? NT * (NT - 1) / 2 : 1))
-static int s_rt[RESMPC_DF_MAX_NR + 1], s_te[MTT + 1], s_ei[MTE];
-static double s_tb[MTT], s_tw[MTT], s_ec[MTE];
 /* screening of the separation (exact): s_lip[r] bounds |g_r(z') - g_r(z)| / |z' - z|_inf, s_ub[r] is an upper
    bound of g_r (lhs - rhs) at the current z; a row with s_ub[r] <= 0 is provably not violated and is not
    evaluated (its term signs are only needed when it is violated) */
@@ -123,40 +116,21 @@ static void df_workspace(int n)
 
 /* ---------------------------------------------------------------- robust rows */
 
-/* flatten the terms of rows 0..s_nr-1 (order j, s with wbar_s > 0, as the sign-mask bits):
-   input row: alpha' z = sign M_kj[a, s]; state/terminal row: alpha' z = sum_{i=j+1}^{k-1} g_i M_ij[:, s],
-   beta = (f'A^(k-1-j))_s */
-static void df_terms(void)
+/* s_lip[r] = |a_r|_1 + sum_t w_t |alpha_t|_1 (rows 0..s_nr-1): |g_r(z') - g_r(z)| <= s_lip[r] |z' - z|_inf */
+static void df_lipschitz(void)
 {
-  int r, j, s, i, a, t = 0, e = 0;
-  for (r = 0; r < s_nr; ++r) {
-    int k = s_stage[r];
-    s_rt[r] = t;
-    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-      if (!(s_w[s] > 0.0)) continue;
-      s_tw[t] = s_w[s];
-      s_te[t] = e;
-      if (s_kind[r] == 0) {
-        s_tb[t] = 0.0;
-        s_ei[e] = s_idx[k][j][s_ia[r]][s]; s_ec[e] = s_sign[r]; ++e;
-      } else {
-        s_tb[t] = s_fa[r][k - 1 - j][s];
-        for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) { s_ei[e] = s_idx[i][j][a][s]; s_ec[e] = s_g[r][i][a]; ++e; }
-      }
-      ++t;
-    }
-  }
-  s_rt[s_nr] = t;
-  s_te[t] = e;
+  int r, j, s, i, a;
   for (r = 0; r < s_nr; ++r) {
     int k = s_stage[r];
     double L = 0.0;
     if (s_kind[r] == 0) L = 1.0;
     else for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) L += df_abs(s_g[r][i][a]);
-    for (t = s_rt[r]; t < s_rt[r + 1]; ++t) {
+    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
       double la = 0.0;
-      for (e = s_te[t]; e < s_te[t + 1]; ++e) la += df_abs(s_ec[e]);
-      L += s_tw[t] * la;
+      if (!(s_w[s] > 0.0)) continue;
+      if (s_kind[r] == 0) la = 1.0;
+      else for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) la += df_abs(s_g[r][i][a]);
+      L += s_w[s] * la;
     }
     s_lip[r] = L * (1.0 + 1e-12);      /* rounding of the bound itself */
   }
@@ -225,7 +199,7 @@ static int df_build(int q, int T)
     }
   }
   s_nr = r;
-  df_terms();
+  df_lipschitz();
   /* implied simple bounds */
   for (k = 0; k < T; ++k) for (a = 0; a < NU; ++a) {
     s_lo[k * NU + a] = resmpc_df_u_min[a];
@@ -240,18 +214,31 @@ static int df_build(int q, int T)
   return 1;
 }
 
+/* alpha_t' z + beta_t of term (j, s) of row r */
+static double df_term(int r, int j, int s, const double *z)
+{
+  int k = s_stage[r], i, a;
+  double e;
+  if (s_kind[r] == 0) return s_sign[r] * z[s_idx[k][j][s_ia[r]][s]];
+  e = s_fa[r][k - 1 - j][s];
+  for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) e += s_g[r][i][a] * z[s_idx[i][j][a][s]];
+  return e;
+}
+
 /* lhs - rhs of robust row r at z (s_rhs set for x0); signs of its terms into *mask */
 static double df_row(int r, const double *z, unsigned long long *mask)
 {
-  int k = s_stage[r], i, a, t, e, t0 = s_rt[r];
+  int k = s_stage[r], i, j, a, s, t = 0;
   double acc = 0.0;
   unsigned long long mk = 0;
   if (s_kind[r] == 0) acc = s_sign[r] * z[k * NU + s_ia[r]];
   else for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) acc += s_g[r][i][a] * z[i * NU + a];
-  for (t = t0; t < s_rt[r + 1]; ++t) {
-    double v = s_tb[t];
-    for (e = s_te[t]; e < s_te[t + 1]; ++e) v += s_ec[e] * z[s_ei[e]];
-    if (v < 0.0) { mk |= 1ULL << (t - t0); acc -= s_tw[t] * v; } else acc += s_tw[t] * v;
+  for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
+    double e;
+    if (!(s_w[s] > 0.0)) continue;
+    e = df_term(r, j, s, z);
+    if (e < 0.0) { mk |= 1ULL << t; acc -= s_w[s] * e; } else acc += s_w[s] * e;
+    ++t;
   }
   *mask = mk;
   return acc - s_rhs[r];
@@ -260,15 +247,19 @@ static double df_row(int r, const double *z, unsigned long long *mask)
 /* cut of row r for the signs in mask: d' z <= e - cx' x0 */
 static void df_cut(int r, unsigned long long mask, double *d, double *e)
 {
-  int k = s_stage[r], i, a, t, q, t0 = s_rt[r];
+  int k = s_stage[r], i, j, a, s, t = 0;
   double c = s_b[r];
   for (i = 0; i < s_nz; ++i) d[i] = 0.0;
   if (s_kind[r] == 0) d[k * NU + s_ia[r]] = s_sign[r];
   else for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) d[i * NU + a] = s_g[r][i][a];
-  for (t = t0; t < s_rt[r + 1]; ++t) {
-    double ws = (mask >> (t - t0)) & 1ULL ? -s_tw[t] : s_tw[t];
-    c -= ws * s_tb[t];
-    for (q = s_te[t]; q < s_te[t + 1]; ++q) d[s_ei[q]] += ws * s_ec[q];
+  for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
+    double ws;
+    if (!(s_w[s] > 0.0)) continue;
+    ws = (mask >> t) & 1ULL ? -s_w[s] : s_w[s];
+    ++t;
+    if (s_kind[r] == 0) { d[s_idx[k][j][s_ia[r]][s]] += ws * s_sign[r]; continue; }
+    c -= ws * s_fa[r][k - 1 - j][s];
+    for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) d[s_idx[i][j][a][s]] += ws * s_g[r][i][a];
   }
   *e = c;
 }

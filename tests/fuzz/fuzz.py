@@ -8,13 +8,11 @@ Targets (the harness tests/fuzz/fuzz_resmpc.c built three ways, plus tests/fuzz/
   n1       the ECU profile "n1" (RESMPC_WITH_DF=0, RESMPC_WITH_FF=0): N_t = 1 (clip) only
   control  the ff profile with fuzz_control.c: resmpc_control episodes (Kalman-filter state corrupted
            between steps, never initialised, NaN/Inf/spike/frozen/dropout sub-step data), resmpc_select
-  df       the host library's configuration (RESMPC_WITH_DF=1, RESMPC_WITH_FF=1): also
-           generated_c/resmpc_df*.c and OSQP's sources + workspaces as cmake/osqp_df.cmake generates them
-           into build/c/osqp_df (reused when up to date with generated_c/resmpc_df_manifest.json, else
-           regenerated into OUT/osqp_df from build/acc/sets.json)
+  df       the host library's configuration (RESMPC_WITH_DF=1, RESMPC_WITH_FF=1): also the DF
+           constraint-generation solver codegen/c/resmpc_df.c on generated_c/resmpc_df_data.c (as
+           cmake/df_cg.cmake), on the same DAQP core
 Our sources, the harness and DAQP are compiled with clang -O1 -g -fsanitize=fuzzer-no-link,address,undefined
--fno-sanitize-recover=all (ours also with -std=c99 -pedantic -Wall -Wextra -Werror); OSQP and its workspaces
-with ASan + UBSan at -O2 without the coverage instrumentation (too slow in its ADMM loops); linked with
+-fno-sanitize-recover=all (ours also with -std=c99 -pedantic -Wall -Wextra -Werror); linked with
 -fsanitize=fuzzer,address,undefined: any ASan/UBSan report or harness assertion aborts.
 
 The seed corpus is generated at run time (`write_seeds`, seeded, deterministic) into OUT/<target>/seeds;
@@ -85,28 +83,6 @@ def header_int(name: str) -> int:
 # --------------------------------------------------------------------------- build
 
 
-def osqp_dir(out: Path) -> Path:
-    """OSQP sources + workspaces of the DF build: build/c/osqp_df when up to date, else OUT/osqp_df."""
-    manifest = GEN / "resmpc_df_manifest.json"
-    if not manifest.exists():
-        raise FuzzError(f"{manifest} missing: the DF target needs `make codegen` (WITH_DF=1)")
-    for cand in (ROOT / "build" / "c" / "osqp_df", out / "osqp_df"):
-        stamp = cand / "workspaces.txt"
-        if stamp.exists() and stamp.stat().st_mtime >= manifest.stat().st_mtime:
-            return cand
-    sets_path = ROOT / "build" / "acc" / "sets.json"
-    if not sets_path.exists():
-        raise FuzzError("no OSQP workspaces (build/c/osqp_df) and no build/acc/sets.json to generate them: "
-                        "run `make codegen` first")
-    from resmpc.codegen import df_osqp
-    from resmpc.offline.artifact import load_sets
-    man = json.loads(manifest.read_text())
-    dst = out / "osqp_df"
-    files = df_osqp.osqp_generate(load_sets(sets_path), dst, [tuple(x) for x in man["solvable"]])
-    (dst / "workspaces.txt").write_text("".join(f + "\n" for f in files))
-    return dst
-
-
 def library_sources() -> list[str]:
     """The generated sources of the library without the optional solver modules: the list
     RESMPC_SOURCES of CMakeLists.txt (resmpc_data.c, resmpc_clip.c, resmpc_step.c, resmpc_control.c)."""
@@ -153,16 +129,14 @@ def sources(target: str, out: Path) -> tuple[list[tuple[Path, list[str]]], list[
         return srcs, ["-I", str(GEN), "-DRESMPC_WITH_DF=0", *ff_flags]
     if target != "df":
         raise FuzzError(f"unknown target {target!r} ({', '.join(sorted(HARNESSES))})")
-    osq = osqp_dir(out)
-    ws = [Path(x) for x in (osq / "workspaces.txt").read_text().split()]
-    third = sorted((osq / "src").glob("*.c")) + ws
-    df = sorted(GEN.glob("resmpc_df*.c"))
+    if not (GEN / "resmpc_df_data.c").exists():
+        raise FuzzError(f"{GEN / 'resmpc_df_data.c'} missing: the DF target needs `make codegen` (WITH_DF=1)")
+    if not ff:
+        raise FuzzError("the DF target needs DAQP's C sources (`make daqp`) and resmpc_ff.c (`make codegen`)")
+    df = [ROOT / "codegen" / "c" / "resmpc_df.c", GEN / "resmpc_df_data.c"]
     srcs = [(f, COVERAGE + STRICT) for f in ours + df + [harness]]
-    # OSQP (third party): ASan + UBSan at -O2 but no coverage instrumentation -- with libFuzzer's
-    # edge/compare tracing in its ADMM loops one input took > 60 s (8 s without; 1.4 s uninstrumented)
-    srcs += [(f, ["-O2", "-std=gnu99", "-w", "-I", str(osq / "inc" / "private"), "-I", str(osq)]) for f in third]
-    srcs += ff                                      # the host library's configuration: DF + FF
-    return srcs, ["-I", str(GEN), "-I", str(osq / "inc" / "public"), "-DRESMPC_WITH_DF=1", *ff_flags]
+    srcs += ff                                      # the host library's configuration: DF + FF (DAQP's core)
+    return srcs, ["-I", str(GEN), "-I", str(ROOT / "codegen" / "c"), "-DRESMPC_WITH_DF=1", *ff_flags]
 
 
 def build(target: str, out: Path, jobs: int = 2) -> tuple[Path, float]:

@@ -25,8 +25,13 @@ Methods (per call = one N_t = 1 solve or one whole step over the horizons):
                 cross at x0 (casadi refuses it: 'ill-posed') counts with the time of that refusal. The N_t = 1
                 vertex QP (4 variables, ~64 x facets rows: 0.02-1.8 s in Ipopt) is timed on the first
                 `--ipopt-vertex-states` common states only; their median stands in for the other states.
-  OSQP (Python) osqp.OSQP on the same QPs, the generated C's OSQP settings (manifest) + OSQP's own polish;
-                set up once per (q, N_t), bounds updated per x0; a step summed as for Ipopt.
+  OSQP (Python) osqp.OSQP on the same QPs (OSQP_SETTINGS: the settings of the former OSQP DF path in C, removed
+                from the generated C) + OSQP's own polish; set up once per (q, N_t), bounds updated per x0; a step
+                summed as for Ipopt (a comparison only).
+Near-boundary states (`--boundary` per q and horizon): bisection (`--bisect` steps, the C verdict of
+resmpc_solve_with(FULL, q, N_t)) between a feasible closed-loop state and an infeasible point of X, both end
+points kept; the C DF step (pure-C loop, min-of-`--c-reps-df`) and the per-horizon verdict times run on them
+too ("boundary"), and their infeasible verdicts are timed separately.
 The DF (full-feedback) Ipopt / OSQP comparisons run on `--df-py-qs` (default every certified q; 'even' =
 every other one, about halves their ~4 min on 2 shared cores); the FF and N_t = 1 ones always on every q.
 
@@ -81,10 +86,11 @@ import scipy.sparse as sp  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 KINDS = ("clip", "ff", "df")
 KIND_TITLE = {"clip": "N_t = 1 (resmpc_solve, clip)", "ff": "full step, fixed feedback (DAQP)",
-              "df": "full step, disturbance feedback (OSQP)"}
+              "df": "full step, disturbance feedback (constraint generation on DAQP)"}
 # the issue's targets (issue #4): C per call, and speed-up on the same steps in the same run
-TARGETS = {"clip_us": 1.0, "ff_step_us": 20.0, "df_step_median_us": 1000.0, "df_step_max_us": 5000.0,
-           "ratio_ref": 50.0, "ratio_ipopt": 40.0}
+TARGETS = {"clip_us": 1.0, "ff_step_us": 20.0, "df_step_median_us": 200.0, "df_step_max_us": 2000.0,
+           "df_infeasible_us": 300.0, "ratio_ref": 50.0, "ratio_ipopt": 40.0, "df_ratio_ref": 40.0,
+           "df_ratio_ipopt": 100.0}
 
 
 # ----------------------------------------------------------------------------- build
@@ -239,6 +245,44 @@ def osqp_solver(qp, settings: dict):
     return solve
 
 
+# the former generated OSQP DF path's settings (its manifest), for the Python OSQP comparison only
+OSQP_SETTINGS = {"adaptive_rho": True, "adaptive_rho_interval": 50, "check_termination": 10, "eps_abs": 0.01,
+                 "eps_dual_inf": 1e-05, "eps_prim_inf": 1e-05, "eps_rel": 0.01, "max_iter": 4000, "rho": 0.1,
+                 "scaling": 0, "sigma": 1e-06, "verbose": False, "warm_starting": False}
+
+
+def boundary_states(lib, sets, q, xs, horizons, per_h, bisect, seed):
+    """Near-boundary x0 per horizon: bisection between a feasible state of xs and an infeasible point of X
+    (C verdicts of resmpc_solve_with(FULL, q, h)); both end points of each bisection."""
+    rng = np.random.default_rng([seed, q, 17])
+    lo, hi = np.asarray(sets.x_min, float), np.asarray(sets.x_max, float)
+    out = []
+
+    def ok(h, x):
+        return lib.solve(q, h, np.ascontiguousarray(x, dtype=np.float64), feedback="full",
+                         raise_errors=False).status == 0
+    for h in horizons:
+        feas = [x for x in xs if ok(h, x)]
+        for i in range(min(per_h, len(feas))):
+            xi = None
+            for _ in range(100):
+                c = lo + (hi - lo) * rng.random(lo.size)
+                if not ok(h, c):
+                    xi = c
+                    break
+            if xi is None:
+                break
+            a, b = feas[(i * 7) % len(feas)].copy(), xi
+            for _ in range(bisect):
+                m = 0.5 * (a + b)
+                if ok(h, m):
+                    a = m
+                else:
+                    b = m
+            out += [a, b]
+    return np.array(out).reshape(-1, sets.n)
+
+
 def time_calls(fn, xs, reps=1):
     """Per-state time in microseconds (min over reps) and the number of False returns (first pass)."""
     out = np.empty(len(xs))
@@ -323,6 +367,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-callgrind", action="store_true")
     ap.add_argument("--cg-df-qs", default="0,3,14", help="q for the DF callgrind runs")
     ap.add_argument("--cg-df-states", type=int, default=10, help="states per q in the DF callgrind runs")
+    ap.add_argument("--boundary", type=int, default=3, help="near-boundary bisections per q and DF horizon")
+    ap.add_argument("--bisect", type=int, default=30, help="bisection steps per near-boundary state")
     a = ap.parse_args(argv)
     t_start = time.time()
     phase: dict = {}
@@ -351,7 +397,6 @@ def main(argv=None) -> int:
         df_py_qs = set()
     else:
         df_py_qs = {int(s) for s in a.df_py_qs.split(",")}
-    man_df = json.loads((ROOT / "generated_c" / "resmpc_df_manifest.json").read_text())
     load0 = os.getloadavg()
     N = int(sets.N)
     print(f"bench: {len(qs)} q, {a.traj}x{a.steps} states per q, {a.py_states} common; DF Ipopt/OSQP on q "
@@ -368,6 +413,10 @@ def main(argv=None) -> int:
         sub = np.unique(np.linspace(0, len(xs) - 1, min(a.py_states, len(xs))).round().astype(int))
         inst[q] = dict(xs=xs, ct_df=t_ct * 1e-3, res_df=res, sub=sub)
     qs = [q for q in qs if q in inst]
+    df_pairs = {tuple(x) for x in json.loads((ROOT / "generated_c" / "resmpc_df_manifest.json").read_text())["pairs"]}
+    for q in qs:
+        hs = [h for h in range(2, N + 1) if (q, h) in df_pairs]
+        inst[q]["bd"] = boundary_states(lib, sets, q, inst[q]["xs"], hs, a.boundary, a.bisect, a.seed)
     rec = np.concatenate([np.column_stack([np.full(len(inst[q]["xs"]), q, float), inst[q]["xs"]]) for q in qs])
     xfile = out / "x0.bin"
     np.ascontiguousarray(rec, dtype="<f8").tofile(xfile)
@@ -390,6 +439,14 @@ def main(argv=None) -> int:
     hor = {}
     for mode, reps in (("dfh", a.c_reps_dfh), ("ffh", a.c_reps)):
         hor[mode] = run_c_horizons(exe, mode, cfile, reps)
+    # near-boundary states: the DF step and its horizons one by one
+    bq = [q for q in qs if len(inst[q]["bd"])]
+    rec = np.concatenate([np.column_stack([np.full(len(inst[q]["bd"]), q, float), inst[q]["bd"]]) for q in bq])
+    bfile = out / "x0_boundary.bin"
+    np.ascontiguousarray(rec, dtype="<f8").tofile(bfile)
+    _, bd_step = run_c(exe, "df", bfile, a.c_reps_df)
+    bd_hor = run_c_horizons(exe, "dfh", bfile, a.c_reps_df)
+    print(f"C loop df boundary: {len(bd_step)} states", flush=True)
     phase["c_loop_s"] = time.time() - t0
 
     # -- ctypes (clip, ff)
@@ -405,7 +462,7 @@ def main(argv=None) -> int:
 
     # -- Python side
     ref = {"full": ReferenceSolver(sets, feedback="full"), "fixed": ReferenceSolver(sets, feedback="fixed")}
-    osqp_settings = dict(man_df["osqp_settings"])
+    osqp_settings = dict(OSQP_SETTINGS)
     per_q = []
     t_ref = t_ipopt = t_osqp = 0.0
     for q in qs:
@@ -468,6 +525,17 @@ def main(argv=None) -> int:
         # the C horizons one by one (common states)
         entry["c_horizons"] = {kind: {str(h): horizon_stats(hor[mode][(q, h)]) for h in hs if (q, h) in hor[mode]}
                                for kind, mode, hs in (("df", "dfh", df_h), ("ff", "ffh", ff_h))}
+        # near-boundary states: C step, horizons, infeasible verdicts; the reference step on a subsample
+        bxs = inst[q]["bd"]
+        if len(bxs):
+            bsub = np.unique(np.linspace(0, len(bxs) - 1, min(a.py_states, len(bxs))).round().astype(int))
+            t_bref, _ = time_calls(lambda x: ref["full"].solve(q, x), bxs[bsub])
+            brows = [r for r in bd_step if r[1] == q]
+            entry["boundary"] = dict(states=len(bxs), step=c_stats(brows),
+                                     horizons={str(h): horizon_stats(bd_hor[(q, h)]) for h in df_h if (q, h) in bd_hor},
+                                     ref_step=mm(t_bref),
+                                     ratio_ref=ratio(float(np.median(t_bref)),
+                                                     float(np.median([brows[i][5] for i in bsub])) * 1e-3))
 
         # Ipopt / OSQP on the same QPs
         for name, make, skip in (("ipopt", ipopt_solver, a.no_ipopt),
@@ -577,13 +645,22 @@ def main(argv=None) -> int:
         o["meets_max"] = o["c_min_max_us"] <= lx
         o["q_over_median"] = [e["q"] for e in per_q if e["c_loop"][kind]["min_median_us"] > lm]
         o["q_over_max"] = [e["q"] for e in per_q if e["c_loop"][kind]["min_max_us"] > lx]
-        for name, t in (("ref", tg["ratio_ref"]), ("ipopt", tg["ratio_ipopt"])):
+        for name, t in (("ref", tg["df_ratio_ref" if kind == "df" else "ratio_ref"]),
+                        ("ipopt", tg["df_ratio_ipopt" if kind == "df" else "ratio_ipopt"])):
             if name in o["ratios"]:
                 rr_ = o["ratios"][name]
                 rr_["target"] = t
                 rr_["meets_pooled"] = rr_["pooled"] >= t
                 rr_["meets_every_q"] = rr_["min_per_q"] >= t
                 rr_["q_below"] = [e["q"] for e in per_q if (e["ratios"][kind].get(name) or 1e9) < t]
+    # near-boundary DF step pooled over q; infeasible verdicts (single horizons, closed-loop + boundary states)
+    overall["df_boundary"] = c_stats(bd_step)
+    inf = np.array([r[3] for d in (hor["dfh"], bd_hor) for rows in d.values() for r in rows if r[0] == 1]) * 1e-3
+    overall["df_infeasible_verdict"] = dict(n=int(inf.size), median_us=float(np.median(inf)) if inf.size else None,
+                                            max_us=float(inf.max()) if inf.size else None,
+                                            target_max_us=TARGETS["df_infeasible_us"])
+    bst = [r[0] for d in (hor["dfh"], bd_hor) for rows in d.values() for r in rows]
+    overall["df_horizon_status_hist"] = {str(k): bst.count(k) for k in sorted(set(bst))}
     for e in per_q:
         del e["_common"]
     phase["total_s"] = time.time() - t_start
@@ -593,7 +670,7 @@ def main(argv=None) -> int:
                                             load_after=os.getloadavg()),
                 args=vars(a), phases_s=phase, targets=TARGETS, df_py_qs=sorted(df_py_qs),
                 cg_df_qs=a.cg_df_qs, cg_df_states=a.cg_df_states, callgrind_note=cg_note,
-                osqp_settings=osqp_settings, osqp_polish_c=man_df["polish"], clarabel=CLARABEL_SETTINGS,
+                osqp_settings=osqp_settings, clarabel=CLARABEL_SETTINGS,
                 ipopt="casadi conic('nlpsol', ipopt), Ipopt defaults (tol 1e-8), print_level 0",
                 date=time.strftime("%Y-%m-%d %H:%M:%S"))
     doc = dict(meta=meta, per_q=per_q, overall=overall)
@@ -712,6 +789,21 @@ def markdown(doc) -> str:
         g2 = e["agreement"]
         L.append(f"| {e['q']} | {g2['ff']['max_abs_du']:.1e} | {g2['ff']['n_t_mismatch']} | "
                  f"{g2['df']['max_abs_du']:.1e} | {g2['df']['n_t_mismatch']} |")
+    bo, iv = ov.get("df_boundary", {}), ov.get("df_infeasible_verdict", {})
+    if bo:
+        tg = meta["targets"]
+        L += ["", "## DF step on near-boundary states (bisection per horizon, both end points)", "",
+              f"Pooled: C DF step min-of-{a['c_reps_df']} median {fmt(bo['min_median_us'])} µs, max "
+              f"{fmt(bo['min_max_us'])} µs (targets {tg['df_step_median_us']:.0f} / {tg['df_step_max_us']:.0f}); "
+              f"infeasible verdicts (single horizons, closed-loop + boundary states, n = {iv['n']}): median "
+              f"{fmt(iv['median_us'])} µs, max {fmt(iv['max_us'])} µs (target {tg['df_infeasible_us']:.0f}); "
+              f"horizon statuses {ov.get('df_horizon_status_hist')}.", "",
+              "| q | states | C DF step med / max (µs) | feasible | ref DF step med (µs) | × ref |", "|---|---|---|---|---|---|"]
+        for e in per_q:
+            b = e.get("boundary")
+            if b:
+                L.append(f"| {e['q']} | {b['states']} | {fmt(b['step']['min_median_us'])} / {fmt(b['step']['min_max_us'])} | "
+                         f"{b['step']['feasible']} | {fmt(b['ref_step'].get('median_us'))} | {fmt(b['ratio_ref'], 1)} |")
     ph = meta["phases_s"]
     L += ["", "Wall seconds per phase: " + ", ".join(f"{k[:-2]} {v:.0f}" for k, v in ph.items()), ""]
     return "\n".join(L)

@@ -57,7 +57,7 @@ static double s_Rinv[MW * (MW + 1) / 2];
 static double s_v[MW + 1], s_u[MW + 1], s_xold[MW + 1], s_lam[MW + 1], s_lam_star[MW + 1], s_D[MW + 1];
 static double s_xldl[MW + 1], s_zldl[MW + 1], s_L[(MW + 1) * (MW + 2) / 2];
 static int s_WS[MW + 1], s_prox[MW + 1];
-static double s_f[MW], s_z[MW], s_c[MW], s_Rv[MZ][MZ];
+static double s_f[MW], s_z[MW], s_c[MW], s_Rv[NT * NU][NT * NU];
 static DAQPSettings s_settings;
 static DAQPWorkspace s_work;
 static int s_last_rounds, s_last_cuts;
@@ -280,7 +280,7 @@ static int df_add_cut(int r, unsigned long long mask)
 /* Rinv of the LDP, block diagonal: Rv^-1 (upper triangular) on the first nb = nv variables, the
    diagonal s_rd on the others. Kept both dense by block (s_Rvi, s_rd: the products below exploit the
    structure) and packed upper in s_Rinv (DAQP's layout). Returns 0 if Hv is not positive definite. */
-static double s_Rvi[MZ][MZ], s_rd[MW];
+static double s_Rvi[NT * NU][NT * NU], s_rd[MW];
 static int s_nb;
 
 static void df_pack_rinv(int n)

@@ -23,7 +23,7 @@ from .tables import c_double, double_array
 __all__ = ["emit", "main", "C_FILES", "SETTINGS", "DAQP_VERSION"]
 
 # the solver's settings: the same numbers as runtime/df_cg.DEFAULTS (tests check they agree)
-SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, max_cuts=1024, eps_prox=1e-3, eps_phase1=1e-6,
+SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, max_cuts=1024, eps_prox=1e-3, eps_phase1=1e-8,
                 phase1_steps=16, prox_tol=1e-11,
                 farkas_tol=1e-9, primal_tol=1e-12, daqp_iter_limit=2000)
 C_FILES = ("resmpc_df.c", "resmpc_df.h")     # the solver's own C (codegen/c/), compiled against the data

@@ -41,7 +41,7 @@ class CGSettings:
     max_rounds: int = 200         # bounded work: never reached on the tests (reported as solver_error)
     max_cuts: int = 1024
     eps_prox: float = 1e-3        # proximal weight on the M entries (zero Hessian)
-    eps_phase1: float = 1e-6      # proximal weight on z in the phase-1 problem (certificates)
+    eps_phase1: float = 1e-8      # proximal weight on z in the phase-1 problem (certificates)
     phase1_steps: int = 16        # phase-1 steps; none certifies: tolerance level at the boundary, 'solver_error'
     prox_tol: float = 1e-11       # proximal step converged: eps |dM|_inf <= prox_tol (1 + |f|_inf)
     farkas_tol: float = 1e-9      # certificate margin: boxmin(D'y)'z - y'rhs > farkas_tol (1 + |y'rhs|)

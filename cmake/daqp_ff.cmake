@@ -53,7 +53,7 @@ elseif(RESMPC_WITH_FF)
   if(NOT _daqp_found)
     message(FATAL_ERROR "resmpc: RESMPC_WITH_FF=ON but DAQP ${_daqp_version}'s C sources are not in ${_daqp_dir} "
             "(csrc/src/daqp.c, csrc/include/daqp.h); run `make daqp` (pip download daqp==${_daqp_version} "
-            "--no-binary :all: --no-deps -d build/daqp_sdist, then unpack), set -DRESMPC_DAQP_DIR=DIR, "
+            "--no-binary daqp --no-deps -d build/daqp_sdist, then unpack), set -DRESMPC_DAQP_DIR=DIR, "
             "or configure with -DRESMPC_WITH_FF=OFF")
   endif()
   set(RESMPC_WITH_FF_ON ON)
@@ -65,21 +65,8 @@ set(RESMPC_FF_LINK_LIBRARIES "")
 set(RESMPC_FF_HEADERS "")
 if(RESMPC_WITH_FF_ON)
   set(RESMPC_WITH_FF_VALUE 1)
-  if(NOT TARGET resmpc_daqp)     # cmake/df_cg.cmake may have created it already
-    file(GLOB _daqp_src "${_daqp_dir}/csrc/src/*.c")
-    list(SORT _daqp_src)
-    add_library(resmpc_daqp STATIC ${_daqp_src})
-    target_include_directories(resmpc_daqp SYSTEM PUBLIC "$<BUILD_INTERFACE:${_daqp_dir}/csrc/include>")
-    set_target_properties(resmpc_daqp PROPERTIES POSITION_INDEPENDENT_CODE ON C_STANDARD 99 EXPORT_NAME daqp)
-    if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-      target_compile_options(resmpc_daqp PRIVATE -w)     # third-party code: its own warnings are not ours
-    endif()
-    if(UNIX)
-      target_link_libraries(resmpc_daqp PRIVATE m)
-    endif()
-    # libresmpc.a links it (only daqp.o, auxiliary.o, factorization.o are pulled: no malloc, no stdio)
-    install(TARGETS resmpc_daqp EXPORT resmpcTargets ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}")
-  endif()
+  include("${CMAKE_CURRENT_LIST_DIR}/daqp.cmake")
+  resmpc_daqp_library("${_daqp_dir}")
   set(RESMPC_FF_SOURCES "${RESMPC_FIXED_DIR}/resmpc_ff.c" "${_ff_c}")
   set(RESMPC_FF_INCLUDE_DIRS "${RESMPC_GENERATED_DIR}" "${RESMPC_FIXED_DIR}")
   set(RESMPC_FF_LINK_LIBRARIES resmpc_daqp)

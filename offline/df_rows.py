@@ -19,7 +19,7 @@ sigma_t = sign(alpha_t' z + beta_t) (`cut`). The robust input rows imply the sim
 u_min <= v_k <= u_max and |M_kj[a, s]| <= (u_max_a - u_min_a) / (2 wbar_s) (add the +f and -f rows),
 so every relaxation built from cuts and these bounds is bounded.
 
-Cost (METHOD §4, the value of qp.objective): 1/2 v' Hv v + (F x0)' v + x0' Y x0; M has no cost.
+Cost (docs/FORMULATION.md §4, the value of qp.objective): 1/2 v' Hv v + (F x0)' v + x0' Y x0; M has no cost.
 """
 from __future__ import annotations
 

@@ -66,8 +66,8 @@ def render_experiment(s: dict) -> str:
     thr_src = ("an explicit value from the config's [detector] threshold" if ds.get("threshold_source") == "explicit"
                else f"the chi-square quantile with n degrees of freedom at false-alarm rate {ds.get('false_alarm')}")
     qf, rf = ds.get("Qf_diag"), ds.get("Rf_diag")
-    settings = ("the METHOD defaults Q_f = R_f = 0.01 I" if ds.get("method_defaults")
-                else f"tuned settings Q_f = diag({qf}), R_f = diag({rf}) (not the METHOD defaults 0.01 I)")
+    settings = ("the formulation defaults Q_f = R_f = 0.01 I (docs/FORMULATION.md §5)" if ds.get("method_defaults")
+                else f"tuned settings Q_f = diag({qf}), R_f = diag({rf}) (not the formulation defaults 0.01 I)")
     lines = [
         f"# ResMPC experiment report: {s['config']}",
         "",

@@ -22,7 +22,7 @@ typedef struct {
 } resmpc_df_warm;
 
 /* Solve the DF problem of grid point q, horizon n_t (2..N) at x0 (RESMPC_DF_NX entries), cold start
-   (deterministic, history independent). u0 = v_0 (RESMPC_DF_NU entries), cost = METHOD cost (x0'Qx0
+   (deterministic, history independent). u0 = v_0 (RESMPC_DF_NU entries), cost = docs/FORMULATION.md §4 cost (x0'Qx0
    included), iterations = DAQP iterations over all rounds; all written, 0 unless RESMPC_OK.
    Returns RESMPC_OK, RESMPC_INFEASIBLE (proved by a Farkas vector checked here), RESMPC_ERR_ITER (round
    or cut cap), RESMPC_ERR_SOLVER, RESMPC_ERR_BAD_HORIZON, RESMPC_ERR_BAD_Q, RESMPC_ERR_NONFINITE,

@@ -119,7 +119,7 @@ agreement: setup
 # libFuzzer + ASan + UBSan campaign on the generated C (tests/fuzz/fuzz.py): one fuzzer process,
 # FUZZ_SECONDS per target -> build/fuzz/fuzz.json (crash inputs under build/fuzz/<target>/crashes/).
 # FUZZ_TARGETS: ecu (resmpc_solve/_step(_with), default ECU profile ff: clip + DAQP), control (resmpc_control
-# with corrupted state, ff), n1 (clip only), df (host build DF + FF, with resmpc_df_solve: slow, ~7 inputs/s)
+# with corrupted state, ff), n1 (clip only), df (host build DF + FF, with resmpc_df_solve: the constraint-generation solver on DAQP)
 FUZZ_SECONDS ?= 600
 FUZZ_TARGETS ?= ecu
 .PHONY: fuzz

@@ -228,11 +228,15 @@ static double df_term(int r, int j, int s, const double *z)
 /* lhs - rhs of robust row r at z (s_rhs set for x0); signs of its terms into *mask */
 static double df_row(int r, const double *z, unsigned long long *mask)
 {
-  int k = s_stage[r], i, j, a, s, t = 0;
+  int k = s_stage[r], j, s, t = 0;
   double acc = 0.0;
   unsigned long long mk = 0;
-  if (s_kind[r] == 0) acc = s_sign[r] * z[k * NU + s_ia[r]];
-  else for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) acc += s_g[r][i][a] * z[i * NU + a];
+  if (s_kind[r] == 0) {
+    acc = s_sign[r] * z[k * NU + s_ia[r]];
+  } else {
+    int i, a;
+    for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) acc += s_g[r][i][a] * z[i * NU + a];
+  }
   for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
     double e;
     if (!(s_w[s] > 0.0)) continue;
@@ -472,7 +476,7 @@ static int df_certify(int *iters, double *margin)
 
 static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
 {
-  int i, j, r, c, rounds, n;
+  int i, j, r, n;
   double fscale = 1.0;
   s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0;
   if (!df_build(q, n_t)) return RESMPC_ERR_SOLVER;
@@ -492,6 +496,7 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
   }
   {
     double f0[MZ];
+    int c, rounds;
     for (i = 0; i < n; ++i) { f0[i] = s_f[i]; s_c[i] = 0.0; }
     if (!df_rinv(n, s_nv, 1.0 / sqrt(RESMPC_DF_EPS_PROX))) return RESMPC_ERR_SOLVER;
     df_workspace(n);
@@ -622,8 +627,8 @@ static int df_check(int q, int n_t, const double *x0, double *u0, double *cost, 
 
 static int df_finish(int st, double *u0, double *cost)
 {
-  int i;
   if (st != RESMPC_OK) {
+    int i;
     for (i = 0; i < NU; ++i) u0[i] = 0.0;
     *cost = 0.0;
   }

@@ -7,7 +7,7 @@ GEN     ?= generated_c
 CBUILD  ?= build/c
 OFFLINE_SRC := $(wildcard offline/*.py)
 
-.PHONY: setup test demo offline codegen ctest clean worstcase plant2 paperclaim
+.PHONY: setup test demo offline codegen ctest clean worstcase plant2 paperclaim regime
 
 .venv/.stamp: pyproject.toml
 	python3 -m venv .venv
@@ -68,30 +68,51 @@ ctest: codegen
 test: setup
 	$(PY) -m pytest -q
 
-# demo: offline sets (when stale) + generated C library, then the paper's §5 experiments
-# (detector in the loop, C controller, MPC baseline; ~2 min on 2 cores) into out/acc
+# demo: offline sets (when stale) + generated C library, then every study of issue 14 at demo sizes for ACC and
+# the second plant (sizes below; the full studies are `make worstcase`, `make paperclaim`, `make regime`).
+# Every part is timed by tools/timed.sh into out/DEMO.md (part, sizes, wall seconds).
+# Measured on the loaded 2-core machine (several agents): see out/DEMO.md of a run.
+DEMO_LOG      ?= /dev/null
+DEMO_WC_RUNS  ?= 20
+DEMO_PC_RUNS  ?= 3
+DEMO_RG_FLAGS ?= --runs 2
+DEMO_SIZES = WC_RUNS=$(DEMO_WC_RUNS) PC_RUNS=$(DEMO_PC_RUNS) RG_FLAGS="$(DEMO_RG_FLAGS)" DEMO_LOG=out/DEMO.md
 demo: setup codegen
-	$(PY) -m resmpc.runtime.cli experiment --config $(CONFIG) --sets $(OUT)/sets.json --out out/$(basename $(notdir $(CONFIG)))
-	$(MAKE) --no-print-directory worstcase
-	$(MAKE) --no-print-directory paperclaim
-	$(MAKE) --no-print-directory plant2
-	@echo "demo outputs: out/$(basename $(notdir $(CONFIG)))/ (REPORT.md, table.md, summary.json, *.png, worstcase/WORSTCASE.md); offline report: $(OUT)/report.txt"
+	@mkdir -p out && printf '# make demo: parts, sizes and wall time on this machine\n\n| part (sizes) | wall [s] |\n|---|---|\n' > out/DEMO.md
+	@tools/timed.sh out/DEMO.md "$(basename $(notdir $(CONFIG))) experiment (10 runs per scenario, config t_final)" \
+	  $(PY) -m resmpc.runtime.cli experiment --config $(CONFIG) --sets $(OUT)/sets.json --out out/$(basename $(notdir $(CONFIG)))
+	$(MAKE) --no-print-directory worstcase $(DEMO_SIZES) WC_FLAGS="--t-final 6 --adversaries greedy"
+	$(MAKE) --no-print-directory paperclaim $(DEMO_SIZES)
+	$(MAKE) --no-print-directory regime $(DEMO_SIZES)
+	$(MAKE) --no-print-directory plant2 $(DEMO_SIZES)
+	@cat out/DEMO.md
+	@echo "demo outputs: out/<plant>/ (REPORT.md, table.md, summary.json, *.png, worstcase/, paper_claim/, regime/), out/DEMO.md; offline report: $(OUT)/report.txt"
 
 # Worst case inside the certified budget (runtime/worstcase.py): every controller against the adversary of
 # runtime/adversary.py on the same seeds -> out/<config>/worstcase/ (WORSTCASE.md, table.md, summary.json, *.png)
+# (the full study: 100 runs, all three adversaries; 1164 s for ACC on the loaded machine. The demo: 20 runs, greedy)
 WC_RUNS  ?= 100
-# ACC demo: the greedy adversary only (all three: `make worstcase WC_FLAGS="--t-final 6"`) (Ipopt dominates: ~20 ms per MPC step on the loaded 2-core machine)
-WC_FLAGS ?= --t-final 6 --adversaries greedy
+WC_FLAGS ?= --t-final 6
 worstcase: setup
-	$(PY) -m resmpc.runtime.cli worstcase --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
+	@tools/timed.sh $(DEMO_LOG) "$(basename $(notdir $(CONFIG))) worstcase ($(WC_RUNS) runs, $(WC_FLAGS))" $(PY) -m resmpc.runtime.cli worstcase --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
 	  --runs $(WC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/worstcase $(WC_FLAGS)
 
 # The paper's 38 % (runtime/paper_claim.py): labelled baseline variants x protocols -> out/<config>/paper_claim/
-PC_RUNS ?= 5
+# (the full table: 10 runs per cell, 476 s for ACC on the loaded machine; the demo: 3 runs)
+PC_RUNS ?= 10
 PC_FLAGS ?=
 paperclaim: setup
-	$(PY) -m resmpc.runtime.cli paperclaim --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
+	@tools/timed.sh $(DEMO_LOG) "$(basename $(notdir $(CONFIG))) paperclaim ($(PC_RUNS) runs per cell $(PC_FLAGS))" $(PY) -m resmpc.runtime.cli paperclaim --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
 	  --runs $(PC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/paper_claim $(PC_FLAGS)
+
+# Regime map (runtime/regime.py): improvement and violation rate vs attack start x x0 scale x omega
+# -> out/<config>/regime/ (regime.png, regime.json, REGIME.md). Default 3 x 3 x 2 cells, 3 runs of 4 s each.
+RG_FLAGS ?=
+regime: setup
+	@tools/timed.sh $(DEMO_LOG) "$(basename $(notdir $(CONFIG))) regime (3 x 3 x 2 cells, 4 s $(RG_FLAGS))" \
+	  $(PY) -m resmpc.runtime.cli regime --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
+	  --out out/$(basename $(notdir $(CONFIG)))/regime --quiet $(RG_FLAGS) \
+	  --command-text "make regime CONFIG=$(CONFIG) RG_FLAGS='$(RG_FLAGS)'"
 
 # The second plant (open-loop unstable pendulum, configs/unstable_pendulum.toml) through the whole pipeline:
 # offline sets, generated C (N_t = 1 + fixed-feedback horizons), experiment, worst case -> out/unstable_pendulum/
@@ -99,10 +120,12 @@ PLANT2 ?= configs/unstable_pendulum.toml
 P2 := $(basename $(notdir $(PLANT2)))
 plant2: setup
 	$(MAKE) --no-print-directory codegen CONFIG=$(PLANT2) OUT=build/$(P2) GEN=build/gen_$(P2) CBUILD=build/c_$(P2) WITH_DF=0
-	$(PY) -m resmpc.runtime.cli experiment --config $(PLANT2) --sets build/$(P2)/sets.json --lib build/c_$(P2)/libresmpc.so \
+	@tools/timed.sh $(DEMO_LOG) "$(P2) experiment (10 runs per scenario, config t_final)" \
+	  $(PY) -m resmpc.runtime.cli experiment --config $(PLANT2) --sets build/$(P2)/sets.json --lib build/c_$(P2)/libresmpc.so \
 	  --out out/$(P2)
 	$(MAKE) --no-print-directory worstcase CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2) WC_FLAGS="--t-final 3 --adversaries greedy,large_u"
 	$(MAKE) --no-print-directory paperclaim CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2)
+	$(MAKE) --no-print-directory regime CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2)
 
 clean:
 	rm -rf build out

@@ -6,12 +6,13 @@
 
 A grid of cells (attack start s x initial-state scale c x attack intensity w). In a cell, `runs`
 seeded closed loops of t_final seconds are run with the resilient controller (generated C
-library, detector mode: the method) and the nominal MPC baseline (CasADi + Ipopt) on the same
+library, detector mode: the method; oracle mode, told each period's omega, as the reference for
+the guarantee) and the nominal MPC baseline (CasADi + Ipopt) on the same
 initial states, attacks and noise. The attack is the config's periodic DoS with a constant
 blocked fraction w per control period from t = s (runtime/attack.nominal_attack with
 omega_min = omega_max = w). Initial states are uniform in X scaled by c, kept when the resilient
-controller is feasible at omega = 0 (runtime/simulate_cmd.feasible_at_start); the same seed
-gives the same initial states for every (s, w) of one c (common random numbers across cells).
+controller is feasible at omega = 0 (runtime/simulate_cmd.feasible_at_start), drawn from the
+seed (seed, c): the same initial states for every (s, w) of one c and whatever the other axes.
 Per cell: improvement = (MPC mean cost - resilient mean cost) / MPC mean cost, and the fraction
 of runs in which each controller left X or U (simulator.count_violations > 0).
 Outputs: regime.json, REGIME.md (rendered from regime.json, runtime/report.render_regime),
@@ -35,7 +36,7 @@ from .simulator import BaselineController, initial_conditions, simulate
 
 __all__ = ["run_regime", "default_axes", "parse_floats", "add_parser", "cmd_regime", "METRICS", "QUICK"]
 
-METRICS = ("improvement_pct", "violation_rate_mpc", "violation_rate_resilient")
+METRICS = ("improvement_pct", "violation_rate_mpc", "violation_rate_resilient", "violation_rate_resilient_oracle")
 QUICK = {"runs": 1, "t_final_periods": 8, "n_starts": 2, "ic_scales": (0.5, 1.0), "intensities": (0.4,)}
 
 
@@ -111,11 +112,13 @@ def run_regime(cfg, sets, out, *, starts=None, ic_scales=None, intensities=None,
     orc = CController(sets, mode="oracle", lib_path=lib_path)
     mpc = BaselineController(BaselineMPC(cfg, model))
     shape = (len(starts), len(ic_scales), len(intensities))
-    maps = {k: np.zeros(shape) for k in METRICS + ("mean_cost_mpc", "mean_cost_resilient")}
-    bar = tqdm(total=int(np.prod(shape)) * 2 * int(runs), desc=f"regime {cfg.name}", disable=not progress,
+    maps = {k: np.zeros(shape) for k in METRICS + ("mean_cost_mpc", "mean_cost_resilient",
+                                                   "mean_cost_resilient_oracle")}
+    bar = tqdm(total=int(np.prod(shape)) * 3 * int(runs), desc=f"regime {cfg.name}", disable=not progress,
                file=sys.stderr, mininterval=2.0)
-    ss_ic, ss_plant, *ss_runs = np.random.SeedSequence(int(seed)).spawn(2 + int(runs))
-    ss_scales = ss_ic.spawn(len(ic_scales))
+    _, ss_plant, *ss_runs = np.random.SeedSequence(int(seed)).spawn(2 + int(runs))
+    # x0 of a scale from (seed, scale) only: the same initial states whatever the other scales of the grid
+    ss_scales = [np.random.SeedSequence((int(seed), int(round(c * 1e6)))) for c in ic_scales]
     x0_by_scale = {}
     for j, c in enumerate(ic_scales):
         x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_scales[j]),
@@ -123,10 +126,11 @@ def run_regime(cfg, sets, out, *, starts=None, ic_scales=None, intensities=None,
         x0_by_scale[c] = x0s
         for i, s in enumerate(starts):
             for l, w in enumerate(intensities):
-                cost = {"mpc": [], "resilient": []}
-                viol = {"mpc": 0, "resilient": 0}
+                cost = {"mpc": [], "resilient": [], "resilient_oracle": []}
+                viol = {"mpc": 0, "resilient": 0, "resilient_oracle": 0}
                 for x0, ss in zip(x0s, ss_runs):
-                    for name, ctl, oracle in (("resilient", det, False), ("mpc", mpc, False)):
+                    for name, ctl, oracle in (("resilient", det, False), ("mpc", mpc, False),
+                                              ("resilient_oracle", orc, True)):
                         rng = np.random.default_rng(ss)          # same attack draws and noise for both
                         plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
                         att = nominal_attack(K, m.substeps, m.tau, s, w, w, rng)
@@ -139,6 +143,8 @@ def run_regime(cfg, sets, out, *, starts=None, ic_scales=None, intensities=None,
                 maps["improvement_pct"][i, j, l] = 100.0 * (cm - cr) / cm if cm > 0 else 0.0
                 maps["violation_rate_mpc"][i, j, l] = viol["mpc"] / int(runs)
                 maps["violation_rate_resilient"][i, j, l] = viol["resilient"] / int(runs)
+                maps["violation_rate_resilient_oracle"][i, j, l] = viol["resilient_oracle"] / int(runs)
+                maps["mean_cost_resilient_oracle"][i, j, l] = float(np.mean(cost["resilient_oracle"]))
     bar.close()
     for k, v in maps.items():
         if not np.all(np.isfinite(v)):
@@ -157,6 +163,7 @@ def run_regime(cfg, sets, out, *, starts=None, ic_scales=None, intensities=None,
         "cells_resilient_cheaper": int(np.sum(imp > 0)), "cells": int(np.prod(shape)),
         "cells_mpc_violates": int(np.sum(maps["violation_rate_mpc"] > 0)),
         "cells_resilient_violates": int(np.sum(maps["violation_rate_resilient"] > 0)),
+        "cells_resilient_oracle_violates": int(np.sum(maps["violation_rate_resilient_oracle"] > 0)),
     }
     summary["wall_seconds"] = time.perf_counter() - t0
     _figure(out / "regime.png", summary)
@@ -174,7 +181,8 @@ def _figure(path: Path, s: dict) -> None:
     starts, scales, ws = ax_["attack_start_s"], ax_["ic_scale"], ax_["intensity_omega"]
     titles = {"improvement_pct": "improvement of resilient over MPC [%]",
               "violation_rate_mpc": "MPC: runs leaving X or U [fraction]",
-              "violation_rate_resilient": "resilient: runs leaving X or U [fraction]"}
+              "violation_rate_resilient": "resilient (detector): runs leaving X or U",
+              "violation_rate_resilient_oracle": "resilient (oracle omega): runs leaving X or U"}
     imp = np.asarray(s["maps"]["improvement_pct"])
     lim = max(1.0, float(np.max(np.abs(imp))))
     fig, axs = plt.subplots(len(METRICS), len(ws), figsize=(3.4 * len(ws) + 1.2, 2.6 * len(METRICS) + 1.0),

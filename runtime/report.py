@@ -194,20 +194,23 @@ def render_regime(s: dict) -> str:
              "violation rate = fraction of runs that left X or U.", "",
              f"Command: `{s['command']}`", "", "![regime map](regime.png)", "",
              "| omega | attack start [s] | x0 scale | MPC mean cost | resilient mean cost | improvement | "
-             "MPC violation rate | resilient violation rate |", "|---|---|---|---|---|---|---|---|"]
+             "MPC violation rate | resilient violation rate | resilient (oracle) violation rate |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for l, w in enumerate(ws):
         for i, a in enumerate(st):
             for j, c in enumerate(sc):
                 lines.append(f"| {w:g} | {a:g} | {c:g} | {s['maps']['mean_cost_mpc'][i][j][l]:.5g} | "
                              f"{s['maps']['mean_cost_resilient'][i][j][l]:.5g} | {_pct(imp[i][j][l])} | "
-                             f"{vm[i][j][l]:.2f} | {vr[i][j][l]:.2f} |")
+                             f"{vm[i][j][l]:.2f} | {vr[i][j][l]:.2f} | "
+                             f"{s['maps']['violation_rate_resilient_oracle'][i][j][l]:.2f} |")
     b = s["best_cell"]
     lines += ["", f"- Improvement ranges from {_pct(s['improvement_pct_min'])} to {_pct(s['improvement_pct_max'])}; "
               f"the resilient controller is cheaper in {s['cells_resilient_cheaper']} of {s['cells']} cells. "
               f"Best cell: omega {b['intensity_omega']:g}, attack start {b['attack_start_s']:g} s, x0 scale "
               f"{b['ic_scale']:g} ({_pct(b['improvement_pct'])}).",
               f"- The MPC left X or U in some run in {s['cells_mpc_violates']} of {s['cells']} cells, the resilient "
-              f"controller in {s['cells_resilient_violates']} of {s['cells']}.",
+              f"controller in {s['cells_resilient_violates']} of {s['cells']} (detector) and "
+              f"{s['cells_resilient_oracle_violates']} of {s['cells']} (oracle omega).",
               f"- {s['runs']} run(s) per cell: a cell's rate has a resolution of 1/{s['runs']}; read the map as "
               "where, not how much.", "", f"Wall time {s['wall_seconds']:.0f} s.", ""]
     return "\n".join(lines)

@@ -37,7 +37,7 @@ def test_map_shape_and_finite(quick_map):
     s, out = quick_map
     assert s["shape"] == [2, 2, 3] and s["cells"] == 12
     on_disk = json.loads((out / "regime.json").read_text())
-    for key in METRICS + ("mean_cost_mpc", "mean_cost_resilient"):
+    for key in METRICS + ("mean_cost_mpc", "mean_cost_resilient", "mean_cost_resilient_oracle"):
         v = np.asarray(on_disk["maps"][key])
         assert v.shape == (2, 2, 3) and np.all(np.isfinite(v)), key
     rates = np.asarray(on_disk["maps"]["violation_rate_mpc"])
@@ -92,3 +92,14 @@ def test_default_axes_on_the_control_grid(configs_dir):
     cfg = load_config(configs_dir / "acc.toml")
     a = default_axes(cfg, 4.0)
     assert a["starts"] == (0.0, 1.0, 2.0) and len(a["ic_scales"]) == 3 and len(a["intensities"]) == 2
+
+
+def test_initial_states_do_not_depend_on_the_other_cells(pend, quick_map, tmp_path):
+    """A one-cell map reproduces the matching cell of the bigger map (same x0, attack, noise -> same costs)."""
+    cfg, sets, _, so = pend
+    s, _ = quick_map
+    one = run_regime(cfg, sets, tmp_path, starts=(0.3,), ic_scales=(1.0,), intensities=(0.4,), runs=2, t_final=0.8,
+                     lib_path=so, command="test", progress=False)
+    assert one["initial_conditions"]["1.0"] == s["initial_conditions"]["1.0"]
+    for key in ("mean_cost_mpc", "mean_cost_resilient", "violation_rate_mpc"):
+        assert one["maps"][key][0][0][0] == pytest.approx(s["maps"][key][1][1][1], rel=1e-9), key

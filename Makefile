@@ -60,8 +60,10 @@ codegen: $(OUT)/sets.json | .venv/.stamp
 ctest: codegen
 	cd $(CBUILD) && ctest --output-on-failure
 
-test: setup
-	$(PY) -m pytest -q
+# the whole suite on $(JOBS) pytest-xdist workers (one test file per worker at a time, so a module's fixtures
+# are built once); the ACC sets first, by the rule above, so the workers share them (tests/conftest.py)
+test: setup $(OUT)/sets.json
+	$(PY) -m pytest -q -n $(JOBS) --dist loadfile
 
 # demo: offline sets (when stale) + generated C library, then every study of issue 14 at demo sizes for ACC and
 # the second plant (sizes below; the full studies are `make worstcase`, `make paperclaim`, `make regime`).

@@ -5,7 +5,9 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 import sys
 import time
 import tomllib
@@ -32,17 +34,22 @@ def main(argv=None) -> int:
     digests = set()
     for w in (int(t) for t in a.workers.split(",")):
         with dask_client(workers=w) as client:       # cluster start-up outside the timing
+            # the workers' CPU seconds as well as the wall time: on a shared (loaded) machine the wall time
+            # alone says little about 1 -> 2 worker scaling, the CPU time does not depend on the load
+            cpu0 = client.run(time.process_time)
             t0 = time.perf_counter()
             model, results = run_grid(cfg, progress=sys.stderr, client=client)
             dt = time.perf_counter() - t0
+            cpu = sum(client.run(time.process_time).values()) - sum(cpu0.values())
         p = write_sets(out / f"workers{w}", cfg, model, results)
-        import hashlib
         h = hashlib.sha256(p.read_bytes()).hexdigest()
         digests.add(h)
         n_cert = sum(r.certified for r in results)
-        res["runs"][str(w)] = {"wall_seconds": dt, "points": len(results), "certified": n_cert, "sha256": h}
-        print(f"{w} worker(s): {len(results)} points in {dt:.1f} s, certified {n_cert}, sets.json sha256 {h[:16]}",
-              flush=True)
+        load = os.getloadavg()[1]
+        res["runs"][str(w)] = {"wall_seconds": dt, "worker_cpu_seconds": cpu, "points": len(results),
+                               "certified": n_cert, "sha256": h, "loadavg_5min_after": load}
+        print(f"{w} worker(s): {len(results)} points in {dt:.1f} s wall, {cpu:.1f} worker CPU-s (load {load:.1f}), "
+              f"certified {n_cert}, sets.json sha256 {h[:16]}", flush=True)
     res["identical"] = len(digests) == 1
     print(f"sets.json identical for every worker count: {res['identical']}")
     (out / "fine_grid.json").write_text(json.dumps(res, indent=1) + "\n")

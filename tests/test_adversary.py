@@ -94,6 +94,7 @@ def test_excess():
     assert excess(cfg, np.array([[0.0, 0.0], [0.6, 0.0], [0.0, -2.5]])).tolist() == pytest.approx([0.0, 0.1, 0.5])
 
 
+@pytest.mark.slow
 def test_worstcase_quick_resilient_keeps_x(pend, tmp_path):
     """Worst-case study, Python reference: the resilient controller (oracle, detector) never leaves X."""
     from resmpc.runtime.cli import main
@@ -115,6 +116,7 @@ def test_worstcase_quick_resilient_keeps_x(pend, tmp_path):
         assert d["mpc"]["periods_attacked"] > 0
 
 
+@pytest.mark.slow
 def test_paper_claim_quick(pend, tmp_path):
     """Baseline variants x protocols (C library of the pendulum sets): every cell has a labelled improvement."""
     import cbuild

@@ -14,7 +14,9 @@ import numpy as np
 from resmpc.offline.detection import detector_design
 
 from .clip_tables import ClipTables, clip_tables
-from .tables import c_double, double_array, nested_double, uchar_array
+from .ff_daqp import INF
+from .tables import c_double, double_array, int_array, nested_double, uchar_array
+from .vqp_tables import VQP_SETTINGS, vqp_tables
 
 __all__ = ["CodegenError", "CORE_FILES", "core_files", "table_bytes", "sets_fingerprint"]
 
@@ -76,6 +78,49 @@ def table_bytes(tables: dict[int, ClipTables]) -> dict:
     return {"rows": rows, "gzero": gz, "Av": sum(av.values()), "total": rows + gz + sum(av.values())}
 
 
+def _vqp_config(vqp: dict, m: int) -> list[tuple[str, object, str]]:
+    """resmpc_config.h macros of the m > 1 N_t = 1 QP: sizes and DAQP settings (vqp_tables.VQP_SETTINGS)."""
+    S = VQP_SETTINGS
+    out = [("VQP_MAX_ROWS", max(m + t.n_g for t in vqp.values()), "most LDP rows of the N_t = 1 QP (U box + G)"),
+           ("VQP_MAX_FACETS", max(t.n_rows for t in vqp.values()), "most terminal-set facets"),
+           ("VQP_MAX_ITER", int(S["max_iter"]), "hard cap on DAQP iterations per N_t = 1 solve"),
+           ("VQP_INF", c_double(INF), "DAQP_INF: no bound"),
+           ("VQP_CHECK_TOL", c_double(S["check_tol"]), "acceptance test of DAQP's point, relative per row")]
+    out += [(f"VQP_{k.upper()}", c_double(S[k]) if isinstance(S[k], float) else int(S[k]), f"DAQPSettings.{k}")
+            for k in ("primal_tol", "dual_tol", "zero_tol", "pivot_tol", "progress_tol", "cycle_tol",
+                      "fval_bound", "rho_soft", "sing_tol", "refactor_tol")]
+    return out
+
+
+def _vqp_data(sets, vqp: dict, n: int, m: int) -> list[str]:
+    """resmpc_data.c tables of the m > 1 N_t = 1 QP and the resmpc_vqp_points records."""
+    out = ["/* N_t = 1 for m > 1: the vertex QP on DAQP (resmpc.codegen.vqp_tables, codegen/c/resmpc_vqp.c) */"]
+    recs = []
+    for p in sets.points:
+        t = vqp.get(p.q)
+        if t is None:
+            recs.append(f"    /* q = {p.q}: not certified */\n    {{0, 0, 0, 0, 0, 0, 0, 0, 0, 0, "
+                        f"{{{', '.join(['0.0'] * (m * (m + 1) // 2))}}}, {nested_double(np.zeros((m, n)), n)}}}")
+            continue
+        nm = f"resmpc_vqp{p.q}"
+        out.append(f"/* q = {p.q}: {t.n_rows} facets, {t.n_a} dA vertices, {t.n_g} reduced rows */")
+        out.append(_flat(f"static const double {nm}_hc[{t.n_rows} * (RESMPC_NX + 1)]", t.hc, n + 1))
+        if t.gzero.any():
+            out.append(uchar_array(f"static const unsigned char {nm}_gzero[{t.n_rows}]", t.gzero))
+        out.append(_flat(f"static const double {nm}_Av[{t.n_a} * RESMPC_NX * RESMPC_NX]", t.Av.reshape(-1, n), n))
+        if t.n_g:
+            out.append(int_array(f"static const int {nm}_grow[{t.n_g}]", t.grow))
+            out.append(_flat(f"static const double {nm}_G[{t.n_g} * RESMPC_NU]", t.G, m))
+        out.append(_flat(f"static const double {nm}_M[{m + t.n_g} * RESMPC_NU]", t.M, m))
+        out.append(double_array(f"static const double {nm}_scaling[{m + t.n_g}]", t.scaling))
+        g = lambda tag, ok: f"{nm}_{tag}" if ok else "0"  # noqa: E731
+        recs.append(f"    /* q = {p.q} */\n    {{{t.n_rows}, {t.n_a}, {t.n_g}, {nm}_hc, {g('gzero', t.gzero.any())}, "
+                    f"{nm}_Av, {g('grow', t.n_g)}, {g('G', t.n_g)}, {nm}_M, {nm}_scaling,\n"
+                    f"     {{{', '.join(c_double(v) for v in t.Rinv_packed)}}},\n     {nested_double(t.V, n)}}}")
+    out.append("const resmpc_vqp resmpc_vqp_points[RESMPC_NQ] = {\n" + ",\n".join(recs) + "\n};\n")
+    return out
+
+
 def core_files(sets, banner) -> tuple[dict[str, str], dict]:
     """({file name: text}, info) for the artefact; CodegenError if nothing is certified.
     banner(name) gives each file's first line; info['config_macros'] lists the RESMPC_* macros defined."""
@@ -88,7 +133,8 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
             raise CodegenError(f"sets.points is not in q order (index {i} holds q={p.q})")
     have_clip = m == 1
     tables = {p.q: clip_tables(sets, p) for p in sets.certified} if have_clip else {}
-    na_max = max([t.n_a for t in tables.values()], default=1)
+    vqp = {} if have_clip else {p.q: vqp_tables(sets, p) for p in sets.certified}   # m > 1: the N_t = 1 QP
+    na_max = max([t.n_a for t in (*tables.values(), *vqp.values())], default=1)
     B = banner
 
     det = detector_design(sets.config["detector"], n)
@@ -101,6 +147,8 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
               ("N_Y", len(sets.ynorms), "||y|| levels; q = i_omega * RESMPC_N_Y + i_y"),
               ("HAVE_CLIP", 1 if have_clip else 0, "1: single input, N_t = 1 by the interval clip"),
               ("NA_MAX", na_max, "most dA vertices of a certified point")]
+    if vqp:
+        config += _vqp_config(vqp, m)
     config_h = "\n".join([B("resmpc_config.h"), "#ifndef RESMPC_CONFIG_H", "#define RESMPC_CONFIG_H", "",
                           f"/* controller generated from sets '{sets.name}' */"]
                          + [f"#define RESMPC_{k} {v}   /* {doc} */" for k, v, doc in config]
@@ -166,10 +214,13 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
                     f"     {nested_double(QN, n)},\n"
                     f"     {clip}}}")
     out.append("const resmpc_point resmpc_points[RESMPC_NQ] = {\n" + ",\n".join(recs) + "\n};\n")
+    if vqp:
+        out += _vqp_data(sets, vqp, n, m)
     data_c = "\n".join(out)
 
     files = {"resmpc_config.h": config_h, "resmpc_data.c": data_c if data_c.endswith("\n") else data_c + "\n"}
     info = {"n": n, "m": m, "nq": nq, "N": N, "certified": [p.q for p in sets.certified],
             "have_clip": have_clip, "rows": {q: t.n_rows for q, t in tables.items()},
+            "vqp_rows": {q: t.n_g for q, t in vqp.items()},
             "table_bytes": table_bytes(tables), "config_macros": [f"RESMPC_{k}" for k, _, _ in config]}
     return files, info

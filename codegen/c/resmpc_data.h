@@ -52,9 +52,35 @@ extern const double resmpc_det_P0[RESMPC_NX][RESMPC_NX];
 extern const double resmpc_det_threshold;
 extern const double resmpc_det_margin;
 
-/* Exact N_t = 1 problem at a certified point for a validated x0 (finite, in X).
+/* Exact N_t = 1 problem at a certified point for a validated x0 (finite, in X), single input.
  * RESMPC_OK: *v, *cost set; RESMPC_INFEASIBLE: *v = *cost = 0;
- * RESMPC_ERR_BAD_HORIZON when RESMPC_HAVE_CLIP is 0 (more than one input). */
+ * RESMPC_ERR_BAD_HORIZON when RESMPC_HAVE_CLIP is 0 (more than one input: resmpc_vqp_solve). */
 int resmpc_clip_solve(const resmpc_point *p, const double *x0, double *v, double *cost);
+
+#if !RESMPC_HAVE_CLIP
+/* More than one input: the exact N_t = 1 problem as a small dense QP on DAQP (resmpc_vqp.c; tables of
+ * resmpc.codegen.vqp_tables, docs/CODEGEN.md). Per certified q (uncertified: all zero). */
+typedef struct {
+    int n_rows;                         /* facets of X_N^q */
+    int n_a;                            /* dA vertices */
+    int n_g;                            /* reduced rows G_k v <= c_grow[k] (duplicates dropped) */
+    const double *hc;                   /* n_rows x (NX + 1): H_r, c0_r = h_r - |H_r| delta */
+    const unsigned char *gzero;         /* 1: some G_jr == 0 (facet needs c_r >= 0); 0 pointer: none */
+    const double *Av;                   /* n_a x NX x NX: A + dA_i */
+    const int *grow;                    /* n_g: facet of row k */
+    const double *G;                    /* n_g x NU: H_r (B + dB_j) (acceptance check) */
+    const double *M;                    /* (NU + n_g) x NU: normalised LDP rows, the U box first */
+    const double *scaling;              /* NU + n_g */
+    double Rinv[RESMPC_NU * (RESMPC_NU + 1) / 2];  /* inverse Cholesky factor of the Hessian, packed upper */
+    double V[RESMPC_NU][RESMPC_NX];     /* LDP v = V x0 */
+} resmpc_vqp;
+
+extern const resmpc_vqp resmpc_vqp_points[RESMPC_NQ];
+
+/* Exact N_t = 1 problem (m > 1) at grid point q for a validated x0 (finite, in X). RESMPC_OK: v (NU),
+ * *cost, *iterations (DAQP's) set; else v = 0, *cost = 0 and RESMPC_INFEASIBLE, RESMPC_ERR_ITER
+ * (iteration cap), RESMPC_ERR_SOLVER (acceptance check failed) or RESMPC_ERR_BAD_Q. */
+int resmpc_vqp_solve(int q, const double *x0, double *v, double *cost, int *iterations);
+#endif
 
 #endif /* RESMPC_DATA_H */

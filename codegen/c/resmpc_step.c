@@ -1,7 +1,7 @@
 /* resmpc_step.c -- fixed source (codegen/c/), compiled against the generated resmpc_config.h. */
 /* Entry points resmpc_solve / resmpc_step (docs/C_API.md).
  *
- * n_t = 1: the exact interval clip (resmpc_clip.c). n_t >= 2: resmpc_df_solve
+ * n_t = 1: the exact interval clip (resmpc_clip.c; m > 1: the vertex QP of resmpc_vqp.c). n_t >= 2: resmpc_df_solve
  * (resmpc_df.h, disturbance feedback) when compiled with RESMPC_WITH_DF=1,
  * resmpc_ff_solve (resmpc_ff.c, DAQP, fixed feedback) with RESMPC_WITH_FF=1; a kind
  * that is not compiled in returns RESMPC_ERR_BAD_HORIZON for those horizons, and resmpc_step then
@@ -109,11 +109,23 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
     if (n_t < 1 || n_t > RESMPC_N) {
         st = RESMPC_ERR_BAD_HORIZON;
     } else if (n_t == 1) {
+#if RESMPC_HAVE_CLIP
         double v = 0.0, c = 0.0;
         st = resmpc_clip_solve(p, x0, &v, &c);
-#if RESMPC_HAVE_CLIP
         if (st == RESMPC_OK) {
             u[0] = sat(v, 0);                 /* v is in U already; sat() is a no-op */
+            *cost = c;
+            return RESMPC_OK;
+        }
+#else
+        double v[RESMPC_NU], c = 0.0;        /* m > 1: the exact vertex QP on DAQP (resmpc_vqp.c) */
+        int a, it = 0;
+        st = resmpc_vqp_solve(q, x0, v, &c, &it);
+        *iterations = it > 0 ? it : 0;
+        if (st == RESMPC_OK) {
+            for (a = 0; a < RESMPC_NU; ++a) {
+                u[a] = sat(v[a], a);          /* in U up to the acceptance tolerance: clip the excess */
+            }
             *cost = c;
             return RESMPC_OK;
         }

@@ -244,23 +244,24 @@ static void test_bad_horizon(void)
 
 static void test_origin(void)
 {
-    int q;
+    int q, a;
     double x[RESMPC_NX] = {0};
     for (q = 0; q < RESMPC_NQ; ++q) {
         resmpc_step_result r;
         resmpc_solution so;
+        int zero = 1;
         if (!resmpc_points[q].certified) {
             continue;
         }
-#if RESMPC_HAVE_CLIP
         CHECK(resmpc_solve(q, 1, x, &so) == RESMPC_OK, "origin q=%d status %d", q, so.status);
-        CHECK(so.u[0] == 0.0 && so.cost == 0.0 && so.iterations == 0, "origin q=%d u %g cost %g", q, so.u[0], so.cost);
+        for (a = 0; a < RESMPC_NU; ++a) {
+            zero = zero && so.u[a] == 0.0;
+        }
+        /* the clip needs no iterations; the m > 1 vertex QP (DAQP) may report some */
+        CHECK(zero && so.cost == 0.0 && (!RESMPC_HAVE_CLIP || so.iterations == 0), "origin q=%d u %g cost %g",
+              q, so.u[0], so.cost);
         CHECK(resmpc_step(q, x, &r) == RESMPC_OK && r.n_t >= 1 && r.q == q, "origin step q=%d", q);
         CHECK(r.status_h[0] == RESMPC_OK && u_in_U(r.u), "origin step q=%d", q);
-#else
-        (void)so;
-        (void)r;
-#endif
     }
 }
 
@@ -269,7 +270,7 @@ static void test_clip_consistency(void)
 {
     int q, i, s, t, feasible = 0, infeasible = 0;
     for (q = 0; q < RESMPC_NQ; ++q) {
-        if (!resmpc_points[q].certified || !RESMPC_HAVE_CLIP) {
+        if (!resmpc_points[q].certified) {
             continue;
         }
         for (i = 0; i < 300; ++i) {
@@ -284,7 +285,10 @@ static void test_clip_consistency(void)
             }
             resmpc_solve(q, 1, x, &so);
             resmpc_solve(q, 1, x, &so2);
-            CHECK(so.status == so2.status && so.u[0] == so2.u[0] && so.cost == so2.cost, "deterministic");
+            CHECK(so.status == so2.status && so.cost == so2.cost, "deterministic");
+            for (s = 0; s < RESMPC_NU; ++s) {
+                CHECK(so.u[s] == so2.u[s], "deterministic u[%d]", s);
+            }
             CHECK(so.status == RESMPC_OK || so.status == RESMPC_INFEASIBLE, "status %d", so.status);
             CHECK(u_in_U(so.u), "u in U");
             if (!resmpc_has_df()) {       /* with DF every step runs the OSQP solvers: too slow here */
@@ -292,13 +296,21 @@ static void test_clip_consistency(void)
             }
             if (so.status == RESMPC_OK) {
                 ++feasible;
+                c = 0.0;
                 for (s = 0; s < RESMPC_NX; ++s) {
-                    x1[s] = resmpc_B[s][0] * so.u[0];
+                    x1[s] = 0.0;
+                    for (t = 0; t < RESMPC_NU; ++t) {
+                        x1[s] += resmpc_B[s][t] * so.u[t];
+                    }
                     for (t = 0; t < RESMPC_NX; ++t) {
                         x1[s] += resmpc_A[s][t] * x[t];
                     }
                 }
-                c = resmpc_R[0][0] * so.u[0] * so.u[0];
+                for (s = 0; s < RESMPC_NU; ++s) {
+                    for (t = 0; t < RESMPC_NU; ++t) {
+                        c += so.u[s] * resmpc_R[s][t] * so.u[t];
+                    }
+                }
                 for (s = 0; s < RESMPC_NX; ++s) {
                     for (t = 0; t < RESMPC_NX; ++t) {
                         c += x1[s] * resmpc_points[q].QN[s][t] * x1[t] + x[s] * resmpc_Q[s][t] * x[t];
@@ -306,7 +318,10 @@ static void test_clip_consistency(void)
                 }
                 CHECK(fabs(c - so.cost) <= 1e-9 * (1.0 + fabs(c)), "cost %.17g vs %.17g", so.cost, c);
                 if (resmpc_default_feedback() == 0) {
-                    CHECK(r.status == RESMPC_OK && r.n_t == 1 && r.u[0] == so.u[0] && r.cost == so.cost, "step = clip");
+                    CHECK(r.status == RESMPC_OK && r.n_t == 1 && r.cost == so.cost, "step = clip");
+                    for (s = 0; s < RESMPC_NU; ++s) {
+                        CHECK(r.u[s] == so.u[s], "step = clip u[%d]", s);
+                    }
                 }
             } else {
                 ++infeasible;
@@ -317,7 +332,7 @@ static void test_clip_consistency(void)
             }
         }
     }
-    CHECK(!RESMPC_HAVE_CLIP || (feasible > 0 && infeasible > 0), "feasible %d infeasible %d", feasible, infeasible);
+    CHECK(feasible > 0 && infeasible > 0, "feasible %d infeasible %d", feasible, infeasible);
 }
 
 /* fallback path: states of X where no horizon is feasible */

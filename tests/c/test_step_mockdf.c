@@ -8,8 +8,7 @@
 #include "check.h"
 #include "mock_df.h"
 
-
-
+#if RESMPC_HAVE_CLIP && RESMPC_N >= 4   /* the scripted checks are written for one input */
 static int find_state(int q, int want_feasible, double *x)
 {
     unsigned long st = 777UL;
@@ -28,6 +27,7 @@ static int find_state(int q, int want_feasible, double *x)
     }
     return 0;
 }
+#endif
 
 int main(void)
 {

@@ -1,0 +1,239 @@
+/* resmpc_vqp.c -- exact N_t = 1 problem for more than one input (fixed source: codegen/c/), compiled
+ * (with DAQP's core) only when the generated resmpc_config.h has RESMPC_HAVE_CLIP 0 (m > 1).
+ *
+ *   min_v  v'Rv + x1'QN x1 + x0'Q x0,   x1 = A x0 + B v,
+ *   s.t.   u_min <= v <= u_max,   G_k v <= c_r(k)(x0) = c0_r - max_i H_r (A + dA_i) x0,
+ *
+ * G_k = H_r (B + dB_j) (the vertex rows of docs/FORMULATION.md section 4 reduced by the max over the dA
+ * vertices, duplicates dropped; tables: resmpc.codegen.vqp_tables). Online: y_i = Av[i] x0 and c_r as
+ * in the clip; facets with some G_jr == 0 need c_r >= 0; then DAQP's LDP (tables = what DAQP's setup
+ * would compute: normalised rows M, scaling, Rinv, v = V x0) on a static workspace, cold start
+ * (deterministic, history independent), acceptance check of every row in QP units, v = Rinv (u - v_ldp),
+ * formulation cost. No malloc, no recursion, no VLAs, no stdio; at most RESMPC_VQP_MAX_ITER iterations. */
+#include "resmpc_data.h"
+#include "daqp.h"
+
+#if RESMPC_HAVE_CLIP
+#error "resmpc_vqp.c is the N_t = 1 solver of m > 1 controllers (RESMPC_HAVE_CLIP 0); m = 1 uses resmpc_clip.c"
+#endif
+
+#define NX RESMPC_NX
+#define NU RESMPC_NU
+#define MR RESMPC_VQP_MAX_ROWS
+
+/* DAQP must be built in double precision (c_float == double): the const tables are passed as-is */
+typedef char resmpc_vqp_c_float_is_double[sizeof(c_float) == sizeof(double) ? 1 : -1];
+
+static double s_du[MR], s_dl[MR], s_Mu[MR], s_c[RESMPC_VQP_MAX_FACETS];
+static int s_sense[MR];
+static double s_u[NU + 1], s_xold[NU + 1], s_v[NU + 1], s_lam[NU + 1], s_lam_star[NU + 1], s_D[NU + 1];
+static double s_xldl[NU + 1], s_zldl[NU + 1], s_L[(NU + 1) * (NU + 2) / 2];
+static int s_WS[NU + 1], s_prox[NU + 1];
+static DAQPSettings s_settings;
+static DAQPWorkspace s_work;
+
+static double vqp_abs(double a) { return a < 0.0 ? -a : a; }
+static int vqp_finite(double a) { return a == a && a < 1e300 && a > -1e300; }
+
+static void vqp_settings(DAQPSettings *s)
+{
+    s->primal_tol = RESMPC_VQP_PRIMAL_TOL;
+    s->dual_tol = RESMPC_VQP_DUAL_TOL;
+    s->zero_tol = RESMPC_VQP_ZERO_TOL;
+    s->pivot_tol = RESMPC_VQP_PIVOT_TOL;
+    s->progress_tol = RESMPC_VQP_PROGRESS_TOL;
+    s->cycle_tol = RESMPC_VQP_CYCLE_TOL;
+    s->iter_limit = RESMPC_VQP_MAX_ITER + 1;   /* daqp_ldp runs iterations 1 .. iter_limit - 1 */
+    s->fval_bound = RESMPC_VQP_FVAL_BOUND;
+    s->eps_prox = 0.0;
+    s->eta_prox = 0.0;
+    s->rho_soft = RESMPC_VQP_RHO_SOFT;
+    s->rel_subopt = 0.0;
+    s->abs_subopt = 0.0;
+    s->sing_tol = RESMPC_VQP_SING_TOL;
+    s->refactor_tol = RESMPC_VQP_REFACTOR_TOL;
+    s->time_limit = 0.0;
+    s->w_soft = 0.0;
+    s->eq_reduction = DAQP_EQ_REDUCTION_OFF;
+    s->presolve = 0;
+}
+
+/* the workspace DAQP's setup would build, from our tables and static buffers (no allocation); DAQP
+   only reads M, scaling and Rinv (the casts drop const, nothing writes through them) */
+static void vqp_workspace(DAQPWorkspace *w, const resmpc_vqp *p)
+{
+    w->qp = 0;
+    w->n = NU; w->m = NU + p->n_g; w->ms = 0;
+    w->M = (c_float *)p->M; w->dupper = s_du; w->dlower = s_dl;
+    w->Rinv = (c_float *)p->Rinv; w->v = s_v; w->sense = s_sense;
+    w->scaling = (c_float *)p->scaling; w->RinvD = 0;
+    w->x = s_u; w->xold = s_xold;                /* x aliases u, as in DAQP's own workspace */
+    w->lam = s_lam; w->lam_star = s_lam_star; w->u = s_u; w->fval = 0.0;
+    w->L = s_L; w->D = s_D; w->xldl = s_xldl; w->zldl = s_zldl; w->reuse_ind = 0;
+    w->WS = s_WS; w->n_active = 0;
+    w->iterations = 0; w->sing_ind = DAQP_EMPTY_IND;
+    w->prox_mask = s_prox; w->n_prox = 0;
+    w->soft_slack = 0.0;
+    w->settings = &s_settings;
+    w->bnb = 0; w->outer_iter = 1; w->hierarchy = 0; w->avi = 0; w->eq = 0; w->timer = 0;
+    w->Mu = s_Mu;
+    w->rho_ls = 0; w->rho_us = 0; w->w_ls = 0; w->w_us = 0;
+    w->state = 0;
+}
+
+/* c_r = c0_r - max_i H_r (A + dA_i) x0 for every facet (the clip's reduction) */
+static void vqp_rhs(const resmpc_vqp *p, const double *x0)
+{
+    double y[RESMPC_NA_MAX][NX];
+    int i, r, s, t;
+    for (i = 0; i < p->n_a; ++i) {
+        const double *Mi = p->Av + i * (NX * NX);
+        for (s = 0; s < NX; ++s) {
+            double acc = 0.0;
+            for (t = 0; t < NX; ++t) {
+                acc += Mi[s * NX + t] * x0[t];
+            }
+            y[i][s] = acc;
+        }
+    }
+    for (r = 0; r < p->n_rows; ++r) {
+        const double *row = p->hc + r * (NX + 1);
+        double mx = -1e300;
+        for (i = 0; i < p->n_a; ++i) {
+            double acc = 0.0;
+            for (s = 0; s < NX; ++s) {
+                acc += row[s] * y[i][s];
+            }
+            if (acc > mx) {
+                mx = acc;
+            }
+        }
+        s_c[r] = row[NX] - mx;
+    }
+}
+
+int resmpc_vqp_solve(int q, const double *x0, double *v, double *cost, int *iterations)
+{
+    const resmpc_vqp *p;
+    DAQPWorkspace *w = &s_work;
+    int i, j, k, flag, nr;
+    double c;
+    for (i = 0; i < NU; ++i) {
+        v[i] = 0.0;
+    }
+    *cost = 0.0;
+    *iterations = 0;
+    if (q < 0 || q >= RESMPC_NQ || !resmpc_points[q].certified) {
+        return RESMPC_ERR_BAD_Q;
+    }
+    p = &resmpc_vqp_points[q];
+    if (p->n_a < 1 || p->n_a > RESMPC_NA_MAX || p->n_rows < 1 || p->n_rows > RESMPC_VQP_MAX_FACETS
+        || p->n_g < 0 || NU + p->n_g > MR || p->hc == 0 || p->Av == 0 || p->M == 0 || p->scaling == 0
+        || (p->n_g > 0 && (p->G == 0 || p->grow == 0))) {
+        return RESMPC_ERR_SOLVER;
+    }
+    nr = NU + p->n_g;
+    vqp_rhs(p, x0);
+    if (p->gzero != 0) {
+        for (i = 0; i < p->n_rows; ++i) {
+            if (p->gzero[i] != 0 && !(s_c[i] >= 0.0)) {
+                return RESMPC_INFEASIBLE;
+            }
+        }
+    }
+    vqp_settings(&s_settings);
+    vqp_workspace(w, p);
+    for (i = 0; i < NU; ++i) {                     /* v_ldp = V x0 */
+        double a = 0.0;
+        for (j = 0; j < NX; ++j) {
+            a += p->V[i][j] * x0[j];
+        }
+        s_v[i] = a;
+        s_u[i] = 0.0;
+    }
+    for (k = 0; k < nr; ++k) {                     /* d = scaling bound + M v_ldp */
+        const double *mk = p->M + k * NU;
+        double mv = 0.0;
+        for (j = 0; j < NU; ++j) {
+            mv += mk[j] * s_v[j];
+        }
+        if (k < NU) {
+            s_du[k] = p->scaling[k] * resmpc_u_max[k] + mv;
+            s_dl[k] = p->scaling[k] * resmpc_u_min[k] + mv;
+        } else {
+            s_du[k] = p->scaling[k] * s_c[p->grow[k - NU]] + mv;
+            s_dl[k] = -RESMPC_VQP_INF;
+        }
+        s_sense[k] = 0;
+    }
+    flag = daqp_ldp(w);
+    *iterations = w->iterations > RESMPC_VQP_MAX_ITER ? RESMPC_VQP_MAX_ITER : w->iterations;
+    if (flag == DAQP_EXIT_INFEASIBLE) {
+        return RESMPC_INFEASIBLE;
+    }
+    if (flag == DAQP_EXIT_ITERLIMIT) {
+        return RESMPC_ERR_ITER;
+    }
+    if (flag != DAQP_EXIT_OPTIMAL) {
+        return RESMPC_ERR_SOLVER;
+    }
+    ldp2qp_solution(w);                            /* s_u <- v = Rinv (u - v_ldp) */
+    for (i = 0; i < NU; ++i) {
+        if (!vqp_finite(s_u[i])) {
+            return RESMPC_ERR_SOLVER;
+        }
+    }
+    /* acceptance in QP units: v in U and every reduced row, within RESMPC_VQP_CHECK_TOL (1 + |bound|) */
+    for (i = 0; i < NU; ++i) {
+        if (s_u[i] - resmpc_u_max[i] > RESMPC_VQP_CHECK_TOL * (1.0 + vqp_abs(resmpc_u_max[i]))
+            || resmpc_u_min[i] - s_u[i] > RESMPC_VQP_CHECK_TOL * (1.0 + vqp_abs(resmpc_u_min[i]))) {
+            return RESMPC_ERR_SOLVER;
+        }
+    }
+    for (k = 0; k < p->n_g; ++k) {
+        const double *gk = p->G + k * NU;
+        double a = 0.0, b = s_c[p->grow[k]];
+        for (j = 0; j < NU; ++j) {
+            a += gk[j] * s_u[j];
+        }
+        if (a - b > RESMPC_VQP_CHECK_TOL * (1.0 + vqp_abs(b))) {
+            return RESMPC_ERR_SOLVER;
+        }
+    }
+    {                                              /* cost v'Rv + x1'QN x1 + x0'Q x0 (as the clip) */
+        double x1[NX];
+        int s, t;
+        for (s = 0; s < NX; ++s) {
+            double acc = 0.0;
+            for (t = 0; t < NX; ++t) {
+                acc += resmpc_A[s][t] * x0[t];
+            }
+            for (i = 0; i < NU; ++i) {
+                acc += resmpc_B[s][i] * s_u[i];
+            }
+            x1[s] = acc;
+        }
+        c = 0.0;
+        for (i = 0; i < NU; ++i) {
+            for (j = 0; j < NU; ++j) {
+                c += s_u[i] * resmpc_R[i][j] * s_u[j];
+            }
+        }
+        for (t = 0; t < NX; ++t) {
+            double w1 = 0.0, w0 = 0.0;
+            for (s = 0; s < NX; ++s) {
+                w1 += x1[s] * resmpc_points[q].QN[s][t];
+                w0 += x0[s] * resmpc_Q[s][t];
+            }
+            c += w1 * x1[t] + w0 * x0[t];
+        }
+    }
+    if (!vqp_finite(c)) {
+        return RESMPC_ERR_SOLVER;
+    }
+    for (i = 0; i < NU; ++i) {
+        v[i] = s_u[i];
+    }
+    *cost = c;
+    return RESMPC_OK;
+}

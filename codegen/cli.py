@@ -35,8 +35,8 @@ def cmd_codegen(args) -> int:
             print(f"N_t = 1 clip tables: {sum(info['rows'].values())} facet rows, {tb['total']} bytes "
                   f"(rows {tb['rows']}, dA vertex matrices {tb['Av']}, zero-row flags {tb['gzero']})")
         else:
-            print("more than one input: no N_t = 1 clip (resmpc_solve returns RESMPC_ERR_BAD_HORIZON for "
-                  "n_t = 1); resmpc_step uses the fallback unless N_t >= 2 solvers are built")
+            print(f"m = {info['m']} inputs: N_t = 1 by the vertex QP on DAQP (codegen/c/resmpc_vqp.c), "
+                  f"{sum(info['vqp_rows'].values())} reduced rows over {len(info['vqp_rows'])} grid points")
         if "ff" in info:
             print(f"fixed feedback (DAQP): {info['ff']['solvable']} solvable (q, N_t), {info['ff']['never']} "
                   f"never feasible, tables {info['ff']['table_bytes']} bytes")

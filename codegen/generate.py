@@ -25,12 +25,15 @@ from .symbols import DEFAULT_PREFIX, check_prefix, render_prefix_header
 from .writer import write_files
 
 __all__ = ["EmitContext", "EMITTERS", "FEEDBACK_KINDS", "generate_c", "banner_for", "common_files",
-           "fixed_c_dir", "FIXED_SOURCES", "FF_FIXED_SOURCES"]
+           "fixed_c_dir", "FIXED_SOURCES", "FF_FIXED_SOURCES",
+           "VQP_FIXED_SOURCES"]
 
 FEEDBACK_KINDS = ("full", "fixed")
 # the fixed C of the core library and of the fixed-feedback module (codegen/c/, package data)
 FIXED_SOURCES = ("resmpc_clip.c", "resmpc_step.c", "resmpc_control.c", "resmpc_layout.c")
 FF_FIXED_SOURCES = ("resmpc_ff.c",)
+# the N_t = 1 vertex QP of controllers with m > 1 inputs (on DAQP; cmake/vqp.cmake)
+VQP_FIXED_SOURCES = ("resmpc_vqp.c",)
 
 
 def fixed_c_dir() -> Path:

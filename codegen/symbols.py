@@ -33,6 +33,7 @@ CORE_SYMBOLS = (
     "resmpc_det_Rf", "resmpc_det_P0", "resmpc_det_threshold", "resmpc_det_margin",
     "resmpc_solution", "resmpc_step_result", "resmpc_controller", "resmpc_control_result", "resmpc_point",
     "resmpc_layout_entry",
+    "resmpc_vqp_solve", "resmpc_vqp_points", "resmpc_vqp",     # m > 1 only (resmpc_vqp.c)
 )
 # the fixed-feedback horizons (codegen/c/resmpc_ff.c, resmpc_ff_data.c)
 FF_SYMBOLS = ("resmpc_ff_solve", "resmpc_ff_available", "resmpc_ff_table", "resmpc_ff_certified",

@@ -40,18 +40,18 @@ def run(cmd, cwd=None, timeout=300) -> subprocess.CompletedProcess:
     return p
 
 
-def build(sets_path: Path, work: Path, *, with_df: str = "OFF", with_ff: str = "OFF") -> CBuild:
-    """codegen(sets_path) into work/generated_c, cmake build into work/build (cached).
+def build(sets_path: Path, work: Path, *, with_df: str = "OFF", with_ff: str = "OFF", feedback=()) -> CBuild:
+    """codegen(sets_path, feedback) into work/generated_c, cmake build into work/build (cached).
 
     Default: the N_t = 1 library (no DF, no FF horizons), which the Python reference with
-    horizons [1] reproduces exactly."""
-    key = (str(sets_path), with_df, with_ff)
+    horizons [1] reproduces exactly. feedback ("full", "fixed"): also emit those horizons' data."""
+    key = (str(sets_path), with_df, with_ff, tuple(feedback))
     if key in _CACHE:
         return _CACHE[key]
     need_toolchain()
     from resmpc.codegen.cli import codegen
     gen, bdir = work / "generated_c", work / "build"
-    info = codegen(sets_path, gen)
+    info = codegen(sets_path, gen, feedback=tuple(feedback))
     run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}",
          f"-DRESMPC_WITH_DF={with_df}", f"-DRESMPC_WITH_FF={with_ff}"])
     run(["cmake", "--build", bdir, "-j", "2"])

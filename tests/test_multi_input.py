@@ -1,0 +1,249 @@
+"""More than one input (m > 1) end to end, on configs/two_tank.toml (two pumps, n = 2, m = 2).
+
+Config validation of the input dimension; the N_t = 1 vertex-QP tables (codegen/vqp_tables.py) against
+the unreduced vertex rows of offline/qp.py; the generated C (resmpc_vqp.c on DAQP for N_t = 1, the DF
+solver for N_t >= 2) against Clarabel at 1e-14 on the full standard forms (same verdicts,
+|du| <= 1e-8 (1 + |u|)); byte-deterministic codegen; closed loops with attack through the C library
+(detector in the loop): every sub-step state in X, every input in U.
+"""
+from __future__ import annotations
+
+import copy
+import tomllib
+
+import numpy as np
+import pytest
+
+from resmpc.offline import qp as qpmod
+from resmpc.offline.config import ConfigError, parse_config
+
+UTOL = 1e-8
+TIGHT = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-13, tol_ktratio=1e-12, max_iter=400)
+OK, INFEASIBLE = 0, 1
+
+
+@pytest.fixture(scope="module")
+def tt_raw(configs_dir):
+    return tomllib.loads((configs_dir / "two_tank.toml").read_text())
+
+
+@pytest.fixture(scope="module")
+def tt_sets_path(tmp_path_factory):
+    from conftest import build_sets
+    return build_sets("two_tank", tmp_path_factory.mktemp("sets_two_tank"), jobs=1)
+
+
+@pytest.fixture(scope="module")
+def tt(tt_sets_path):
+    from resmpc.offline.artifact import load_sets
+    return load_sets(tt_sets_path)
+
+
+@pytest.fixture(scope="module")
+def ctt(tt_sets_path, tmp_path_factory):
+    """The two-tank library with the DF horizons (and N_t = 1 by the vertex QP)."""
+    import cbuild
+    return cbuild.build(tt_sets_path, tmp_path_factory.mktemp("c_two_tank"), with_df="ON", feedback=("full",))
+
+
+@pytest.fixture(scope="module")
+def ttlib(ctt):
+    from resmpc.runtime.cbinding import CLibrary
+    return CLibrary(ctt.so)
+
+
+# ----------------------------------------------------------------------------- config
+
+
+@pytest.mark.parametrize("section, key, value, field", [
+    ("model", "B", [[1.0, 0.0], [0.0]], "model.B"),                       # ragged rows
+    ("model", "B", [[1.0, 0.0]], "model.B"),                              # one row for two states
+    ("constraints", "u_min", [-0.3], "constraints.u_min"),               # 1 entry for m = 2
+    ("constraints", "u_max", [0.3, 0.3, 0.3], "constraints.u_max"),      # 3 entries for m = 2
+    ("cost", "R", [40.0], "cost.R"),                                      # 1x1 weight for m = 2
+])
+def test_bad_input_shapes_name_the_field(tt_raw, section, key, value, field):
+    data = copy.deepcopy(tt_raw)
+    data[section][key] = value
+    with pytest.raises(ConfigError) as e:
+        parse_config(data, "two_tank.toml")
+    assert e.value.field == field
+    assert field in str(e.value)
+
+
+def test_given_gain_shape_is_m_by_n(tt_raw):
+    data = copy.deepcopy(tt_raw)
+    data["gain"] = {"design": "given", "K": [[-0.1, 0.0]]}               # 1 x 2 for m = 2, n = 2
+    with pytest.raises(ConfigError) as e:
+        parse_config(data, "two_tank.toml")
+    assert e.value.field == "gain.K"
+    cfg = parse_config(tt_raw, "two_tank.toml")
+    assert (cfg.n, cfg.m) == (2, 2)
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def test_vqp_tables_are_the_vertex_rows(tt):
+    """The reduced rows G v <= c(x0) define the same feasible set in v as every (i, j, r) row of vertex_qp."""
+    from resmpc.codegen.vqp_tables import vqp_tables
+    rng = np.random.default_rng(3)
+    for p in tt.certified[::3]:
+        t = vqp_tables(tt, p)
+        vq = qpmod.vertex_qp(tt, p)
+        rows = vq.group("vertex")
+        Av = vq.A.tocsr()[rows][:, vq.idx_v[0]].toarray()
+        for _ in range(20):
+            x0 = rng.uniform(tt.x_min, tt.x_max)
+            _, ub = qpmod.bounds(vq, x0)
+            c = t.hc[:, -1] - np.max(np.einsum("rs,ist,t->ir", t.hc[:, :-1], t.Av, x0), axis=0)
+            for v in rng.uniform(tt.u_min, tt.u_max, size=(30, tt.m)):
+                full = np.all(Av @ v <= ub[rows] + 1e-12)
+                red = np.all(t.G @ v <= c[t.grow] + 1e-12) and np.all(c[t.gzero == 1] >= 0)
+                assert full == red
+        # LDP rows: M = scaling * [I; G] Rinv, unit norm
+        np.testing.assert_allclose(np.linalg.norm(t.M, axis=1), 1.0, rtol=1e-14)
+        np.testing.assert_allclose(t.M / t.scaling[:, None], np.vstack([np.eye(tt.m), t.G]) @ t.Rinv,
+                                   rtol=1e-12, atol=1e-14)
+
+
+def test_codegen_is_deterministic_and_has_the_qp(tt_sets_path, tmp_path):
+    from resmpc.codegen.generate import generate_c
+    a = generate_c(tt_sets_path, tmp_path / "a", feedback=("full",))
+    generate_c(tt_sets_path, tmp_path / "b", feedback=("full",))
+    for name in a["files"]:
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    cfg = (tmp_path / "a" / "resmpc_config.h").read_text()
+    assert "#define RESMPC_HAVE_CLIP 0" in cfg and "#define RESMPC_NU 2" in cfg and "RESMPC_VQP_MAX_ROWS" in cfg
+    assert a["m"] == 2 and not a["have_clip"] and all(v > 0 for v in a["vqp_rows"].values())
+
+
+# ----------------------------------------------------------------------------- C against Clarabel
+
+
+def _active_rows(tt, q, x0, v) -> tuple[bool, bool]:
+    """(some U bound active, some terminal vertex row active) at the reference solution v."""
+    vq = qpmod.vertex_qp(tt, tt.points[q])
+    rows = vq.group("vertex")
+    _, ub = qpmod.bounds(vq, x0)
+    Av = vq.A.tocsr()[rows][:, vq.idx_v[0]].toarray()
+    box = bool(np.any(np.minimum(v - tt.u_min, tt.u_max - v) < 1e-7))
+    return box, bool(np.any(ub[rows] - Av @ v < 1e-7 * (1 + np.abs(ub[rows]))))
+
+
+def _near_boundary(lib, q, xs, k) -> list:
+    """k states just inside the boundary of the N_t = 1 feasible region (bisection on the C verdict between
+    a feasible and an infeasible sample, stopped 1e-6 of the segment inside): terminal rows are active there."""
+    st = [lib.solve(q, 1, x, raise_errors=False).status for x in xs]
+    good = [x for x, s in zip(xs, st) if s == OK]
+    bad = [x for x, s in zip(xs, st) if s == INFEASIBLE]
+    out = []
+    for a, b in list(zip(good, bad))[:k]:
+        lo, hi = 0.0, 1.0                               # a + t (b - a): feasible at lo, infeasible at hi
+        for _ in range(24):
+            t = 0.5 * (lo + hi)
+            if lib.solve(q, 1, a + t * (b - a), raise_errors=False).status == OK:
+                lo = t
+            else:
+                hi = t
+        out.append(a + max(0.0, lo - 1e-6) * (b - a))
+    return out
+
+
+@pytest.mark.c
+@pytest.mark.slow
+def test_c_vertex_qp_matches_clarabel(tt, ttlib):
+    """N_t = 1 in C (DAQP) vs Clarabel at 1e-14 on the unreduced standard form: every certified q,
+    seeded x0 (uniform in X, nearer the origin, and just inside the feasibility boundary); verdicts, u, cost;
+    repeated calls bit-identical."""
+    from resmpc.runtime.reference import ReferenceSolver
+    ref = ReferenceSolver(tt, horizons=[1], exact_clip=False, settings=TIGHT)
+    rng = np.random.default_rng(11)
+    worst, counts = 0.0, dict(ok=0, infeasible=0, box=0, terminal=0)
+    for p in tt.certified:
+        xs = [rng.uniform(tt.x_min, tt.x_max) * (1.0 if k % 2 == 0 else 0.6) for k in range(50)]
+        xs += _near_boundary(ttlib, p.q, xs, 10)
+        for x0 in xs:
+            c = ttlib.solve(p.q, 1, x0, raise_errors=False)
+            c2 = ttlib.solve(p.q, 1, x0, raise_errors=False)
+            assert c.status == c2.status and c.cost == c2.cost and np.array_equal(c.u, c2.u)
+            r = ref.solve_one(p.q, 1, x0)
+            assert r.status in ("ok", "infeasible"), r.detail
+            assert c.status == (OK if r.status == "ok" else INFEASIBLE), (p.q, x0, c.status, r.status)
+            assert np.all(c.u >= tt.u_min) and np.all(c.u <= tt.u_max)
+            if r.status == "ok":
+                u = r.v[0]
+                err = float(np.max(np.abs(c.u - u) / (1.0 + np.abs(u))))
+                assert err <= UTOL, (p.q, x0, c.u, u)
+                assert abs(c.cost - r.cost) <= UTOL * (1.0 + abs(r.cost))
+                worst = max(worst, err)
+                counts["ok"] += 1
+                box, term = _active_rows(tt, p.q, x0, u)
+                counts["box"] += box
+                counts["terminal"] += term
+            else:
+                counts["infeasible"] += 1
+                np.testing.assert_allclose(c.u, np.clip(np.asarray(p.K) @ x0, tt.u_min, tt.u_max), rtol=0, atol=1e-15)
+    # the samples reach every case: feasible, infeasible, an active U bound, an active terminal row
+    assert min(counts.values()) > 0, counts
+    print(f"N_t = 1 (m = 2): {counts}, worst |du| / (1 + |u|) = {worst:.3g}")
+
+
+@pytest.mark.c
+@pytest.mark.slow
+def test_c_df_horizons_match_clarabel(tt, ttlib):
+    """DF horizons N_t = 2..N in C vs Clarabel at 1e-14 and the Python constraint-generation solver."""
+    from resmpc.offline import df_rows as dr
+    from resmpc.runtime import df_cg
+    from resmpc.runtime.reference import ReferenceSolver
+    assert ttlib.has_df
+    ref = ReferenceSolver(tt, exact_clip=False, settings=TIGHT)
+    rng = np.random.default_rng(5)
+    worst, verdicts = 0.0, {OK: 0, INFEASIBLE: 0}
+    for q in (tt.certified[0].q, tt.certified[-1].q):
+        for h in range(2, tt.N + 1):
+            rows = dr.df_rows(tt, tt.points[q], h)
+            for k in range(8):
+                x0 = rng.uniform(tt.x_min, tt.x_max) * (1.0 if k % 2 == 0 else 0.5)
+                c = ttlib.solve(q, h, x0, raise_errors=False, feedback="full")
+                r = ref.solve_one(q, h, x0)
+                py = df_cg.solve(rows, x0)
+                assert c.status in (OK, INFEASIBLE), (q, h, x0, c.status)
+                assert c.status == (OK if r.status == "ok" else INFEASIBLE), (q, h, x0, c.status, r.status)
+                assert (py.status == "ok") == (c.status == OK)
+                verdicts[c.status] += 1
+                if c.status == OK:
+                    u = r.v[0]
+                    err = float(np.max(np.abs(c.u - u) / (1.0 + np.abs(u))))
+                    assert err <= UTOL, (q, h, x0, c.u, u)
+                    assert np.max(np.abs(c.u - py.v[0]) / (1.0 + np.abs(u))) <= UTOL
+                    worst = max(worst, err)
+    assert verdicts[OK] > 0
+    print(f"DF (m = 2): verdicts {verdicts}, worst |du| / (1 + |u|) = {worst:.3g}")
+
+
+@pytest.mark.c
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["nominal", "stress"])
+def test_closed_loop_with_attack_satisfies_constraints(tt_sets_path, ctt, tmp_path, configs_dir, scenario):
+    """Closed loops under DoS with the C library (detector in the loop, all horizons): every sub-step
+    state in X and every applied input in U; in the nominal scenario no step falls back."""
+    from resmpc.offline.artifact import load_sets
+    from resmpc.offline.config import load_config
+    from resmpc.runtime.simulate_cmd import run_simulation
+    from resmpc.runtime.simulator import load_trace_npz
+    cfg = load_config(configs_dir / "two_tank.toml")
+    sets = load_sets(tt_sets_path)
+    s = run_simulation(cfg, sets, controller="resilient", scenario=scenario, runs=3, seed=2, out=tmp_path,
+                       t_final=15.0, backend="c", lib_path=ctt.so, mode="detector", progress=None)
+    assert s["violations"] == 0
+    if scenario == "nominal":
+        assert s["fallback_steps"] == 0
+    blocked = 0
+    for i in range(3):
+        tr = load_trace_npz(tmp_path / f"run_{i:03d}.npz")
+        assert np.all(tr.x_sub >= sets.x_min - 1e-9) and np.all(tr.x_sub <= sets.x_max + 1e-9)
+        u = np.asarray(tr.u_commanded)
+        assert u.shape[-1] == 2 and np.all(u >= sets.u_min - 1e-12) and np.all(u <= sets.u_max + 1e-12)
+        blocked += int(np.sum(tr.blocked))
+    assert blocked > 0                                   # the attack really blocked sub-steps

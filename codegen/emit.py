@@ -85,7 +85,8 @@ def _vqp_config(vqp: dict, m: int) -> list[tuple[str, object, str]]:
            ("VQP_MAX_FACETS", max(t.n_rows for t in vqp.values()), "most terminal-set facets"),
            ("VQP_MAX_ITER", int(S["max_iter"]), "hard cap on DAQP iterations per N_t = 1 solve"),
            ("VQP_INF", c_double(INF), "DAQP_INF: no bound"),
-           ("VQP_CHECK_TOL", c_double(S["check_tol"]), "acceptance test of DAQP's point, relative per row")]
+           ("VQP_CHECK_TOL", c_double(S["check_tol"]), "acceptance test of DAQP's point, relative per row"),
+           ("VQP_FARKAS_TOL", c_double(S["farkas_tol"]), "infeasible only with a Farkas margin above this")]
     out += [(f"VQP_{k.upper()}", c_double(S[k]) if isinstance(S[k], float) else int(S[k]), f"DAQPSettings.{k}")
             for k in ("primal_tol", "dual_tol", "zero_tol", "pivot_tol", "progress_tol", "cycle_tol",
                       "fval_bound", "rho_soft", "sing_tol", "refactor_tol")]

@@ -34,7 +34,9 @@ __all__ = ["VQPTables", "vqp_tables", "VQP_SETTINGS"]
 # DAQP settings of the N_t = 1 QP (DAQPSettings fields of the same name; max_iter: hard cap per solve).
 # primal_tol is tighter than the fixed-feedback one: the problem is tiny and well scaled (normalised rows),
 # and the N_t = 1 input is checked against the reference to 1e-8 (1 + |u|).
-VQP_SETTINGS = {**DAQP_SETTINGS, "primal_tol": 1e-11, "max_iter": 200}
+# farkas_tol: an infeasibility exit is reported only with a checked Farkas margin above it (resmpc_vqp.c);
+# 1e-12 is far above the rounding error of the margin (a sum of a few products, relative 1e-15).
+VQP_SETTINGS = {**DAQP_SETTINGS, "primal_tol": 1e-11, "max_iter": 200, "farkas_tol": 1e-12}
 
 
 @dataclass(frozen=True, eq=False)

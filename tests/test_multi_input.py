@@ -132,8 +132,9 @@ def _active_rows(tt, q, x0, v) -> tuple[bool, bool]:
 
 
 def _near_boundary(lib, q, xs, k) -> list:
-    """k states just inside the boundary of the N_t = 1 feasible region (bisection on the C verdict between
-    a feasible and an infeasible sample, stopped 1e-6 of the segment inside): terminal rows are active there."""
+    """2k states next to the boundary of the N_t = 1 feasible region (bisection on the C verdict between a
+    feasible and an infeasible sample, then 1e-6 of the segment inside and outside): terminal rows are active
+    at the inside ones, the outside ones need a Farkas certificate close to the boundary."""
     st = [lib.solve(q, 1, x, raise_errors=False).status for x in xs]
     good = [x for x, s in zip(xs, st) if s == OK]
     bad = [x for x, s in zip(xs, st) if s == INFEASIBLE]
@@ -147,6 +148,7 @@ def _near_boundary(lib, q, xs, k) -> list:
             else:
                 hi = t
         out.append(a + max(0.0, lo - 1e-6) * (b - a))
+        out.append(a + min(1.0, hi + 1e-6) * (b - a))
     return out
 
 
@@ -158,6 +160,7 @@ def test_c_vertex_qp_matches_clarabel(tt, ttlib):
     repeated calls bit-identical."""
     from resmpc.runtime.reference import ReferenceSolver
     ref = ReferenceSolver(tt, horizons=[1], exact_clip=False, settings=TIGHT)
+    ref_std = ReferenceSolver(tt, horizons=[1], exact_clip=False)     # when 1e-14 stalls (next to the boundary)
     rng = np.random.default_rng(11)
     worst, counts = 0.0, dict(ok=0, infeasible=0, box=0, terminal=0)
     for p in tt.certified:
@@ -168,6 +171,9 @@ def test_c_vertex_qp_matches_clarabel(tt, ttlib):
             c2 = ttlib.solve(p.q, 1, x0, raise_errors=False)
             assert c.status == c2.status and c.cost == c2.cost and np.array_equal(c.u, c2.u)
             r = ref.solve_one(p.q, 1, x0)
+            if r.status == "solver_error":
+                r = ref_std.solve_one(p.q, 1, x0)
+                counts["ref_1e-10"] = counts.get("ref_1e-10", 0) + 1
             assert r.status in ("ok", "infeasible"), r.detail
             assert c.status == (OK if r.status == "ok" else INFEASIBLE), (p.q, x0, c.status, r.status)
             assert np.all(c.u >= tt.u_min) and np.all(c.u <= tt.u_max)
@@ -185,8 +191,36 @@ def test_c_vertex_qp_matches_clarabel(tt, ttlib):
                 counts["infeasible"] += 1
                 np.testing.assert_allclose(c.u, np.clip(np.asarray(p.K) @ x0, tt.u_min, tt.u_max), rtol=0, atol=1e-15)
     # the samples reach every case: feasible, infeasible, an active U bound, an active terminal row
-    assert min(counts.values()) > 0, counts
+    assert min(counts[k] for k in ("ok", "infeasible", "box", "terminal")) > 0, counts
     print(f"N_t = 1 (m = 2): {counts}, worst |du| / (1 + |u|) = {worst:.3g}")
+
+
+@pytest.mark.c
+@pytest.mark.slow
+def test_c_vertex_qp_at_the_boundary(tt, ttlib):
+    """On the boundary of the N_t = 1 feasible region (bisection to 1e-12 of the segment) the verdict is at
+    tolerance level: OK (a point within DAQP's tolerance, accepted by the row check), INFEASIBLE (a Farkas
+    margin > 1e-12 checked in C) or ERR_SOLVER (no certificate that close); never ERR_ITER, u always in U."""
+    rng = np.random.default_rng(17)
+    seen = set()
+    for p in tt.certified[::2]:
+        xs = [rng.uniform(tt.x_min, tt.x_max) for _ in range(40)]
+        st = [ttlib.solve(p.q, 1, x, raise_errors=False).status for x in xs]
+        pairs = list(zip([x for x, s in zip(xs, st) if s == OK], [x for x, s in zip(xs, st) if s != OK]))[:5]
+        for a, b in pairs:
+            lo, hi = 0.0, 1.0
+            for _ in range(40):
+                t = 0.5 * (lo + hi)
+                if ttlib.solve(p.q, 1, a + t * (b - a), raise_errors=False).status == OK:
+                    lo = t
+                else:
+                    hi = t
+            for t in (lo, hi):
+                c = ttlib.solve(p.q, 1, a + t * (b - a), raise_errors=False)
+                assert c.status in (OK, INFEASIBLE, 8), c.status          # 8 = RESMPC_ERR_SOLVER
+                assert np.all(np.isfinite(c.u)) and np.all(c.u >= tt.u_min) and np.all(c.u <= tt.u_max)
+                seen.add(c.status)
+    assert OK in seen
 
 
 @pytest.mark.c

@@ -9,7 +9,7 @@
  * in the clip; facets with some G_jr == 0 need c_r >= 0; then DAQP's LDP (tables = what DAQP's setup
  * would compute: normalised rows M, scaling, Rinv, v = V x0) on a static workspace, cold start
  * (deterministic, history independent), acceptance check of every row in QP units, v = Rinv (u - v_ldp),
- * formulation cost. No malloc, no recursion, no VLAs, no stdio; at most RESMPC_VQP_MAX_ITER iterations. */
+ * formulation cost. An infeasibility exit counts only with a Farkas vector whose margin is checked here. No malloc, no recursion, no VLAs, no stdio; at most RESMPC_VQP_MAX_ITER iterations. */
 #include "resmpc_data.h"
 #include "daqp.h"
 
@@ -112,6 +112,38 @@ static void vqp_rhs(const resmpc_vqp *p, const double *x0)
     }
 }
 
+/* Farkas check of DAQP's infeasibility exit: y = the singular dual direction over the working set (QP units =
+   LDP units x scaling; the reduced rows only, the U box enters exactly through its minimum):
+   margin = (min over U of (sum_k y_k G_k)'v - sum_k y_k c_k) / (1 + |y'c|) > 0 proves the QP infeasible
+   (every v in U satisfying the rows would give (G'y)'v <= y'c). -1e300: no direction available. */
+static double vqp_ray_margin(const resmpc_vqp *p)
+{
+    double g[NU], yc = 0.0, bm = 0.0;
+    int i, j;
+    if (s_work.sing_ind == DAQP_EMPTY_IND) {
+        return -1e300;
+    }
+    for (j = 0; j < NU; ++j) {
+        g[j] = 0.0;
+    }
+    for (i = 0; i < s_work.n_active; ++i) {
+        int id = s_WS[i];
+        double yi = (s_sense[id] & 2) ? -s_lam_star[i] : s_lam_star[i];     /* DAQP_IS_LOWER */
+        if (id >= NU && id < NU + p->n_g && yi > 0.0) {
+            const double *gk = p->G + (id - NU) * NU;
+            yi *= p->scaling[id];
+            for (j = 0; j < NU; ++j) {
+                g[j] += yi * gk[j];
+            }
+            yc += yi * s_c[p->grow[id - NU]];
+        }
+    }
+    for (j = 0; j < NU; ++j) {
+        bm += g[j] > 0.0 ? g[j] * resmpc_u_min[j] : g[j] * resmpc_u_max[j];
+    }
+    return (bm - yc) / (1.0 + vqp_abs(yc));
+}
+
 int resmpc_vqp_solve(int q, const double *x0, double *v, double *cost, int *iterations)
 {
     const resmpc_vqp *p;
@@ -168,8 +200,8 @@ int resmpc_vqp_solve(int q, const double *x0, double *v, double *cost, int *iter
     }
     flag = daqp_ldp(w);
     *iterations = w->iterations > RESMPC_VQP_MAX_ITER ? RESMPC_VQP_MAX_ITER : w->iterations;
-    if (flag == DAQP_EXIT_INFEASIBLE) {
-        return RESMPC_INFEASIBLE;
+    if (flag == DAQP_EXIT_INFEASIBLE) {           /* only with a verified Farkas vector */
+        return vqp_ray_margin(p) > RESMPC_VQP_FARKAS_TOL ? RESMPC_INFEASIBLE : RESMPC_ERR_SOLVER;
     }
     if (flag == DAQP_EXIT_ITERLIMIT) {
         return RESMPC_ERR_ITER;

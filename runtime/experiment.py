@@ -83,14 +83,17 @@ def visibility_level(params) -> float:
     S_ss = P_pred + R_f with P_pred the steady-state prior covariance of the detector's Kalman
     filter (DARE of (A_s', I, Q_f, R_f)). A blocked sub-step with |u| below this level moves the
     measurement by less than one innovation standard deviation: it is invisible by construction.
+    With m > 1 inputs |u| is max_a |u_a| (as the conditioned TPR uses it) and the level is the worst case over
+    that box: 1 / max over the sign vertices s of sqrt(s' B' S^-1 B s) (for m = 1: 1 / sqrt(b' S^-1 b)).
     """
     import scipy.linalg as sla
     A, B = np.asarray(params.As, float), np.asarray(params.Bs, float)
     n = A.shape[0]
     P = sla.solve_discrete_are(A.T, np.eye(n), np.asarray(params.Qf, float), np.asarray(params.Rf, float))
     S = P + np.asarray(params.Rf, float)
-    b = B[:, 0]
-    return float(1.0 / math.sqrt(b @ np.linalg.solve(S, b)))
+    W = B.T @ np.linalg.solve(S, B)
+    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * B.shape[1])).reshape(B.shape[1], -1).T
+    return float(1.0 / math.sqrt(max(float(s @ W @ s) for s in signs)))
 
 
 def roc_points(stat: np.ndarray, blocked: np.ndarray, visible: np.ndarray, n_points: int = 60) -> list[dict]:
@@ -308,11 +311,14 @@ def _fig_closed_loop(path, cfg, tr):
         ax[i].grid(alpha=0.3)
     ax[0].set_title("resilient controller (detector in the loop), run 0")
     tk = tr.t[:-1]
-    ax[n].step(np.append(tk, tr.t[-1]), np.append(tr.u_commanded[:, 0], tr.u_commanded[-1, 0]), where="post",
-               color="C1", label="commanded")
-    ax[n].step(np.arange(len(tr.u_applied_sub) + 1) * dt,
-               np.append(tr.u_applied_sub[:, 0], tr.u_applied_sub[-1, 0]), where="post", color="C0", lw=0.7,
-               label="applied (0 when blocked)")
+    m = tr.u_commanded.shape[1]
+    for a in range(m):                              # every input (m > 1: one pair of lines per component)
+        tag = "" if m == 1 else f" u{a + 1}"
+        ax[n].step(np.append(tk, tr.t[-1]), np.append(tr.u_commanded[:, a], tr.u_commanded[-1, a]), where="post",
+                   color=f"C{1 + 2 * a}", label="commanded" + tag)
+        ax[n].step(np.arange(len(tr.u_applied_sub) + 1) * dt,
+                   np.append(tr.u_applied_sub[:, a], tr.u_applied_sub[-1, a]), where="post", color=f"C{2 * a}",
+                   lw=0.7, label="applied (0 when blocked)" + tag)
     ax[n].set_ylabel(ulab)
     ax[n].set_xlabel("t [s]")
     ax[n].legend(fontsize=8)

@@ -109,7 +109,7 @@ def _run_stats(cfg, sets, tr, choices) -> dict:
         if int(q) >= 0 and sets.points[int(q)].certified:
             over += int(nblk[k] > blocked_count(sets.points[int(q)].omega, S))
     att = [c for c in choices if c.omega_cap > 0]
-    blk_u = float(np.sum(np.abs(tr.u_commanded[:, 0]) * tr.omega))
+    blk_u = float(np.sum(np.max(np.abs(tr.u_commanded), axis=1) * tr.omega))     # max_a |u_a| (any m)
     return {"cost": float(tr.cost), "violations": int(tr.violations),
             "state_violation_instants": int(np.sum(ex > 1e-9)), "max_excess": float(ex.max(initial=0.0)),
             "substep_excursions": int(np.sum(ex_sub > 1e-9)), "max_excess_substep": float(ex_sub.max(initial=0.0)),
@@ -271,7 +271,9 @@ def _figures(out: Path, cfg, s: dict, example: dict) -> None:
         tsub = np.arange(len(tr.x_sub)) * (tr.t[1] - tr.t[0]) / (len(tr.x_sub) // len(tr.omega) or 1)
         for i in range(n):
             ax[i].plot(tsub, tr.x_sub[:, i], lw=1, label=c)
-        ax[n].step(tr.t[:-1], tr.u_commanded[:, 0], where="post", lw=1, label=c)
+        for a in range(tr.u_commanded.shape[1]):
+            ax[n].step(tr.t[:-1], tr.u_commanded[:, a], where="post", lw=1,
+                       label=c if tr.u_commanded.shape[1] == 1 else f"{c} u{a + 1}")
     for i in range(n):
         for b in (lo[i], hi[i]):
             ax[i].axhline(b, color="k", ls=":", lw=0.8)

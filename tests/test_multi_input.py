@@ -281,3 +281,23 @@ def test_closed_loop_with_attack_satisfies_constraints(tt_sets_path, ctt, tmp_pa
         assert u.shape[-1] == 2 and np.all(u >= sets.u_min - 1e-12) and np.all(u <= sets.u_max + 1e-12)
         blocked += int(np.sum(tr.blocked))
     assert blocked > 0                                   # the attack really blocked sub-steps
+
+
+def test_visibility_level_covers_every_input_direction(configs_dir):
+    """m > 1: blocking any u with max_a |u_a| <= level moves the measurement by at most one innovation
+    standard deviation, with equality at a vertex of that box (the level is not conservative)."""
+    import scipy.linalg as sla
+    from resmpc.offline.config import load_config
+    from resmpc.offline.model import discretize
+    from resmpc.runtime.detector import detector_params
+    from resmpc.runtime.experiment import visibility_level
+    cfg = load_config(configs_dir / "two_tank.toml")
+    params = detector_params(cfg, discretize(cfg))
+    L = visibility_level(params)
+    P = sla.solve_discrete_are(params.As.T, np.eye(cfg.n), params.Qf, params.Rf)
+    S = P + params.Rf
+    norms = [float(np.sqrt((params.Bs @ u) @ np.linalg.solve(S, params.Bs @ u)))
+             for u in L * np.random.default_rng(0).uniform(-1, 1, size=(500, cfg.m))]
+    corners = [float(np.sqrt((params.Bs @ (L * np.array(s))) @ np.linalg.solve(S, params.Bs @ (L * np.array(s)))))
+               for s in ((1, 1), (1, -1))]
+    assert max(norms) <= 1.0 + 1e-12 and abs(max(corners) - 1.0) <= 1e-12

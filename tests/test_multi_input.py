@@ -301,3 +301,18 @@ def test_visibility_level_covers_every_input_direction(configs_dir):
     corners = [float(np.sqrt((params.Bs @ (L * np.array(s))) @ np.linalg.solve(S, params.Bs @ (L * np.array(s)))))
                for s in ((1, 1), (1, -1))]
     assert max(norms) <= 1.0 + 1e-12 and abs(max(corners) - 1.0) <= 1e-12
+
+
+@pytest.mark.c
+def test_cppcheck_two_tank(tt_sets_path, tmp_path):
+    """cppcheck (the checks of tests/test_static_analysis.py) over the fixed C for the m = 2 data: the vertex QP
+    (resmpc_vqp.c) and the DF solver included."""
+    from test_static_analysis import REPO, _cppcheck
+    from resmpc.codegen.generate import generate_c
+    daqp = sorted((REPO / "build" / "daqp_sdist").glob("daqp-*/csrc/include"))
+    if not daqp:
+        pytest.fail("DAQP sources missing: run `make setup` (make daqp)")
+    gen = tmp_path / "gen"
+    generate_c(tt_sets_path, gen, feedback=("full",))
+    r = _cppcheck(gen, ["-DRESMPC_WITH_DF=1", "-DRESMPC_WITH_FF=0"], [daqp[0]])
+    assert r.returncode == 0 and not r.stderr.strip(), r.stderr[-4000:]

@@ -119,10 +119,11 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
         }
 #else
         double v[RESMPC_NU], c = 0.0;        /* m > 1: the exact vertex QP on DAQP (resmpc_vqp.c) */
-        int a, it = 0;
+        int it = 0;
         st = resmpc_vqp_solve(q, x0, v, &c, &it);
         *iterations = it > 0 ? it : 0;
         if (st == RESMPC_OK) {
+            int a;
             for (a = 0; a < RESMPC_NU; ++a) {
                 u[a] = sat(v[a], a);          /* in U up to the acceptance tolerance: clip the excess */
             }

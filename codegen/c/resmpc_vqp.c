@@ -11,11 +11,13 @@
  * (deterministic, history independent), acceptance check of every row in QP units, v = Rinv (u - v_ldp),
  * formulation cost. An infeasibility exit counts only with a Farkas vector whose margin is checked here. No malloc, no recursion, no VLAs, no stdio; at most RESMPC_VQP_MAX_ITER iterations. */
 #include "resmpc_data.h"
-#include "daqp.h"
 
 #if RESMPC_HAVE_CLIP
-#error "resmpc_vqp.c is the N_t = 1 solver of m > 1 controllers (RESMPC_HAVE_CLIP 0); m = 1 uses resmpc_clip.c"
-#endif
+/* m = 1: the interval clip (resmpc_clip.c) solves N_t = 1; nothing here (CMake does not compile this file
+   then, but tools that take every fixed source, e.g. cppcheck, may) */
+typedef int resmpc_vqp_single_input_unused;
+#else
+#include "daqp.h"
 
 #define NX RESMPC_NX
 #define NU RESMPC_NU
@@ -269,3 +271,4 @@ int resmpc_vqp_solve(int q, const double *x0, double *v, double *cost, int *iter
     *cost = c;
     return RESMPC_OK;
 }
+#endif /* !RESMPC_HAVE_CLIP */

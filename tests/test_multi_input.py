@@ -316,3 +316,20 @@ def test_cppcheck_two_tank(tt_sets_path, tmp_path):
     generate_c(tt_sets_path, gen, feedback=("full",))
     r = _cppcheck(gen, ["-DRESMPC_WITH_DF=1", "-DRESMPC_WITH_FF=0"], [daqp[0]])
     assert r.returncode == 0 and not r.stderr.strip(), r.stderr[-4000:]
+
+
+@pytest.mark.c
+@pytest.mark.slow
+def test_closed_loop_python_and_c_agree(tt_sets_path, ctt, tmp_path, configs_dir):
+    """The same seeded closed loop (oracle omega, all horizons) with the Python reference (Clarabel) and the C
+    library: states, inputs and grid points agree within 1e-8."""
+    import cbuild
+    from resmpc.offline.artifact import load_sets
+    from resmpc.offline.config import load_config
+    from resmpc.runtime.simulate_cmd import run_simulation
+    cfg = load_config(configs_dir / "two_tank.toml")
+    sets = load_sets(tt_sets_path)
+    for backend in ("python", "c"):
+        run_simulation(cfg, sets, controller="resilient", scenario="nominal", runs=1, seed=4, out=tmp_path / backend,
+                       t_final=8.0, backend=backend, lib_path=ctt.so if backend == "c" else None, progress=None)
+    cbuild.assert_same_traces(tmp_path / "python", tmp_path / "c", runs=1, atol=1e-8)

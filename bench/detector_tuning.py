@@ -7,10 +7,12 @@ Not part of `make test`. Everything is seeded; the same command gives the same n
 Stages: (1) grid of Q_f x R_f at the chi-square threshold, with ROC and the attack-free null distribution;
 (2) explicit thresholds calibrated to --fpr-design on the tuning seeds, re-run in the closed loop; the
 recommended setting = the stage-2 one meeting the target with the highest TPR_c at the 'bound' level;
-(3) margin and P0 variants of it, oracle reference; (4) held-out seeds 100..119 (nominal, attack-free,
+(3) margin and P0 variants of it, oracle reference; (4) confirmation seeds B+100..B+119 (nominal, attack-free,
 stress) for the formulation's setting, the earlier quick look (Q_f 1e-4 I) and the recommendation; (5) the same three on
-seeds 100..199 (--extended-runs) and replayed open loop on `make demo`'s recorded traces (--replay).
-Seeds 0..9 alone (the brief's tuning set) hold no blocked sub-step with |u| >= 10.2, hence --runs 40.
+seeds B+100..B+199 (--extended-runs) and replayed open loop on `make demo`'s recorded traces (--replay).
+B = runtime.detector.TUNING_SEED_BASE (10000): every seed of this study is >= B, the experiments that report
+detection use seeds < B (resmpc experiment refuses others), so the reported figures are on unseen seeds.
+(The threshold of the shipped configs comes from bench/detector_calibrate.py, on the same seed range.)
 
 Protocol
 - One closed loop per seed s: SeedSequence(s).spawn(3) -> (initial condition, plant, run), i.e. exactly
@@ -18,7 +20,7 @@ Protocol
   plant Delta directions; attack schedule, disturbance and sensor noise). 20 s (config t_final), the
   resilient controller in mode 'detector' (q from omega_hat + margin), Python reference backend restricted
   to horizons [1] with the exact clip (N_t = 1 carries the scheme, docs/FORMULATION.md §4; the C library compiles the same
-  detector from the sets). Tuning seeds 0..runs-1, confirmation seeds 100..100+confirm_runs-1.
+  detector from the sets). Tuning seeds B..B+runs-1, confirmation seeds B+100..B+100+confirm_runs-1.
 - The noise, disturbance and attack of seed s do not depend on the detector setting (paired comparison);
   only the trajectory does, through q.
 - Attack-free counterpart of each seed: the same random stream (the nominal schedule is drawn and
@@ -93,13 +95,17 @@ class Context:
 
     def params(self, st: dict):
         """DetectorParams of a setting dict (Qf, Rf, P0 diagonals; threshold or false_alarm; window)."""
+        from resmpc.offline.detection import glr_threshold
         from resmpc.runtime.detector import DetectorParams, chi2_threshold
         n = self.cfg.n
+        kind = st.get("kind", "chi2")
         T = st.get("threshold")
-        T = chi2_threshold(float(st.get("false_alarm", 0.01)), n) if T is None else float(T)
+        if T is None:
+            fa = float(st.get("false_alarm", 0.01))
+            T = chi2_threshold(fa, n) if kind == "chi2" else glr_threshold(fa)
         return DetectorParams(self.model.As, self.model.Bs, np.diag(np.asarray(st["Qf"], float)),
                               np.diag(np.asarray(st["Rf"], float)), np.diag(np.asarray(st["P0"], float)),
-                              T, int(st.get("window", self.S)))
+                              float(T), int(st.get("window", self.S)), kind)
 
 
 def visibility_level(params) -> float:
@@ -421,16 +427,15 @@ def main(argv=None) -> int:
     ap.add_argument("--sets", default=str(ROOT / "build" / "acc" / "sets.json"))
     ap.add_argument("--config", default=str(ROOT / "configs" / "acc.toml"))
     ap.add_argument("--runs", type=int, default=40,
-                    help="tuning seeds 0..runs-1 (default 40: seeds 0..9 alone hold no blocked sub-step with "
-                         "|u| >= 10.2)")
+                    help="tuning seeds B..B+runs-1 (B = TUNING_SEED_BASE = 10000)")
     ap.add_argument("--confirm-runs", type=int, default=20, dest="confirm_runs",
-                    help="held-out seeds 100..100+confirm_runs-1")
+                    help="confirmation seeds B+100..B+100+confirm_runs-1 (B = TUNING_SEED_BASE)")
     ap.add_argument("--level", type=float, default=LEVEL_DEFAULT, help="stated |u| visibility level (fixed)")
     ap.add_argument("--fpr-design", type=float, default=0.008, dest="fpr_design", choices=(0.005, 0.008, 0.01),
                     help="empirical FPR the explicit thresholds are calibrated to on the tuning seeds "
                          "(below the 1 %% target, for the held-out seeds)")
     ap.add_argument("--extended-runs", type=int, default=100, dest="extended_runs",
-                    help="final settings also on seeds 100..100+N-1, nominal only (0: skip)")
+                    help="final settings also on seeds B+100..B+100+N-1, nominal only (0: skip)")
     ap.add_argument("--replay", default=str(ROOT / "out" / "acc" / "runs" / "nominal_resilient"),
                     help="recorded `resmpc experiment` traces to replay the final detectors on, open loop "
                          "('' to skip; skipped if absent)")
@@ -456,7 +461,9 @@ def main(argv=None) -> int:
     ctx = Context(a.config, a.sets)
     levels = levels_for(ctx, a.level)
     key = f"{a.level:g}"
-    tune, confirm = list(range(a.runs)), list(range(100, 100 + a.confirm_runs))
+    from resmpc.runtime.detector import TUNING_SEED_BASE
+    base = TUNING_SEED_BASE          # every seed this study looks at; experiments evaluate below it
+    tune, confirm = list(range(base, base + a.runs)), list(range(base + 100, base + 100 + a.confirm_runs))
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     say = lambda *x: print(*x, file=sys.stderr, flush=True)  # noqa: E731
@@ -536,7 +543,7 @@ def main(argv=None) -> int:
 
     extended = []
     if a.extended_runs > 0:
-        ext = list(range(100, 100 + a.extended_runs))
+        ext = list(range(base + 100, base + 100 + a.extended_runs))
         for st in final:
             e = evaluate(ctx, st, ext, "nominal", levels, with_free=False, n_roc=0)
             extended.append(e)
@@ -563,7 +570,7 @@ def main(argv=None) -> int:
     }
     (out / "tuning.json").write_text(json.dumps(doc, indent=1, default=_json_default) + "\n")
     md = [f"# Detector tuning ({ctx.cfg.name}, nominal scenario)", "",
-          f"Command: `.venv/bin/python {doc['command']}` ({wall:.0f} s). Tuning seeds 0..{a.runs - 1}, "
+          f"Command: `.venv/bin/python {doc['command']}` ({wall:.0f} s). Tuning seeds {tune[0]}..{tune[-1]}, "
           f"held-out seeds {confirm[0]}..{confirm[-1]}; one 20 s closed loop per seed (N_t = 1, exact clip, "
           "q from omega_hat + margin). Levels |u| for TPR_c: " +
           ", ".join(f"{k} = {v:.3g}" for k, v in levels.items()) + ". Target: FPR <= 1 %, TPR_c >= 90 % "
@@ -574,7 +581,7 @@ def main(argv=None) -> int:
           table_md(stage3 + [oracle_t], key, "Stage 3: margin and P0, recommended detector (tuning seeds)"),
           table_md(confirm_nom, key, "Held-out seeds, nominal"), null_md(confirm_nom),
           table_md(confirm_stress + oracle_c, key, "Held-out seeds, stress (and oracle references)"),
-          (table_md(extended, key, f"Extended held-out seeds 100..{99 + a.extended_runs}, nominal (more visible "
+          (table_md(extended, key, f"Extended held-out seeds {base + 100}..{base + 99 + a.extended_runs}, nominal (more visible "
                                    "blocked sub-steps)") if extended else ""),
           replay_md(replay, a.replay) if replay else "",
           "", f"Recommended: {json.dumps(rec)} (met the target on the tuning seeds: {bool(ok)})", ""]

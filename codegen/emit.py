@@ -44,6 +44,8 @@ def sets_fingerprint(sets) -> str:
     for tag in ("Qf", "Rf", "P0", "threshold", "margin"):
         add("det_" + tag, getattr(det, tag))
     h.update(f"substeps:{int(sets.substeps)};window:{det.window};".encode())
+    if det.kind != "chi2":                      # (chi2 libraries keep their fingerprint)
+        h.update(f"det_kind:{det.kind};".encode())
     for p in sets.points:
         h.update(f"q{p.q}:{p.i_omega},{p.i_y},{int(bool(p.certified))};".encode())
         add("omega", p.omega)
@@ -101,6 +103,8 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
               ("N_Y", len(sets.ynorms), "||y|| levels; q = i_omega * RESMPC_N_Y + i_y"),
               ("HAVE_CLIP", 1 if have_clip else 0, "1: single input, N_t = 1 by the interval clip"),
               ("NA_MAX", na_max, "most dA vertices of a certified point")]
+    if det.kind == "glr":                       # absent: the chi-square test (resmpc_control.c)
+        config.append(("DET_GLR", 1, "detector test: input-blocked vs input-applied likelihood ratio"))
     config_h = "\n".join([B("resmpc_config.h"), "#ifndef RESMPC_CONFIG_H", "#define RESMPC_CONFIG_H", "",
                           f"/* controller generated from sets '{sets.name}' */"]
                          + [f"#define RESMPC_{k} {v}   /* {doc} */" for k, v, doc in config]

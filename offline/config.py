@@ -108,6 +108,9 @@ class DetectorConfig:
     margin: float             # added to omega-hat before picking the grid level
     visibility_level: float | None = None   # |u| above which a blocked sub-step counts as visible
                                             # (conditioned TPR); None: from the filter (experiment.py)
+    kind: str = "chi2"        # "chi2": r' S^-1 r > T; "glr": input-blocked vs input-applied likelihood ratio
+    tuning_seeds: tuple[int, int] | None = None   # [first, end) seeds the threshold was tuned on (provenance)
+    alt_threshold: float | None = None   # threshold of the other kind (chi2 <-> glr), replayed for comparison
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,6 +205,14 @@ class _Section:
         if v not in options:
             raise ConfigError(self.source, self.path(key), "one of " + ", ".join(map(repr, options)), v)
         return v
+
+    def seed_range(self, key: str) -> tuple[int, int]:
+        """A half-open seed range [first, end) with 0 <= first < end."""
+        v = self._get(key, _REQUIRED)
+        if (not isinstance(v, list) or len(v) != 2 or any(isinstance(x, bool) or not isinstance(x, int) for x in v)
+                or not 0 <= v[0] < v[1]):
+            raise ConfigError(self.source, self.path(key), "[first, end) integers with 0 <= first < end", v)
+        return int(v[0]), int(v[1])
 
     def boolean(self, key: str, default: Any = None) -> bool:
         v = self._get(key, default)
@@ -376,7 +387,8 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
     term = TerminalConfig(s.integer("max_iter", 300), s.number("tol", 1e-7, positive=True))
 
     s = _Section(source, "detector", data.get("detector"),
-                 {"Qf", "Rf", "P0", "false_alarm", "threshold", "window", "margin", "visibility_level"})
+                 {"Qf", "Rf", "P0", "false_alarm", "threshold", "window", "margin", "visibility_level", "kind",
+                  "tuning_seeds", "alt_threshold"})
     det = DetectorConfig(s.weight("Qf", n, [0.01] * n, definite=False),
                          s.weight("Rf", n, [0.01] * n, definite=True),
                          s.weight("P0", n, [0.1] * n, definite=False),
@@ -384,7 +396,10 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
                          s.number("threshold", positive=True) if s.has("threshold") else None,
                          s.integer("window", model.substeps),
                          s.number("margin", 0.0, nonneg=True),
-                         s.number("visibility_level", positive=True) if s.has("visibility_level") else None)
+                         s.number("visibility_level", positive=True) if s.has("visibility_level") else None,
+                         s.choice("kind", ("chi2", "glr"), "chi2"),
+                         s.seed_range("tuning_seeds") if s.has("tuning_seeds") else None,
+                         s.number("alt_threshold") if s.has("alt_threshold") else None)
 
     s = _Section(source, "simulation", data.get("simulation"),
                  {"t_final", "attack_start", "omega_min", "omega_max", "stress_period",

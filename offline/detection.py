@@ -3,17 +3,20 @@
 One place that turns the [detector] table (as a DetectorConfig or as the resolved
 config dict inside sets.json) into the numbers the online detector uses, so the
 Python detector (runtime/detector.py) and the generated C (codegen/) cannot drift:
-Q_f, R_f, P_0, the threshold T (the chi-square quantile with n degrees of freedom
-for the configured false-alarm rate unless T is given), the window and the margin.
+Q_f, R_f, P_0, the test kind, the threshold T (unless given: for 'chi2' the chi-square
+quantile with n degrees of freedom, for 'glr' the one-sided standard normal quantile, of the
+configured false-alarm rate), the window and the margin.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.stats import chi2, norm
 
-__all__ = ["DetectorDesign", "chi2_threshold", "detector_design"]
+__all__ = ["DetectorDesign", "KINDS", "chi2_threshold", "glr_threshold", "detector_design"]
+
+KINDS = ("chi2", "glr")   # the per-sub-step tests (runtime/detector.py, codegen/c/resmpc_control.c)
 
 
 def chi2_threshold(false_alarm: float, n: int) -> float:
@@ -21,20 +24,31 @@ def chi2_threshold(false_alarm: float, n: int) -> float:
     return float(chi2.ppf(1.0 - false_alarm, n))
 
 
+def glr_threshold(false_alarm: float) -> float:
+    """T with P(N(0, 1) > T) = false_alarm: the GLR statistic's false-alarm rate under Gaussian residuals."""
+    return float(norm.ppf(1.0 - false_alarm))
+
+
 @dataclass(frozen=True, eq=False)
 class DetectorDesign:
     Qf: np.ndarray        # process noise covariance of the filter (n, n)
     Rf: np.ndarray        # measurement noise covariance (n, n)
     P0: np.ndarray        # initial covariance (n, n)
-    threshold: float      # T: flag when r' S^-1 r > T
+    threshold: float      # T: flag when the statistic > T
     window: int           # moving-average window of the flags [sub-steps]
     margin: float         # omega used for the selection = omega_hat + margin
+    kind: str = "chi2"    # "chi2": r' S^-1 r; "glr": normalised log-likelihood ratio blocked vs applied
 
 
 def detector_design(det, n: int) -> DetectorDesign:
     """DetectorDesign from a DetectorConfig or its dict form (sets.json 'config.detector')."""
     get = (lambda k: det[k]) if isinstance(det, dict) else (lambda k: getattr(det, k))
     mat = lambda k: np.array(get(k), dtype=float).reshape(n, n)  # noqa: E731
+    kind = (det.get("kind", "chi2") if isinstance(det, dict) else getattr(det, "kind", "chi2"))
+    if kind not in KINDS:
+        raise ValueError(f"detector kind must be one of {KINDS}, got {kind!r}")
     T = get("threshold")
-    T = chi2_threshold(float(get("false_alarm")), n) if T is None else float(T)
-    return DetectorDesign(mat("Qf"), mat("Rf"), mat("P0"), T, int(get("window")), float(get("margin")))
+    if T is None:
+        fa = float(get("false_alarm"))
+        T = chi2_threshold(fa, n) if kind == "chi2" else glr_threshold(fa)
+    return DetectorDesign(mat("Qf"), mat("Rf"), mat("P0"), float(T), int(get("window")), float(get("margin")), kind)

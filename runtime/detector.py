@@ -2,8 +2,15 @@
 
 A filterpy Kalman filter runs on the sub-step model (A_s, B_s, C = I) with the
 *commanded* input. Each sub-step: residual r = y - C x^{t|t-1}, innovation
-covariance P_r = C P C' + R_f, flag an attack when r' P_r^-1 r > T, with T the
-chi-square quantile (n degrees of freedom) of the configured false-alarm rate.
+covariance P_r = C P C' + R_f, and one of two tests ([detector] kind):
+- "chi2" (the paper's): flag when r' P_r^-1 r > T (T: the chi-square quantile, n degrees of
+  freedom, of the configured false-alarm rate, or explicit);
+- "glr" (NOT IN THE PAPER; docs/EXPERIMENTS.md): a DoS removes the known commanded input, so the
+  two hypotheses "applied" (y ~ N(x^-, P_r)) and "blocked" (y ~ N(x^- - b, P_r), b = B_s u) are
+  tested against each other: statistic z = -b' P_r^-1 r / sqrt(b' P_r^-1 b) (the log-likelihood
+  ratio, normalised: N(0, 1) when applied, N(sqrt(b' P_r^-1 b), 1) when blocked; 0 when b = 0),
+  flag when z > T; on a flag the prediction is moved to the blocked hypothesis (x^- - b) before the
+  update, so that the filter follows the plant through the attack (decision feedback).
 omega_hat = backward moving average of the flags over `window` sub-steps.
 """
 from __future__ import annotations
@@ -16,8 +23,23 @@ from filterpy.kalman import KalmanFilter
 
 from resmpc.offline.detection import chi2_threshold, detector_design
 
-__all__ = ["chi2_threshold", "DetectorParams", "detector_params", "detector_params_from_sets", "DetectorStep",
+__all__ = ["chi2_threshold", "TUNING_SEED_BASE", "check_evaluation_seed", "DetectorParams", "detector_params", "detector_params_from_sets", "DetectorStep",
            "ResidualDetector", "detection_quality"]
+
+
+# Seeds that tune a detector (bench/detector_calibrate.py, bench/detector_tuning.py) are >= TUNING_SEED_BASE;
+# the experiments that report detection (resmpc experiment --seed s) use s < TUNING_SEED_BASE. A seed s names
+# the stream SeedSequence(s) (all runs of an experiment derive from it), so the two sets never share a stream.
+TUNING_SEED_BASE = 10_000
+
+
+def check_evaluation_seed(seed: int, tuning_seeds: tuple[int, int] | None) -> None:
+    """Refuse an evaluation seed that a detector may have been tuned on (ValueError)."""
+    lo, hi = tuning_seeds if tuning_seeds is not None else (TUNING_SEED_BASE, TUNING_SEED_BASE)
+    if int(seed) >= TUNING_SEED_BASE or lo <= int(seed) < hi:
+        raise ValueError(f"seed {seed} is reserved for detector tuning (tuning seeds >= {TUNING_SEED_BASE}"
+                         + (f", this config's [{lo}, {hi})" if tuning_seeds else "") + "): evaluate on a seed below "
+                         f"{TUNING_SEED_BASE}")
 
 
 MAX_ABS = 1e12   # a sub-step measurement beyond this is a sensor fault (RESMPC_DET_MAX_ABS in the C)
@@ -32,25 +54,26 @@ class DetectorParams:
     P0: np.ndarray
     threshold: float
     window: int
+    kind: str = "chi2"        # "chi2" | "glr" (offline/detection.py KINDS)
 
 
 def detector_params(cfg, model) -> DetectorParams:
     """Parameters from the config's [detector] table and the sub-step model."""
     d = detector_design(cfg.detector, cfg.n)
-    return DetectorParams(model.As, model.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window)
+    return DetectorParams(model.As, model.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window, d.kind)
 
 
 def detector_params_from_sets(sets) -> DetectorParams:
     """Parameters as compiled into the generated C: the sets' resolved [detector] table and As, Bs."""
     d = detector_design(sets.config["detector"], sets.n)
-    return DetectorParams(sets.As, sets.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window)
+    return DetectorParams(sets.As, sets.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window, d.kind)
 
 
 @dataclass(frozen=True, eq=False)
 class DetectorStep:
-    residual: np.ndarray      # r = y - C x^{t|t-1}
+    residual: np.ndarray      # r = y - C x^{t|t-1} (glr: of the hypothesis decided, the one updated with)
     S: np.ndarray             # innovation covariance
-    statistic: float          # r' S^-1 r
+    statistic: float          # chi2: r' S^-1 r; glr: z of the module docstring
     flag: bool                # statistic > threshold
 
 
@@ -77,19 +100,35 @@ class ResidualDetector:
         only, no flag (as the generated C, resmpc_control).
         """
         kf = self.kf
-        kf.predict(u=np.asarray(u_cmd, float).reshape(-1, 1))
+        u = np.asarray(u_cmd, float).reshape(-1, 1)
+        kf.predict(u=u)
         z = np.asarray(y, float).reshape(-1, 1)
         if not np.all(np.isfinite(z)) or np.any(np.abs(z) > MAX_ABS):
             self.flags.append(False)
             n = len(z)
             return DetectorStep(np.full(n, np.nan), np.asarray(kf.P, float) + self.p.Rf, 0.0, False)
+        if self.p.kind == "glr":
+            stat = self._glr(z, u)
+            flag = stat > self.p.threshold
+            if flag:
+                kf.x = kf.x - self.p.Bs @ u          # decision feedback: predict as blocked
         kf.update(z)
         r = np.asarray(kf.y, float).ravel()
         S = np.asarray(kf.S, float)
-        stat = float(r @ np.linalg.solve(S, r))
-        flag = stat > self.p.threshold
+        if self.p.kind != "glr":
+            stat = float(r @ np.linalg.solve(S, r))
+            flag = stat > self.p.threshold
         self.flags.append(flag)
         return DetectorStep(r, S, stat, flag)
+
+    def _glr(self, z: np.ndarray, u: np.ndarray) -> float:
+        """z = -b' S^-1 r / sqrt(b' S^-1 b) at the predicted state (0 when b' S^-1 b is not positive)."""
+        b = (self.p.Bs @ u).ravel()
+        S = np.asarray(self.kf.P, float) + self.p.Rf
+        r = (z - self.kf.x).ravel()
+        w = np.linalg.solve(S, b)
+        d = float(b @ w)
+        return float(-(w @ r) / np.sqrt(d)) if d > 0.0 and np.isfinite(d) else 0.0
 
     def run_period(self, y_sub: np.ndarray, u_cmd: np.ndarray) -> list[DetectorStep]:
         """All sub-steps of one control period (measurements y_sub (S, n), held input u_cmd)."""

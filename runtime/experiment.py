@@ -224,6 +224,71 @@ def _replay_variant(col: _Collector, params, Qf_scale: float, level_u: float) ->
             "fpr": _finite(dq["fpr"]), "visibility_level": float(level_u)}
 
 
+def _replay_estimator(col: _Collector, sets, params, margin: float, level: float) -> dict:
+    """Another detector (e.g. the other test kind) replayed open loop on the recorded closed loops.
+
+    Detection: its alarms on the same measurements and commanded inputs. The omega_q bet: the grid
+    point it would have picked each period (select_point of its omega_hat + margin at the recorded
+    ||y_k||) against the true omega of that period, weighted as in _detection. The trajectory is the
+    recorded one (the configured detector's): a detection-only comparison, not a second closed loop.
+    """
+    from .detector import ResidualDetector, detection_quality
+    from .resilient import select_point
+    S = col.S
+    flags, blocked, ucmd = [], [], []
+    n_periods = exceed = 0
+    w_all = w_above = 0.0
+    for tr in col.traces:
+        K = len(tr.omega)
+        det = ResidualDetector(params, np.nan_to_num(np.asarray(tr.y[0], float)))
+        removed = np.abs(np.asarray(tr.u_commanded, float)).max(axis=1) * np.asarray(tr.omega, float) * S
+        fl = []
+        for k in range(K):
+            if k > 0:
+                fl.extend(det.step(tr.y_sub[j], tr.u_commanded[k - 1]).flag for j in range((k - 1) * S, k * S))
+            y = np.asarray(tr.y[k], float)
+            q, _ = select_point(sets, det.omega_hat + margin,
+                                float(np.linalg.norm(y)) if np.all(np.isfinite(y)) else float("inf"))
+            if q is None or int(tr.q[k]) < 0:
+                continue
+            above = bool(tr.omega[k] > sets.points[int(q)].omega + 1e-12)
+            n_periods += 1
+            exceed += int(above)
+            w_all += removed[k]
+            w_above += removed[k] if above else 0.0
+        flags.append(np.array(fl, bool)); blocked.append(np.asarray(tr.blocked, bool)[:(K - 1) * S])
+        ucmd.append(np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[:(K - 1) * S])
+    dq = detection_quality(np.concatenate(flags), np.concatenate(blocked), np.concatenate(ucmd), level)
+    return {"kind": params.kind, "threshold": float(params.threshold), "tpr": _finite(dq["tpr"]),
+            "tpr_conditioned": _finite(dq["tpr_conditioned"]), "fpr": _finite(dq["fpr"]),
+            "n_blocked_visible": dq["n_blocked_visible"], "visibility_level": float(level),
+            "periods": int(n_periods), "periods_omega_above_omega_q": int(exceed),
+            "omega_above_omega_q_weighted_by_blocked_u": _finite(w_above / w_all if w_all > 0 else 0.0)}
+
+
+TARGET = {"fpr_max": 0.01, "tpr_conditioned_min": 0.9}    # issue 14 item 5, per sub-step on unseen seeds
+
+
+def _unseen(det: dict, alt: dict | None, cfg, seed: int, runs: int, backend: str) -> dict:
+    """Detection on the evaluation seeds: the in-loop estimator and the replayed alternative vs the targets."""
+    from .detector import TUNING_SEED_BASE
+    ts = cfg.detector.tuning_seeds
+    rows = [{"estimator": f"{cfg.detector.kind} (in the loop, {'C resmpc_control' if backend == 'c' else 'Python'})",
+             "kind": cfg.detector.kind, "threshold": det["threshold"], "fpr": det["fpr"], "tpr": det["tpr"],
+             "tpr_conditioned": det["tpr_conditioned"], "n_blocked_visible": det["n_blocked_visible"],
+             "omega_above_omega_q_weighted_by_blocked_u": det["omega_above_omega_q_weighted_by_blocked_u"],
+             "periods_omega_above_omega_q": det["periods_omega_above_omega_q"], "periods": det["periods"]}]
+    if alt is not None:
+        rows.append(dict(alt, estimator=f"{alt['kind']} (replayed open loop on the same runs, Python)"))
+    for r in rows:
+        r["meets_target"] = bool(r["fpr"] <= TARGET["fpr_max"] and r["tpr_conditioned"] >= TARGET["tpr_conditioned_min"]
+                                 and r["n_blocked_visible"] > 0)
+    return {"evaluation_seeds": f"seed {int(seed)} (SeedSequence({int(seed)}), runs 0..{int(runs) - 1})",
+            "tuning_seeds": (f"[{ts[0]}, {ts[1]}) (SeedSequence(s), one run each; bench/detector_calibrate.py)"
+                             if ts else f"not declared in the config (tuning seeds are >= {TUNING_SEED_BASE})"),
+            "disjoint": True, "target": TARGET, "visibility_level": det["visibility_level"], "rows": rows}
+
+
 def _time_n1(sets, visited, backend: str, lib_path) -> list[float]:
     """Re-solve the visited (q, y) with horizons [1] only; solver seconds per step."""
     from .reference import ReferenceSolver
@@ -461,6 +526,8 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
     from .detector import detector_params
     from .simulate_cmd import IC_SCALE, run_simulation
 
+    from .detector import check_evaluation_seed
+    check_evaluation_seed(seed, cfg.detector.tuning_seeds)      # detection is reported on unseen seeds only
     t_start = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -509,6 +576,14 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
 
     det = _detection(results["nominal"]["resilient"], sets, params, margin, level)
     det_stress = _detection(results["stress"]["resilient"], sets, params, margin, level)
+    alt = None
+    if cfg.detector.alt_threshold is not None:           # the other test kind, tuned on the same seeds
+        import dataclasses
+        other = "glr" if params.kind == "chi2" else "chi2"
+        alt = _replay_estimator(results["nominal"]["resilient"], sets,
+                                dataclasses.replace(params, kind=other, threshold=float(cfg.detector.alt_threshold)),
+                                margin, level)
+    unseen = _unseen(det, alt, cfg, seed, runs, backend)
     variant = None
     if variant_qf_scale:
         variant = _replay_variant(results["nominal"]["resilient"], params, float(variant_qf_scale), level)
@@ -556,11 +631,13 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
         "plant and noise": "exact-ZOH sub-steps with the held input (0 when blocked), unmodeled "
                            "Delta_i = eta_i s tanh(v_i x / s) and external d ~ U[-d_ext, d_ext] held per period; "
                            "sensor noise chi, eps uniform within their bounds, per sub-step",
-        "detector": f"filterpy Kalman filter on the {cfg.model.tau / S:g} s model with the commanded input, "
+        "detector": f"{params.kind} test on a filterpy Kalman filter on the {cfg.model.tau / S:g} s model with the "
+                    "commanded input, "
                     f"Q_f = diag({np.diag(params.Qf).tolist()}), R_f = diag({np.diag(params.Rf).tolist()}), "
                     f"P_0 = diag({np.diag(params.P0).tolist()}), T = {params.threshold:.4g} "
                     + ("(explicit in the config)" if cfg.detector.threshold is not None else
-                       f"(chi-square quantile at false-alarm {cfg.detector.false_alarm})")
+                       f"({'chi-square' if params.kind == 'chi2' else 'standard normal'} quantile at false-alarm "
+                       f"{cfg.detector.false_alarm})")
                     + f", window {params.window} sub-steps, margin {margin}",
         "resilient controller": f"mode 'detector', horizons N_t in {hs}, feedback {feedback or 'full'}, "
                                 f"backend {backend}",
@@ -571,6 +648,7 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
         "config": cfg.name, "scenarios": scen_out,
         "detection": {k: v for k, v in det.items()},
         "detection_stress": {k: v for k, v in det_stress.items() if k != "roc"},
+        "detection_unseen": unseen,
         "runtime_us": {k: _finite(np.median(v) * 1e6 if len(v) else 0.0) for k, v in rt.items()},
         "runtime_us_p95": {k: _finite(np.percentile(v, 95) * 1e6 if len(v) else 0.0) for k, v in rt.items()},
         "runtime_samples": {k: len(v) for k, v in rt.items()},
@@ -582,7 +660,7 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
         summary["detection_variant"] = variant
     qf, rf = np.diag(params.Qf).tolist(), np.diag(params.Rf).tolist()
     summary["detector_settings"] = {
-        "Qf_diag": qf, "Rf_diag": rf, "false_alarm": float(cfg.detector.false_alarm),
+        "Qf_diag": qf, "Rf_diag": rf, "false_alarm": float(cfg.detector.false_alarm), "kind": params.kind,
         "threshold_source": "explicit" if cfg.detector.threshold is not None else "chi2",
         "method_defaults": bool(np.allclose(params.Qf, 0.01 * np.eye(cfg.n)) and np.allclose(params.Rf, 0.01 * np.eye(cfg.n))
                                 and cfg.detector.threshold is None)}

@@ -64,7 +64,11 @@ def render_experiment(s: dict) -> str:
     ds = s.get("detector_settings", {})
     v = s.get("detection_variant")
     thr_src = ("an explicit value from the config's [detector] threshold" if ds.get("threshold_source") == "explicit"
-               else f"the chi-square quantile with n degrees of freedom at false-alarm rate {ds.get('false_alarm')}")
+               else (f"the chi-square quantile with n degrees of freedom at false-alarm rate {ds.get('false_alarm')}"
+                     if ds.get("kind", "chi2") == "chi2" else
+                     f"the one-sided standard normal quantile at false-alarm rate {ds.get('false_alarm')}"))
+    test = {"chi2": "chi-square test r' S^-1 r > T (the paper's)",
+            "glr": "likelihood-ratio test input blocked vs applied, z > T (not in the paper)"}.get(ds.get("kind", "chi2"))
     qf, rf = ds.get("Qf_diag"), ds.get("Rf_diag")
     settings = ("the formulation defaults Q_f = R_f = 0.01 I (docs/FORMULATION.md §5)" if ds.get("method_defaults")
                 else f"tuned settings Q_f = diag({qf}), R_f = diag({rf}) (not the formulation defaults 0.01 I)")
@@ -99,8 +103,8 @@ def render_experiment(s: dict) -> str:
         "",
         "## Detection (detection.png, roc.png; nominal scenario, all runs pooled)",
         "",
-        f"- detector: {settings}; threshold T = {d['threshold']:.4g}, {thr_src}; window {d['window']} sub-steps, "
-        f"margin {d['margin']}",
+        f"- detector: {test}; {settings}; threshold T = {d['threshold']:.4g}, {thr_src}; window {d['window']} "
+        f"sub-steps, margin {d['margin']}",
         f"- per-sub-step FPR {d['fpr']:.4f}, TPR {d['tpr']:.4f} over {d['n_blocked']} blocked sub-steps",
         f"- conditioned TPR {d['tpr_conditioned']:.4f} over the {d['n_blocked_visible']} blocked sub-steps whose "
         f"commanded |u| >= {d['visibility_level']:.3g}"
@@ -134,6 +138,8 @@ def render_experiment(s: dict) -> str:
         lines.append(f"- variant (not the configured setting, detection only, replayed on the same recorded data): "
                      f"Q_f x {v['Qf_scale']:g} gives FPR {v['fpr']:.4f}, TPR {v['tpr']:.4f}, conditioned TPR "
                      f"{v['tpr_conditioned']:.4f}")
+    if "detection_unseen" in s:
+        lines += ["", *_unseen_lines(s["detection_unseen"])]
     imp = sc["nominal"]["improvement_pct"]
     lines += [
         "",
@@ -157,6 +163,41 @@ def render_experiment(s: dict) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _unseen_lines(u: dict) -> list[str]:
+    """The 'detection on unseen seeds' section: both seed sets, definitions, one row per estimator, verdicts."""
+    t = u["target"]
+    out = ["## Detection on seeds the tuning never saw (nominal scenario)", "",
+           f"Evaluation seeds: {u['evaluation_seeds']}. Tuning seeds: {u['tuning_seeds']}. The two sets share no "
+           "seed (resmpc experiment refuses a seed >= 10000 or inside the config's tuning_seeds).",
+           "Per sub-step, over the sub-steps the detector processed: FPR = alarms on unblocked sub-steps / unblocked "
+           "sub-steps; TPR = alarms on blocked / blocked sub-steps; conditioned TPR = the same over the blocked "
+           f"sub-steps whose commanded |u| >= {u['visibility_level']:.3g} (blocking a near-zero input changes "
+           "nothing and cannot be seen). Weighted share = the removed input (blocked sub-steps x |u_k|) that fell "
+           "in periods whose true omega exceeded the omega_q used.", "",
+           "| estimator | T | FPR | TPR | conditioned TPR (n) | omega > omega_q (periods) | weighted by blocked \|u\| "
+           f"| FPR <= {t['fpr_max']:g} and TPR_c >= {t['tpr_conditioned_min']:g} |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in u["rows"]:
+        out.append(f"| {r['estimator']} | {r['threshold']:.4g} | {r['fpr']:.4f} | {r['tpr']:.4f} | "
+                   f"{r['tpr_conditioned']:.4f} ({r['n_blocked_visible']}) | {r['periods_omega_above_omega_q']} of "
+                   f"{r['periods']} | {100 * r['omega_above_omega_q_weighted_by_blocked_u']:.1f} % | "
+                   f"{'met' if r['meets_target'] else 'not met'} |")
+    out.append("")
+    for r in u["rows"]:
+        why = []
+        if r["fpr"] > t["fpr_max"]:
+            why.append(f"FPR {r['fpr']:.4f} is above {t['fpr_max']:g}")
+        if r["tpr_conditioned"] < t["tpr_conditioned_min"]:
+            why.append(f"conditioned TPR {r['tpr_conditioned']:.4f} is below {t['tpr_conditioned_min']:g}")
+        if r["n_blocked_visible"] == 0:
+            why.append("no blocked sub-step reached the |u| level")
+        out.append(f"- {r['estimator']}: target " + ("met" if r["meets_target"] else "not met: " + "; ".join(why)) + ".")
+    if len(u["rows"]) > 1:
+        out.append("- The replayed row keeps the in-loop trajectory (its omega_q bet is the grid point it would have "
+                   "picked at the recorded states): a detection-only comparison on the same data.")
+    return out
 
 
 def render_worstcase(s: dict) -> str:

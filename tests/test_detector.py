@@ -110,3 +110,84 @@ def test_detection_quality_rates():
     q = detection_quality(flags, blocked, u, 1.0)
     assert q["tpr"] == 0.5 and q["fpr"] == 0.5 and abs(q["tpr_conditioned"] - 2 / 3) < 1e-12
 
+
+
+# ----------------------------------------------------------------------------- GLR test (issue 14, item 5)
+
+def _glr_params(threshold=2.33):
+    cfg, m = _setup()
+    return dataclasses.replace(detector_params(cfg, m), kind="glr", threshold=threshold)
+
+
+def test_glr_statistic_is_standard_normal_when_applied_and_shifted_when_blocked():
+    """Gaussian data from the filter's own model: z ~ N(0, 1) with the input applied; with every sub-step
+    blocked (filter re-centred on the truth each sub-step, P as the filter's) z is shifted by sqrt(b'S^-1 b)."""
+    p = _glr_params(threshold=1e9)           # never flags: no decision feedback, the plain filter
+    rng = np.random.default_rng(11)
+    for blocked in (False, True):
+        det = ResidualDetector(p, np.zeros(3))
+        x = np.zeros(3)
+        zs, shift = [], []
+        for k in range(3000):
+            u = np.array([40.0 if (k // 7) % 2 else -40.0])
+            if blocked:                      # the prior error is the filter's own: x^+ ~ N(x, P)
+                det.kf.x = rng.multivariate_normal(x, det.kf.P).reshape(-1, 1)
+            S = p.As @ det.kf.P @ p.As.T + p.Qf + p.Rf
+            b = p.Bs @ u
+            x = p.As @ x + (0.0 if blocked else 1.0) * b + rng.multivariate_normal(np.zeros(3), p.Qf)
+            y = x + rng.multivariate_normal(np.zeros(3), p.Rf)
+            zs.append(det.step(y, u).statistic)
+            shift.append(float(np.sqrt(b @ np.linalg.solve(S, b))))
+        zs = np.asarray(zs)
+        mean = float(np.mean(shift)) if blocked else 0.0
+        assert abs(zs.mean() - mean) < 0.1 and abs(zs.std() - 1.0) < 0.1, (blocked, zs.mean(), mean, zs.std())
+
+
+def test_glr_zero_input_gives_zero_statistic_and_no_alarm():
+    p = _glr_params(threshold=0.0)
+    det = ResidualDetector(p, np.zeros(3))
+    st = det.step(np.array([0.3, -0.2, 0.1]), np.array([0.0]))
+    assert st.statistic == 0.0 and not st.flag
+
+
+def test_glr_decision_feedback_updates_from_the_blocked_prediction():
+    """On an alarm the filter updates from x^- - B_s u (the blocked hypothesis), as a hand-written Kalman step."""
+    p = _glr_params(threshold=1.0)
+    x0 = np.array([-20.0, 3.0, 0.5])
+    det = ResidualDetector(p, x0)
+    u = np.array([40.0])
+    y = p.As @ x0 + np.array([0.0, 0.0, 0.001])      # the input did not arrive: blocked
+    P = p.As @ p.P0 @ p.As.T + p.Qf
+    S = P + p.Rf
+    b = p.Bs @ u
+    r = y - (p.As @ x0 + b)
+    z = -(np.linalg.solve(S, b) @ r) / np.sqrt(b @ np.linalg.solve(S, b))
+    st = det.step(y, u)
+    assert st.flag and st.statistic == __import__("pytest").approx(z, rel=1e-12)
+    K = P @ np.linalg.inv(S)
+    x_blocked = p.As @ x0 + K @ (y - p.As @ x0)
+    np.testing.assert_allclose(det.kf.x.ravel(), x_blocked, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(st.residual, y - p.As @ x0, rtol=0, atol=1e-12)
+
+
+def test_detector_kind_and_tuning_seeds_are_validated(tmp_path):
+    import pytest
+    from resmpc.offline.config import ConfigError
+    from resmpc.runtime.detector import TUNING_SEED_BASE, check_evaluation_seed
+    src = open("configs/double_integrator.toml").read()
+    for bad in ('kind = "cusum"', "tuning_seeds = [5, 5]", "tuning_seeds = [1, 2, 3]", 'tuning_seeds = "0..9"'):
+        f = tmp_path / "c.toml"
+        f.write_text(src + f"\n[detector]\n{bad}\n")
+        with pytest.raises(ConfigError):
+            load_config(f)
+    f.write_text(src + '\n[detector]\nkind = "glr"\ntuning_seeds = [10000, 10040]\n')
+    cfg = load_config(f)
+    assert cfg.detector.kind == "glr" and cfg.detector.tuning_seeds == (10000, 10040)
+    from resmpc.offline.detection import detector_design, glr_threshold
+    assert detector_design(cfg.detector, 2).threshold == glr_threshold(cfg.detector.false_alarm)
+    check_evaluation_seed(0, cfg.detector.tuning_seeds)
+    for s in (TUNING_SEED_BASE, 10039, 123456):
+        with pytest.raises(ValueError):
+            check_evaluation_seed(s, cfg.detector.tuning_seeds)
+    with pytest.raises(ValueError):
+        check_evaluation_seed(3, (0, 10))

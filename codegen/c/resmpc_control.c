@@ -4,7 +4,7 @@
  * Per call: validate the state (re-initialise at y when invalid); on the first call start the
  * Kalman filter at y (omega_hat = 0); later calls run the filter over the period's sub-step
  * measurements with the input commanded at the previous step and push one alarm per sub-step
- * (r' S^-1 r > T) into a moving window; omega = mean(alarms) + margin; q = resmpc_select(omega, ||y||);
+ * (r' S^-1 r > T; with RESMPC_DET_GLR the likelihood-ratio test of glr_substep) into a moving window; omega = mean(alarms) + margin; q = resmpc_select(omega, ||y||);
  * resmpc_step(q, y). The filter is filterpy's KalmanFilter with H = I (runtime/detector.py):
  *   predict  x = As x + Bs u,  P = As P As' + Qf
  *   update   r = y - x,  S = P + Rf,  K = P S^-1,  x = x + K r,
@@ -16,6 +16,9 @@
 
 #define NX RESMPC_NX
 #define NU RESMPC_NU
+#ifndef RESMPC_DET_GLR
+#define RESMPC_DET_GLR 0        /* 1: [detector] kind = "glr" (resmpc_config.h emits it then) */
+#endif
 
 static int finite_vec(const double *v, int k)
 {
@@ -191,6 +194,46 @@ static int settle(resmpc_controller *c)
     return finite_vec(c->x, NX) && finite_vec(&c->P[0][0], NX * NX) && pd_check(&c->P[0][0]);
 }
 
+#if RESMPC_DET_GLR
+/* [detector] kind = "glr" (runtime/detector.py): b = Bs u_prev (the input a DoS removes), w = S^-1 b,
+ * statistic z = -w'r / sqrt(b'w) (0 when b'w is not positive), alarm z > T; on an alarm the prediction
+ * and the residual move to the blocked hypothesis (xp -= b, r += b) before the update.
+ * Returns 0, or 1 on an overflow (the caller reports RESMPC_DET_NUMERIC). */
+static int glr_substep(const resmpc_controller *c, double Si[NX][NX], double *xp, double *r, double *stat,
+                       unsigned char *alarm)
+{
+    double b[NX], d = 0.0, wr = 0.0;
+    int i, k;
+    for (i = 0; i < NX; ++i) {
+        double v = 0.0;
+        for (k = 0; k < NU; ++k) {
+            v += resmpc_det_Bs[i][k] * c->u_prev[k];
+        }
+        b[i] = v;
+    }
+    for (i = 0; i < NX; ++i) {
+        double v = 0.0;
+        for (k = 0; k < NX; ++k) {
+            v += Si[i][k] * b[k];
+        }
+        d += b[i] * v;                         /* (S^-1 b)_i = v */
+        wr += v * r[i];
+    }
+    *stat = (d > 0.0 && isfinite(d)) ? -wr / sqrt(d) : 0.0;
+    if (!isfinite(*stat)) {
+        return 1;
+    }
+    *alarm = (*stat > resmpc_det_threshold) ? 1 : 0;
+    if (*alarm) {
+        for (i = 0; i < NX; ++i) {
+            xp[i] -= b[i];
+            r[i] += b[i];
+        }
+    }
+    return 0;
+}
+#endif
+
 /* One sub-step. Returns 0, RESMPC_DET_NONFINITE (y not finite: predict only, no alarm) or
  * RESMPC_DET_NUMERIC (S or the updated P not positive definite, or an overflow; the caller resets). */
 static int filter_substep(resmpc_controller *c, const double *y, double *stat, unsigned char *alarm,
@@ -260,6 +303,11 @@ static int filter_substep(resmpc_controller *c, const double *y, double *stat, u
             K[i][j] = v;
         }
     }
+#if RESMPC_DET_GLR
+    if (glr_substep(c, Si, xp, r, stat, alarm) != 0) {
+        return RESMPC_DET_NUMERIC;
+    }
+#else
     for (i = 0; i < NX; ++i) {
         double v = 0.0;
         for (k = 0; k < NX; ++k) {
@@ -271,6 +319,7 @@ static int filter_substep(resmpc_controller *c, const double *y, double *stat, u
         return RESMPC_DET_NUMERIC;
     }
     *alarm = (*stat > resmpc_det_threshold) ? 1 : 0;
+#endif
     for (i = 0; i < NX; ++i) {
         double v = xp[i];
         for (k = 0; k < NX; ++k) {

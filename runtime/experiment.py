@@ -689,7 +689,13 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
 def cmd_experiment(args) -> int:
     from resmpc.offline.artifact import load_sets, sets_for
     from resmpc.offline.config import load_config
+    from .detector import check_evaluation_seed
     cfg = load_config(args.config)
+    try:
+        check_evaluation_seed(args.seed, cfg.detector.tuning_seeds)
+    except ValueError as e:
+        print(f"resmpc: error: --seed: {e}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     quiet = args.quiet
     sets_path = args.sets

@@ -111,9 +111,28 @@ def test_report_is_computed_from_its_summary(di_quick, tmp_path):
     # the sentence of the old REPORT.md that contradicted itself is flagged by the numeric check alone
     assert comparison_errors("its median on them (59.2) is below T = 7.6.")
     assert not comparison_errors("its median on them (59.2) is above T = 7.6.")
+    # 4. the detection-on-unseen-seeds section: both seed sets stated, the verdict word computed from the numbers
+    u = s["detection_unseen"]
+    assert "Evaluation seeds: seed 0" in text and "Tuning seeds: " in text and u["rows"][0]["fpr"] == d["fpr"]
+    row = u["rows"][0]
+    verdict = "met" if row["meets_target"] else "not met"
+    assert row["meets_target"] == (row["fpr"] <= 0.01 and row["tpr_conditioned"] >= 0.9 and row["n_blocked_visible"] > 0)
+    planted = text.replace(f"| {verdict} |", "| " + ("not met" if verdict == "met" else "met") + " |")
+    assert planted != text and any("line differs" in p for p in check_report(planted, s, render_experiment))
+    s3 = json.loads(json.dumps(s))
+    s3["detection_unseen"]["rows"][0].update(fpr=0.02, tpr_conditioned=0.95, n_blocked_visible=10, meets_target=False)
+    r3 = render_experiment(s3)
+    assert "FPR 0.0200 is above 0.01" in r3 and not comparison_errors(r3)
     # the CLI check exits 1 on the planted copy, 0 on the original
     from resmpc.runtime.report import main as report_main
     bad = tmp_path / "REPORT.md"
     bad.write_text(flipped)
     assert report_main(["check", "--summary", str(di_quick / "summary.json"), "--report", str(bad)]) == 1
     assert report_main(["check", "--summary", str(di_quick / "summary.json"), "--report", str(di_quick / "REPORT.md")]) == 0
+
+
+def test_experiment_refuses_tuning_seeds(configs_dir, tmp_path, capsys):
+    """Detection is evaluated only on seeds no detector tuning used (>= 10000 are tuning seeds)."""
+    rc = main(["experiment", "--config", str(configs_dir / "double_integrator.toml"), "--out", str(tmp_path / "x"),
+               "--seed", "10000", "--quick", "--backend", "python", "--quiet"])
+    assert rc == 2 and "reserved for detector tuning" in capsys.readouterr().err

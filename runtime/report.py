@@ -176,7 +176,7 @@ def _unseen_lines(u: dict) -> list[str]:
            f"sub-steps whose commanded |u| >= {u['visibility_level']:.3g} (blocking a near-zero input changes "
            "nothing and cannot be seen). Weighted share = the removed input (blocked sub-steps x |u_k|) that fell "
            "in periods whose true omega exceeded the omega_q used.", "",
-           "| estimator | T | FPR | TPR | conditioned TPR (n) | omega > omega_q (periods) | weighted by blocked \|u\| "
+           "| estimator | T | FPR | TPR | conditioned TPR (n) | omega > omega_q (periods) | weighted by blocked \\|u\\| "
            f"| FPR <= {t['fpr_max']:g} and TPR_c >= {t['tpr_conditioned_min']:g} |",
            "|---|---|---|---|---|---|---|---|"]
     for r in u["rows"]:

@@ -2,6 +2,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
@@ -163,7 +164,7 @@ def test_glr_decision_feedback_updates_from_the_blocked_prediction():
     r = y - (p.As @ x0 + b)
     z = -(np.linalg.solve(S, b) @ r) / np.sqrt(b @ np.linalg.solve(S, b))
     st = det.step(y, u)
-    assert st.flag and st.statistic == __import__("pytest").approx(z, rel=1e-12)
+    assert st.flag and st.statistic == pytest.approx(z, rel=1e-12)
     K = P @ np.linalg.inv(S)
     x_blocked = p.As @ x0 + K @ (y - p.As @ x0)
     np.testing.assert_allclose(det.kf.x.ravel(), x_blocked, rtol=0, atol=1e-12)
@@ -171,7 +172,7 @@ def test_glr_decision_feedback_updates_from_the_blocked_prediction():
 
 
 def test_detector_kind_and_tuning_seeds_are_validated(tmp_path):
-    import pytest
+
     from resmpc.offline.config import ConfigError
     from resmpc.runtime.detector import TUNING_SEED_BASE, check_evaluation_seed
     src = open("configs/double_integrator.toml").read()

@@ -172,7 +172,6 @@ def test_glr_decision_feedback_updates_from_the_blocked_prediction():
 
 
 def test_detector_kind_and_tuning_seeds_are_validated(tmp_path):
-
     from resmpc.offline.config import ConfigError
     from resmpc.runtime.detector import TUNING_SEED_BASE, check_evaluation_seed
     src = open("configs/double_integrator.toml").read()

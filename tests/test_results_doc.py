@@ -36,8 +36,15 @@ def test_render_uses_the_artefact_numbers(tmp_path):
     (tmp_path / "fuzz.json").write_text(json.dumps({"targets": {"ecu": {
         "seconds": 60.2, "executions": 123457, "exec_per_sec": 2051, "coverage": {"edges": 586, "features": 2008},
         "crashes": 0, "exit_code": 0}}}))
+    (tmp_path / "campaign.json").write_text(json.dumps({
+        "spec": {"config": "configs/acc.toml", "lib": "x.so", "engine": "batch", "ic_scale": 0.5}, "seed": 0,
+        "runs_per_cell": 10000, "runs_computed": 10000, "workers": 2, "wall_seconds": 314.56,
+        "cells": [{"name": "nominal/detector", "runs": 10000, "errors": 0, "runs_with_violation": 3,
+                   "violation_rate": 0.0003, "violation_rate_upper95": 0.000876543,
+                   "cost": {"p50": 64658.2, "p95": 166324.0}, "fallback_steps_total": 4005}]}))
     page = results.render(tmp_path)
-    for s in ("66865.2", "61234.5", "8.42", "0.0116", "123457", "586", "2008", "1475"):
+    for s in ("66865.2", "61234.5", "8.42", "0.0116", "123457", "586", "2008", "1475",
+              "314.56", "0.000876543", "4005", "nominal/detector"):
         assert s in page, s
     assert hashlib.sha256((tmp_path / "summary.json").read_bytes()).hexdigest() in page
     assert "Not measured: `docs/results/size.json` is missing" in page

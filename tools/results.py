@@ -9,6 +9,8 @@ Artefacts (`make results` collects whichever exist):
   size.json     build/ecu/size.json        `make ecu` (flash / RAM of the ECU profiles, stack)
   fuzz.json     build/fuzz/fuzz.json       `make fuzz` (libFuzzer campaign per target)
   bench.json    build/bench/bench.json     `make bench` (online-step timing, C vs Python / Ipopt / OSQP)
+  campaign.json build/campaign/summary.json `make campaign` (Monte-Carlo closed loops on Dask, per cell)
+  fine_grid.json build/fine_grid/fine_grid.json `make grid-fine` (finer offline grid: wall, CPU, certified)
 The page names each artefact's sha256 and says when one is missing; tests/test_results_doc.py re-renders it.
 """
 from __future__ import annotations
@@ -26,6 +28,8 @@ ARTEFACTS = {  # name -> (where the run writes it, the command that makes it)
     "size.json": (ROOT / "build" / "ecu" / "size.json", "make ecu"),
     "fuzz.json": (ROOT / "build" / "fuzz" / "fuzz.json", "make fuzz"),
     "bench.json": (ROOT / "build" / "bench" / "bench.json", "make bench"),
+    "campaign.json": (ROOT / "build" / "campaign" / "summary.json", "make campaign"),
+    "fine_grid.json": (ROOT / "build" / "fine_grid" / "fine_grid.json", "make grid-fine"),
 }
 DEFAULT_DIR = ROOT / "docs" / "results"
 DEFAULT_OUT = ROOT / "docs" / "RESULTS.md"
@@ -120,10 +124,37 @@ def _bench(d: dict) -> list[str]:
     return out
 
 
+def _campaign(d: dict) -> list[str]:
+    sp = d.get("spec", {})
+    out = [f"Config `{sp.get('config')}`, library `{sp.get('lib')}`, engine {sp.get('engine')}, campaign seed "
+           f"{d.get('seed')}, {d.get('runs_per_cell')} runs per cell, initial states in {_g(sp.get('ic_scale'))} of "
+           f"the state box; {d.get('runs_computed')} runs on {d.get('workers')} workers in {_g(d.get('wall_seconds'))} s "
+           f"wall ({_g(d.get('runs_computed_per_second'))} runs/s; {_g(d.get('runs_per_cpu_second'))} runs per task "
+           f"CPU second).", ""]
+    rows = [[c.get("name"), c.get("runs"), c.get("errors"), c.get("runs_with_violation"), c.get("violation_rate"),
+             c.get("violation_rate_upper95"), c.get("cost", {}).get("p50"), c.get("cost", {}).get("p95"),
+             c.get("fallback_steps_total")] for c in d.get("cells", [])]
+    return out + _table(["cell", "runs", "errors", "runs with a violation", "violation rate",
+                         "Clopper-Pearson 95 % upper bound", "cost p50", "cost p95", "fallback steps"], rows)
+
+
+def _fine_grid(d: dict) -> list[str]:
+    runs = d.get("runs", {})
+    same = (f"sets.json identical for every worker count: {_g(d.get('identical'))}" if len(runs) > 1 else
+            "one worker count measured, so no comparison of sets.json across worker counts here")
+    out = [f"ACC grid n_omega = {d.get('n_omega')}, n_y = {d.get('n_y')}; {same}.", ""]
+    rows = [[w, r.get("points"), r.get("certified"), r.get("wall_seconds"), r.get("worker_cpu_seconds"),
+             r.get("loadavg_5min_after")] for w, r in sorted(runs.items())]
+    return out + _table(["workers", "points", "certified", "wall [s]", "worker CPU [s]",
+                         "machine load (5 min) after"], rows)
+
+
 SECTIONS = [("summary.json", "Closed-loop experiment (`make demo`)", _summary),
             ("size.json", "ECU footprint (`make ecu`)", _size),
             ("fuzz.json", "Fuzzing (`make fuzz`)", _fuzz),
-            ("bench.json", "Online-step benchmark (`make bench`)", _bench)]
+            ("bench.json", "Online-step benchmark (`make bench`)", _bench),
+            ("campaign.json", "Monte-Carlo campaign (`make campaign`)", _campaign),
+            ("fine_grid.json", "Finer offline grid (`make grid-fine`)", _fine_grid)]
 
 
 def render(art_dir: Path) -> str:

@@ -22,7 +22,10 @@ from .tables import c_double, double_array
 __all__ = ["df_files", "emit", "C_FILES", "SETTINGS", "DAQP_VERSION", "DF_CONFIG_MACROS"]
 
 # the solver's settings: the same numbers as runtime/df_cg.DEFAULTS (tests check they agree)
-SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, max_cuts=1024, eps_prox=1e-3, eps_phase1=1e-8,
+# pool_cap: cuts held by the C solver (its LDP capacity; the cuts outside DAQP's working set are dropped when
+# full, runtime/df_cg.py keeps every cut); warm_cuts: cuts carried in a caller-owned resmpc_df_warm
+SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, pool_cap=96, warm_cuts=48, eps_prox=1e-3,
+                eps_phase1=1e-8,
                 phase1_steps=16, prox_tol=1e-11,
                 farkas_tol=1e-9, primal_tol=1e-12, daqp_iter_limit=2000)
 # macros of resmpc_df_config.h that the prefix map aliases under NAME_DF_* (symbols.py)
@@ -109,7 +112,10 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
 #define RESMPC_DF_MAX_NR {max_nr}        /* robust rows */
 #define RESMPC_DF_MAX_TERMS {N * n}       /* absolute-value terms per row */
 #ifndef RESMPC_DF_MAX_CUTS
-#define RESMPC_DF_MAX_CUTS {int(S['max_cuts'])}     /* cut cap (RESMPC_ERR_ITER beyond) */
+#define RESMPC_DF_MAX_CUTS {int(S['pool_cap'])}     /* cuts held (LDP capacity; inactive cuts dropped when full) */
+#endif
+#ifndef RESMPC_DF_WARM_CUTS
+#define RESMPC_DF_WARM_CUTS {int(S['warm_cuts'])}    /* cuts carried in a resmpc_df_warm */
 #endif
 #ifndef RESMPC_DF_MAX_ROUNDS
 #define RESMPC_DF_MAX_ROUNDS {int(S['max_rounds'])}    /* round cap (RESMPC_ERR_ITER beyond) */

@@ -1,15 +1,22 @@
 /* Disturbance-feedback horizons N_t >= 2: exact constraint generation on z = (v, M) with DAQP's dual
  * active-set core (the algorithm of runtime/df_cg.py; formulation in docs/DF_SOLVER.md).
  *
- * Per call: the robust rows of (q, N_t) are rebuilt from the tables (A powers, B, H, h, wbar, X, U of
- * resmpc_df_data.c); the relaxation (implied simple bounds + cuts) is solved as a DAQP LDP whose
- * Hessian is Hv on v and EPS_PROX on M (a proximal step, M has no cost); the exact separation oracle
- * adds the cuts of the most violated rows; stop at a scaled violation <= VIOL_TOL with a converged
- * proximal step. An infeasible relaxation is proved by a Farkas vector (phase-1 multipliers) whose
- * margin is checked here with the exact box minimum. No malloc, no recursion, no VLAs, no stdio;
- * bounded loops (RESMPC_DF_MAX_ROUNDS, RESMPC_DF_MAX_CUTS, DAQP iteration limit). */
+ * Per call: the relaxation (implied simple bounds + cuts) is solved as a DAQP LDP whose Hessian is Hv
+ * on v and EPS_PROX on M (a proximal step, M has no cost); the exact separation oracle evaluates every
+ * robust row at z and adds the cuts of the most violated rows; stop at a scaled violation <= VIOL_TOL
+ * with a converged proximal step. The robust rows are not stored: per round the nominal prediction
+ * xbar_k and the closed-loop disturbance responses Phi_kj = dx_k/dw_j (n x n) are formed from z once,
+ * and row r (f'x_k <= b) is f'xbar_k - b + sum_{j,s} wbar_s |f'Phi_kj e_s| (terminal f = row of H), so
+ * the RAM does not grow with the number of terminal facets. The cut pool holds at most
+ * RESMPC_DF_MAX_CUTS cuts (the LDP's capacity): when full, the cuts outside DAQP's working set are
+ * dropped (exactness does not depend on the pool: every OK point is checked against every robust row,
+ * every infeasible verdict by a Farkas vector of the cuts held). An infeasible relaxation is proved by
+ * a Farkas vector (DAQP's ray or phase-1 multipliers) whose margin is checked here with the exact box
+ * minimum. No malloc, no recursion, no VLAs, no stdio; bounded loops (RESMPC_DF_MAX_ROUNDS, the pool
+ * capacity, DAQP iteration limit). */
 #include "resmpc_df.h"
 #include "daqp.h"
+#include "resmpc_daqp_ws.h"
 
 #include <math.h>
 
@@ -20,35 +27,36 @@
 #define MW (MZ + 1)                                   /* LDP width (phase 1 adds the slack t) */
 #define MROWS (MW + RESMPC_DF_MAX_CUTS)
 #define MTERM RESMPC_DF_MAX_TERMS
+#define KSEL RESMPC_DF_CUTS_PER_ROUND
 #define DF_INF 1e30
 
 /* DAQP must be built in double precision */
 typedef char df_c_float_is_double[sizeof(c_float) == sizeof(double) ? 1 : -1];
 typedef char df_terms_fit_mask[MTERM <= 64 ? 1 : -1];
+/* after dropping the cuts outside the working set (at most MW rows) a whole round of cuts fits */
+typedef char df_pool_fits_a_round[RESMPC_DF_MAX_CUTS >= MW + KSEL ? 1 : -1];
+typedef char df_warm_fits_pool[RESMPC_DF_WARM_CUTS <= RESMPC_DF_MAX_CUTS ? 1 : -1];
 
 /* ---------------------------------------------------------------- per-call problem data (static) */
-static int s_nz, s_nv, s_nr, s_T;
+static int s_nz, s_nv, s_nr, s_T, s_nin, s_nst;       /* sizes; rows: input, state, terminal in this order */
 static int s_idx[NT][NT][NU][NX];                     /* position of M_kj[a, s] in z, -1 none */
-static int s_kind[RESMPC_DF_MAX_NR], s_stage[RESMPC_DF_MAX_NR], s_ia[RESMPC_DF_MAX_NR];
-static double s_sign[RESMPC_DF_MAX_NR], s_b[RESMPC_DF_MAX_NR];
-static double s_cx[RESMPC_DF_MAX_NR][NX];            /* f'A^k (state rows) */
-static double s_fa[RESMPC_DF_MAX_NR][NT][NX];        /* f'A^p, p = 0..k-1 */
-static double s_g[RESMPC_DF_MAX_NR][NT][NU];         /* f'A^(k-1-i) B, i = 0..k-1 */
-static double s_rhs[RESMPC_DF_MAX_NR], s_scale[RESMPC_DF_MAX_NR], s_viol[RESMPC_DF_MAX_NR];
-static unsigned long long s_mask[RESMPC_DF_MAX_NR];
-/* screening of the separation (exact): s_lip[r] bounds |g_r(z') - g_r(z)| / |z' - z|_inf, s_ub[r] is an upper
-   bound of g_r (lhs - rhs) at the current z; a row with s_ub[r] <= 0 is provably not violated and is not
-   evaluated (its term signs are only needed when it is violated) */
-static double s_lip[RESMPC_DF_MAX_NR], s_ub[RESMPC_DF_MAX_NR], s_zprev[MZ];
 static double s_lo[MW], s_hi[MW], s_w[NX];
-static double s_Ap[NT + 1][NX][NX];
+static double s_Ap[NT + 1][NX][NX];                   /* A^p */
+static double s_xf[NT + 1][NX];                       /* A^k x0 (free response) */
+static double s_xb[NT + 1][NX];                       /* nominal prediction at z */
+static double s_Phi[NT + 1][NT][NX][NX];              /* dx_k/dw_j at z, j < k */
+static double s_G[NT + 1][MTERM + 1][NX];             /* stage k: xbar_k, Phi_kj e_s per term (j, s: wbar_s > 0) */
+static double s_gw[MTERM];                            /* wbar_s of term t */
+static int s_nterm[NT + 1];
 static const resmpc_df_pair *s_pair;
+static const double *s_x0;
+static int s_q;
 
 /* cut pool of the current solve */
 static int s_nc;
 static int s_crow[RESMPC_DF_MAX_CUTS];
 static unsigned long long s_cmask[RESMPC_DF_MAX_CUTS];
-static double s_cd[RESMPC_DF_MAX_CUTS][MZ], s_ce[RESMPC_DF_MAX_CUTS];
+static double s_cutrhs[RESMPC_DF_MAX_CUTS];           /* right-hand sides of the cuts at this x0 */
 
 /* DAQP LDP workspace */
 static double s_M[MROWS * MW], s_du[MROWS], s_dl[MROWS], s_scal[MROWS], s_bu[MROWS], s_bl[MROWS], s_Mu[MROWS];
@@ -60,7 +68,7 @@ static int s_WS[MW + 1], s_prox[MW + 1];
 static double s_f[MW], s_z[MW], s_c[MW], s_Rv[NT * NU][NT * NU];
 static DAQPSettings s_settings;
 static DAQPWorkspace s_work;
-static int s_last_rounds, s_last_cuts;
+static int s_last_rounds, s_last_cuts, s_last_pruned;
 static double s_last_farkas;
 
 static double df_abs(double a) { return a < 0.0 ? -a : a; }
@@ -92,55 +100,22 @@ static void df_settings(DAQPSettings *s)
 /* the workspace DAQP's setup would build, on our static buffers (cold: empty working set) */
 static void df_workspace(int n)
 {
-  DAQPWorkspace *w = &s_work;
+  resmpc_daqp_buffers b;
   int i;
-  w->qp = 0;
-  w->n = n; w->m = 0; w->ms = 0;
-  w->M = s_M; w->dupper = s_du; w->dlower = s_dl;
-  w->Rinv = s_Rinv; w->v = s_v; w->sense = s_sense;
-  w->scaling = s_scal; w->RinvD = 0;
-  w->x = s_u; w->xold = s_xold;
-  w->lam = s_lam; w->lam_star = s_lam_star; w->u = s_u; w->fval = 0.0;
-  w->L = s_L; w->D = s_D; w->xldl = s_xldl; w->zldl = s_zldl; w->reuse_ind = 0;
-  w->WS = s_WS; w->n_active = 0;
-  w->iterations = 0; w->sing_ind = DAQP_EMPTY_IND;
-  w->prox_mask = s_prox; w->n_prox = 0;
-  w->soft_slack = 0.0;
-  w->settings = &s_settings;
-  w->bnb = 0; w->outer_iter = 1; w->hierarchy = 0; w->avi = 0; w->eq = 0; w->timer = 0;
-  w->Mu = s_Mu;
-  w->rho_ls = 0; w->rho_us = 0; w->w_ls = 0; w->w_us = 0;
-  w->state = 0;
+  b.M = s_M; b.dupper = s_du; b.dlower = s_dl; b.scaling = s_scal; b.Mu = s_Mu; b.Rinv = s_Rinv;
+  b.sense = s_sense; b.v = s_v; b.u = s_u; b.xold = s_xold; b.lam = s_lam; b.lam_star = s_lam_star;
+  b.D = s_D; b.xldl = s_xldl; b.zldl = s_zldl; b.L = s_L; b.WS = s_WS; b.prox_mask = s_prox;
+  (void)resmpc_daqp_workspace(&s_work, &b, &s_settings, n, 0);
   for (i = 0; i <= MW; ++i) { s_u[i] = 0.0; s_xold[i] = 0.0; s_lam[i] = 0.0; s_lam_star[i] = 0.0; }
 }
 
-/* ---------------------------------------------------------------- robust rows */
+/* ---------------------------------------------------------------- robust rows (recomputed, not stored) */
 
-/* s_lip[r] = |a_r|_1 + sum_t w_t |alpha_t|_1 (rows 0..s_nr-1): |g_r(z') - g_r(z)| <= s_lip[r] |z' - z|_inf */
-static void df_lipschitz(void)
-{
-  int r, j, s, i, a;
-  for (r = 0; r < s_nr; ++r) {
-    int k = s_stage[r];
-    double L = 0.0;
-    if (s_kind[r] == 0) L = 1.0;
-    else for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) L += df_abs(s_g[r][i][a]);
-    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-      double la = 0.0;
-      if (!(s_w[s] > 0.0)) continue;
-      if (s_kind[r] == 0) la = 1.0;
-      else for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) la += df_abs(s_g[r][i][a]);
-      L += s_w[s] * la;
-    }
-    s_lip[r] = L * (1.0 + 1e-12);      /* rounding of the bound itself */
-  }
-}
-
-static int df_build(int q, int T)
+static int df_build(int q, int T, const double *x0)
 {
   const resmpc_df_point *pt = &resmpc_df_points[q];
-  int k, j, a, s, r, i, p, pos;
-  s_T = T; s_nv = T * NU;
+  int k, j, a, s, i, p, pos;
+  s_q = q; s_T = T; s_nv = T * NU; s_x0 = x0;
   for (s = 0; s < NX; ++s) s_w[s] = pt->wbar[s];
   pos = s_nv;
   for (k = 0; k < NT; ++k) for (j = 0; j < NT; ++j) for (a = 0; a < NU; ++a) for (s = 0; s < NX; ++s)
@@ -149,7 +124,9 @@ static int df_build(int q, int T)
     if (s_w[s] > 0.0) s_idx[k][j][a][s] = pos++;
   s_nz = pos;
   if (s_nz > MZ) return 0;
-  /* A powers */
+  /* rows: input box k = 0..T-1, state box k = 1..T-1, terminal k = T (offline/df_rows.robust_rows) */
+  s_nin = 2 * T * NU; s_nst = 2 * NX * (T - 1);
+  s_nr = s_nin + s_nst + pt->nf;
   for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) s_Ap[0][i][j] = i == j ? 1.0 : 0.0;
   for (p = 1; p <= T; ++p)
     for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) {
@@ -157,49 +134,12 @@ static int df_build(int q, int T)
       for (k = 0; k < NX; ++k) acc += s_Ap[p - 1][i][k] * resmpc_df_A[k * NX + j];
       s_Ap[p][i][j] = acc;
     }
-  /* rows: input box k = 0..T-1, state box k = 1..T-1, terminal k = T (offline/df_rows.robust_rows) */
-  r = 0;
-  for (k = 0; k < T; ++k) for (a = 0; a < NU; ++a) for (s = 0; s < 2; ++s) {
-    s_kind[r] = 0; s_stage[r] = k; s_ia[r] = a; s_sign[r] = s == 0 ? 1.0 : -1.0;
-    s_b[r] = s == 0 ? resmpc_df_u_max[a] : -resmpc_df_u_min[a];
-    ++r;
-  }
-  for (k = 1; k <= T; ++k) {
-    int nrow = k < T ? 2 * NX : pt->nf;
-    int rr;
-    for (rr = 0; rr < nrow; ++rr) {
-      double f[NX];
-      if (r >= RESMPC_DF_MAX_NR) return 0;
-      for (i = 0; i < NX; ++i) f[i] = 0.0;
-      if (k < T) {
-        f[rr / 2] = rr % 2 == 0 ? 1.0 : -1.0;
-        s_b[r] = rr % 2 == 0 ? resmpc_df_x_max[rr / 2] : -resmpc_df_x_min[rr / 2];
-        s_kind[r] = 1;
-      } else {
-        for (i = 0; i < NX; ++i) f[i] = pt->H[rr * NX + i];
-        s_b[r] = pt->h[rr];
-        s_kind[r] = 2;
-      }
-      s_stage[r] = k;
-      for (p = 0; p <= k; ++p) {
-        double *dst = p < k ? s_fa[r][p] : s_cx[r];
-        for (j = 0; j < NX; ++j) {
-          double acc = 0.0;
-          for (i = 0; i < NX; ++i) acc += f[i] * s_Ap[p][i][j];
-          dst[j] = acc;
-        }
-      }
-      for (i = 0; i < k; ++i)                     /* g_i = (f'A^(k-1-i)) B */
-        for (a = 0; a < NU; ++a) {
-          double acc = 0.0;
-          for (j = 0; j < NX; ++j) acc += s_fa[r][k - 1 - i][j] * resmpc_df_B[j * NU + a];
-          s_g[r][i][a] = acc;
-        }
-      ++r;
+  for (p = 0; p <= T; ++p)
+    for (i = 0; i < NX; ++i) {
+      double acc = 0.0;
+      for (j = 0; j < NX; ++j) acc += s_Ap[p][i][j] * x0[j];
+      s_xf[p][i] = acc;
     }
-  }
-  s_nr = r;
-  df_lipschitz();
   /* implied simple bounds */
   for (k = 0; k < T; ++k) for (a = 0; a < NU; ++a) {
     s_lo[k * NU + a] = resmpc_df_u_min[a];
@@ -214,69 +154,231 @@ static int df_build(int q, int T)
   return 1;
 }
 
-/* alpha_t' z + beta_t of term (j, s) of row r */
-static double df_term(int r, int j, int s, const double *z)
+/* row r: kind 0 input (stage k, component *ia, sign *sg), 1 state box / 2 terminal (stage k, f, bound *b) */
+static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
 {
-  int k = s_stage[r], i, a;
-  double e;
-  if (s_kind[r] == 0) return s_sign[r] * z[s_idx[k][j][s_ia[r]][s]];
-  e = s_fa[r][k - 1 - j][s];
-  for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) e += s_g[r][i][a] * z[s_idx[i][j][a][s]];
-  return e;
+  const resmpc_df_point *pt;
+  int i;
+  if (r < s_nin) {
+    *k = r / (2 * NU); *ia = (r / 2) % NU; *sg = r % 2 == 0 ? 1.0 : -1.0;
+    *b = r % 2 == 0 ? resmpc_df_u_max[*ia] : -resmpc_df_u_min[*ia];
+    return 0;
+  }
+  for (i = 0; i < NX; ++i) f[i] = 0.0;
+  if (r < s_nin + s_nst) {
+    int rr = (r - s_nin) % (2 * NX);
+    *k = 1 + (r - s_nin) / (2 * NX);
+    f[rr / 2] = rr % 2 == 0 ? 1.0 : -1.0;
+    *b = rr % 2 == 0 ? resmpc_df_x_max[rr / 2] : -resmpc_df_x_min[rr / 2];
+    return 1;
+  }
+  pt = &resmpc_df_points[s_q];
+  *k = s_T;
+  for (i = 0; i < NX; ++i) f[i] = pt->H[(r - s_nin - s_nst) * NX + i];
+  *b = pt->h[r - s_nin - s_nst];
+  return 2;
 }
 
-/* lhs - rhs of robust row r at z (s_rhs set for x0); signs of its terms into *mask */
-static double df_row(int r, const double *z, unsigned long long *mask)
+/* nominal prediction and disturbance responses at z: x_{k+1} = A x_k + B (v_k + sum_j M_kj w_j) + w_k */
+static void df_predict(const double *z)
 {
-  int k = s_stage[r], j, s, t = 0;
-  double acc = 0.0;
-  unsigned long long mk = 0;
-  if (s_kind[r] == 0) {
-    acc = s_sign[r] * z[k * NU + s_ia[r]];
-  } else {
-    int i, a;
-    for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) acc += s_g[r][i][a] * z[i * NU + a];
+  int k, j, i, l, a, s;
+  for (i = 0; i < NX; ++i) s_xb[0][i] = s_x0[i];
+  for (k = 0; k < s_T; ++k) {
+    for (i = 0; i < NX; ++i) {
+      double acc = 0.0;
+      for (l = 0; l < NX; ++l) acc += resmpc_df_A[i * NX + l] * s_xb[k][l];
+      for (a = 0; a < NU; ++a) acc += resmpc_df_B[i * NU + a] * z[k * NU + a];
+      s_xb[k + 1][i] = acc;
+    }
+    /* Phi_{k+1, j} = A Phi_kj + B M_kj (j < k), Phi_{k+1, k} = I */
+    for (j = 0; j < k; ++j)
+      for (i = 0; i < NX; ++i) for (s = 0; s < NX; ++s) {
+        double acc = 0.0;
+        for (l = 0; l < NX; ++l) acc += resmpc_df_A[i * NX + l] * s_Phi[k][j][l][s];
+        for (a = 0; a < NU; ++a) if (s_idx[k][j][a][s] >= 0) acc += resmpc_df_B[i * NU + a] * z[s_idx[k][j][a][s]];
+        s_Phi[k + 1][j][i][s] = acc;
+      }
+    for (i = 0; i < NX; ++i) for (s = 0; s < NX; ++s) s_Phi[k + 1][k][i][s] = i == s ? 1.0 : 0.0;
   }
-  for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-    double e;
-    if (!(s_w[s] > 0.0)) continue;
-    e = df_term(r, j, s, z);
-    if (e < 0.0) { mk |= 1ULL << t; acc -= s_w[s] * e; } else acc += s_w[s] * e;
-    ++t;
+  for (k = 1; k <= s_T; ++k) {                      /* stage matrices: xbar_k, then the term columns */
+    int t = 0;
+    for (i = 0; i < NX; ++i) s_G[k][0][i] = s_xb[k][i];
+    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
+      if (!(s_w[s] > 0.0)) continue;
+      for (i = 0; i < NX; ++i) s_G[k][1 + t][i] = s_Phi[k][j][i][s];
+      s_gw[t] = s_w[s];
+      ++t;
+    }
+    s_nterm[k] = t;
+  }
+}
+
+/* lhs - rhs of robust row (kind, k, ia, sg, f, b) (df_row_def) at z (df_predict(z) done), scale
+   1 + |b - f'A^k x0| into *scale, signs of its terms into *mask (bit t set: term t negative) */
+static double df_row(int kind, int k, int ia, double sg, const double *f, double b, const double *z,
+                     double *scale, unsigned long long *mask)
+{
+  int j, s, t = 0, i;
+  double acc = 0.0, rhs = b;                        /* rhs = b - f'A^k x0 */
+  unsigned long long mk = 0;
+  if (kind == 0) {
+    acc = sg * z[k * NU + ia] - b;
+    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
+      double e;
+      if (!(s_w[s] > 0.0)) continue;
+      e = sg * z[s_idx[k][j][ia][s]];
+      if (e < 0.0) { mk |= 1ULL << t; acc -= s_w[s] * e; } else acc += s_w[s] * e;
+      ++t;
+    }
+  } else {
+    const double *G = s_G[k][0];
+    for (i = 0; i < NX; ++i) { acc += f[i] * G[i]; rhs -= f[i] * s_xf[k][i]; }
+    acc -= b;
+    for (t = 0; t < s_nterm[k]; ++t) {
+      double e = 0.0;
+      G += NX;
+      for (i = 0; i < NX; ++i) e += f[i] * G[i];
+      if (e < 0.0) { mk |= 1ULL << t; acc -= s_gw[t] * e; } else acc += s_gw[t] * e;
+    }
   }
   *mask = mk;
-  return acc - s_rhs[r];
+  *scale = 1.0 + df_abs(rhs);
+  return acc;
 }
 
-/* cut of row r for the signs in mask: d' z <= e - cx' x0 */
-static void df_cut(int r, unsigned long long mask, double *d, double *e)
+/* cut of row r for the signs in mask: d'z <= e - f'A^k x0 (returned: that right-hand side at x0) */
+static double df_cut(int r, unsigned long long mask, double *d)
 {
-  int k = s_stage[r], i, j, a, s, t = 0;
-  double c = s_b[r];
+  int k, ia, kind, i, j, a, s, p, t = 0;
+  double sg, f[NX], b, fa[NT + 1][NX], g[NT][NU];
+  kind = df_row_def(r, &k, &ia, &sg, f, &b);
   for (i = 0; i < s_nz; ++i) d[i] = 0.0;
-  if (s_kind[r] == 0) d[k * NU + s_ia[r]] = s_sign[r];
-  else for (i = 0; i < k; ++i) for (a = 0; a < NU; ++a) d[i * NU + a] = s_g[r][i][a];
+  if (kind == 0) {
+    d[k * NU + ia] = sg;
+    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
+      if (!(s_w[s] > 0.0)) continue;
+      d[s_idx[k][j][ia][s]] += ((mask >> t) & 1ULL ? -s_w[s] : s_w[s]) * sg;
+      ++t;
+    }
+    return b;
+  }
+  for (p = 0; p <= k; ++p)                            /* fa[p] = f'A^p */
+    for (j = 0; j < NX; ++j) {
+      double acc = 0.0;
+      for (i = 0; i < NX; ++i) acc += f[i] * s_Ap[p][i][j];
+      fa[p][j] = acc;
+    }
+  for (i = 0; i < k; ++i)                             /* g_i = f'A^(k-1-i) B */
+    for (a = 0; a < NU; ++a) {
+      double acc = 0.0;
+      for (j = 0; j < NX; ++j) acc += fa[k - 1 - i][j] * resmpc_df_B[j * NU + a];
+      g[i][a] = acc;
+      d[i * NU + a] = acc;
+    }
   for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
     double ws;
     if (!(s_w[s] > 0.0)) continue;
     ws = (mask >> t) & 1ULL ? -s_w[s] : s_w[s];
     ++t;
-    if (s_kind[r] == 0) { d[s_idx[k][j][s_ia[r]][s]] += ws * s_sign[r]; continue; }
-    c -= ws * s_fa[r][k - 1 - j][s];
-    for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) d[s_idx[i][j][a][s]] += ws * s_g[r][i][a];
+    b -= ws * fa[k - 1 - j][s];
+    for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) d[s_idx[i][j][a][s]] += ws * g[i][a];
   }
-  *e = c;
+  for (j = 0; j < NX; ++j) b -= fa[k][j] * s_x0[j];
+  return b;
 }
 
-static int df_add_cut(int r, unsigned long long mask)
+/* ---------------------------------------------------------------- exact separation */
+
+/* screening (exact): s_ub[r] is an upper bound of row r's lhs - rhs at the current z. Between two points,
+   |g_r(z') - g_r(z)| <= |f_r|_1 D_k with D_k = |dxbar_k|_inf + sum_{j,s} wbar_s |dPhi_kj e_s|_inf (stage k;
+   input rows: |dv_k|_inf + sum wbar_s |dM_kj[a, s]|), so a row whose carried bound stays <= 0 is provably
+   satisfied and is not evaluated (it could only be selected if violated). */
+static double s_ub[RESMPC_DF_MAX_NR], s_xbp[NT + 1][NX], s_Phip[NT + 1][NT][NX][NX], s_zp[MZ];
+
+/* stage drifts D_k (state rows, k = 1..T) and Du_k (input rows, k = 0..T-1) since the previous point */
+static void df_drift(const double *z, double *D, double *Du)
+{
+  int k, j, s, i, a;
+  for (k = 0; k <= s_T; ++k) {
+    double d = 0.0, du = 0.0;
+    for (i = 0; i < NX; ++i) { double e = df_abs(s_xb[k][i] - s_xbp[k][i]); if (e > d) d = e; }
+    for (a = 0; a < NU && k < s_T; ++a) { double e = df_abs(z[k * NU + a] - s_zp[k * NU + a]); if (e > du) du = e; }
+    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
+      double m = 0.0, mu = 0.0;
+      if (!(s_w[s] > 0.0)) continue;
+      for (i = 0; i < NX; ++i) { double e = df_abs(s_Phi[k][j][i][s] - s_Phip[k][j][i][s]); if (e > m) m = e; }
+      for (a = 0; a < NU && k < s_T; ++a) {
+        double e = df_abs(z[s_idx[k][j][a][s]] - s_zp[s_idx[k][j][a][s]]);
+        if (e > mu) mu = e;
+      }
+      d += s_w[s] * m; du += s_w[s] * mu;
+    }
+    D[k] = d * (1.0 + 1e-12); Du[k] = du * (1.0 + 1e-12);    /* rounding of the bound itself */
+  }
+}
+
+/* every robust row at z (df_predict(z) done): the largest scaled violation, and the (at most KSEL) most
+   violated rows above VIOL_TOL in bestr/bestm, decreasing, ties: lower row index. first: no screening. */
+static double df_separate(const double *z, int first, int *nsel, int *bestr, unsigned long long *bestm)
+{
+  double worst = -1e300, bestv[KSEL], D[NT + 1], Du[NT + 1];
+  int r, n = 0, i, j, s, k;
+  if (!first) df_drift(z, D, Du);
+  for (r = 0; r < s_nr; ++r) {
+    double g, sc, fn = 1.0;
+    unsigned long long mk = 0;
+    int ia = 0, kind;
+    double sgn = 0.0, fb[NX], b;
+    const double *f = fb;
+    k = 0;
+    if (r >= s_nin + s_nst) {                        /* terminal row: f, b read in place */
+      kind = 2; k = s_T;
+      f = resmpc_df_points[s_q].H + (r - s_nin - s_nst) * NX;
+      b = resmpc_df_points[s_q].h[r - s_nin - s_nst];
+    } else {
+      kind = df_row_def(r, &k, &ia, &sgn, fb, &b);
+    }
+    if (!first) {
+      double bnd;
+      if (r >= s_nin) { fn = 0.0; for (i = 0; i < NX; ++i) fn += df_abs(f[i]); bnd = fn * D[k]; }
+      else bnd = Du[k];
+      if (s_ub[r] + bnd <= 0.0) {                    /* provably satisfied */
+        s_ub[r] += bnd;
+        continue;
+      }
+    }
+    g = df_row(kind, k, ia, sgn, f, b, z, &sc, &mk);
+    s_ub[r] = g;
+    g /= sc;
+    if (g > worst) worst = g;
+    if (g > RESMPC_DF_VIOL_TOL && (n < KSEL || g > bestv[n - 1])) {
+      int pos = n < KSEL ? n : KSEL - 1;
+      while (pos > 0 && bestv[pos - 1] < g) {
+        bestv[pos] = bestv[pos - 1]; bestr[pos] = bestr[pos - 1]; bestm[pos] = bestm[pos - 1];
+        --pos;
+      }
+      bestv[pos] = g; bestr[pos] = r; bestm[pos] = mk;
+      if (n < KSEL) ++n;
+    }
+  }
+  for (k = 0; k <= s_T; ++k) {
+    for (i = 0; i < NX; ++i) s_xbp[k][i] = s_xb[k][i];
+    for (j = 0; j < k; ++j) for (i = 0; i < NX; ++i) for (s = 0; s < NX; ++s) s_Phip[k][j][i][s] = s_Phi[k][j][i][s];
+  }
+  for (i = 0; i < s_nz; ++i) s_zp[i] = z[i];
+  *nsel = n;
+  return worst > -1e300 ? worst : 0.0;
+}
+
+/* ---------------------------------------------------------------- cut pool */
+
+/* 1 if (r, mask) is in the pool */
+static int df_has_cut(int r, unsigned long long mask)
 {
   int c;
-  for (c = 0; c < s_nc; ++c) if (s_crow[c] == r && s_cmask[c] == mask) return 0;
-  if (s_nc >= RESMPC_DF_MAX_CUTS) return -1;
-  s_crow[s_nc] = r; s_cmask[s_nc] = mask;
-  df_cut(r, mask, s_cd[s_nc], &s_ce[s_nc]);
-  ++s_nc;
-  return 1;
+  for (c = 0; c < s_nc; ++c) if (s_crow[c] == r && s_cmask[c] == mask) return 1;
+  return 0;
 }
 
 /* ---------------------------------------------------------------- LDP rows */
@@ -388,18 +490,17 @@ static void df_primal(int n, double *z)
 
 /* ---------------------------------------------------------------- Farkas certificate */
 
-static double s_cutrhs[RESMPC_DF_MAX_CUTS];    /* right-hand sides of the cuts at this x0 */
-
 /* Farkas margin of y (cut multipliers, negative entries count as 0) for D z <= rhs, lo <= z <= hi:
    (min over the box of (D'y)'z - y'rhs) / (1 + |y'rhs|); > 0 proves the relaxation (hence the problem) empty */
 static double df_farkas_margin(const double *y)
 {
-  double g[MZ], yr = 0.0, bm = 0.0;
+  double g[MZ], d[MZ], yr = 0.0, bm = 0.0;
   int i, c;
   for (i = 0; i < s_nz; ++i) g[i] = 0.0;
   for (c = 0; c < s_nc; ++c) {
     if (!(y[c] > 0.0)) continue;
-    for (i = 0; i < s_nz; ++i) g[i] += y[c] * s_cd[c][i];
+    (void)df_cut(s_crow[c], s_cmask[c], d);
+    for (i = 0; i < s_nz; ++i) g[i] += y[c] * d[i];
     yr += y[c] * s_cutrhs[c];
   }
   for (i = 0; i < s_nz; ++i) bm += g[i] > 0.0 ? g[i] * s_lo[i] : g[i] * s_hi[i];
@@ -445,7 +546,7 @@ static int df_certify(int *iters, double *margin)
   row[s_nz] = 1.0;
   if (!df_set_row(n, s_nz, row, 0.0, DF_INF)) return -1;
   for (c = 0; c < s_nc; ++c) {
-    for (i = 0; i < s_nz; ++i) row[i] = s_cd[c][i];
+    (void)df_cut(s_crow[c], s_cmask[c], row);
     row[s_nz] = -(1.0 + df_abs(s_cutrhs[c]));
     if (!df_set_row(n, n + c, row, -DF_INF, s_cutrhs[c])) return -1;
   }
@@ -472,21 +573,59 @@ static int df_certify(int *iters, double *margin)
   return 0;
 }
 
+/* ---------------------------------------------------------------- cut pool in the LDP */
+
+/* append cut (r, mask) as LDP row n + s_nc (width n). Returns 1 added, 0 already there, -1 full / error */
+static int df_push_cut(int n, int r, unsigned long long mask)
+{
+  double d[MZ], rhs;
+  if (df_has_cut(r, mask)) return 0;
+  if (s_nc >= RESMPC_DF_MAX_CUTS) return -1;
+  rhs = df_cut(r, mask, d);
+  if (!df_set_row(n, n + s_nc, d, -DF_INF, rhs)) return -1;
+  s_crow[s_nc] = r; s_cmask[s_nc] = mask; s_cutrhs[s_nc] = rhs;
+  ++s_nc;
+  return 1;
+}
+
+/* make room for `need` cuts: drop the cuts outside DAQP's working set (order kept), remap the working
+   set; returns the number dropped */
+static int df_prune(int n, int need)
+{
+  int c, k = 0, i, map[RESMPC_DF_MAX_CUTS];
+  if (s_nc + need <= RESMPC_DF_MAX_CUTS) return 0;
+  for (c = 0; c < s_nc; ++c) {
+    int row = n + c;
+    if (!(s_sense[row] & DAQP_ACTIVE)) { map[c] = -1; continue; }
+    map[c] = k;
+    if (k != c) {
+      int dst = n + k, j;
+      for (j = 0; j < n; ++j) s_M[dst * n + j] = s_M[row * n + j];
+      s_scal[dst] = s_scal[row]; s_bu[dst] = s_bu[row]; s_bl[dst] = s_bl[row]; s_sense[dst] = s_sense[row];
+      s_du[dst] = s_du[row]; s_dl[dst] = s_dl[row];
+      s_crow[k] = s_crow[c]; s_cmask[k] = s_cmask[c]; s_cutrhs[k] = s_cutrhs[c];
+    }
+    ++k;
+  }
+  for (i = 0; i < s_work.n_active; ++i) if (s_WS[i] >= n) s_WS[i] = n + map[s_WS[i] - n];
+  for (c = n + k; c < n + s_nc; ++c) s_sense[c] = 0;
+  i = s_nc - k;
+  s_nc = k;
+  s_work.m = n + s_nc;
+  return i;
+}
+
 /* ---------------------------------------------------------------- main loop */
 
 static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
 {
-  int i, j, r, n;
-  double fscale = 1.0;
-  s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0;
-  if (!df_build(q, n_t)) return RESMPC_ERR_SOLVER;
+  int i, j, n, c, rounds, ncut0;
+  double fscale = 1.0, f0[MZ], row[MZ];
+  unsigned long long cmask0[RESMPC_DF_MAX_CUTS];
+  int crow0[RESMPC_DF_MAX_CUTS];
+  s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0; s_last_pruned = 0;
+  if (!df_build(q, n_t, x0)) return RESMPC_ERR_SOLVER;
   n = s_nz;
-  for (r = 0; r < s_nr; ++r) {
-    double acc = s_b[r];
-    if (s_kind[r] != 0) for (i = 0; i < NX; ++i) acc -= s_cx[r][i] * x0[i];
-    s_rhs[r] = acc;
-    s_scale[r] = 1.0 + df_abs(acc);
-  }
   for (i = 0; i < n; ++i) s_f[i] = 0.0;
   for (i = 0; i < s_nv; ++i) {
     double acc = 0.0;
@@ -494,118 +633,82 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
     s_f[i] = acc;
     if (df_abs(acc) + 1.0 > fscale) fscale = df_abs(acc) + 1.0;
   }
-  {
-    double f0[MZ];
-    int c, rounds;
-    for (i = 0; i < n; ++i) { f0[i] = s_f[i]; s_c[i] = 0.0; }
-    if (!df_rinv(n, s_nv, 1.0 / sqrt(RESMPC_DF_EPS_PROX))) return RESMPC_ERR_SOLVER;
-    df_workspace(n);
-    {
-      double row[MZ];
-      for (i = 0; i < n; ++i) row[i] = 0.0;
-      for (i = 0; i < n; ++i) {
-        row[i] = 1.0;
-        if (!df_set_row(n, i, row, s_lo[i], s_hi[i])) return RESMPC_ERR_SOLVER;
-        row[i] = 0.0;
-      }
-    }
-    for (c = 0; c < s_nc; ++c) {
-      double acc = s_ce[c];
-      int rr = s_crow[c];
-      if (s_kind[rr] != 0) for (j = 0; j < NX; ++j) acc -= s_cx[rr][j] * x0[j];
-      s_cutrhs[c] = acc;
-      if (!df_set_row(n, n + c, s_cd[c], -DF_INF, acc)) return RESMPC_ERR_SOLVER;
-    }
-    for (rounds = 1; rounds <= RESMPC_DF_MAX_ROUNDS; ++rounds) {
-      int flag, added = 0, sel;
-      double worst = -1e300, dM = 0.0;
-      for (i = s_nv; i < n; ++i) s_f[i] = -RESMPC_DF_EPS_PROX * s_c[i];
-      for (i = 0; i < s_nv; ++i) s_f[i] = f0[i];
-      df_set_rhs(n, n + s_nc);
+  for (i = 0; i < n; ++i) { f0[i] = s_f[i]; s_c[i] = 0.0; }
+  if (!df_rinv(n, s_nv, 1.0 / sqrt(RESMPC_DF_EPS_PROX))) return RESMPC_ERR_SOLVER;
+  df_workspace(n);
+  for (i = 0; i < n; ++i) row[i] = 0.0;
+  for (i = 0; i < n; ++i) {
+    row[i] = 1.0;
+    if (!df_set_row(n, i, row, s_lo[i], s_hi[i])) return RESMPC_ERR_SOLVER;
+    row[i] = 0.0;
+  }
+  /* the warm pool (resmpc_df_solve_ws: cuts of (q, n_t) from the caller's state) as LDP rows */
+  ncut0 = s_nc;
+  for (c = 0; c < ncut0; ++c) { crow0[c] = s_crow[c]; cmask0[c] = s_cmask[c]; }
+  s_nc = 0;
+  for (c = 0; c < ncut0; ++c) if (crow0[c] >= 0 && crow0[c] < s_nr && df_push_cut(n, crow0[c], cmask0[c]) < 0)
+    return RESMPC_ERR_SOLVER;
+  for (rounds = 1; rounds <= RESMPC_DF_MAX_ROUNDS; ++rounds) {
+    int flag, added = 0, sel, nsel = 0, bestr[KSEL];
+    double worst, dM = 0.0;
+    unsigned long long bestm[KSEL];
+    for (i = s_nv; i < n; ++i) s_f[i] = -RESMPC_DF_EPS_PROX * s_c[i];
+    for (i = 0; i < s_nv; ++i) s_f[i] = f0[i];
+    df_set_rhs(n, n + s_nc);
+    flag = daqp_ldp(&s_work);
+    *iterations += s_work.iterations;
+    if (flag == DAQP_EXIT_ITERLIMIT || flag == DAQP_EXIT_CYCLE) {   /* hot start stalled: once cold */
+      df_cold(n + s_nc);
       flag = daqp_ldp(&s_work);
       *iterations += s_work.iterations;
-      if (flag == DAQP_EXIT_ITERLIMIT || flag == DAQP_EXIT_CYCLE) {   /* hot start stalled: once cold */
-        df_cold(n + s_nc);
-        flag = daqp_ldp(&s_work);
-        *iterations += s_work.iterations;
-      }
-      s_last_rounds = rounds; s_last_cuts = s_nc;
-      if (flag == DAQP_EXIT_INFEASIBLE) {
-        double mg = df_ray_margin(n);
-        int cf;
-        if (mg > RESMPC_DF_FARKAS_TOL) {
-          s_last_farkas = mg;
-          return RESMPC_INFEASIBLE;
-        }
-        cf = df_certify(iterations, &mg);
-        s_last_farkas = mg;
-        return cf == 1 ? RESMPC_INFEASIBLE : RESMPC_ERR_SOLVER;
-      }
-      if (flag != DAQP_EXIT_OPTIMAL) return RESMPC_ERR_SOLVER;   /* DAQP failed cold too (tolerance level) */
-      df_primal(n, s_z);
-      for (i = 0; i < n; ++i) if (!df_finite(s_z[i])) return RESMPC_ERR_SOLVER;
-      {
-        double dz = 0.0;
-        for (i = 0; i < n; ++i) {
-          double d = rounds == 1 ? 0.0 : df_abs(s_z[i] - s_zprev[i]);
-          if (d > dz) dz = d;
-          s_zprev[i] = s_z[i];
-        }
-        for (r = 0; r < s_nr; ++r) {
-          double g;
-          if (rounds > 1 && s_ub[r] + s_lip[r] * dz <= 0.0) {     /* provably satisfied at z */
-            s_ub[r] += s_lip[r] * dz;
-            g = s_ub[r] / s_scale[r];
-          } else {
-            s_ub[r] = df_row(r, s_z, &s_mask[r]);
-            g = s_ub[r] / s_scale[r];
-          }
-          s_viol[r] = g;
-          if (g > worst) worst = g;
-        }
-      }
-      for (i = s_nv; i < n; ++i) {
-        double d = df_abs(s_z[i] - s_c[i]);
-        if (d > dM) dM = d;
-        s_c[i] = s_z[i];
-      }
-      if (worst <= RESMPC_DF_VIOL_TOL) {
-        if (RESMPC_DF_EPS_PROX * dM <= RESMPC_DF_PROX_TOL * fscale) {
-          double cst = 0.0;
-          const double *Hv = s_pair->Hv;
-          for (i = 0; i < s_nv; ++i) {
-            double hz = 0.0;
-            for (j = 0; j < s_nv; ++j) hz += Hv[i * s_nv + j] * s_z[j];
-            cst += s_z[i] * (0.5 * hz + f0[i]);
-          }
-          for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) cst += x0[i] * s_pair->Y[i * NX + j] * x0[j];
-          if (!df_finite(cst)) return RESMPC_ERR_SOLVER;
-          for (i = 0; i < NU; ++i) u0[i] = s_z[i];
-          *cost = cst;
-          return RESMPC_OK;
-        }
-        continue;
-      }
-      /* the CUTS_PER_ROUND most violated rows (ties: lower row index), one cut each */
-      for (sel = 0; sel < RESMPC_DF_CUTS_PER_ROUND; ++sel) {
-        int best = -1, res;
-        double bv = RESMPC_DF_VIOL_TOL;
-        for (r = 0; r < s_nr; ++r) if (s_viol[r] > bv) { bv = s_viol[r]; best = r; }
-        if (best < 0) break;
-        s_viol[best] = -1e300;
-        res = df_add_cut(best, s_mask[best]);
-        if (res < 0) return RESMPC_ERR_ITER;
-        if (res > 0) {
-          int cc = s_nc - 1;
-          double acc = s_ce[cc];
-          if (s_kind[best] != 0) for (j = 0; j < NX; ++j) acc -= s_cx[best][j] * x0[j];
-          s_cutrhs[cc] = acc;
-          if (!df_set_row(n, n + cc, s_cd[cc], -DF_INF, acc)) return RESMPC_ERR_SOLVER;
-          ++added;
-        }
-      }
-      if (!added && RESMPC_DF_EPS_PROX * dM <= RESMPC_DF_PROX_TOL * fscale) return RESMPC_ERR_SOLVER;
     }
+    s_last_rounds = rounds; s_last_cuts = s_nc;
+    if (flag == DAQP_EXIT_INFEASIBLE) {
+      double mg = df_ray_margin(n);
+      int cf;
+      if (mg > RESMPC_DF_FARKAS_TOL) {
+        s_last_farkas = mg;
+        return RESMPC_INFEASIBLE;
+      }
+      cf = df_certify(iterations, &mg);
+      s_last_farkas = mg;
+      return cf == 1 ? RESMPC_INFEASIBLE : RESMPC_ERR_SOLVER;
+    }
+    if (flag != DAQP_EXIT_OPTIMAL) return RESMPC_ERR_SOLVER;   /* DAQP failed cold too (tolerance level) */
+    df_primal(n, s_z);
+    for (i = 0; i < n; ++i) if (!df_finite(s_z[i])) return RESMPC_ERR_SOLVER;
+    /* exact separation: every robust row (screened); the KSEL most violated kept */
+    df_predict(s_z);
+    worst = df_separate(s_z, rounds == 1, &nsel, bestr, bestm);
+    for (i = s_nv; i < n; ++i) {
+      double d = df_abs(s_z[i] - s_c[i]);
+      if (d > dM) dM = d;
+      s_c[i] = s_z[i];
+    }
+    if (worst <= RESMPC_DF_VIOL_TOL) {
+      if (RESMPC_DF_EPS_PROX * dM <= RESMPC_DF_PROX_TOL * fscale) {
+        double cst = 0.0;
+        const double *Hv = s_pair->Hv;
+        for (i = 0; i < s_nv; ++i) {
+          double hz = 0.0;
+          for (j = 0; j < s_nv; ++j) hz += Hv[i * s_nv + j] * s_z[j];
+          cst += s_z[i] * (0.5 * hz + f0[i]);
+        }
+        for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) cst += x0[i] * s_pair->Y[i * NX + j] * x0[j];
+        if (!df_finite(cst)) return RESMPC_ERR_SOLVER;
+        for (i = 0; i < NU; ++i) u0[i] = s_z[i];
+        *cost = cst;
+        return RESMPC_OK;
+      }
+      continue;
+    }
+    s_last_pruned += df_prune(n, nsel);
+    for (sel = 0; sel < nsel; ++sel) {
+      int res = df_push_cut(n, bestr[sel], bestm[sel]);
+      if (res < 0) return RESMPC_ERR_SOLVER;
+      added += res;
+    }
+    if (!added && RESMPC_DF_EPS_PROX * dM <= RESMPC_DF_PROX_TOL * fscale) return RESMPC_ERR_SOLVER;
   }
   return RESMPC_ERR_ITER;
 }
@@ -657,17 +760,16 @@ int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, doub
   if (st != RESMPC_OK) return st;
   if (!w) return RESMPC_ERR_NULL;
   s_nc = 0;
-  if (!df_build(q, n_t)) return RESMPC_ERR_SOLVER;
-  if (w->q == q && w->n_t == n_t && w->n_cuts > 0 && w->n_cuts <= RESMPC_DF_MAX_CUTS / 2) {
-    for (c = 0; c < w->n_cuts; ++c) {
-      if (w->row[c] < 0 || w->row[c] >= s_nr) { s_nc = 0; break; }
-      if (df_add_cut(w->row[c], w->signs[c]) < 0) break;
-    }
-  }
+  if (w->q == q && w->n_t == n_t && w->n_cuts > 0 && w->n_cuts <= RESMPC_DF_WARM_CUTS)
+    for (c = 0; c < w->n_cuts; ++c) { s_crow[c] = w->row[c]; s_cmask[c] = w->signs[c]; s_nc = c + 1; }
   st = df_finish(df_run(q, n_t, x0, u0, cost, iterations), u0, cost);
+  /* keep the cuts of the final working set first (the active ones), then the latest others */
   w->q = q; w->n_t = n_t;
-  k = s_nc <= RESMPC_DF_MAX_CUTS ? s_nc : RESMPC_DF_MAX_CUTS;
-  for (c = 0; c < k; ++c) { w->row[c] = s_crow[c]; w->signs[c] = s_cmask[c]; }
+  k = 0;
+  for (c = 0; c < s_nc && k < RESMPC_DF_WARM_CUTS; ++c)
+    if (s_sense[s_nz + c] & DAQP_ACTIVE) { w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; ++k; }
+  for (c = s_nc - 1; c >= 0 && k < RESMPC_DF_WARM_CUTS; --c)
+    if (!(s_sense[s_nz + c] & DAQP_ACTIVE)) { w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; ++k; }
   w->n_cuts = k;
   return st;
 }

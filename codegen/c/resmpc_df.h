@@ -12,20 +12,21 @@ extern "C" {
 #endif
 
 
-/* Caller-owned warm-start state: the cut pool of the last (q, n_t) solved with it. Cuts do not depend
-   on x0 (only their right-hand sides do), so the pool of the previous period is valid at the next one.
-   Initialise with resmpc_df_warm_reset. */
+/* Caller-owned warm-start state: up to RESMPC_DF_WARM_CUTS cuts of the last (q, n_t) solved with it (the
+   final working set first, then the latest other cuts). Cuts do not depend on x0 (only their right-hand
+   sides do), so the cuts of the previous period are valid at the next one. Initialise with
+   resmpc_df_warm_reset. */
 typedef struct {
   int q, n_t, n_cuts;
-  int row[RESMPC_DF_MAX_CUTS];
-  unsigned long long signs[RESMPC_DF_MAX_CUTS];   /* bit t set: sign of term t is -1 */
+  int row[RESMPC_DF_WARM_CUTS];
+  unsigned long long signs[RESMPC_DF_WARM_CUTS];   /* bit t set: sign of term t is -1 */
 } resmpc_df_warm;
 
 /* Solve the DF problem of grid point q, horizon n_t (2..N) at x0 (RESMPC_DF_NX entries), cold start
    (deterministic, history independent). u0 = v_0 (RESMPC_DF_NU entries), cost = docs/FORMULATION.md §4 cost (x0'Qx0
    included), iterations = DAQP iterations over all rounds; all written, 0 unless RESMPC_OK.
    Returns RESMPC_OK, RESMPC_INFEASIBLE (proved by a Farkas vector checked here), RESMPC_ERR_ITER (round
-   or cut cap), RESMPC_ERR_SOLVER, RESMPC_ERR_BAD_HORIZON, RESMPC_ERR_BAD_Q, RESMPC_ERR_NONFINITE,
+   cap), RESMPC_ERR_SOLVER, RESMPC_ERR_BAD_HORIZON, RESMPC_ERR_BAD_Q, RESMPC_ERR_NONFINITE,
    RESMPC_ERR_NULL. x0 is not checked against X (resmpc_solve does that). Not reentrant (one static
    workspace sized for the largest (q, n_t)). */
 int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations);

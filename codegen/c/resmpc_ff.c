@@ -6,6 +6,7 @@
  * formulation cost. No malloc, no recursion, no VLAs, no stdio. */
 #include "resmpc_ff_tables.h"
 #include "daqp.h"
+#include "resmpc_daqp_ws.h"
 
 /* DAQP must be built in double precision (c_float == double): the const tables are passed as-is */
 typedef char resmpc_ff_c_float_is_double[sizeof(c_float) == sizeof(double) ? 1 : -1];
@@ -47,27 +48,16 @@ static void ff_settings(DAQPSettings *s)
   s->presolve = 0;
 }
 
-/* the workspace DAQP's setup would build, from our tables and static buffers (no allocation);
+/* the workspace DAQP's setup would build, from our tables and static buffers (resmpc_daqp_ws.h);
    DAQP only reads M, scaling and Rinv (the casts drop const, nothing writes through them) */
 static void ff_workspace(DAQPWorkspace *w, const resmpc_ff_problem *p)
 {
-  w->qp = 0;
-  w->n = p->nv; w->m = p->nr; w->ms = 0;
-  w->M = (c_float *)p->M; w->dupper = s_du; w->dlower = s_dl;
-  w->Rinv = (c_float *)p->Rinv; w->v = s_v; w->sense = s_sense;
-  w->scaling = (c_float *)p->scaling; w->RinvD = 0;
-  w->x = s_u; w->xold = s_xold;                /* x aliases u, as in DAQP's own workspace */
-  w->lam = s_lam; w->lam_star = s_lam_star; w->u = s_u; w->fval = 0.0;
-  w->L = s_L; w->D = s_D; w->xldl = s_xldl; w->zldl = s_zldl; w->reuse_ind = 0;
-  w->WS = s_WS; w->n_active = 0;
-  w->iterations = 0; w->sing_ind = DAQP_EMPTY_IND;
-  w->prox_mask = s_prox; w->n_prox = 0;
-  w->soft_slack = 0.0;
-  w->settings = &s_settings;
-  w->bnb = 0; w->outer_iter = 1; w->hierarchy = 0; w->avi = 0; w->eq = 0; w->timer = 0;
-  w->Mu = s_Mu;
-  w->rho_ls = 0; w->rho_us = 0; w->w_ls = 0; w->w_us = 0;
-  w->state = 0;
+  resmpc_daqp_buffers b;
+  b.M = (c_float *)p->M; b.dupper = s_du; b.dlower = s_dl; b.scaling = (c_float *)p->scaling; b.Mu = s_Mu;
+  b.Rinv = (c_float *)p->Rinv; b.sense = s_sense;
+  b.v = s_v; b.u = s_u; b.xold = s_xold; b.lam = s_lam; b.lam_star = s_lam_star; b.D = s_D;
+  b.xldl = s_xldl; b.zldl = s_zldl; b.L = s_L; b.WS = s_WS; b.prox_mask = s_prox;
+  (void)resmpc_daqp_workspace(w, &b, &s_settings, p->nv, p->nr);
 }
 
 int resmpc_ff_available(int q, int n_t)

@@ -1,0 +1,44 @@
+/* resmpc_daqp_ws.h -- the DAQP workspace that daqp_setup would build, wired onto caller-owned static
+ * buffers (no allocation): shared by the fixed-feedback (resmpc_ff.c) and disturbance-feedback
+ * (resmpc_df.c) solvers. Header-only (one static function): each solver compiles it, so no build file
+ * (CMake, ecu/Makefile, tests) has to list another source. */
+#ifndef RESMPC_DAQP_WS_H
+#define RESMPC_DAQP_WS_H
+
+#include "daqp.h"
+
+/* Buffers of an LDP with n variables (all of length n + 1 unless stated): M (rows x n, row-major),
+   dupper/dlower/scaling/sense/Mu (rows), Rinv (packed upper, n (n + 1) / 2), v, u (= x), xold, lam,
+   lam_star, D, xldl, zldl, WS, prox_mask, L ((n + 1) (n + 2) / 2). DAQP only reads M, Rinv, scaling. */
+typedef struct {
+    double *M, *dupper, *dlower, *scaling, *Mu, *Rinv;
+    int *sense;
+    double *v, *u, *xold, *lam, *lam_star, *D, *xldl, *zldl, *L;
+    int *WS, *prox_mask;
+} resmpc_daqp_buffers;
+
+/* w <- an LDP workspace of n variables and m general rows (no simple bounds) on the buffers b, with
+   settings s; empty working set (cold start). Returns 0. */
+static int resmpc_daqp_workspace(DAQPWorkspace *w, const resmpc_daqp_buffers *b, DAQPSettings *s, int n, int m)
+{
+    w->qp = 0;
+    w->n = n; w->m = m; w->ms = 0;
+    w->M = b->M; w->dupper = b->dupper; w->dlower = b->dlower;
+    w->Rinv = b->Rinv; w->v = b->v; w->sense = b->sense;
+    w->scaling = b->scaling; w->RinvD = 0;
+    w->x = b->u; w->xold = b->xold;                /* x aliases u, as in DAQP's own workspace */
+    w->lam = b->lam; w->lam_star = b->lam_star; w->u = b->u; w->fval = 0.0;
+    w->L = b->L; w->D = b->D; w->xldl = b->xldl; w->zldl = b->zldl; w->reuse_ind = 0;
+    w->WS = b->WS; w->n_active = 0;
+    w->iterations = 0; w->sing_ind = DAQP_EMPTY_IND;
+    w->prox_mask = b->prox_mask; w->n_prox = 0;
+    w->soft_slack = 0.0;
+    w->settings = s;
+    w->bnb = 0; w->outer_iter = 1; w->hierarchy = 0; w->avi = 0; w->eq = 0; w->timer = 0;
+    w->Mu = b->Mu;
+    w->rho_ls = 0; w->rho_us = 0; w->w_ls = 0; w->w_us = 0;
+    w->state = 0;
+    return 0;
+}
+
+#endif /* RESMPC_DAQP_WS_H */

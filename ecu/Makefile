@@ -11,8 +11,10 @@
 #       resmpc_ff.c) and the generated data of GEN (resmpc_data.c, resmpc_ff_data.c)
 #       with RESMPC_WITH_DF=0 RESMPC_WITH_FF=1 (our strict flags), plus DAQP's daqp.c, auxiliary.c,
 #       factorization.c from its sdist (DAQP=..., `make daqp`; third-party: -w, not our flags)
+#   df  the paper's method: N_t = 1 by the clip + the disturbance-feedback horizons N_t = 2..N
+#       (codegen/c/resmpc_df.c on DAQP, resmpc_df_data.c; RESMPC_WITH_DF=1 RESMPC_WITH_FF=0)
 #   n1  N_t = 1 only: the same without resmpc_ff.c and DAQP (RESMPC_WITH_DF=0 RESMPC_WITH_FF=0)
-# Neither compiles the disturbance-feedback horizons (target `df`: codegen/c/resmpc_df.c on DAQP, size only).
+# (target `df`: the DF objects alone, size only).
 GEN     ?= $(abspath ../generated_c)
 FIXED   ?= $(abspath ../codegen/c)
 BUILD   ?= $(abspath ../build/ecu/$(PROFILE))
@@ -35,6 +37,7 @@ LDFLAGS = $(ARCH) --specs=nano.specs -T ecu.ld -nostartfiles -Wl,--gc-sections -
           -Wl,-Map=$(BUILD)/resmpc_ecu.map -Wl,--print-memory-usage
 
 LIB_SRC = resmpc_data.c resmpc_clip.c resmpc_step.c resmpc_control.c resmpc_layout.c
+WITH_DF   = 0
 ifeq ($(PROFILE),ff)
 WITH_FF   = 1
 LIB_SRC  += resmpc_ff.c resmpc_ff_data.c
@@ -43,12 +46,21 @@ DAQP_INC  = -isystem $(DAQP)/csrc/include
 ifeq ($(wildcard $(DAQP)/csrc/src/daqp.c),)
 $(error DAQP's C sources are not in $(DAQP)/csrc (profile ff): run `make daqp` at the top level, or PROFILE=n1)
 endif
+else ifeq ($(PROFILE),df)
+WITH_FF   = 0
+WITH_DF   = 1
+LIB_SRC  += resmpc_df.c resmpc_df_data.c
+DAQP_SRC  = daqp.c auxiliary.c factorization.c
+DAQP_INC  = -isystem $(DAQP)/csrc/include
+ifeq ($(wildcard $(DAQP)/csrc/src/daqp.c),)
+$(error DAQP's C sources are not in $(DAQP)/csrc (profile df): run `make daqp` at the top level, or PROFILE=n1)
+endif
 else ifeq ($(PROFILE),n1)
 WITH_FF   = 0
 DAQP_SRC  =
 DAQP_INC  =
 else
-$(error PROFILE must be ff or n1, got '$(PROFILE)')
+$(error PROFILE must be ff, df or n1, got '$(PROFILE)')
 endif
 LIB_OBJ  = $(LIB_SRC:%.c=$(BUILD)/lib/%.o)
 DAQP_OBJ = $(DAQP_SRC:%.c=$(BUILD)/daqp/%.o)
@@ -70,11 +82,11 @@ $(BUILD)/profile.txt: FORCE
 # generated data (GEN) and fixed C (FIXED): the same flags
 $(BUILD)/lib/%.o: $(GEN)/%.c $(GEN_H) $(BUILD)/profile.txt
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=0 -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) -I$(FIXED) $(DAQP_INC) -c $< -o $@
+	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=$(WITH_DF) -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) -I$(FIXED) $(DAQP_INC) -c $< -o $@
 
 $(BUILD)/lib/%.o: $(FIXED)/%.c $(GEN_H) $(BUILD)/profile.txt
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=0 -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) -I$(FIXED) $(DAQP_INC) -c $< -o $@
+	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=$(WITH_DF) -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) -I$(FIXED) $(DAQP_INC) -c $< -o $@
 
 $(BUILD)/daqp/%.o: $(DAQP)/csrc/src/%.c $(BUILD)/profile.txt
 	@mkdir -p $(@D)

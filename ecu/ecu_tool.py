@@ -1,13 +1,16 @@
 """ECU build and emulated run of the generated controller (issue 6): the host side of `make ecu`.
 
-    .venv/bin/python ecu/ecu_tool.py all [--profile ff|n1] [--only] [--config configs/acc.toml] [--sets build/acc/sets.json]
+    .venv/bin/python ecu/ecu_tool.py all [--profile ff|n1|df] [--only] [--config configs/acc.toml] [--sets build/acc/sets.json]
                                          [--gen generated_c] [--out build/ecu] [--host-build build/ecu_host]
                                          [--runs 3] [--seed 0] [--no-df] [--daqp-dir DIR]
 
-ECU profiles (PROFILES; ecu/Makefile PROFILE=...), neither with the disturbance-feedback horizons (size only):
+ECU profiles (PROFILES; ecu/Makefile PROFILE=...):
   ff  (default) N_t = 1 (exact interval clip) + the fixed-feedback horizons N_t = 2..N on DAQP
       (RESMPC_WITH_DF=0, RESMPC_WITH_FF=1; DAQP's daqp.c, auxiliary.c, factorization.c from `make daqp`)
   n1  N_t = 1 only (RESMPC_WITH_DF=0, RESMPC_WITH_FF=0)
+  df  the paper's method: N_t = 1 clip + the disturbance-feedback horizons (codegen/c/resmpc_df.c on DAQP,
+      RESMPC_WITH_DF=1, RESMPC_WITH_FF=0); run only when asked for (--profile df), not as a companion:
+      its replay takes minutes under QEMU (software double)
 --profile is the ECU profile (size.json "ecu_profile", the budget check); the other profile is built, run
 and compared as well (its own recording) unless --only. Per profile P: OUT/P/ (ECU build, recording,
 firmware output, report) and HOST/P/ (host build); OUT/replay_report.json and OUT/size.json cover all.
@@ -70,12 +73,19 @@ FORBIDDEN = ("malloc", "calloc", "realloc", "free", "_malloc_r", "_free_r", "_ca
 ALLOWED_EXTERN = re.compile(r"^(__aeabi_\w+|memcpy|memset|memmove|sqrt)$")
 # the ECU profiles: RESMPC_WITH_FF of our sources, whether DAQP is linked, the horizons resmpc_step has
 PROFILES = {
-    "ff": {"with_ff": True, "description": "N_t = 1 (exact interval clip) + fixed-feedback horizons N_t = 2..N on "
-                                           "DAQP (RESMPC_WITH_DF=0, RESMPC_WITH_FF=1; NOT IN THE PAPER)"},
-    "n1": {"with_ff": False, "description": "N_t = 1 only, the exact interval clip (RESMPC_WITH_DF=0, "
-                                            "RESMPC_WITH_FF=0)"},
+    "ff": {"with_ff": True, "with_df": False,
+           "description": "N_t = 1 (exact interval clip) + fixed-feedback horizons N_t = 2..N on "
+                          "DAQP (RESMPC_WITH_DF=0, RESMPC_WITH_FF=1; NOT IN THE PAPER)"},
+    "n1": {"with_ff": False, "with_df": False, "description": "N_t = 1 only, the exact interval clip (RESMPC_WITH_DF=0, "
+                                                              "RESMPC_WITH_FF=0)"},
+    "df": {"with_ff": False, "with_df": True,
+           "description": "the paper's method: N_t = 1 (exact interval clip) + disturbance-feedback horizons "
+                          "N_t = 2..N by constraint generation on DAQP (RESMPC_WITH_DF=1, RESMPC_WITH_FF=0)"},
 }
 DEFAULT_PROFILE = "ff"
+# QEMU wall-time limit per profile: profile df replays the DF horizons in software double (~0.3 s per call
+# under QEMU on the shared machine)
+QEMU_TIMEOUT = {"df": 1800.0}
 
 
 # ----------------------------------------------------------------------------- record kinds
@@ -171,7 +181,7 @@ def daqp_dir(gen: Path, given: Path | None = None) -> Path:
     """DAQP's unpacked sdist (csrc/) for profile ff: given, else build/daqp_sdist/daqp-<version of the
     generated glue>; a RuntimeError naming `make daqp` when it (or resmpc_ff_data.c) is missing."""
     gen = Path(gen)
-    if not (gen / "resmpc_ff_data.c").exists():
+    if not (gen / "resmpc_ff_data.c").exists() and not (gen / "resmpc_df_data.c").exists():
         raise RuntimeError(f"profile ff: {gen / 'resmpc_ff_data.c'} is missing (`make codegen` with WITH_FF=1 emits it); "
                            "use --profile n1 --only for the N_t = 1 profile")
     if given is None:
@@ -190,10 +200,11 @@ def daqp_dir(gen: Path, given: Path | None = None) -> Path:
 def host_build(gen: Path, host: Path, profile: str = DEFAULT_PROFILE, jobs: int = 2, daqp: Path | None = None) -> Path:
     """A profile built for the host (CMake, RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON for ff / OFF for n1):
     returns libresmpc.so."""
-    ff = PROFILES[profile]["with_ff"]
-    flags = ["-DRESMPC_WITH_FF=ON", f"-DRESMPC_DAQP_DIR={daqp}"] if ff else ["-DRESMPC_WITH_FF=OFF"]
+    ff, df = PROFILES[profile]["with_ff"], PROFILES[profile]["with_df"]
+    flags = ["-DRESMPC_WITH_FF=ON" if ff else "-DRESMPC_WITH_FF=OFF", "-DRESMPC_WITH_DF=ON" if df else "-DRESMPC_WITH_DF=OFF"]
+    flags += [f"-DRESMPC_DAQP_DIR={daqp}"] if ff or df else []
     run(["cmake", "-S", REPO, "-B", host, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={Path(gen).resolve()}",
-         "-DRESMPC_WITH_DF=OFF", *flags, "-DRESMPC_BUILD_TESTS=OFF", "--no-warn-unused-cli"])
+         *flags, "-DRESMPC_BUILD_TESTS=OFF", "--no-warn-unused-cli"])
     run(["cmake", "--build", host, "-j", str(jobs), "--target", "resmpc_shared"])
     so = Path(host) / "libresmpc.so"
     if not so.exists():
@@ -743,7 +754,8 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
                 jobs: int, daqp: Path | None, log=sys.stderr) -> tuple[dict, dict]:
     """Steps 1-6 for one profile in out (OUT/P) with the host build in host (HOST/P): (report, sizes)."""
     from resmpc.runtime.cbinding import CLibrary
-    ff = PROFILES[profile]["with_ff"]
+    ff, df = PROFILES[profile]["with_ff"], PROFILES[profile]["with_df"]
+    fb = "fixed" if ff else ("full" if df else None)
     out.mkdir(parents=True, exist_ok=True)
     times = {}
     t = time.perf_counter()
@@ -751,10 +763,10 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     times["host_build"] = time.perf_counter() - t
     lib = CLibrary(so)
     lib.check_sets(sets)
-    want = list(range(1, lib.N + 1)) if ff else [1]
-    if lib.horizons != want or lib.has_df or lib.has_ff != ff or lib.default_feedback != ("fixed" if ff else None):
+    want = list(range(1, lib.N + 1)) if ff or df else [1]
+    if lib.has_df != df or lib.has_ff != ff or lib.default_feedback != fb or (not df and lib.horizons != want):
         raise RuntimeError(f"{so}: horizons {lib.horizons}, has_df {lib.has_df}, has_ff {lib.has_ff}, default feedback "
-                           f"{lib.default_feedback!r}; profile {profile} needs horizons {want} without DF")
+                           f"{lib.default_feedback!r}; profile {profile} needs horizons {want}, DF {df}")
     control = has_control(gen) and hasattr(lib, "control")
     kinds = record_kinds()
     dims = {"nx": lib.n, "nu": lib.m, "N": lib.N, "nq": lib.nq,
@@ -763,7 +775,7 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     t = time.perf_counter()
     log.write(f"ecu[{profile}]: recording closed loops on the host library\n")
     loop, checks, sim_meta = record_closed_loop(cfg, sets, so, runs, seed, out, control,
-                                                feedback="fixed" if ff else "full")
+                                                feedback=fb or "full")
     edges = edge_records(lib, sets, seed, control, dims["substeps"])
     records = loop + edges
     times["record"] = time.perf_counter() - t
@@ -776,9 +788,10 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     write_replay_c(records, kinds, lib.fingerprint, out / "replay_data.c")
 
     log.write(f"ecu[{profile}]: cross-compiling (make -C ecu PROFILE={profile})\n")
-    times["cross_build"] = cross_build(gen, out, out / "replay_data.c", profile, jobs, daqp if ff else None)
+    times["cross_build"] = cross_build(gen, out, out / "replay_data.c", profile, jobs, daqp if ff or df else None)
     log.write(f"ecu[{profile}]: running the firmware under qemu-system-arm\n")
-    times["qemu_run"], qrc = run_firmware(out / "resmpc_ecu.elf", out / "firmware_output.txt")
+    times["qemu_run"], qrc = run_firmware(out / "resmpc_ecu.elf", out / "firmware_output.txt",
+                                          timeout=QEMU_TIMEOUT.get(profile, 120.0))
     fw = parse_firmware((out / "firmware_output.txt").read_text(), kinds, dims)
     cmp = compare(records, host_out, fw, dims)
     size = profile_sizes(out, profile, fw)
@@ -823,7 +836,7 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     if fw.get("fingerprint") != lib.fingerprint:
         problems.append("firmware fingerprint differs from the host library's")
     # D line: NX NU NQ N has_df has_ff default_feedback has_control records
-    if len(fw_dims) < 7 or fw_dims[4] != 0 or fw_dims[5] != int(ff) or fw_dims[6] != (2 if ff else 0):
+    if len(fw_dims) < 7 or fw_dims[4] != int(df) or fw_dims[5] != int(ff) or fw_dims[6] != (2 if ff else (1 if df else 0)):
         problems.append(f"firmware build switches {fw_dims[4:7]} (has_df, has_ff, default feedback) are not "
                         f"profile {profile}'s")
     if cmp["mismatches"]:
@@ -856,8 +869,9 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
     from resmpc.offline.config import load_config
 
     out, host, gen = Path(out), Path(host), Path(gen)
-    order = [profile] + ([] if only else [p for p in PROFILES if p != profile])
-    dq = daqp_dir(gen, daqp) if any(PROFILES[p]["with_ff"] for p in order) else None
+    # the companions run with --profile: ff and n1 (profile df, slow under QEMU, only when asked for)
+    order = [profile] + ([] if only else [p for p in PROFILES if p != profile and not PROFILES[p]["with_df"]])
+    dq = daqp_dir(gen, daqp) if any(PROFILES[p]["with_ff"] or PROFILES[p]["with_df"] for p in order) else None
     out.mkdir(parents=True, exist_ok=True)
     sets = load_sets(sets_path)
     cfg = load_config(config)

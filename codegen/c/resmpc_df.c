@@ -25,7 +25,7 @@
 #define NT RESMPC_DF_N
 #define MZ RESMPC_DF_MAX_NZ
 #define MW (MZ + 1)                                   /* LDP width (phase 1 adds the slack t) */
-#define MROWS (MW + RESMPC_DF_MAX_CUTS)
+#define MROWS (MW + RESMPC_DF_MAX_CUTS)               /* simple bounds + cuts */
 #define MTERM RESMPC_DF_MAX_TERMS
 #define KSEL RESMPC_DF_CUTS_PER_ROUND
 #define DF_INF 1e30
@@ -43,11 +43,10 @@ static int s_idx[NT][NT][NU][NX];                     /* position of M_kj[a, s] 
 static double s_lo[MW], s_hi[MW], s_w[NX];
 static double s_Ap[NT + 1][NX][NX];                   /* A^p */
 static double s_xf[NT + 1][NX];                       /* A^k x0 (free response) */
-static double s_xb[NT + 1][NX];                       /* nominal prediction at z */
-static double s_Phi[NT + 1][NT][NX][NX];              /* dx_k/dw_j at z, j < k */
-static double s_G[NT + 1][MTERM + 1][NX];             /* stage k: xbar_k, Phi_kj e_s per term (j, s: wbar_s > 0) */
+static double s_G[NT + 1][MTERM + 1][NX];             /* stage k at z: xbar_k, dx_k/dw_j e_s per term (df_predict) */
 static double s_gw[MTERM];                            /* wbar_s of term t */
-static int s_nterm[NT + 1];
+static int s_tj[MTERM], s_ts[MTERM], s_nw;            /* term t = (j, s); s_nw: components with wbar_s > 0 */
+static int s_nterm[NT + 1];                           /* terms of stage k */
 static const resmpc_df_pair *s_pair;
 static const double *s_x0;
 static int s_q;
@@ -59,7 +58,7 @@ static unsigned long long s_cmask[RESMPC_DF_MAX_CUTS];
 static double s_cutrhs[RESMPC_DF_MAX_CUTS];           /* right-hand sides of the cuts at this x0 */
 
 /* DAQP LDP workspace */
-static double s_M[MROWS * MW], s_du[MROWS], s_dl[MROWS], s_scal[MROWS], s_bu[MROWS], s_bl[MROWS], s_Mu[MROWS];
+static double s_M[RESMPC_DF_MAX_CUTS * MW], s_du[MROWS], s_dl[MROWS], s_scal[MROWS], s_Mu[MROWS];
 static int s_sense[MROWS];
 static double s_Rinv[MW * (MW + 1) / 2];
 static double s_v[MW + 1], s_u[MW + 1], s_xold[MW + 1], s_lam[MW + 1], s_lam_star[MW + 1], s_D[MW + 1];
@@ -106,6 +105,7 @@ static void df_workspace(int n)
   b.sense = s_sense; b.v = s_v; b.u = s_u; b.xold = s_xold; b.lam = s_lam; b.lam_star = s_lam_star;
   b.D = s_D; b.xldl = s_xldl; b.zldl = s_zldl; b.L = s_L; b.WS = s_WS; b.prox_mask = s_prox;
   (void)resmpc_daqp_workspace(&s_work, &b, &s_settings, n, 0);
+  s_work.ms = n;                                      /* the simple bounds of every variable */
   for (i = 0; i <= MW; ++i) { s_u[i] = 0.0; s_xold[i] = 0.0; s_lam[i] = 0.0; s_lam_star[i] = 0.0; }
 }
 
@@ -124,6 +124,9 @@ static int df_build(int q, int T, const double *x0)
     if (s_w[s] > 0.0) s_idx[k][j][a][s] = pos++;
   s_nz = pos;
   if (s_nz > MZ) return 0;
+  s_nw = 0;
+  for (j = 0, pos = 0; j < T; ++j) for (s = 0; s < NX; ++s)
+    if (s_w[s] > 0.0) { s_tj[pos] = j; s_ts[pos] = s; s_gw[pos] = s_w[s]; ++pos; if (j == 0) ++s_nw; }
   /* rows: input box k = 0..T-1, state box k = 1..T-1, terminal k = T (offline/df_rows.robust_rows) */
   s_nin = 2 * T * NU; s_nst = 2 * NX * (T - 1);
   s_nr = s_nin + s_nst + pt->nf;
@@ -179,38 +182,36 @@ static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
   return 2;
 }
 
-/* nominal prediction and disturbance responses at z: x_{k+1} = A x_k + B (v_k + sum_j M_kj w_j) + w_k */
+/* nominal prediction and disturbance responses at z: x_{k+1} = A x_k + B (v_k + sum_j M_kj w_j) + w_k.
+   Stage matrices s_G[k]: xbar_k, then dx_k/dw_j e_s per term t = (j, s) (j < k, wbar_s > 0, j-major: the
+   terms of stage k are the first ones of stage k + 1): G_{k+1}[t] = A G_k[t] + B M_kj e_s, new terms e_s. */
 static void df_predict(const double *z)
 {
-  int k, j, i, l, a, s;
-  for (i = 0; i < NX; ++i) s_xb[0][i] = s_x0[i];
+  int k, i, l, a, t;
+  for (i = 0; i < NX; ++i) s_G[0][0][i] = s_x0[i];
+  s_nterm[0] = 0;
   for (k = 0; k < s_T; ++k) {
+    const double *g = s_G[k][0];
+    double *h = s_G[k + 1][0];
     for (i = 0; i < NX; ++i) {
       double acc = 0.0;
-      for (l = 0; l < NX; ++l) acc += resmpc_df_A[i * NX + l] * s_xb[k][l];
+      for (l = 0; l < NX; ++l) acc += resmpc_df_A[i * NX + l] * g[l];
       for (a = 0; a < NU; ++a) acc += resmpc_df_B[i * NU + a] * z[k * NU + a];
-      s_xb[k + 1][i] = acc;
+      h[i] = acc;
     }
-    /* Phi_{k+1, j} = A Phi_kj + B M_kj (j < k), Phi_{k+1, k} = I */
-    for (j = 0; j < k; ++j)
-      for (i = 0; i < NX; ++i) for (s = 0; s < NX; ++s) {
+    for (t = 0; t < s_nterm[k]; ++t) {
+      int j = s_tj[t], s = s_ts[t];
+      g = s_G[k][1 + t]; h = s_G[k + 1][1 + t];
+      for (i = 0; i < NX; ++i) {
         double acc = 0.0;
-        for (l = 0; l < NX; ++l) acc += resmpc_df_A[i * NX + l] * s_Phi[k][j][l][s];
-        for (a = 0; a < NU; ++a) if (s_idx[k][j][a][s] >= 0) acc += resmpc_df_B[i * NU + a] * z[s_idx[k][j][a][s]];
-        s_Phi[k + 1][j][i][s] = acc;
+        for (l = 0; l < NX; ++l) acc += resmpc_df_A[i * NX + l] * g[l];
+        for (a = 0; a < NU; ++a) acc += resmpc_df_B[i * NU + a] * z[s_idx[k][j][a][s]];
+        h[i] = acc;
       }
-    for (i = 0; i < NX; ++i) for (s = 0; s < NX; ++s) s_Phi[k + 1][k][i][s] = i == s ? 1.0 : 0.0;
-  }
-  for (k = 1; k <= s_T; ++k) {                      /* stage matrices: xbar_k, then the term columns */
-    int t = 0;
-    for (i = 0; i < NX; ++i) s_G[k][0][i] = s_xb[k][i];
-    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-      if (!(s_w[s] > 0.0)) continue;
-      for (i = 0; i < NX; ++i) s_G[k][1 + t][i] = s_Phi[k][j][i][s];
-      s_gw[t] = s_w[s];
-      ++t;
     }
-    s_nterm[k] = t;
+    for (t = s_nterm[k]; t < s_nterm[k] + s_nw; ++t)
+      for (i = 0; i < NX; ++i) s_G[k + 1][1 + t][i] = i == s_ts[t] ? 1.0 : 0.0;
+    s_nterm[k + 1] = s_nterm[k] + s_nw;
   }
 }
 
@@ -294,25 +295,25 @@ static double df_cut(int r, unsigned long long mask, double *d)
    |g_r(z') - g_r(z)| <= |f_r|_1 D_k with D_k = |dxbar_k|_inf + sum_{j,s} wbar_s |dPhi_kj e_s|_inf (stage k;
    input rows: |dv_k|_inf + sum wbar_s |dM_kj[a, s]|), so a row whose carried bound stays <= 0 is provably
    satisfied and is not evaluated (it could only be selected if violated). */
-static double s_ub[RESMPC_DF_MAX_NR], s_xbp[NT + 1][NX], s_Phip[NT + 1][NT][NX][NX], s_zp[MZ];
+static double s_ub[RESMPC_DF_MAX_NR], s_Gp[NT + 1][MTERM + 1][NX], s_zp[MZ];
 
 /* stage drifts D_k (state rows, k = 1..T) and Du_k (input rows, k = 0..T-1) since the previous point */
 static void df_drift(const double *z, double *D, double *Du)
 {
-  int k, j, s, i, a;
+  int k, t, i, a;
   for (k = 0; k <= s_T; ++k) {
     double d = 0.0, du = 0.0;
-    for (i = 0; i < NX; ++i) { double e = df_abs(s_xb[k][i] - s_xbp[k][i]); if (e > d) d = e; }
+    for (i = 0; i < NX; ++i) { double e = df_abs(s_G[k][0][i] - s_Gp[k][0][i]); if (e > d) d = e; }
     for (a = 0; a < NU && k < s_T; ++a) { double e = df_abs(z[k * NU + a] - s_zp[k * NU + a]); if (e > du) du = e; }
-    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
+    for (t = 0; t < s_nterm[k]; ++t) {
       double m = 0.0, mu = 0.0;
-      if (!(s_w[s] > 0.0)) continue;
-      for (i = 0; i < NX; ++i) { double e = df_abs(s_Phi[k][j][i][s] - s_Phip[k][j][i][s]); if (e > m) m = e; }
+      for (i = 0; i < NX; ++i) { double e = df_abs(s_G[k][1 + t][i] - s_Gp[k][1 + t][i]); if (e > m) m = e; }
       for (a = 0; a < NU && k < s_T; ++a) {
-        double e = df_abs(z[s_idx[k][j][a][s]] - s_zp[s_idx[k][j][a][s]]);
+        int id = s_idx[k][s_tj[t]][a][s_ts[t]];
+        double e = df_abs(z[id] - s_zp[id]);
         if (e > mu) mu = e;
       }
-      d += s_w[s] * m; du += s_w[s] * mu;
+      d += s_gw[t] * m; du += s_gw[t] * mu;
     }
     D[k] = d * (1.0 + 1e-12); Du[k] = du * (1.0 + 1e-12);    /* rounding of the bound itself */
   }
@@ -323,7 +324,7 @@ static void df_drift(const double *z, double *D, double *Du)
 static double df_separate(const double *z, int first, int *nsel, int *bestr, unsigned long long *bestm)
 {
   double worst = -1e300, bestv[KSEL], D[NT + 1], Du[NT + 1];
-  int r, n = 0, i, j, s, k;
+  int r, n = 0, i, t, k;
   if (!first) df_drift(z, D, Du);
   for (r = 0; r < s_nr; ++r) {
     double g, sc, fn = 1.0;
@@ -362,10 +363,8 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
       if (n < KSEL) ++n;
     }
   }
-  for (k = 0; k <= s_T; ++k) {
-    for (i = 0; i < NX; ++i) s_xbp[k][i] = s_xb[k][i];
-    for (j = 0; j < k; ++j) for (i = 0; i < NX; ++i) for (s = 0; s < NX; ++s) s_Phip[k][j][i][s] = s_Phi[k][j][i][s];
-  }
+  for (k = 0; k <= s_T; ++k)
+    for (t = 0; t <= s_nterm[k]; ++t) for (i = 0; i < NX; ++i) s_Gp[k][t][i] = s_G[k][t][i];
   for (i = 0; i < s_nz; ++i) s_zp[i] = z[i];
   *nsel = n;
   return worst > -1e300 ? worst : 0.0;
@@ -389,11 +388,26 @@ static int df_has_cut(int r, unsigned long long mask)
 static double s_Rvi[NT * NU][NT * NU], s_rd[MW];
 static int s_nb;
 
+/* The n variables' simple bounds are DAQP's simple bounds (ms = n): LDP row i < n is row i of Rinv,
+   normalised (as daqp_normalize_Rinv does), its scaling in s_scal[i]; rows n.. are the cuts, in s_M. */
 static void df_pack_rinv(int n)
 {
   int i, j, disp;
-  for (i = 0, disp = 0; i < n; ++i)
-    for (j = i; j < n; ++j) s_Rinv[disp++] = i < s_nb ? (j < s_nb ? s_Rvi[i][j] : 0.0) : (i == j ? s_rd[i] : 0.0);
+  for (i = 0, disp = 0; i < n; ++i) {
+    double nrm = 0.0;
+    if (i < s_nb) for (j = i; j < s_nb; ++j) nrm += s_Rvi[i][j] * s_Rvi[i][j];
+    else nrm = s_rd[i] * s_rd[i];
+    nrm = 1.0 / sqrt(nrm);
+    s_scal[i] = nrm;
+    for (j = i; j < n; ++j)
+      s_Rinv[disp++] = nrm * (i < s_nb ? (j < s_nb ? s_Rvi[i][j] : 0.0) : (i == j ? s_rd[i] : 0.0));
+  }
+}
+
+/* simple bound bl <= z_i <= bu kept in s_lo, s_hi (LDP row i: Rinv's row, scaling from df_pack_rinv) */
+static void df_set_bound(int i, double bl, double bu)
+{
+  s_lo[i] = bl; s_hi[i] = bu; s_sense[i] = 0;
 }
 
 static int df_rinv(int n, int nv, double rdiag)
@@ -425,10 +439,10 @@ static int df_rinv(int n, int nv, double rdiag)
   return 1;
 }
 
-/* LDP row `row` from the QP row a (n entries), bounds [bl, bu]: M = scaling a'Rinv */
-static int df_set_row(int n, int row, const double *a, double bl, double bu)
+/* LDP row `row` (a cut: a'z <= s_cutrhs[row - n]) from the QP row a (n entries): M = scaling a'Rinv */
+static int df_set_row(int n, int row, const double *a)
 {
-  double *m = s_M + row * n, nrm = 0.0;
+  double *m = s_M + (row - n) * n, nrm = 0.0;
   int i, j;
   for (j = 0; j < s_nb; ++j) {
     double acc = 0.0;
@@ -443,7 +457,7 @@ static int df_set_row(int n, int row, const double *a, double bl, double bu)
   if (!(nrm > 0.0)) return 0;
   nrm = 1.0 / sqrt(nrm);
   for (j = 0; j < n; ++j) m[j] *= nrm;
-  s_scal[row] = nrm; s_bu[row] = bu; s_bl[row] = bl; s_sense[row] = 0;
+  s_scal[row] = nrm; s_sense[row] = 0;
   return 1;
 }
 
@@ -459,10 +473,18 @@ static void df_set_rhs(int n, int m)
   for (j = s_nb; j < n; ++j) s_v[j] = s_rd[j] * s_f[j];
   for (i = 0; i < m; ++i) {
     double mv = 0.0;
-    const double *mi = s_M + i * n;
-    for (j = 0; j < n; ++j) mv += mi[j] * s_v[j];
-    s_du[i] = s_bu[i] < DF_INF ? s_bu[i] * s_scal[i] + mv : DF_INF;
-    s_dl[i] = s_bl[i] > -DF_INF ? s_bl[i] * s_scal[i] + mv : -DF_INF;
+    if (i < n) {                                   /* simple bound: normalised row i of Rinv */
+      const double *ri = s_Rinv + DAQP_R_OFFSET(i, n);
+      for (j = i; j < n; ++j) mv += ri[j] * s_v[j];
+    } else {
+      const double *mi = s_M + (i - n) * n;
+      for (j = 0; j < n; ++j) mv += mi[j] * s_v[j];
+    }
+    {
+      double bu = i < n ? s_hi[i] : s_cutrhs[i - n], bl = i < n ? s_lo[i] : -DF_INF;
+      s_du[i] = bu < DF_INF ? bu * s_scal[i] + mv : DF_INF;
+      s_dl[i] = bl > -DF_INF ? bl * s_scal[i] + mv : -DF_INF;
+    }
   }
   s_work.m = m;
   s_work.reuse_ind = 0;
@@ -537,18 +559,12 @@ static int df_certify(int *iters, double *margin)
   s_rd[s_nz] = 1.0;
   df_pack_rinv(n);
   df_workspace(n);
-  for (i = 0; i < n; ++i) row[i] = 0.0;
-  for (i = 0; i < s_nz; ++i) {
-    row[i] = 1.0;
-    if (!df_set_row(n, i, row, s_lo[i], s_hi[i])) return -1;
-    row[i] = 0.0;
-  }
-  row[s_nz] = 1.0;
-  if (!df_set_row(n, s_nz, row, 0.0, DF_INF)) return -1;
+  for (i = 0; i < s_nz; ++i) df_set_bound(i, s_lo[i], s_hi[i]);
+  df_set_bound(s_nz, 0.0, DF_INF);
   for (c = 0; c < s_nc; ++c) {
     (void)df_cut(s_crow[c], s_cmask[c], row);
     row[s_nz] = -(1.0 + df_abs(s_cutrhs[c]));
-    if (!df_set_row(n, n + c, row, -DF_INF, s_cutrhs[c])) return -1;
+    if (!df_set_row(n, n + c, row)) return -1;
   }
   for (i = 0; i < s_nz; ++i) s_c[i] = 0.0;
   for (step = 0; step < RESMPC_DF_PHASE1_STEPS; ++step) {
@@ -582,8 +598,9 @@ static int df_push_cut(int n, int r, unsigned long long mask)
   if (df_has_cut(r, mask)) return 0;
   if (s_nc >= RESMPC_DF_MAX_CUTS) return -1;
   rhs = df_cut(r, mask, d);
-  if (!df_set_row(n, n + s_nc, d, -DF_INF, rhs)) return -1;
-  s_crow[s_nc] = r; s_cmask[s_nc] = mask; s_cutrhs[s_nc] = rhs;
+  s_cutrhs[s_nc] = rhs;
+  if (!df_set_row(n, n + s_nc, d)) return -1;
+  s_crow[s_nc] = r; s_cmask[s_nc] = mask;
   ++s_nc;
   return 1;
 }
@@ -600,8 +617,8 @@ static int df_prune(int n, int need)
     map[c] = k;
     if (k != c) {
       int dst = n + k, j;
-      for (j = 0; j < n; ++j) s_M[dst * n + j] = s_M[row * n + j];
-      s_scal[dst] = s_scal[row]; s_bu[dst] = s_bu[row]; s_bl[dst] = s_bl[row]; s_sense[dst] = s_sense[row];
+      for (j = 0; j < n; ++j) s_M[k * n + j] = s_M[c * n + j];
+      s_scal[dst] = s_scal[row]; s_sense[dst] = s_sense[row];
       s_du[dst] = s_du[row]; s_dl[dst] = s_dl[row];
       s_crow[k] = s_crow[c]; s_cmask[k] = s_cmask[c]; s_cutrhs[k] = s_cutrhs[c];
     }
@@ -620,7 +637,7 @@ static int df_prune(int n, int need)
 static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
 {
   int i, j, n, c, rounds, ncut0;
-  double fscale = 1.0, f0[MZ], row[MZ];
+  double fscale = 1.0, f0[MZ];
   unsigned long long cmask0[RESMPC_DF_MAX_CUTS];
   int crow0[RESMPC_DF_MAX_CUTS];
   s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0; s_last_pruned = 0;
@@ -636,12 +653,7 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
   for (i = 0; i < n; ++i) { f0[i] = s_f[i]; s_c[i] = 0.0; }
   if (!df_rinv(n, s_nv, 1.0 / sqrt(RESMPC_DF_EPS_PROX))) return RESMPC_ERR_SOLVER;
   df_workspace(n);
-  for (i = 0; i < n; ++i) row[i] = 0.0;
-  for (i = 0; i < n; ++i) {
-    row[i] = 1.0;
-    if (!df_set_row(n, i, row, s_lo[i], s_hi[i])) return RESMPC_ERR_SOLVER;
-    row[i] = 0.0;
-  }
+  for (i = 0; i < n; ++i) df_set_bound(i, s_lo[i], s_hi[i]);
   /* the warm pool (resmpc_df_solve_ws: cuts of (q, n_t) from the caller's state) as LDP rows */
   ncut0 = s_nc;
   for (c = 0; c < ncut0; ++c) { crow0[c] = s_crow[c]; cmask0[c] = s_cmask[c]; }

@@ -154,8 +154,9 @@ fuzz: setup
 valgrind: setup
 	$(PY) -m pytest -q tests/test_valgrind.py
 
-# ECU build and emulated run (ecu/ecu_tool.py, ~1 min): cross-compile the ECU profiles (no DF horizons;
-# ECU_PROFILE ff = clip + fixed-feedback horizons on DAQP, n1 = N_t = 1 only; the other one is run too unless
+# ECU build and emulated run (ecu/ecu_tool.py, ~1 min): cross-compile the ECU profiles (ECU_PROFILE ff = clip +
+# fixed-feedback horizons on DAQP, n1 = N_t = 1 only, df = clip + DF horizons, the paper's method, minutes under
+# QEMU, only when named: ECU_PROFILE=df ECU_FLAGS="--only --runs 1"; for ff / n1 the other one is run too unless
 # ECU_FLAGS=--only) + the firmware in ecu/ for a Cortex-M4F, replay recorded closed-loop calls under
 # qemu-system-arm (mps2-an386), compare with the same profile built for the host (ECU_HOST/<profile>) ->
 # $(ECU_OUT)/replay_report.json, $(ECU_OUT)/size.json (with the DF horizons compiled for ARM too; --no-df skips)

@@ -163,7 +163,7 @@ static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
   const resmpc_df_point *pt;
   int i;
   if (r < s_nin) {
-    *k = r / (2 * NU); *ia = (r / 2) % NU; *sg = r % 2 == 0 ? 1.0 : -1.0;
+    *k = r / (2 * NU); *ia = r / 2 - *k * NU; *sg = r % 2 == 0 ? 1.0 : -1.0;
     *b = r % 2 == 0 ? resmpc_df_u_max[*ia] : -resmpc_df_u_min[*ia];
     return 0;
   }
@@ -220,10 +220,11 @@ static void df_predict(const double *z)
 static double df_row(int kind, int k, int ia, double sg, const double *f, double b, const double *z,
                      double *scale, unsigned long long *mask)
 {
-  int j, s, t = 0, i;
+  int t = 0;
   double acc = 0.0, rhs = b;                        /* rhs = b - f'A^k x0 */
   unsigned long long mk = 0;
   if (kind == 0) {
+    int j, s;
     acc = sg * z[k * NU + ia] - b;
     for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
       double e;
@@ -234,6 +235,7 @@ static double df_row(int kind, int k, int ia, double sg, const double *f, double
     }
   } else {
     const double *G = s_G[k][0];
+    int i;
     for (i = 0; i < NX; ++i) { acc += f[i] * G[i]; rhs -= f[i] * s_xf[k][i]; }
     acc -= b;
     for (t = 0; t < s_nterm[k]; ++t) {
@@ -327,7 +329,7 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
   int r, n = 0, i, t, k;
   if (!first) df_drift(z, D, Du);
   for (r = 0; r < s_nr; ++r) {
-    double g, sc, fn = 1.0;
+    double g, sc;
     unsigned long long mk = 0;
     int ia = 0, kind;
     double sgn = 0.0, fb[NX], b;
@@ -342,7 +344,7 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
     }
     if (!first) {
       double bnd;
-      if (r >= s_nin) { fn = 0.0; for (i = 0; i < NX; ++i) fn += df_abs(f[i]); bnd = fn * D[k]; }
+      if (r >= s_nin) { double fn = 0.0; for (i = 0; i < NX; ++i) fn += df_abs(f[i]); bnd = fn * D[k]; }
       else bnd = Du[k];
       if (s_ub[r] + bnd <= 0.0) {                    /* provably satisfied */
         s_ub[r] += bnd;

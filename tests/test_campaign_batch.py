@@ -99,7 +99,10 @@ def test_fault_families_batch_equals_loop(ctx_for, fault):
         assert b["cost"] == pytest.approx(lp["cost"], rel=1e-9)
         assert (b["violations"], b["fallback_steps"], b["mean_n_t"]) == \
             (lp["violations"], lp["fallback_steps"], lp["mean_n_t"])
-        assert b["x0"] == p["x0"] and b["cost"] != p["cost"]     # same run, the fault changed the loop
+        assert b["x0"] == p["x0"]                                  # same run
+    # the fault changed the loop (not necessarily every run: a blinded detector that would have raised no
+    # alarm in the blind window leaves that run as it was)
+    assert any(b["cost"] != p["cost"] for b, p in zip(batch, plain))
     if fault == "long_attack":
         _, _, attack, _ = draw_run(ctx, "nominal", 0, fault)
         _, _, plain_attack, _ = draw_run(ctx, "nominal", 0)

@@ -18,6 +18,7 @@
 typedef int resmpc_vqp_single_input_unused;
 #else
 #include "daqp.h"
+#include "resmpc_daqp_ws.h"
 
 #define NX RESMPC_NX
 #define NU RESMPC_NU
@@ -60,27 +61,16 @@ static void vqp_settings(DAQPSettings *s)
     s->presolve = 0;
 }
 
-/* the workspace DAQP's setup would build, from our tables and static buffers (no allocation); DAQP
-   only reads M, scaling and Rinv (the casts drop const, nothing writes through them) */
+/* the workspace DAQP's setup would build, from our tables and static buffers (resmpc_daqp_ws.h);
+   DAQP only reads M, scaling and Rinv (the casts drop const, nothing writes through them) */
 static void vqp_workspace(DAQPWorkspace *w, const resmpc_vqp *p)
 {
-    w->qp = 0;
-    w->n = NU; w->m = NU + p->n_g; w->ms = 0;
-    w->M = (c_float *)p->M; w->dupper = s_du; w->dlower = s_dl;
-    w->Rinv = (c_float *)p->Rinv; w->v = s_v; w->sense = s_sense;
-    w->scaling = (c_float *)p->scaling; w->RinvD = 0;
-    w->x = s_u; w->xold = s_xold;                /* x aliases u, as in DAQP's own workspace */
-    w->lam = s_lam; w->lam_star = s_lam_star; w->u = s_u; w->fval = 0.0;
-    w->L = s_L; w->D = s_D; w->xldl = s_xldl; w->zldl = s_zldl; w->reuse_ind = 0;
-    w->WS = s_WS; w->n_active = 0;
-    w->iterations = 0; w->sing_ind = DAQP_EMPTY_IND;
-    w->prox_mask = s_prox; w->n_prox = 0;
-    w->soft_slack = 0.0;
-    w->settings = &s_settings;
-    w->bnb = 0; w->outer_iter = 1; w->hierarchy = 0; w->avi = 0; w->eq = 0; w->timer = 0;
-    w->Mu = s_Mu;
-    w->rho_ls = 0; w->rho_us = 0; w->w_ls = 0; w->w_us = 0;
-    w->state = 0;
+    resmpc_daqp_buffers b;
+    b.M = (c_float *)p->M; b.dupper = s_du; b.dlower = s_dl; b.scaling = (c_float *)p->scaling; b.Mu = s_Mu;
+    b.Rinv = (c_float *)p->Rinv; b.sense = s_sense;
+    b.v = s_v; b.u = s_u; b.xold = s_xold; b.lam = s_lam; b.lam_star = s_lam_star; b.D = s_D;
+    b.xldl = s_xldl; b.zldl = s_zldl; b.L = s_L; b.WS = s_WS; b.prox_mask = s_prox;
+    (void)resmpc_daqp_workspace(w, &b, &s_settings, NU, NU + p->n_g);
 }
 
 /* c_r = c0_r - max_i H_r (A + dA_i) x0 for every facet (the clip's reduction) */

@@ -5,6 +5,23 @@
 #
 #   resmpc_daqp_library(DIR)   add the target from DIR/csrc (PIC, DAQP's own code without our strict
 #                              flags; its include dir comes with it as a system include)
+#   resmpc_daqp_dir(VAR VERSION WHAT [ALTERNATIVE])
+#                              VAR <- RESMPC_DAQP_DIR or build/daqp_sdist/daqp-VERSION; a configure error
+#                              naming WHAT (and the ALTERNATIVE) when DAQP's C sources are not there
+get_filename_component(RESMPC_SOURCE_ROOT "${CMAKE_CURRENT_LIST_DIR}/.." ABSOLUTE)
+function(resmpc_daqp_dir var version what)
+  if(RESMPC_DAQP_DIR)
+    set(_dir "${RESMPC_DAQP_DIR}")
+  else()
+    set(_dir "${RESMPC_SOURCE_ROOT}/build/daqp_sdist/daqp-${version}")
+  endif()
+  if(NOT EXISTS "${_dir}/csrc/src/daqp.c" OR NOT EXISTS "${_dir}/csrc/include/daqp.h")
+    message(FATAL_ERROR "resmpc: ${what} needs DAQP ${version}'s C sources in ${_dir} "
+            "(`make daqp`, or -DRESMPC_DAQP_DIR=DIR${ARGN})")
+  endif()
+  set(${var} "${_dir}" PARENT_SCOPE)
+endfunction()
+
 function(resmpc_daqp_library dir)
   if(TARGET resmpc_daqp)
     return()

@@ -16,17 +16,8 @@ if(NOT EXISTS "${_df_data}" OR NOT EXISTS "${RESMPC_GENERATED_DIR}/resmpc_df_con
           "`resmpc codegen --sets build/acc/sets.json --out ${RESMPC_GENERATED_DIR} --feedback full` "
           "(or `make codegen`), or configure with -DRESMPC_WITH_DF=OFF")
 endif()
-set(_df_daqp_version "0.11.0")
-if(RESMPC_DAQP_DIR)
-  set(_df_daqp_dir "${RESMPC_DAQP_DIR}")
-else()
-  set(_df_daqp_dir "${CMAKE_CURRENT_SOURCE_DIR}/build/daqp_sdist/daqp-${_df_daqp_version}")
-endif()
-if(NOT EXISTS "${_df_daqp_dir}/csrc/src/daqp.c" OR NOT EXISTS "${_df_daqp_dir}/csrc/include/daqp.h")
-  message(FATAL_ERROR "resmpc: the DF solver needs DAQP ${_df_daqp_version}'s C sources in ${_df_daqp_dir} "
-          "(`make daqp`, or -DRESMPC_DAQP_DIR=DIR), or configure with -DRESMPC_WITH_DF=OFF")
-endif()
 include("${CMAKE_CURRENT_LIST_DIR}/daqp.cmake")
+resmpc_daqp_dir(_df_daqp_dir "0.11.0" "the DF solver" ", or configure with -DRESMPC_WITH_DF=OFF")
 resmpc_daqp_library("${_df_daqp_dir}")
 set(RESMPC_DF_SOURCES "${_df_src}" "${_df_data}")
 set(RESMPC_DF_INCLUDE_DIRS "${RESMPC_FIXED_DIR}" "${RESMPC_GENERATED_DIR}")

@@ -2,11 +2,15 @@
 
     python tools/coverage.py [--gen generated_c] [--out build/coverage] [--sets build/acc/sets.json]
 
-Builds the library and the C unit tests with --coverage (-O0; RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON: the
-ECU profile), runs ctest (tests/c: the validation paths, the mock-DF dispatch, the detector regressions),
-then drives the same instrumented libresmpc.so from Python: `resmpc faults` (sensor spikes, frozen and
-NaN sensors, over-certified attack, blind detector, restarts, corrupted state) and a detector-mode
-`resmpc simulate` closed loop. gcov then reports executed / executable lines per fixed source.
+Three instrumented builds (--coverage -O0), each driven by ctest (tests/c: the validation paths, the
+mock-DF dispatch, the detector regressions) and then from Python through the same libresmpc.so:
+  ecu  ACC, RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON (the ECU profile): `resmpc faults` (sensor spikes, frozen
+       and NaN sensors, over-certified attack, blind detector, restarts, corrupted state) and a
+       detector-mode `resmpc simulate` closed loop on the fixed-feedback horizons;
+  df   ACC with the disturbance-feedback horizons: a detector-mode closed loop on them (resmpc_df.c);
+  m2   configs/two_tank.toml (two inputs): a closed loop through the vertex QP (resmpc_vqp.c) and DF.
+gcov then reports executed / executable lines per fixed source; a source in several builds counts with
+its best-covered build (a lower bound of the union).
 """
 from __future__ import annotations
 
@@ -56,26 +60,42 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "build" / "coverage")
     ap.add_argument("--daqp-dir", type=Path, default=ROOT / "build" / "daqp_sdist" / "daqp-0.11.0")
     a = ap.parse_args(argv)
-    bdir = a.out / "build"
-    for g in bdir.rglob("*.gcda"):
-        g.unlink()
-    run(["cmake", "-S", ROOT, "-B", bdir, "-DCMAKE_BUILD_TYPE=Debug", "-DCMAKE_C_FLAGS=--coverage -O0",
-         f"-DRESMPC_GENERATED_DIR={a.gen.resolve()}", "-DRESMPC_WITH_DF=OFF", "-DRESMPC_WITH_FF=ON",
-         f"-DRESMPC_DAQP_DIR={a.daqp_dir.resolve()}"])
-    run(["cmake", "--build", bdir, "-j", "2"])
-    run(["ctest", "--output-on-failure"], cwd=bdir)
-    lib = bdir / "libresmpc.so"
     py = [sys.executable, "-m", "resmpc.runtime.cli"]
-    run([*py, "faults", "--config", ROOT / "configs" / "acc.toml", "--sets", a.sets, "--out", a.out / "faults",
-         "--lib", lib, "--t-final", "8"])
-    run([*py, "simulate", "--config", ROOT / "configs" / "acc.toml", "--sets", a.sets, "--controller", "resilient",
-         "--scenario", "stress", "--runs", "2", "--seed", "0", "--t-final", "6", "--backend", "c", "--lib", lib,
-         "--mode", "detector", "--feedback", "fixed", "--out", a.out / "sim", "--quiet"])
-    files = gcov_lines(bdir)
+    acc_cfg, tt_cfg = ROOT / "configs" / "acc.toml", ROOT / "configs" / "two_tank.toml"
+    tt_sets = a.out / "two_tank" / "sets.json"
+    run([*py, "offline", "--config", tt_cfg, "--out", tt_sets.parent, "--jobs", "1"])
+    run([*py, "codegen", "--sets", tt_sets, "--out", a.out / "gen_two_tank", "--quiet"])
+
+    def closed_loop(cfg, sets, lib, out, feedback, scenario="stress"):
+        run([*py, "simulate", "--config", cfg, "--sets", sets, "--controller", "resilient", "--scenario", scenario,
+             "--runs", "2", "--seed", "0", "--t-final", "6", "--backend", "c", "--lib", lib, "--mode", "detector",
+             "--feedback", feedback, "--out", out, "--quiet"])
+
+    files: dict = {}
+    for name, gen, with_df, drive in (
+            ("ecu", a.gen, "OFF", lambda lib: (
+                run([*py, "faults", "--config", acc_cfg, "--sets", a.sets, "--out", a.out / "faults", "--lib", lib,
+                     "--t-final", "8"]),
+                closed_loop(acc_cfg, a.sets, lib, a.out / "sim", "fixed"))),
+            ("df", a.gen, "ON", lambda lib: closed_loop(acc_cfg, a.sets, lib, a.out / "sim_df", "full")),
+            ("m2", a.out / "gen_two_tank", "ON", lambda lib: closed_loop(tt_cfg, tt_sets, lib, a.out / "sim_m2", "full"))):
+        bdir = a.out / f"build_{name}"
+        for g in bdir.rglob("*.gcda"):
+            g.unlink()
+        run(["cmake", "-S", ROOT, "-B", bdir, "-DCMAKE_BUILD_TYPE=Debug", "-DCMAKE_C_FLAGS=--coverage -O0",
+             f"-DRESMPC_GENERATED_DIR={gen.resolve()}", f"-DRESMPC_WITH_DF={with_df}", "-DRESMPC_WITH_FF=ON",
+             f"-DRESMPC_DAQP_DIR={a.daqp_dir.resolve()}"])
+        run(["cmake", "--build", bdir, "-j", "2"])
+        run(["ctest", "--output-on-failure"], cwd=bdir)
+        drive(bdir / "libresmpc.so")
+        for src, (e, t) in gcov_lines(bdir).items():
+            e0, t0 = files.get(src, (0, t))
+            files[src] = (e, t) if e / max(t, 1) >= e0 / max(t0, 1) else (e0, t0)
     done, total = sum(e for e, _ in files.values()), sum(t for _, t in files.values())
-    doc = {"drivers": ["ctest (tests/c)", "resmpc faults --lib (coverage build)",
-                       "resmpc simulate --backend c --mode detector --scenario stress (coverage build)"],
-           "build": "RESMPC_WITH_DF=OFF RESMPC_WITH_FF=ON, --coverage -O0",
+    doc = {"drivers": ["ctest (tests/c) in every build", "ecu: resmpc faults --lib + detector closed loop (fixed)",
+                       "df: detector closed loop on the DF horizons (ACC)",
+                       "m2: detector closed loop, two_tank (vertex QP + DF)"],
+           "build": "ecu: DF OFF, FF ON; df: DF ON, FF ON; m2: two_tank, DF ON, FF ON; all --coverage -O0",
            "files": {k: {"lines_executed": e, "lines": t, "percent": round(100.0 * e / t, 2) if t else None}
                      for k, (e, t) in sorted(files.items())},
            "total": {"lines_executed": done, "lines": total, "percent": round(100.0 * done / total, 2) if total else None}}

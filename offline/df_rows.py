@@ -27,13 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .qp import readonly
+
 __all__ = ["DFRows", "df_rows", "z_index", "cut", "evaluate", "to_standard", "min_violation"]
-
-
-def _ro(a) -> np.ndarray:
-    a = np.array(a)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -199,9 +195,9 @@ def df_rows(sets, point, n_t: int) -> DFRows:
                     lo[idx[k, j, aa, s]] = -bnd
                     hi[idx[k, j, aa, s]] = bnd
     Hv, F, Y = _cost(A, B, np.asarray(sets.Q, float), np.asarray(sets.R, float), np.asarray(point.QN, float), T)
-    return DFRows(int(point.q), T, n, m, nz, _ro(a), _ro(cx), _ro(b), _ro(np.array(ptr, np.int64)),
-                  _ro(np.array(al).reshape(-1, nz)), _ro(np.array(be)), _ro(np.array(ww)), _ro(lo), _ro(hi),
-                  _ro(Hv), _ro(F), _ro(Y), _ro(idx), _ro(kind), _ro(stage))
+    arrays = (a, cx, b, np.array(ptr, np.int64), np.array(al).reshape(-1, nz), np.array(be), np.array(ww), lo, hi,
+              Hv, F, Y, idx, kind, stage)
+    return DFRows(int(point.q), T, n, m, nz, *map(readonly, arrays))
 
 
 def evaluate(rows: DFRows, z: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

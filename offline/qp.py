@@ -71,7 +71,8 @@ BOUND_MODES = ("paper", "centred")
 _ZERO_REL = 1e-13      # |coefficient| <= _ZERO_REL * scale is treated as structurally zero
 
 
-def _ro(a) -> np.ndarray:
+def readonly(a) -> np.ndarray:
+    """Read-only copy, so a frozen problem cannot be changed through its arrays."""
     a = np.array(a)
     a.setflags(write=False)
     return a
@@ -265,10 +266,10 @@ def vertex_qp(sets, point) -> StandardQP:
     b.end()
     Amat, l0, Lx, u0, Ux = b.matrices()
     P = _cost_P(b.n_var, [(iv, sets.R), (ix, point.QN)])
-    return StandardQP(1, "vertex", int(point.q), n, m, P, _ro(np.zeros(b.n_var)), Amat, _ro(l0), Lx,
-                      _ro(u0), Ux, n, 0.0, _ro(np.asarray(sets.Q, float)), _ro(iv.reshape(1, m)),
-                      _ro(ix.reshape(1, n)), _ro(-np.ones((1, 1, m, n), dtype=np.int64)),
-                      _ro(np.zeros(0, np.int64)), _ro(np.zeros((1, 1, m, n))), tuple(b.groups))
+    return StandardQP(1, "vertex", int(point.q), n, m, P, readonly(np.zeros(b.n_var)), Amat, readonly(l0), Lx,
+                      readonly(u0), Ux, n, 0.0, readonly(np.asarray(sets.Q, float)), readonly(iv.reshape(1, m)),
+                      readonly(ix.reshape(1, n)), readonly(-np.ones((1, 1, m, n), dtype=np.int64)),
+                      readonly(np.zeros(0, np.int64)), readonly(np.zeros((1, 1, m, n))), tuple(b.groups))
 
 
 @dataclass(frozen=True, eq=False)
@@ -316,8 +317,8 @@ def vertex_clip(sets, point) -> VertexClip:
     R = float(np.asarray(sets.R, float).reshape(()))
     QN = np.asarray(point.QN, float)
     kv = -(B[:, 0] @ QN @ A) / (R + float(B[:, 0] @ QN @ B[:, 0]))
-    return VertexClip(int(point.q), _ro(A), _ro(B), R, _ro(np.asarray(sets.Q, float)), _ro(QN),
-                      _ro(g), _ro(HA), _ro(c0), float(sets.u_min[0]), float(sets.u_max[0]), _ro(kv))
+    return VertexClip(int(point.q), readonly(A), readonly(B), R, readonly(np.asarray(sets.Q, float)), readonly(QN),
+                      readonly(g), readonly(HA), readonly(c0), float(sets.u_min[0]), float(sets.u_max[0]), readonly(kv))
 
 
 def clip_solve(vc: VertexClip, x0: np.ndarray) -> ClipResult:
@@ -533,9 +534,9 @@ def df_qp(sets, point, n_t: int, feedback: str = "full", bound: str = "paper") -
         + [(ix[T - 1], point.QN)]
     P = _cost_P(b.n_var, blocks)
     kind = ("df" if full else "fixed") + ("" if bound == "paper" else "_centred")
-    return StandardQP(T, kind, int(point.q), n, m, P, _ro(np.zeros(b.n_var)), Amat,
-                      _ro(l0), Lx, _ro(u0), Ux, n_eq, 0.0, _ro(np.asarray(sets.Q, float)), _ro(iv), _ro(ix),
-                      _ro(iM), _ro(np.array(lam_idx, dtype=np.int64)), _ro(Mc), tuple(b.groups))
+    return StandardQP(T, kind, int(point.q), n, m, P, readonly(np.zeros(b.n_var)), Amat,
+                      readonly(l0), Lx, readonly(u0), Ux, n_eq, 0.0, readonly(np.asarray(sets.Q, float)), readonly(iv), readonly(ix),
+                      readonly(iM), readonly(np.array(lam_idx, dtype=np.int64)), readonly(Mc), tuple(b.groups))
 
 
 def build_problems(sets, point, *, feedback: str = "full", horizons=None,

@@ -1,6 +1,6 @@
 /* resmpc_daqp_ws.h -- the DAQP workspace that daqp_setup would build, wired onto caller-owned static
- * buffers (no allocation): shared by the fixed-feedback (resmpc_ff.c) and disturbance-feedback
- * (resmpc_df.c) solvers. Header-only (one static function): each solver compiles it, so no build file
+ * buffers (no allocation), and its settings: shared by the fixed-feedback (resmpc_ff.c), disturbance-feedback
+ * (resmpc_df.c) and vertex-QP (resmpc_vqp.c) solvers. Header-only (static functions): each solver compiles it, so no build file
  * (CMake, ecu/Makefile, tests) has to list another source. */
 #ifndef RESMPC_DAQP_WS_H
 #define RESMPC_DAQP_WS_H
@@ -38,6 +38,20 @@ static int resmpc_daqp_workspace(DAQPWorkspace *w, const resmpc_daqp_buffers *b,
     w->Mu = b->Mu;
     w->rho_ls = 0; w->rho_us = 0; w->w_ls = 0; w->w_us = 0;
     w->state = 0;
+    return 0;
+}
+
+/* s <- DAQP settings of a plain LDP (no proximal term, soft constraints, sub-optimality, time limit,
+   equality reduction or presolve) with the given tolerances; iter_limit as DAQP counts it. Returns 0. */
+static int resmpc_daqp_settings(DAQPSettings *s, double primal_tol, double dual_tol, double zero_tol,
+                                double pivot_tol, double progress_tol, int cycle_tol, int iter_limit,
+                                double fval_bound, double rho_soft, double sing_tol, double refactor_tol)
+{
+    s->primal_tol = primal_tol; s->dual_tol = dual_tol; s->zero_tol = zero_tol; s->pivot_tol = pivot_tol;
+    s->progress_tol = progress_tol; s->cycle_tol = cycle_tol; s->iter_limit = iter_limit;
+    s->fval_bound = fval_bound; s->eps_prox = 0.0; s->eta_prox = 0.0; s->rho_soft = rho_soft;
+    s->rel_subopt = 0.0; s->abs_subopt = 0.0; s->sing_tol = sing_tol; s->refactor_tol = refactor_tol;
+    s->time_limit = 0.0; s->w_soft = 0.0; s->eq_reduction = DAQP_EQ_REDUCTION_OFF; s->presolve = 0;
     return 0;
 }
 

@@ -75,25 +75,8 @@ static int df_finite(double a) { return a == a && a < 1e300 && a > -1e300; }
 
 static void df_settings(DAQPSettings *s)
 {
-  s->primal_tol = RESMPC_DF_PRIMAL_TOL;
-  s->dual_tol = 1e-12;
-  s->zero_tol = 1e-11;
-  s->pivot_tol = 1e-8;
-  s->progress_tol = 1e-14;
-  s->cycle_tol = 10;
-  s->iter_limit = RESMPC_DF_DAQP_ITER;
-  s->fval_bound = 1e30;
-  s->eps_prox = 0.0;
-  s->eta_prox = 0.0;
-  s->rho_soft = 1e-6;
-  s->rel_subopt = 0.0;
-  s->abs_subopt = 0.0;
-  s->sing_tol = 3.7e-11;
-  s->refactor_tol = 1e-9;
-  s->time_limit = 0.0;
-  s->w_soft = 0.0;
-  s->eq_reduction = DAQP_EQ_REDUCTION_OFF;
-  s->presolve = 0;
+  (void)resmpc_daqp_settings(s, RESMPC_DF_PRIMAL_TOL, 1e-12, 1e-11, 1e-8, 1e-14, 10, RESMPC_DF_DAQP_ITER, 1e30,
+                             1e-6, 3.7e-11, 1e-9);
 }
 
 /* the workspace DAQP's setup would build, on our static buffers (cold: empty working set) */

@@ -27,25 +27,10 @@ static int ff_finite(double a) { return a == a && a < 1e300 && a > -1e300; }
 
 static void ff_settings(DAQPSettings *s)
 {
-  s->primal_tol = RESMPC_FF_PRIMAL_TOL;
-  s->dual_tol = RESMPC_FF_DUAL_TOL;
-  s->zero_tol = RESMPC_FF_ZERO_TOL;
-  s->pivot_tol = RESMPC_FF_PIVOT_TOL;
-  s->progress_tol = RESMPC_FF_PROGRESS_TOL;
-  s->cycle_tol = RESMPC_FF_CYCLE_TOL;
-  s->iter_limit = RESMPC_FF_MAX_ITER + 1;  /* daqp_ldp runs iterations 1 .. iter_limit - 1 */
-  s->fval_bound = RESMPC_FF_FVAL_BOUND;
-  s->eps_prox = 0.0;
-  s->eta_prox = 0.0;
-  s->rho_soft = RESMPC_FF_RHO_SOFT;
-  s->rel_subopt = 0.0;
-  s->abs_subopt = 0.0;
-  s->sing_tol = RESMPC_FF_SING_TOL;
-  s->refactor_tol = RESMPC_FF_REFACTOR_TOL;
-  s->time_limit = 0.0;
-  s->w_soft = 0.0;
-  s->eq_reduction = DAQP_EQ_REDUCTION_OFF;
-  s->presolve = 0;
+  /* daqp_ldp runs iterations 1 .. iter_limit - 1 */
+  (void)resmpc_daqp_settings(s, RESMPC_FF_PRIMAL_TOL, RESMPC_FF_DUAL_TOL, RESMPC_FF_ZERO_TOL, RESMPC_FF_PIVOT_TOL,
+                             RESMPC_FF_PROGRESS_TOL, RESMPC_FF_CYCLE_TOL, RESMPC_FF_MAX_ITER + 1,
+                             RESMPC_FF_FVAL_BOUND, RESMPC_FF_RHO_SOFT, RESMPC_FF_SING_TOL, RESMPC_FF_REFACTOR_TOL);
 }
 
 /* the workspace DAQP's setup would build, from our tables and static buffers (resmpc_daqp_ws.h);

@@ -75,7 +75,7 @@ set(RESMPC_SOURCES
 set(RESMPC_INCLUDE_DIRS "${RESMPC_GENERATED_DIR}" "${RESMPC_FIXED_DIR}")
 # m > 1: the N_t = 1 vertex QP on DAQP (appends resmpc_vqp.c, sets RESMPC_CORE_LINK_LIBRARIES)
 include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/vqp.cmake")
-set(RESMPC_PUBLIC_HEADERS "${RESMPC_FIXED_DIR}/resmpc.h" "${RESMPC_FIXED_DIR}/resmpc_data.h"
+set(RESMPC_PUBLIC_HEADERS "${RESMPC_FIXED_DIR}/resmpc.h" "${RESMPC_FIXED_DIR}/resmpc_data.h" "${RESMPC_FIXED_DIR}/resmpc_df_warm.h"
     "${RESMPC_GENERATED_DIR}/resmpc_config.h" "${RESMPC_GENERATED_DIR}/resmpc_status.h"
     "${RESMPC_GENERATED_DIR}/resmpc_prefix.h")
 

@@ -446,7 +446,11 @@ def main(argv=None) -> int:
     np.ascontiguousarray(rec, dtype="<f8").tofile(bfile)
     _, bd_step = run_c(exe, "df", bfile, a.c_reps_df)
     bd_hor = run_c_horizons(exe, "dfh", bfile, a.c_reps_df)
-    print(f"C loop df boundary: {len(bd_step)} states", flush=True)
+    # the same states warm-started in file order (resmpc_step_ws, the cut pools carried from state to state of
+    # one q, as resmpc_control carries them from period to period; the closed-loop states are trajectories)
+    _, cl_warm = run_c(exe, "dfw", xfile, a.c_reps_df)
+    _, bd_warm = run_c(exe, "dfw", bfile, a.c_reps_df)
+    print(f"C loop df boundary: {len(bd_step)} states (+ warm-started)", flush=True)
     phase["c_loop_s"] = time.time() - t0
 
     # -- ctypes (clip, ff)
@@ -655,6 +659,11 @@ def main(argv=None) -> int:
                 rr_["q_below"] = [e["q"] for e in per_q if (e["ratios"][kind].get(name) or 1e9) < t]
     # near-boundary DF step pooled over q; infeasible verdicts (single horizons, closed-loop + boundary states)
     overall["df_boundary"] = c_stats(bd_step)
+    overall["df_warm"] = dict(c_stats(cl_warm), target_median_us=tg["df_step_median_us"],
+                              target_max_us=tg["df_step_max_us"])
+    overall["df_warm"]["meets_median"] = overall["df_warm"]["min_median_us"] <= tg["df_step_median_us"]
+    overall["df_warm"]["meets_max"] = overall["df_warm"]["min_max_us"] <= tg["df_step_max_us"]
+    overall["df_boundary_warm"] = c_stats(bd_warm)
     inf = np.array([r[3] for d in (hor["dfh"], bd_hor) for rows in d.values() for r in rows if r[0] == 1]) * 1e-3
     overall["df_infeasible_verdict"] = dict(n=int(inf.size), median_us=float(np.median(inf)) if inf.size else None,
                                             max_us=float(inf.max()) if inf.size else None,
@@ -804,6 +813,15 @@ def markdown(doc) -> str:
             if b:
                 L.append(f"| {e['q']} | {b['states']} | {fmt(b['step']['min_median_us'])} / {fmt(b['step']['min_max_us'])} | "
                          f"{b['step']['feasible']} | {fmt(b['ref_step'].get('median_us'))} | {fmt(b['ratio_ref'], 1)} |")
+    wo, wb = ov.get("df_warm", {}), ov.get("df_boundary_warm", {})
+    if wo:
+        L += ["", "## DF step warm-started from the previous state (resmpc_step_ws, what resmpc_control runs)", "",
+              f"The same states in file order (closed loop: the trajectories), the cut pools and infeasibility "
+              f"certificates carried from one state of a q to the next: closed-loop states median "
+              f"{fmt(wo['min_median_us'])} µs, max {fmt(wo['min_max_us'])} µs (targets "
+              f"{wo['target_median_us']:.0f} / {wo['target_max_us']:.0f}: median "
+              f"{'met' if wo['meets_median'] else 'NOT met'}, max {'met' if wo['meets_max'] else 'NOT met'}); "
+              f"near-boundary states median {fmt(wb.get('min_median_us'))} µs, max {fmt(wb.get('min_max_us'))} µs."]
     ph = meta["phases_s"]
     L += ["", "Wall seconds per phase: " + ", ".join(f"{k[:-2]} {v:.0f}" for k, v in ph.items()), ""]
     return "\n".join(L)

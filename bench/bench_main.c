@@ -6,6 +6,9 @@
  * MODE    clip : resmpc_solve(q, 1, x0, &sol)                               (N_t = 1, interval clip)
  *         ff   : resmpc_step_with(RESMPC_FEEDBACK_FIXED, q, x0, &res)       (full step, fixed feedback)
  *         df   : resmpc_step_with(RESMPC_FEEDBACK_FULL, q, x0, &res)        (full step, disturbance feedback)
+ *         dfw  : resmpc_step_ws(&warm, RESMPC_FEEDBACK_FULL, q, x0, &res)  (full step, DF warm-started from
+ *                the previous state's cut pools, as resmpc_control does; the pools are emptied when q changes
+ *                and at the start of every pass, so every pass sees the same sequence)
  *         dfh / ffh : resmpc_solve_with(FULL / FIXED, q, h, x0, &sol) for every h = 2..N with a generated
  *                solver (resmpc_df_available / resmpc_ff_available == 1): the horizons of a step one by one
  * X0_FILE raw little-endian doubles, one record (q, x_1 .. x_NX) per state (q stored as a double).
@@ -58,7 +61,9 @@ static double now_ns(void)
     return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
 }
 
-enum { M_CLIP, M_FF, M_DF, M_DFH, M_FFH };
+enum { M_CLIP, M_FF, M_DF, M_DFH, M_FFH, M_DFW };
+
+static resmpc_warm warm;    /* dfw: the cut pools carried from state to state */
 
 /* one library call; returns the status, writes n_t (clip: 1 when solved) and adds u to *sink */
 static int call(int mode, int q, const double *x0, int *n_t, double *sink)
@@ -71,7 +76,8 @@ static int call(int mode, int q, const double *x0, int *n_t, double *sink)
         *sink += so.u[0];
     } else {
         resmpc_step_result r;
-        st = resmpc_step_with(mode == M_FF ? RESMPC_FEEDBACK_FIXED : RESMPC_FEEDBACK_FULL, q, x0, &r);
+        st = resmpc_step_ws(mode == M_DFW ? &warm : 0, mode == M_FF ? RESMPC_FEEDBACK_FIXED : RESMPC_FEEDBACK_FULL,
+                            q, x0, &r);
         *n_t = r.n_t;
         *sink += r.u[0];
     }
@@ -85,7 +91,7 @@ int main(int argc, char **argv)
     double sink = 0.0;
     FILE *f;
     if (argc < 4) {
-        fprintf(stderr, "usage: %s clip|ff|df|dfh|ffh X0_FILE REPS [callgrind]\n", argv[0]);
+        fprintf(stderr, "usage: %s clip|ff|df|dfw|dfh|ffh X0_FILE REPS [callgrind]\n", argv[0]);
         return 2;
     }
     if (!strcmp(argv[1], "clip")) mode = M_CLIP;
@@ -93,6 +99,7 @@ int main(int argc, char **argv)
     else if (!strcmp(argv[1], "df")) mode = M_DF;
     else if (!strcmp(argv[1], "dfh")) mode = M_DFH;
     else if (!strcmp(argv[1], "ffh")) mode = M_FFH;
+    else if (!strcmp(argv[1], "dfw")) mode = M_DFW;
     else { fprintf(stderr, "unknown mode %s\n", argv[1]); return 2; }
     reps = atoi(argv[3]);
     if (reps < 1) reps = 1;
@@ -147,6 +154,7 @@ int main(int argc, char **argv)
         for (i = 0; i < ns; ++i) {
             double a, b, t;
             int nt;
+            if (i == 0 || qs[i] != qs[i - 1]) (void)resmpc_warm_reset(&warm);
             if (cg) {
                 CALLGRIND_TOGGLE_COLLECT;
                 st_last[i] = call(mode, qs[i], xs[i], &nt, &sink);

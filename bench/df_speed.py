@@ -9,7 +9,8 @@
 
 Prints per q: the DF full step (resmpc_step_with(FULL)) median / max of the min-of-reps time on the
 closed-loop and on the near-boundary states, and the slowest infeasible per-horizon verdict
-(resmpc_solve_with(FULL, q, h), min-of-reps) on the near-boundary states; --json writes the same numbers.
+(resmpc_solve_with(FULL, q, h), min-of-reps) on the near-boundary states; then the same states warm-started in
+file order (resmpc_step_ws, as resmpc_control runs them); --json writes the same numbers.
 """
 from __future__ import annotations
 
@@ -81,6 +82,8 @@ def main(argv=None) -> int:
     bfile = write_x(out / "bd.bin", {q: v[1] for q, v in states.items()})
     _, bd = bench.run_c(exe, "df", bfile, a.reps)
     bh = bench.run_c_horizons(exe, "dfh", bfile, a.reps)
+    _, clw = bench.run_c(exe, "dfw", out / "cl.bin", a.reps)        # warm-started in file order (resmpc_step_ws)
+    _, bdw = bench.run_c(exe, "dfw", bfile, a.reps)
     res = {}
     print("| q | states | step median µs | step max µs | boundary states | bd median µs | bd max µs | "
           "infeasible verdicts | infeasible max µs | ERR_ITER | ERR_SOLVER |")
@@ -108,8 +111,12 @@ def main(argv=None) -> int:
     print(f"| all | {len(allc)} | {tot['median_us']:.0f} | {tot['max_us']:.0f} | {len(allb)} | "
           f"{tot['bd_median_us'] or 0:.0f} | {tot['bd_max_us'] or 0:.0f} | {len(allinf)} | "
           f"{tot['infeasible_max_us'] or 0:.0f} | | |")
+    w = {k: bench.c_stats(v) for k, v in (("closed_loop", clw), ("boundary", bdw))}
+    print(f"warm-started (resmpc_step_ws in file order): closed loop median {w['closed_loop']['min_median_us']:.0f} "
+          f"max {w['closed_loop']['min_max_us']:.0f} µs; boundary median {w['boundary']['min_median_us']:.0f} "
+          f"max {w['boundary']['min_max_us']:.0f} µs")
     if a.json:
-        Path(a.json).write_text(json.dumps(dict(per_q=res, overall=tot), indent=1))
+        Path(a.json).write_text(json.dumps(dict(per_q=res, overall=tot, warm=w), indent=1))
     return 0
 
 

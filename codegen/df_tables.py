@@ -24,7 +24,7 @@ __all__ = ["df_files", "emit", "C_FILES", "SETTINGS", "DAQP_VERSION", "DF_CONFIG
 # the solver's settings: the same numbers as runtime/df_cg.DEFAULTS (tests check they agree)
 # pool_cap: cuts held by the C solver (its LDP capacity; the cuts outside DAQP's working set are dropped when
 # full, runtime/df_cg.py keeps every cut); warm_cuts: cuts carried in a caller-owned resmpc_df_warm
-SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, pool_cap=64, warm_cuts=48, eps_prox=1e-3,
+SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, pool_cap=64, warm_cuts=32, eps_prox=1e-3,
                 eps_phase1=1e-8,
                 phase1_steps=16, prox_tol=1e-11,
                 farkas_tol=1e-9, primal_tol=1e-12, daqp_iter_limit=2000)

@@ -14,6 +14,7 @@ import numpy as np
 from resmpc.offline.detection import detector_design
 
 from .clip_tables import ClipTables, clip_tables
+from .df_tables import SETTINGS as DF_SETTINGS
 from .ff_daqp import INF
 from .tables import c_double, double_array, int_array, nested_double, uchar_array
 from .vqp_tables import VQP_SETTINGS, vqp_tables
@@ -149,7 +150,9 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
               ("N_OMEGA", len(sets.omegas), "omega levels"),
               ("N_Y", len(sets.ynorms), "||y|| levels; q = i_omega * RESMPC_N_Y + i_y"),
               ("HAVE_CLIP", 1 if have_clip else 0, "1: single input, N_t = 1 by the interval clip"),
-              ("NA_MAX", na_max, "most dA vertices of a certified point")]
+              ("NA_MAX", na_max, "most dA vertices of a certified point"),
+              # the DF module's value, also without it: resmpc_controller's layout does not depend on --feedback
+              ("DF_WARM_CUTS", int(DF_SETTINGS["warm_cuts"]), "cuts per horizon of the DF warm start (resmpc_warm)")]
     if vqp:
         config += _vqp_config(vqp, m)
     if det.kind == "glr":                       # absent: the chi-square test (resmpc_control.c)

@@ -218,10 +218,23 @@ class CLibrary:
 
         n, S, W = self.n, self.substeps, self.window
 
+        wc = int(self.layout().get("const.df_warm_cuts", 0))    # absent: an older library (the check refuses it)
+        if wc < 1:
+            raise LayoutError(f"{self.path} exports no const.df_warm_cuts: built from an older code generation; "
+                              "rebuild it (make codegen)")
+
+        class _DFWarm(ctypes.Structure):
+            _fields_ = [("q", ctypes.c_int), ("n_t", ctypes.c_int), ("n_cuts", ctypes.c_int),
+                        ("row", ctypes.c_int * wc), ("signs", ctypes.c_ulonglong * wc),
+                        ("y", ctypes.c_double * wc)]
+
+        class _Warm(ctypes.Structure):
+            _fields_ = [("h", _DFWarm * N)]
+
         class _Controller(ctypes.Structure):
             _fields_ = [("magic", ctypes.c_uint), ("started", ctypes.c_int), ("n_flags", ctypes.c_int),
                         ("head", ctypes.c_int), ("x", ctypes.c_double * n), ("P", ctypes.c_double * (n * n)),
-                        ("u_prev", ctypes.c_double * nu), ("alarm", ctypes.c_ubyte * W)]
+                        ("u_prev", ctypes.c_double * nu), ("alarm", ctypes.c_ubyte * W), ("warm", _Warm)]
 
         class _Control(ctypes.Structure):
             _fields_ = [("u", ctypes.c_double * nu), ("status", ctypes.c_int), ("n_t", ctypes.c_int),
@@ -231,13 +244,18 @@ class CLibrary:
                         ("residual", ctypes.c_double * (S * n)), ("step", _Step)]
 
         self.ControllerState = _Controller
+        self.WarmState = _Warm
         self._check_layout(dict(solution=_Solution, step_result=_Step, controller=_Controller,
-                                control_result=_Control))
+                                control_result=_Control, warm=_Warm, df_warm=_DFWarm))
         x_t = np.ctypeslib.ndpointer(dtype=np.float64, ndim=1, shape=(self.n,), flags="C_CONTIGUOUS")
         lib.resmpc_solve_with.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Solution)]
         lib.resmpc_solve_with.restype = ctypes.c_int
         lib.resmpc_step_with.argtypes = [ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Step)]
         lib.resmpc_step_with.restype = ctypes.c_int
+        lib.resmpc_step_ws.argtypes = [ctypes.POINTER(_Warm), ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Step)]
+        lib.resmpc_step_ws.restype = ctypes.c_int
+        lib.resmpc_warm_reset.argtypes = [ctypes.POINTER(_Warm)]
+        lib.resmpc_warm_reset.restype = ctypes.c_int
         for f in ("resmpc_has_ff", "resmpc_default_feedback"):
             getattr(lib, f).argtypes = []
             getattr(lib, f).restype = ctypes.c_int
@@ -307,15 +325,27 @@ class CLibrary:
             raise ResmpcError(st, r.name, r.u, r, f"resmpc_solve(q={q}, n_t={n_t})")
         return r
 
-    def step(self, q: int, x0, *, raise_errors: bool = True, feedback: str | None = None) -> CStep:
-        """resmpc_step_with(feedback, q, x0): all horizons, least cost, fallback."""
-        st = self._lib.resmpc_step_with(_fb_code(feedback), int(q), self._x(x0), self._step_p)
+    def step(self, q: int, x0, *, raise_errors: bool = True, feedback: str | None = None, warm=None) -> CStep:
+        """resmpc_step_with(feedback, q, x0): all horizons, least cost, fallback. warm: a new_warm() state:
+        resmpc_step_ws, the DF horizons started from (and updating) its cut pools."""
+        if warm is None:
+            st = self._lib.resmpc_step_with(_fb_code(feedback), int(q), self._x(x0), self._step_p)
+        else:
+            st = self._lib.resmpc_step_ws(ctypes.byref(warm), _fb_code(feedback), int(q), self._x(x0), self._step_p)
         s = self._step
         r = CStep(np.array(s.u[:], float), int(s.n_t), int(st), int(s.q), float(s.cost),
                   tuple(int(v) for v in s.status_h), tuple(float(v) for v in s.cost_h))
         if raise_errors and st >= FIRST_ERROR:
             raise ResmpcError(st, r.name, r.u, r, f"resmpc_step(q={q})")
         return r
+
+    def new_warm(self):
+        """A fresh caller-owned resmpc_warm (ctypes struct): empty cut pools."""
+        w = self.WarmState()
+        rc = self._lib.resmpc_warm_reset(ctypes.byref(w))
+        if rc != OK:
+            raise ResmpcError(rc, STATUS_NAMES.get(rc, "RESMPC_UNKNOWN"), call="resmpc_warm_reset")
+        return w
 
     def new_controller(self):
         """A fresh caller-owned resmpc_controller (ctypes struct), initialised."""

@@ -193,3 +193,71 @@ def test_warm_start_same_answers(acc, df_lib):
         if cold[0] == OK:
             assert abs(warm[1][0] - cold[1][0]) <= UTOL * (1 + abs(cold[1][0]))
             assert abs(warm[2] - cold[2]) <= UTOL * (1 + abs(cold[2]))
+
+
+def _walk(sets, q, n_t, seed, k=40):
+    """A slow random walk through X (consecutive x0 close, as in closed loop): warm starts reuse cuts."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(sets.x_min, float), np.asarray(sets.x_max, float)
+    x = (lo + (hi - lo) * rng.random(lo.size)) * 0.05
+    out = []
+    for _ in range(k):                       # drifts out and back through the feasible region's boundary
+        x = np.clip(0.97 * x + 0.004 * (hi - lo) * rng.standard_normal(lo.size), lo, hi)
+        out.append(x.copy())
+    return out
+
+
+@pytest.mark.parametrize("q,n_t", [(0, 5), (12, 5), (16, 2)])
+def test_warm_walk_reuses_certificates_and_agrees(acc, df_lib, q, n_t):
+    """Along a walk the warm pool (and a re-checked infeasibility certificate) gives the cold verdicts and u."""
+    lib = df_lib[0]
+    w = lib.warm()
+    n_inf = n_reused = n_ok = 0
+    for x0 in _walk(acc, q, n_t, seed=100 * q + n_t):
+        cold = lib.solve(q, n_t, x0)
+        warm = lib.solve(q, n_t, x0, warm=w)
+        rounds = lib.info()[0]
+        assert warm[0] == cold[0], (x0, cold[0], warm[0])
+        assert warm[0] in (OK, INFEASIBLE)
+        if cold[0] == OK:
+            n_ok += 1
+            assert abs(warm[1][0] - cold[1][0]) <= UTOL * (1 + abs(cold[1][0]))
+            assert abs(warm[2] - cold[2]) <= UTOL * (1 + abs(cold[2]))
+        else:
+            n_inf += 1
+            n_reused += rounds == 0                    # certified by the previous period's Farkas vector
+            assert lib.info()[2] > df_tables.SETTINGS["farkas_tol"]
+        again = lib.solve(q, n_t, x0, warm=ctypes.create_string_buffer(bytes(w), len(w)))
+        assert again[0] == warm[0]
+    print(f"(q, N_t) = ({q}, {n_t}): {n_ok} OK, {n_inf} infeasible, {n_reused} by a reused certificate")
+    assert n_ok + n_inf == 40
+
+
+def test_warm_pool_walk_exercises_reuse(acc, df_lib):
+    """The certificate reuse is exercised: some walk at an infeasible-heavy pair reuses one."""
+    lib = df_lib[0]
+    reused = 0
+    for seed in range(6):
+        w = lib.warm()
+        for x0 in _walk(acc, 12, 5, seed=seed, k=25):
+            if lib.solve(12, 5, x0, warm=w)[0] == INFEASIBLE and lib.info()[0] == 0:
+                reused += 1
+    assert reused > 0
+
+
+def test_warm_garbage_pool_is_harmless(acc, df_lib):
+    """A corrupted caller-owned pool (random rows, signs, multipliers, count) never changes a verdict."""
+    lib = df_lib[0]
+    rng = np.random.default_rng(7)
+    wc = df_tables.SETTINGS["warm_cuts"]
+    for x0 in samples(acc, 12, 5, 30):
+        cold = lib.solve(12, 5, x0)
+        rows = rng.integers(-5, 400, wc).astype(np.int32)
+        signs = rng.integers(0, 2 ** 63, wc, dtype=np.uint64)
+        ys = rng.choice([0.0, 1.0, 1e300, -3.0, np.nan, np.inf], wc)
+        head = np.array([12, 5, int(rng.integers(-3, wc + 4))], np.int32)
+        buf = head.tobytes() + rows.tobytes() + (b"\0" * (-(12 + 4 * wc) % 8)) + signs.tobytes() + ys.tobytes()
+        warm = lib.solve(12, 5, x0, warm=ctypes.create_string_buffer(buf, 1 << 16))
+        assert warm[0] == cold[0]
+        if cold[0] == OK:
+            assert abs(warm[1][0] - cold[1][0]) <= UTOL * (1 + abs(cold[1][0]))

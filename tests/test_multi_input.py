@@ -256,6 +256,31 @@ def test_c_df_horizons_match_clarabel(tt, ttlib):
     print(f"DF (m = 2): verdicts {verdicts}, worst |du| / (1 + |u|) = {worst:.3g}")
 
 
+def test_warm_step_equals_cold_step(tt, ttlib):
+    """resmpc_step_ws along a closed-loop-like walk (warm cut pools, reused certificates) = resmpc_step cold:
+    the same status per horizon, the same chosen horizon, u within the DF tolerance; a copy of the pool
+    gives bit-identical results."""
+    import ctypes
+    rng = np.random.default_rng(11)
+    q = tt.certified[-1].q
+    warm = ttlib.new_warm()
+    x = rng.uniform(tt.x_min, tt.x_max)
+    seen = set()
+    for _ in range(40):
+        x = np.clip(0.95 * x + 0.1 * (tt.x_max - tt.x_min) * rng.standard_normal(tt.n), tt.x_min, tt.x_max)
+        cold = ttlib.step(q, x, raise_errors=False, feedback="full")
+        twin = ttlib.WarmState.from_buffer_copy(warm)
+        hot = ttlib.step(q, x, raise_errors=False, feedback="full", warm=warm)
+        again = ttlib.step(q, x, raise_errors=False, feedback="full", warm=twin)
+        assert hot.status_h == cold.status_h and hot.n_t == cold.n_t, (x, cold, hot)
+        assert np.max(np.abs(hot.u - cold.u) / (1.0 + np.abs(cold.u))) <= UTOL
+        assert again.u.tobytes() == hot.u.tobytes() and again.status_h == hot.status_h
+        assert bytes(twin) == bytes(warm)
+        seen |= set(cold.status_h)
+    assert {OK, INFEASIBLE} <= seen, seen
+    assert ctypes.sizeof(warm) > 0
+
+
 @pytest.mark.c
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["nominal", "stress"])

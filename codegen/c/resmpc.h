@@ -14,6 +14,8 @@ extern "C" {
 #include "resmpc_config.h"
 /* Status codes, resmpc_control flags, feedback kinds (generated from resmpc.codegen.status). */
 #include "resmpc_status.h"
+/* resmpc_df_warm: the cut pool of one DF horizon (RESMPC_DF_WARM_CUTS from resmpc_config.h). */
+#include "resmpc_df_warm.h"
 
 /* Result of one horizon. cost: docs/FORMULATION.md section 4 cost (0 when not solved). */
 typedef struct {
@@ -45,13 +47,28 @@ int resmpc_solve(int q, int n_t, const double *x0, resmpc_solution *out);
 int resmpc_step(int q, const double *x0, resmpc_step_result *out);
 
 /* Which problem solves the horizons N_t >= 2 (docs/FORMULATION.md section 4):
- * RESMPC_FEEDBACK_FULL  = disturbance feedback (the paper; OSQP, built with RESMPC_WITH_DF),
+ * RESMPC_FEEDBACK_FULL  = disturbance feedback (the paper; constraint generation on DAQP, RESMPC_WITH_DF),
  * RESMPC_FEEDBACK_FIXED = feedback fixed from K_q (NOT IN THE PAPER; DAQP, RESMPC_WITH_FF),
  * RESMPC_FEEDBACK_DEFAULT = FULL when compiled in, else FIXED when compiled in, else N_t = 1 only
  * (what resmpc_solve, resmpc_step and resmpc_control use). A kind that is not compiled in gives
  * RESMPC_ERR_BAD_HORIZON for n_t >= 2; an unknown kind RESMPC_ERR_ARG. */
 int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_solution *out);
 int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *out);
+
+/* Caller-owned warm start of the disturbance-feedback horizons: h[n_t - 1] is the cut pool of horizon
+ * n_t (h[0] unused). Initialise with resmpc_warm_reset; resmpc_control keeps one in its state. */
+typedef struct {
+    resmpc_df_warm h[RESMPC_N];
+} resmpc_warm;
+
+/* Empty every pool. Returns RESMPC_OK or RESMPC_ERR_NULL. */
+int resmpc_warm_reset(resmpc_warm *w);
+
+/* resmpc_step_with, the DF horizons started from (and updating) the cut pools in w: the previous
+ * period's cuts (valid at any x0) usually leave one or two rounds. The verdicts and the optimum are the
+ * same as cold (the problem is the same, only the solver's starting relaxation differs); u may differ
+ * at the solver's tolerance. w == NULL: cold, exactly resmpc_step_with. FIXED and N_t = 1 ignore w. */
+int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc_step_result *out);
 /* RESMPC_FEEDBACK_FULL / _FIXED: what RESMPC_FEEDBACK_DEFAULT resolves to; 0: N_t = 1 only */
 int resmpc_default_feedback(void);
 
@@ -76,6 +93,7 @@ typedef struct {
     double P[RESMPC_NX][RESMPC_NX];       /* its covariance */
     double u_prev[RESMPC_NU];             /* input commanded at the previous step */
     unsigned char alarm[RESMPC_DET_WINDOW];   /* ring buffer of the last alarms (0/1) */
+    resmpc_warm warm;                     /* cut pools of the DF horizons (resmpc_step_ws) */
 } resmpc_controller;
 #define RESMPC_CONTROLLER_MAGIC 0x524D5043u
 
@@ -103,7 +121,8 @@ int resmpc_controller_init(resmpc_controller *ctrl);
 /* One control period: y = measurement now (x0 of the MPC), y_sub = the n_sub sub-step
  * measurements of the period that just ended (row-major n_sub x RESMPC_NX; the last row is
  * normally y), fed to the filter with the input commanded at the previous step. Then
- * q = resmpc_select(omega_hat + margin, ||y||) and resmpc_step(q, y). Returns out->status;
+ * q = resmpc_select(omega_hat + margin, ||y||) and resmpc_step_ws(&ctrl->warm, DEFAULT, q, y).
+ * Returns out->status;
  * out->u is always written (finite, in U) unless out is NULL. */
 int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub, int n_sub,
                    resmpc_control_result *out);

@@ -5,7 +5,7 @@
  * Kalman filter at y (omega_hat = 0); later calls run the filter over the period's sub-step
  * measurements with the input commanded at the previous step and push one alarm per sub-step
  * (r' S^-1 r > T; with RESMPC_DET_GLR the likelihood-ratio test of glr_substep) into a moving window; omega = mean(alarms) + margin; q = resmpc_select(omega, ||y||);
- * resmpc_step(q, y). The filter is filterpy's KalmanFilter with H = I (runtime/detector.py):
+ * resmpc_step_ws(q, y) with the DF cut pools of the state (warm start). The filter is filterpy's KalmanFilter with H = I (runtime/detector.py):
  *   predict  x = As x + Bs u,  P = As P As' + Qf
  *   update   r = y - x,  S = P + Rf,  K = P S^-1,  x = x + K r,
  *            P = (I - K) P (I - K)' + K Rf K'   (Joseph form, as filterpy)
@@ -70,6 +70,7 @@ static void start_filter(resmpc_controller *c, const double *y)
     c->n_flags = 0;
     c->head = 0;
     c->started = y != 0 ? 1 : 0;
+    (void)resmpc_warm_reset(&c->warm);
     c->magic = RESMPC_CONTROLLER_MAGIC;
 }
 
@@ -554,7 +555,7 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
             out->step.u[i] = out->u[i];
         }
     } else {
-        st = resmpc_step(q, y, &out->step);
+        st = resmpc_step_ws(&ctrl->warm, RESMPC_FEEDBACK_DEFAULT, q, y, &out->step);
         for (i = 0; i < NU; ++i) {
             out->u[i] = out->step.u[i];
         }

@@ -357,12 +357,12 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
 
 /* ---------------------------------------------------------------- cut pool */
 
-/* 1 if (r, mask) is in the pool */
-static int df_has_cut(int r, unsigned long long mask)
+/* index of cut (r, mask) in the pool, -1 if absent */
+static int df_find_cut(int r, unsigned long long mask)
 {
   int c;
-  for (c = 0; c < s_nc; ++c) if (s_crow[c] == r && s_cmask[c] == mask) return 1;
-  return 0;
+  for (c = 0; c < s_nc; ++c) if (s_crow[c] == r && s_cmask[c] == mask) return c;
+  return -1;
 }
 
 /* ---------------------------------------------------------------- LDP rows */
@@ -497,29 +497,35 @@ static void df_primal(int n, double *z)
 
 /* ---------------------------------------------------------------- Farkas certificate */
 
-/* Farkas margin of y (cut multipliers, negative entries count as 0) for D z <= rhs, lo <= z <= hi:
-   (min over the box of (D'y)'z - y'rhs) / (1 + |y'rhs|); > 0 proves the relaxation (hence the problem) empty */
-static double df_farkas_margin(const double *y)
+/* Farkas margin of y (multipliers of the cuts (row, mask), c < nc; non-positive or non-finite entries and rows
+   that do not exist count as 0) for D z <= rhs(x0), lo <= z <= hi: (min over the box of (D'y)'z - y'rhs) /
+   (1 + |y'rhs|); > 0 proves the relaxation (hence the problem) empty. df_farkas_margin: over the pool. */
+static double df_margin_of(const int *row, const unsigned long long *mask, const double *y, int nc)
 {
   double g[MZ], d[MZ], yr = 0.0, bm = 0.0;
   int i, c;
   for (i = 0; i < s_nz; ++i) g[i] = 0.0;
-  for (c = 0; c < s_nc; ++c) {
-    if (!(y[c] > 0.0)) continue;
-    (void)df_cut(s_crow[c], s_cmask[c], d);
+  for (c = 0; c < nc; ++c) {
+    double rhs;
+    if (!(y[c] > 0.0) || !df_finite(y[c]) || row[c] < 0 || row[c] >= s_nr) continue;
+    rhs = df_cut(row[c], mask[c], d);              /* the cut and its right-hand side at this x0 */
     for (i = 0; i < s_nz; ++i) g[i] += y[c] * d[i];
-    yr += y[c] * s_cutrhs[c];
+    yr += y[c] * rhs;
   }
   for (i = 0; i < s_nz; ++i) bm += g[i] > 0.0 ? g[i] * s_lo[i] : g[i] * s_hi[i];
   return (bm - yr) / (1.0 + df_abs(yr));
 }
 
+static double df_farkas_margin(const double *y) { return df_margin_of(s_crow, s_cmask, y, s_nc); }
+
 /* Farkas vector from DAQP's infeasibility exit: the singular dual direction (lam_star over the working
    set, sign-folded; the relaxation's rows n.. are the cuts, QP units = LDP units x scaling). Returns the
    checked margin (> RESMPC_DF_FARKAS_TOL: certified), -1e300 if no direction is available. */
+static double s_y[RESMPC_DF_MAX_CUTS];               /* the Farkas vector of the last infeasible verdict */
+
 static double df_ray_margin(int n)
 {
-  double y[RESMPC_DF_MAX_CUTS];
+  double *y = s_y;
   int i, c;
   if (s_work.sing_ind == DAQP_EMPTY_IND) return -1e300;
   for (c = 0; c < s_nc; ++c) y[c] = 0.0;
@@ -567,7 +573,10 @@ static int df_certify(int *iters, double *margin)
       if (id >= n && s_lam_star[i] > 0.0) y[id - n] = s_lam_star[i] * s_scal[id];   /* QP-row units */
     }
     *margin = df_farkas_margin(y);
-    if (*margin > RESMPC_DF_FARKAS_TOL) return 1;
+    if (*margin > RESMPC_DF_FARKAS_TOL) {
+      for (c = 0; c < s_nc; ++c) s_y[c] = y[c];
+      return 1;
+    }
     df_primal(n, s_z);
     for (i = 0; i < s_nz; ++i) s_c[i] = s_z[i];
   }
@@ -580,7 +589,7 @@ static int df_certify(int *iters, double *margin)
 static int df_push_cut(int n, int r, unsigned long long mask)
 {
   double d[MZ], rhs;
-  if (df_has_cut(r, mask)) return 0;
+  if (df_find_cut(r, mask) >= 0) return 0;
   if (s_nc >= RESMPC_DF_MAX_CUTS) return -1;
   rhs = df_cut(r, mask, d);
   s_cutrhs[s_nc] = rhs;
@@ -622,9 +631,9 @@ static int df_prune(int n, int need)
 static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
 {
   int i, j, n, c, rounds, ncut0;
-  double fscale = 1.0, f0[MZ];
+  double fscale = 1.0, f0[MZ], y0[RESMPC_DF_MAX_CUTS];
   unsigned long long cmask0[RESMPC_DF_MAX_CUTS];
-  int crow0[RESMPC_DF_MAX_CUTS];
+  int crow0[RESMPC_DF_MAX_CUTS], has_y = 0;
   s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0; s_last_pruned = 0;
   if (!df_build(q, n_t, x0)) return RESMPC_ERR_SOLVER;
   n = s_nz;
@@ -636,15 +645,26 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
     if (df_abs(acc) + 1.0 > fscale) fscale = df_abs(acc) + 1.0;
   }
   for (i = 0; i < n; ++i) { f0[i] = s_f[i]; s_c[i] = 0.0; }
+  /* the warm pool (resmpc_df_solve_ws: cuts of (q, n_t) from the caller's state) */
+  ncut0 = s_nc;
+  for (c = 0; c < ncut0; ++c) {
+    crow0[c] = s_crow[c]; cmask0[c] = s_cmask[c]; y0[c] = s_y[c];
+    has_y |= s_y[c] > 0.0;
+  }
+  if (has_y) {                    /* the previous certificate, re-checked at this x0: infeasible without a QP */
+    double mg = df_margin_of(crow0, cmask0, y0, ncut0);
+    if (mg > RESMPC_DF_FARKAS_TOL) {
+      s_last_farkas = mg; s_last_cuts = ncut0;
+      return RESMPC_INFEASIBLE;   /* the pool stays as it was (s_crow, s_cmask, s_y) */
+    }
+  }
   if (!df_rinv(n, s_nv, 1.0 / sqrt(RESMPC_DF_EPS_PROX))) return RESMPC_ERR_SOLVER;
   df_workspace(n);
   for (i = 0; i < n; ++i) df_set_bound(i, s_lo[i], s_hi[i]);
-  /* the warm pool (resmpc_df_solve_ws: cuts of (q, n_t) from the caller's state) as LDP rows */
-  ncut0 = s_nc;
-  for (c = 0; c < ncut0; ++c) { crow0[c] = s_crow[c]; cmask0[c] = s_cmask[c]; }
-  s_nc = 0;
-  for (c = 0; c < ncut0; ++c) if (crow0[c] >= 0 && crow0[c] < s_nr && df_push_cut(n, crow0[c], cmask0[c]) < 0)
-    return RESMPC_ERR_SOLVER;
+  s_nc = 0;                       /* the warm cuts as LDP rows */
+  for (c = 0; c < ncut0; ++c) s_y[c] = 0.0;
+  for (c = 0; c < ncut0; ++c)
+    if (crow0[c] >= 0 && crow0[c] < s_nr && df_push_cut(n, crow0[c], cmask0[c]) < 0) return RESMPC_ERR_SOLVER;
   for (rounds = 1; rounds <= RESMPC_DF_MAX_ROUNDS; ++rounds) {
     int flag, added = 0, sel, nsel = 0, bestr[KSEL];
     double worst, dM = 0.0;
@@ -758,15 +778,28 @@ int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, doub
   if (!w) return RESMPC_ERR_NULL;
   s_nc = 0;
   if (w->q == q && w->n_t == n_t && w->n_cuts > 0 && w->n_cuts <= RESMPC_DF_WARM_CUTS)
-    for (c = 0; c < w->n_cuts; ++c) { s_crow[c] = w->row[c]; s_cmask[c] = w->signs[c]; s_nc = c + 1; }
+    for (c = 0; c < w->n_cuts; ++c) {
+      s_crow[c] = w->row[c]; s_cmask[c] = w->signs[c]; s_y[c] = w->y[c]; s_nc = c + 1;
+    }
   st = df_finish(df_run(q, n_t, x0, u0, cost, iterations), u0, cost);
-  /* keep the cuts of the final working set first (the active ones), then the latest others */
   w->q = q; w->n_t = n_t;
   k = 0;
+  if (st == RESMPC_INFEASIBLE) {  /* the certificate's cuts first, with their multipliers, if they all fit */
+    int ny = 0;
+    for (c = 0; c < s_nc; ++c) ny += s_y[c] > 0.0 && df_finite(s_y[c]);
+    if (ny <= RESMPC_DF_WARM_CUTS)
+      for (c = 0; c < s_nc; ++c)
+        if (s_y[c] > 0.0 && df_finite(s_y[c])) { w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; w->y[k] = s_y[c]; ++k; }
+  }
+  for (c = 0; c < s_nc; ++c) s_y[c] = k > 0 && s_y[c] > 0.0 && df_finite(s_y[c]) ? -1.0 : 0.0;   /* -1: kept */
+  /* then the cuts of the final working set (the active ones), then the latest others; they are LDP rows
+     s_work.n + c (phase 1 has one more variable) */
   for (c = 0; c < s_nc && k < RESMPC_DF_WARM_CUTS; ++c)
-    if (s_sense[s_nz + c] & DAQP_ACTIVE) { w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; ++k; }
+    if (s_y[c] == 0.0 && (s_sense[s_work.n + c] & DAQP_ACTIVE)) {
+      w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; w->y[k] = 0.0; ++k; s_y[c] = -1.0;
+    }
   for (c = s_nc - 1; c >= 0 && k < RESMPC_DF_WARM_CUTS; --c)
-    if (!(s_sense[s_nz + c] & DAQP_ACTIVE)) { w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; ++k; }
+    if (s_y[c] == 0.0) { w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; w->y[k] = 0.0; ++k; }
   w->n_cuts = k;
   return st;
 }

@@ -6,21 +6,11 @@
 
 #include "resmpc_status.h"     /* status codes + the symbol prefix map */
 #include "resmpc_df_config.h"
+#include "resmpc_df_warm.h"    /* resmpc_df_warm: the caller-owned cut pool */
 
 #ifdef __cplusplus
 extern "C" {
 #endif
-
-
-/* Caller-owned warm-start state: up to RESMPC_DF_WARM_CUTS cuts of the last (q, n_t) solved with it (the
-   final working set first, then the latest other cuts). Cuts do not depend on x0 (only their right-hand
-   sides do), so the cuts of the previous period are valid at the next one. Initialise with
-   resmpc_df_warm_reset. */
-typedef struct {
-  int q, n_t, n_cuts;
-  int row[RESMPC_DF_WARM_CUTS];
-  unsigned long long signs[RESMPC_DF_WARM_CUTS];   /* bit t set: sign of term t is -1 */
-} resmpc_df_warm;
 
 /* Solve the DF problem of grid point q, horizon n_t (2..N) at x0 (RESMPC_DF_NX entries), cold start
    (deterministic, history independent). u0 = v_0 (RESMPC_DF_NU entries), cost = docs/FORMULATION.md §4 cost (x0'Qx0

@@ -99,9 +99,10 @@ static int check(int q, const double *x0, double *u, const resmpc_point **pp)
     return RESMPC_OK;
 }
 
-/* One horizon at a certified point for a validated x0; u, cost, iterations always written. */
+/* One horizon at a certified point for a validated x0; u, cost, iterations always written.
+   warm: the cut pool of this horizon (DF only), NULL for a cold start. */
 static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, const double *x0,
-                         double *u, double *cost, int *iterations)
+                         resmpc_df_warm *warm, double *u, double *cost, int *iterations)
 {
     int st;
     *cost = 0.0;
@@ -142,7 +143,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
         st = RESMPC_ERR_BAD_HORIZON;          /* the requested kind is not compiled in */
 #if RESMPC_WITH_DF
         if (feedback == RESMPC_FEEDBACK_FULL) {
-            st = resmpc_df_solve(q, n_t, x0, u0, &c, &it);
+            st = warm ? resmpc_df_solve_ws(warm, q, n_t, x0, u0, &c, &it) : resmpc_df_solve(q, n_t, x0, u0, &c, &it);
         }
 #endif
 #if RESMPC_WITH_FF
@@ -152,6 +153,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
 #endif
         (void)q;
         (void)feedback;
+        (void)warm;
         *iterations = it > 0 ? it : 0;
         if (st == RESMPC_OK) {
             for (a = 0; a < RESMPC_NU; ++a) {
@@ -172,6 +174,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
 #else
         (void)q;
         (void)feedback;
+        (void)warm;
         st = RESMPC_ERR_BAD_HORIZON;          /* no N_t >= 2 solver compiled in */
 #endif
     }
@@ -212,13 +215,32 @@ int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_sol
         st = RESMPC_ERR_ARG;
     }
     if (st == RESMPC_OK) {
-        st = solve_checked(p, q, n_t, fb, x0, out->u, &out->cost, &out->iterations);
+        st = solve_checked(p, q, n_t, fb, x0, 0, out->u, &out->cost, &out->iterations);
     }
     out->status = st;
     return st;
 }
 
 int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *out)
+{
+    return resmpc_step_ws(0, feedback, q, x0, out);
+}
+
+int resmpc_warm_reset(resmpc_warm *w)
+{
+    int k;
+    if (w == 0) {
+        return RESMPC_ERR_NULL;
+    }
+    for (k = 0; k < RESMPC_N; ++k) {
+        w->h[k].q = -1;
+        w->h[k].n_t = 0;
+        w->h[k].n_cuts = 0;
+    }
+    return RESMPC_OK;
+}
+
+int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc_step_result *out)
 {
     const resmpc_point *p;
     double uh[RESMPC_N][RESMPC_NU];
@@ -244,7 +266,7 @@ int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *
         return st;
     }
     for (k = 0; k < RESMPC_N; ++k) {
-        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, uh[k], &out->cost_h[k], &it);
+        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w ? &w->h[k] : 0, uh[k], &out->cost_h[k], &it);
         if (out->status_h[k] == RESMPC_OK && (kb < 0 || out->cost_h[k] < best)) {
             best = out->cost_h[k];
             kb = k;

@@ -7,6 +7,7 @@ double mock_cost[RESMPC_N + 1];
 double mock_u[RESMPC_N + 1];
 int mock_iter[RESMPC_N + 1];
 int mock_calls = 0;
+int mock_ws_calls = 0;
 
 void mock_reset(int status)
 {
@@ -18,6 +19,7 @@ void mock_reset(int status)
         mock_iter[k] = 0;
     }
     mock_calls = 0;
+    mock_ws_calls = 0;
 }
 
 int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
@@ -40,4 +42,15 @@ int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
     *cost = mock_cost[n_t];
     *iterations = mock_iter[n_t];
     return mock_status[n_t];
+}
+
+/* the warm variant: the same script; counts its calls and marks the pool it was given */
+
+int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, double *u0, double *cost,
+                       int *iterations)
+{
+    ++mock_ws_calls;
+    w->q = q;
+    w->n_t = n_t;
+    return resmpc_df_solve(q, n_t, x0, u0, cost, iterations);
 }

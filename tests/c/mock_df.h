@@ -6,5 +6,6 @@ extern double mock_cost[RESMPC_N + 1];
 extern double mock_u[RESMPC_N + 1];
 extern int mock_iter[RESMPC_N + 1];
 extern int mock_calls;
+extern int mock_ws_calls;
 void mock_reset(int status);
 #endif

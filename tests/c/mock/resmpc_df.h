@@ -1,5 +1,8 @@
 /* Test double of codegen/c/resmpc_df.h (tests/c/mock_df.c), for resmpc_ctest_mockdf. */
 #ifndef RESMPC_DF_H
 #define RESMPC_DF_H
+#include "resmpc.h"      /* resmpc_df_warm */
 int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations);
+int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, double *u0, double *cost,
+                       int *iterations);
 #endif

@@ -47,7 +47,7 @@ DF_SYMBOLS = ("resmpc_df_solve", "resmpc_df_solve_ws", "resmpc_df_warm_reset", "
 MODULE_SYMBOLS = {"core": CORE_SYMBOLS, "fixed": FF_SYMBOLS, "full": DF_SYMBOLS}
 
 # public macros of the fixed headers (the generated ones come from status.py and the config renderers)
-PUBLIC_MACROS = ("RESMPC_CONTROLLER_MAGIC",)
+PUBLIC_MACROS = ("RESMPC_CONTROLLER_MAGIC", "RESMPC_WARM_POOLS")
 
 
 def exported_symbols() -> tuple[str, ...]:

@@ -229,7 +229,7 @@ class CLibrary:
                         ("y", ctypes.c_double * wc)]
 
         class _Warm(ctypes.Structure):
-            _fields_ = [("h", _DFWarm * N)]
+            _fields_ = [("h", _DFWarm * max(N - 1, 1))]          # RESMPC_WARM_POOLS: horizons 2..N
 
         class _Controller(ctypes.Structure):
             _fields_ = [("magic", ctypes.c_uint), ("started", ctypes.c_int), ("n_flags", ctypes.c_int),

@@ -55,10 +55,12 @@ int resmpc_step(int q, const double *x0, resmpc_step_result *out);
 int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_solution *out);
 int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *out);
 
-/* Caller-owned warm start of the disturbance-feedback horizons: h[n_t - 1] is the cut pool of horizon
- * n_t (h[0] unused). Initialise with resmpc_warm_reset; resmpc_control keeps one in its state. */
+/* Caller-owned warm start of the disturbance-feedback horizons: h[n_t - 2] is the cut pool of horizon
+ * n_t = 2..RESMPC_N (one unused pool when RESMPC_N = 1). Initialise with resmpc_warm_reset;
+ * resmpc_control keeps one in its state. */
+#define RESMPC_WARM_POOLS (RESMPC_N > 1 ? RESMPC_N - 1 : 1)
 typedef struct {
-    resmpc_df_warm h[RESMPC_N];
+    resmpc_df_warm h[RESMPC_WARM_POOLS];
 } resmpc_warm;
 
 /* Empty every pool. Returns RESMPC_OK or RESMPC_ERR_NULL. */

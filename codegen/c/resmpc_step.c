@@ -232,7 +232,7 @@ int resmpc_warm_reset(resmpc_warm *w)
     if (w == 0) {
         return RESMPC_ERR_NULL;
     }
-    for (k = 0; k < RESMPC_N; ++k) {
+    for (k = 0; k < RESMPC_WARM_POOLS; ++k) {
         w->h[k].q = -1;
         w->h[k].n_t = 0;
         w->h[k].n_cuts = 0;
@@ -266,7 +266,7 @@ int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc
         return st;
     }
     for (k = 0; k < RESMPC_N; ++k) {
-        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w ? &w->h[k] : 0, uh[k], &out->cost_h[k], &it);
+        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w && k > 0 ? &w->h[k - 1] : 0, uh[k], &out->cost_h[k], &it);
         if (out->status_h[k] == RESMPC_OK && (kb < 0 || out->cost_h[k] < best)) {
             best = out->cost_h[k];
             kb = k;

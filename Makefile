@@ -143,7 +143,7 @@ agreement: setup
 
 # libFuzzer + ASan + UBSan campaign on the generated C (tests/fuzz/fuzz.py): one fuzzer process,
 # FUZZ_SECONDS per target -> build/fuzz/fuzz.json (crash inputs under build/fuzz/<target>/crashes/).
-# FUZZ_TARGETS: ecu (resmpc_solve/_step(_with), default ECU profile ff: clip + DAQP), control (resmpc_control
+# FUZZ_TARGETS: ecu (resmpc_solve/_step(_with), ECU profile ff: clip + DAQP), control (resmpc_control
 # with corrupted state, ff), n1 (clip only), df (host build DF + FF, with resmpc_df_solve: the constraint-generation solver on DAQP)
 FUZZ_SECONDS ?= 600
 FUZZ_TARGETS ?= ecu
@@ -156,15 +156,14 @@ fuzz: setup
 valgrind: setup
 	$(PY) -m pytest -q tests/test_valgrind.py
 
-# ECU build and emulated run (ecu/ecu_tool.py, ~1 min): cross-compile the ECU profiles (ECU_PROFILE ff = clip +
-# fixed-feedback horizons on DAQP, n1 = N_t = 1 only, df = clip + DF horizons, the paper's method, minutes under
-# QEMU, only when named: ECU_PROFILE=df ECU_FLAGS="--only --runs 1"; for ff / n1 the other one is run too unless
-# ECU_FLAGS=--only) + the firmware in ecu/ for a Cortex-M4F, replay recorded closed-loop calls under
-# qemu-system-arm (mps2-an386), compare with the same profile built for the host (ECU_HOST/<profile>) ->
-# $(ECU_OUT)/replay_report.json, $(ECU_OUT)/size.json (with the DF horizons compiled for ARM too; --no-df skips)
+# ECU build and emulated run (ecu/ecu_tool.py, ~4 min): cross-compile the ECU profiles (ECU_PROFILE df = clip +
+# DF horizons, the paper's method, the default; ff = clip + fixed-feedback horizons on DAQP; n1 = N_t = 1 only;
+# ff and n1 run as companions unless ECU_FLAGS=--only) + the firmware in ecu/ for a Cortex-M4F, replay recorded
+# closed-loop calls under qemu-system-arm (mps2-an386), compare with the same profile built for the host
+# (ECU_HOST/<profile>) -> $(ECU_OUT)/replay_report.json, $(ECU_OUT)/size.json
 ECU_OUT     ?= build/ecu
 ECU_HOST    ?= build/ecu_host
-ECU_PROFILE ?= ff
+ECU_PROFILE ?= df
 ECU_FLAGS   ?=
 .PHONY: ecu
 ecu: setup $(OUT)/sets.json

@@ -22,15 +22,23 @@ from .tables import c_double, double_array
 __all__ = ["df_files", "emit", "C_FILES", "SETTINGS", "DAQP_VERSION", "DF_CONFIG_MACROS"]
 
 # the solver's settings: the same numbers as runtime/df_cg.DEFAULTS (tests check they agree)
-# pool_cap: cuts held by the C solver (its LDP capacity; the cuts outside DAQP's working set are dropped when
-# full, runtime/df_cg.py keeps every cut); warm_cuts: cuts carried in a caller-owned resmpc_df_warm
-SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, pool_cap=64, warm_cuts=32, eps_prox=1e-3,
+# pool_cap: cuts held by the C solver (its LDP capacity, at least pool_cap(nz); the cuts outside DAQP's working set
+# are dropped when full, runtime/df_cg.py keeps every cut). 48, not 64: the same instructions per warm-started step
+# on the bench's states, and the ECU profile df fits 64 KiB of RAM with the controller's cut pools (docs/ECU.md).
+# warm_cuts: cuts carried per horizon in a caller-owned resmpc_df_warm
+SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, pool_cap=48, warm_cuts=32, eps_prox=1e-3,
                 eps_phase1=1e-8,
                 phase1_steps=16, prox_tol=1e-11,
                 farkas_tol=1e-9, primal_tol=1e-12, daqp_iter_limit=2000)
 # macros of resmpc_df_config.h that the prefix map aliases under NAME_DF_* (symbols.py)
 DF_CONFIG_MACROS = tuple(f"RESMPC_DF_{k}" for k in ("NQ", "N", "NX", "NU", "MAX_CUTS", "MAX_ROUNDS"))
 C_FILES = ("resmpc_df.c", "resmpc_df.h")     # the solver's own C (codegen/c/), compiled against the data
+
+
+def pool_cap(max_nz: int) -> int:
+    """Cuts the C solver holds: SETTINGS' pool_cap, raised to what one round needs after pruning (the working
+    set, at most nz + 1 rows, plus a round's cuts; resmpc_df.c checks it at compile time)."""
+    return max(int(SETTINGS["pool_cap"]), int(max_nz) + 1 + int(SETTINGS["cuts_per_round"]))
 
 
 def _banner(body: str, what: str) -> str:
@@ -112,7 +120,7 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
 #define RESMPC_DF_MAX_NR {max_nr}        /* robust rows */
 #define RESMPC_DF_MAX_TERMS {N * n}       /* absolute-value terms per row */
 #ifndef RESMPC_DF_MAX_CUTS
-#define RESMPC_DF_MAX_CUTS {int(S['pool_cap'])}     /* cuts held (LDP capacity; inactive cuts dropped when full) */
+#define RESMPC_DF_MAX_CUTS {pool_cap(max_nz)}     /* cuts held (LDP capacity; inactive cuts dropped when full) */
 #endif
 #ifndef RESMPC_DF_WARM_CUTS
 #define RESMPC_DF_WARM_CUTS {int(S['warm_cuts'])}    /* cuts carried in a resmpc_df_warm */

@@ -5,14 +5,14 @@
                                          [--runs 3] [--seed 0] [--no-df] [--daqp-dir DIR]
 
 ECU profiles (PROFILES; ecu/Makefile PROFILE=...):
-  ff  (default) N_t = 1 (exact interval clip) + the fixed-feedback horizons N_t = 2..N on DAQP
+  df  (default) the paper's method: N_t = 1 clip + the disturbance-feedback horizons (codegen/c/resmpc_df.c
+      on DAQP, RESMPC_WITH_DF=1, RESMPC_WITH_FF=0); its replay takes ~2 min under QEMU (software double), so
+      it is never run as the companion of another profile
+  ff  N_t = 1 (exact interval clip) + the fixed-feedback horizons N_t = 2..N on DAQP
       (RESMPC_WITH_DF=0, RESMPC_WITH_FF=1; DAQP's daqp.c, auxiliary.c, factorization.c from `make daqp`)
   n1  N_t = 1 only (RESMPC_WITH_DF=0, RESMPC_WITH_FF=0)
-  df  the paper's method: N_t = 1 clip + the disturbance-feedback horizons (codegen/c/resmpc_df.c on DAQP,
-      RESMPC_WITH_DF=1, RESMPC_WITH_FF=0); run only when asked for (--profile df), not as a companion:
-      its replay takes minutes under QEMU (software double)
---profile is the ECU profile (size.json "ecu_profile", the budget check); the other profile is built, run
-and compared as well (its own recording) unless --only. Per profile P: OUT/P/ (ECU build, recording,
+--profile is the ECU profile (size.json "ecu_profile", the budget check); ff and n1 (those that are not
+--profile) are built, run and compared as well (its own recording) unless --only. Per profile P: OUT/P/ (ECU build, recording,
 firmware output, report) and HOST/P/ (host build); OUT/replay_report.json and OUT/size.json cover all.
 
 Steps per profile (each writes into OUT/P):
@@ -82,7 +82,7 @@ PROFILES = {
            "description": "the paper's method: N_t = 1 (exact interval clip) + disturbance-feedback horizons "
                           "N_t = 2..N by constraint generation on DAQP (RESMPC_WITH_DF=1, RESMPC_WITH_FF=0)"},
 }
-DEFAULT_PROFILE = "ff"
+DEFAULT_PROFILE = "df"      # the paper's method; ff and n1 run as its companions
 # QEMU wall-time limit per profile: profile df replays the DF horizons in software double (~0.3 s per call
 # under QEMU on the shared machine)
 QEMU_TIMEOUT = {"df": 1800.0}
@@ -109,9 +109,10 @@ def step_fields(nu: int, N: int) -> list:
             ("status_h", "i", N), ("cost_h", "d", N)]
 
 
-def state_fields(nx: int, nu: int, window: int) -> list:
+def state_fields(nx: int, nu: int, window: int, N: int) -> list:
+    """The printed controller state; of the DF warm start the cut count of each pool (horizons 2..N)."""
     return [("magic", "i", 1), ("started", "i", 1), ("n_flags", "i", 1), ("head", "i", 1), ("x", "d", nx),
-            ("P", "d", nx * nx), ("u_prev", "d", nu), ("alarm", "i", window)]
+            ("P", "d", nx * nx), ("u_prev", "d", nu), ("alarm", "i", window), ("warm_cuts", "i", max(N - 1, 1))]
 
 
 def output_fields(kind: str, dims: dict) -> list:
@@ -125,14 +126,14 @@ def output_fields(kind: str, dims: dict) -> list:
     if kind == "SOLVE":
         return [("u", "d", nu), ("cost", "d", 1), ("status", "i", 1), ("iterations", "i", 1)]
     if kind == "CONTROL_INIT":
-        return state_fields(nx, nu, dims["window"])
+        return state_fields(nx, nu, dims["window"], N)
     if kind == "CONTROL":
         return ([("u", "d", nu), ("status", "i", 1), ("n_t", "i", 1), ("q", "i", 1), ("flags", "i", 1),
                  ("cost", "d", 1), ("omega_hat", "d", 1), ("omega", "d", 1), ("ynorm", "d", 1),
                  ("n_sub", "i", 1), ("statistic", "d", "n_sub"), ("alarm", "i", "n_sub"),
                  ("residual", "d", "n_sub*nx")]
                 + [("step." + n, t, c) for n, t, c in step_fields(nu, N)]
-                + [("state." + n, t, c) for n, t, c in state_fields(nx, nu, dims["window"])])
+                + [("state." + n, t, c) for n, t, c in state_fields(nx, nu, dims["window"], N)])
     raise ValueError(f"unknown record kind {kind!r}")
 
 
@@ -311,19 +312,19 @@ def edge_records(lib, sets, seed: int, control: bool, substeps: int) -> list:
         ysub = np.tile(y, (substeps, 1))
         recs.append(_rec("CONTROL", 1, 0, y))                        # never initialised: ERR_STATE, reset at y
         recs.append(_rec("CONTROL", 1, substeps, np.concatenate([y, ysub.reshape(-1)])))
-        recs.append(_rec("CONTROL_INIT", 2))
-        recs.append(_rec("CONTROL", 2, 0, [np.nan] + [0.0] * (nx - 1)))   # first step at a NaN measurement
+        recs.append(_rec("CONTROL_INIT", 0))          # slot 0 again (its closed loops are done): 2 slots suffice
+        recs.append(_rec("CONTROL", 0, 0, [np.nan] + [0.0] * (nx - 1)))   # first step at a NaN measurement
         bad = ysub.copy(); bad[3, 0] = np.nan; bad[7, 1] = np.inf
-        recs.append(_rec("CONTROL", 2, substeps, np.concatenate([y, bad.reshape(-1)])))
-        recs.append(_rec("CONTROL", 2, substeps + 1, np.concatenate([y, np.tile(y, substeps + 1)])))  # ERR_ARG
+        recs.append(_rec("CONTROL", 0, substeps, np.concatenate([y, bad.reshape(-1)])))
+        recs.append(_rec("CONTROL", 0, substeps + 1, np.concatenate([y, np.tile(y, substeps + 1)])))  # ERR_ARG
         spike = ysub.copy(); spike[5] = hi * 0.9
-        recs.append(_rec("CONTROL", 2, substeps, np.concatenate([y, spike.reshape(-1)])))
-        recs.append(_rec("CONTROL", 2, substeps, np.concatenate([hi + 1.0, np.tile(hi + 1.0, substeps)])))
-        recs.append(_rec("CONTROL", 2, 5, np.concatenate([y, np.tile(1e308, 5 * nx)])))
-        recs.append(_rec("CONTROL_INIT", 3))
+        recs.append(_rec("CONTROL", 0, substeps, np.concatenate([y, spike.reshape(-1)])))
+        recs.append(_rec("CONTROL", 0, substeps, np.concatenate([hi + 1.0, np.tile(hi + 1.0, substeps)])))
+        recs.append(_rec("CONTROL", 0, 5, np.concatenate([y, np.tile(1e308, 5 * nx)])))
+        recs.append(_rec("CONTROL_INIT", 0))
         for _ in range(5):
             yy = rng.uniform(0.5 * lo, 0.5 * hi)
-            recs.append(_rec("CONTROL", 3, substeps, np.concatenate([yy, rng.uniform(0.5 * lo, 0.5 * hi, (substeps, nx)).reshape(-1)])))
+            recs.append(_rec("CONTROL", 0, substeps, np.concatenate([yy, rng.uniform(0.5 * lo, 0.5 * hi, (substeps, nx)).reshape(-1)])))
     return recs
 
 
@@ -396,7 +397,7 @@ def _step_vals(s) -> dict:
 def _state_vals(lib, st) -> dict:
     return {"magic": [int(st.magic)], "started": [int(st.started)], "n_flags": [int(st.n_flags)],
             "head": [int(st.head)], "x": list(st.x), "P": list(st.P), "u_prev": list(st.u_prev),
-            "alarm": [int(a) for a in st.alarm]}
+            "alarm": [int(a) for a in st.alarm], "warm_cuts": [int(h.n_cuts) for h in st.warm.h]}
 
 
 # ----------------------------------------------------------------------------- 3. cross build, 4. run
@@ -884,7 +885,7 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
                                            jobs=jobs, daqp=dq, log=log)
     df = None
     t_df = None
-    if with_df:
+    if with_df and "df" not in order:          # the df profile itself links and measures them
         log.write("ecu: compiling the disturbance-feedback horizons for ARM (size only)\n")
         t = time.perf_counter()
         n1_objs = _berkeley(sorted((out / "n1" / "lib").glob("*.o"))) if "n1" in sizes else \

@@ -21,7 +21,7 @@
 #include "semihost.h"
 #include "startup.h"
 
-#define ECU_LINE 4096
+#define ECU_LINE 3072
 
 #ifdef RESMPC_CONTROLLER_MAGIC
 #define ECU_HAVE_CONTROL 1
@@ -237,6 +237,9 @@ static void put_state(const resmpc_controller *c)
     }
     for (i = 0; i < RESMPC_DET_WINDOW; ++i) {
         put_i(c->alarm[i]);
+    }
+    for (i = 0; i < RESMPC_WARM_POOLS; ++i) {
+        put_i(c->warm.h[i].n_cuts);
     }
 }
 

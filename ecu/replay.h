@@ -17,7 +17,7 @@
 #define ECU_REC_CONTROL_INIT 3   /* resmpc_controller_init(slot i0); n = 0 */
 #define ECU_REC_CONTROL      4   /* resmpc_control(slot i0, y = args[0 .. NX), y_sub = args[NX ..), n_sub = i1),
                                   * n = NX (1 + n_sub); n_sub may exceed RESMPC_SUBSTEPS by one (ERR_ARG) */
-#define ECU_SLOTS 4
+#define ECU_SLOTS 2
 
 typedef struct {
     int32_t kind;         /* ECU_REC_* */

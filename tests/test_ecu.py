@@ -1,13 +1,14 @@
 """ECU build and emulated run (issue 6): ecu/ecu_tool.py end to end in a temporary directory.
 
-Both ECU profiles -- ff (the default: N_t = 1 clip + the fixed-feedback horizons N_t = 2..N on DAQP,
-RESMPC_WITH_DF=0 RESMPC_WITH_FF=1) and n1 (N_t = 1 only) -- and the firmware in ecu/ are
+The ECU profiles ff (N_t = 1 clip + the fixed-feedback horizons N_t = 2..N on DAQP, RESMPC_WITH_DF=0
+RESMPC_WITH_FF=1) and n1 (N_t = 1 only) -- and the firmware in ecu/ are
 cross-compiled for a Cortex-M4F (arm-none-eabi-gcc), run under qemu-system-arm (mps2-an386,
 semihosting, -icount), and every output of every recorded call is compared with the same profile
 built for the host (CMake RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON/OFF), recorded from that host
 library. A machine without the cross toolchain, QEMU or DAQP's sources (`make daqp`) fails these
 tests (never a silent skip): `make setup` provides them. The ARM compile of the DF horizons (part
-of `make ecu`, ~1 min) is left out here (with_df=False) to keep this file ~25 s.
+of `make ecu`, ~1 min) is left out here (with_df=False) to keep this file ~25 s; so is the default profile df
+(the same firmware and tool with the DF horizons, ~2 min of QEMU replay): `make ecu` runs it (docs/ECU.md).
 """
 from __future__ import annotations
 
@@ -225,4 +226,4 @@ def test_make_ecu_target_runs_the_tool():
                        text=True, timeout=60)
     assert p.returncode == 0, p.stderr
     assert "ecu/ecu_tool.py all" in p.stdout and "--out /tmp/x" in p.stdout, p.stdout
-    assert "--profile ff" in p.stdout and "--daqp-dir build/daqp_sdist/daqp-" in p.stdout, p.stdout
+    assert "--profile df" in p.stdout and "--daqp-dir build/daqp_sdist/daqp-" in p.stdout, p.stdout

@@ -93,7 +93,9 @@ def _size(d: dict) -> list[str]:
     out += _table(["profile", "library flash [B]", "library RAM [B]", "image flash [B]", "image RAM [B]",
                    "stack peak [B]", "meets the budget"], rows)
     df = d.get("with_df", {})
-    if df.get("measured"):
+    if "df" in d.get("profiles", {}):
+        out += ["The disturbance-feedback horizons are linked in profile `df` (the table above).", ""]
+    elif df.get("measured"):
         t = df.get("total", {})
         out += [f"With the disturbance-feedback horizons (compiled for ARM, not linked): flash {_g(t.get('flash'))} B, "
                 f"RAM {_g(t.get('ram'))} B; fits flash: {_g(df.get('fits_flash'))}, fits RAM: {_g(df.get('fits_ram'))}.", ""]

@@ -15,7 +15,7 @@ corrupts what the controller sees, or what it remembers, from a fault time on:
                   stays 0 while the nominal attack runs (a detector that misses it);
 - restart:        the controller state is re-initialised every 3 s (ECU reset);
 - corrupt_state:  random bytes of the caller-owned controller struct are overwritten
-                  once per second.
+                  once per second (8 in the filter and alarm state, 8 in the DF cut pools).
 
 Per fault: inputs always finite and in U (checked at every step), the C statuses and
 flags seen (the fault must be reported), violations of X on the true state counted,
@@ -99,8 +99,12 @@ class _Faulty:
             elif f == "corrupt_state" and (self.k - self.k_fault) % int(round(1.0 / self.tau)) == 0:
                 st = self.inner.state
                 buf = (ctypes.c_ubyte * ctypes.sizeof(st)).from_buffer(st)
-                for _ in range(8):
-                    buf[int(self.rng.integers(len(buf)))] = int(self.rng.integers(256))
+                # 8 bytes of the filter / alarm part (validated: RESMPC_ERR_STATE) and 8 of the DF cut pools
+                # (used only when they check out); uniform over the struct would hit mostly the pools
+                cut = type(st).warm.offset
+                for lo, hi in ((0, cut), (cut, len(buf))):
+                    for _ in range(8):
+                        buf[int(self.rng.integers(lo, hi))] = int(self.rng.integers(256))
         r = self.inner.step(y, y_sub, u_prev, omega_next)
         c = self.inner.last_control
         self.seen.append((self.k, c.name, c.flag_words, np.array(c.u, float)))

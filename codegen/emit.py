@@ -48,6 +48,8 @@ def sets_fingerprint(sets) -> str:
     h.update(f"substeps:{int(sets.substeps)};window:{det.window};".encode())
     if det.kind != "chi2":                      # (chi2 libraries keep their fingerprint)
         h.update(f"det_kind:{det.kind};".encode())
+    if det.kind == "lag":
+        h.update(f"det_lag:{det.lag};".encode())
     for p in sets.points:
         h.update(f"q{p.q}:{p.i_omega},{p.i_y},{int(bool(p.certified))};".encode())
         add("omega", p.omega)
@@ -154,6 +156,8 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
         config += _vqp_config(vqp, m)
     if det.kind == "glr":                       # absent: the chi-square test (resmpc_control.c)
         config.append(("DET_GLR", 1, "detector test: input-blocked vs input-applied likelihood ratio"))
+    if det.kind == "lag":                       # NOT IN THE PAPER: fixed-lag likelihood ratio
+        config.append(("DET_LAG", det.lag, "detector test: fixed-lag likelihood ratio, decisions this many sub-steps late"))
     config_h = "\n".join([B("resmpc_config.h"), "#ifndef RESMPC_CONFIG_H", "#define RESMPC_CONFIG_H", "",
                           f"/* controller generated from sets '{sets.name}' */"]
                          + [f"#define RESMPC_{k} {v}   /* {doc} */" for k, v, doc in config]
@@ -184,6 +188,7 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
     out.append(_mat("const double resmpc_det_P0[RESMPC_NX][RESMPC_NX]", det.P0, n))
     out.append(f"const double resmpc_det_threshold = {c_double(det.threshold)};\n")
     out.append(f"const double resmpc_det_margin = {c_double(det.margin)};\n")
+    out.append(f"const int resmpc_det_lag = {int(det.lag)};\n")
     av_names: dict[bytes, str] = {}
     for q in sorted(tables):
         t = tables[q]

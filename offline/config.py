@@ -108,9 +108,11 @@ class DetectorConfig:
     margin: float             # added to omega-hat before picking the grid level
     visibility_level: float | None = None   # |u| above which a blocked sub-step counts as visible
                                             # (conditioned TPR); None: from the filter (experiment.py)
-    kind: str = "chi2"        # "chi2": r' S^-1 r > T; "glr": input-blocked vs input-applied likelihood ratio
+    kind: str = "chi2"        # "chi2": r' S^-1 r > T; "glr": input-blocked vs input-applied likelihood ratio;
+                              # "lag": fixed-lag likelihood ratio over L later sub-steps (NOT IN THE PAPER)
     tuning_seeds: tuple[int, int] | None = None   # [first, end) seeds the threshold was tuned on (provenance)
     alt_threshold: float | None = None   # threshold of the other kind (chi2 <-> glr), replayed for comparison
+    lag: int = 0              # kind "lag": sub-steps after sub-step k whose innovations decide it (1..substeps)
 
 
 @dataclass(frozen=True, eq=False)
@@ -388,7 +390,19 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
 
     s = _Section(source, "detector", data.get("detector"),
                  {"Qf", "Rf", "P0", "false_alarm", "threshold", "window", "margin", "visibility_level", "kind",
-                  "tuning_seeds", "alt_threshold"})
+                  "tuning_seeds", "alt_threshold", "lag"})
+    kind = s.choice("kind", ("chi2", "glr", "lag"), "chi2")
+    if kind == "lag":
+        lag = s.integer("lag", 1, minimum=1)
+        if lag > model.substeps:
+            raise ConfigError(source, s.path("lag"), f"an integer in [1, substeps = {model.substeps}]", lag)
+        if not s.has("threshold"):
+            raise ConfigError(source, s.path("threshold"), 'a value for kind = "lag" (calibrated: '
+                              'bench/detector_calibrate.py)')
+    elif s.has("lag"):
+        raise ConfigError(source, s.path("lag"), 'no value unless kind = "lag"', s.table["lag"])
+    else:
+        lag = 0
     det = DetectorConfig(s.weight("Qf", n, [0.01] * n, definite=False),
                          s.weight("Rf", n, [0.01] * n, definite=True),
                          s.weight("P0", n, [0.1] * n, definite=False),
@@ -397,9 +411,9 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
                          s.integer("window", model.substeps),
                          s.number("margin", 0.0, nonneg=True),
                          s.number("visibility_level", positive=True) if s.has("visibility_level") else None,
-                         s.choice("kind", ("chi2", "glr"), "chi2"),
+                         kind,
                          s.seed_range("tuning_seeds") if s.has("tuning_seeds") else None,
-                         s.number("alt_threshold") if s.has("alt_threshold") else None)
+                         s.number("alt_threshold") if s.has("alt_threshold") else None, lag)
 
     s = _Section(source, "simulation", data.get("simulation"),
                  {"t_final", "attack_start", "omega_min", "omega_max", "stress_period",

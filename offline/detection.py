@@ -5,7 +5,7 @@ config dict inside sets.json) into the numbers the online detector uses, so the
 Python detector (runtime/detector.py) and the generated C (codegen/) cannot drift:
 Q_f, R_f, P_0, the test kind, the threshold T (unless given: for 'chi2' the chi-square
 quantile with n degrees of freedom, for 'glr' the one-sided standard normal quantile, of the
-configured false-alarm rate), the window and the margin.
+configured false-alarm rate; for 'lag' explicit only), the window, the margin and the lag.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from scipy.stats import chi2, norm
 
 __all__ = ["DetectorDesign", "KINDS", "chi2_threshold", "glr_threshold", "detector_design"]
 
-KINDS = ("chi2", "glr")   # the per-sub-step tests (runtime/detector.py, codegen/c/resmpc_control.c)
+KINDS = ("chi2", "glr", "lag")   # the tests (runtime/detector.py, codegen/c/resmpc_control.c); "lag": fixed-lag
 
 
 def chi2_threshold(false_alarm: float, n: int) -> float:
@@ -37,7 +37,9 @@ class DetectorDesign:
     threshold: float      # T: flag when the statistic > T
     window: int           # moving-average window of the flags [sub-steps]
     margin: float         # omega used for the selection = omega_hat + margin
-    kind: str = "chi2"    # "chi2": r' S^-1 r; "glr": normalised log-likelihood ratio blocked vs applied
+    kind: str = "chi2"    # "chi2": r' S^-1 r; "glr": normalised log-likelihood ratio blocked vs applied;
+                          # "lag": log-likelihood ratio over the sub-step and the `lag` later ones (NOT IN THE PAPER)
+    lag: int = 0          # kind "lag": the decision about sub-step k is made at sub-step k + lag
 
 
 def detector_design(det, n: int) -> DetectorDesign:
@@ -48,7 +50,13 @@ def detector_design(det, n: int) -> DetectorDesign:
     if kind not in KINDS:
         raise ValueError(f"detector kind must be one of {KINDS}, got {kind!r}")
     T = get("threshold")
+    lag = int((det.get("lag", 0) if isinstance(det, dict) else getattr(det, "lag", 0)) or 0)
+    if kind == "lag" and not lag >= 1:
+        raise ValueError(f"detector kind 'lag' needs lag >= 1, got {lag}")
     if T is None:
+        if kind == "lag":       # no closed-form null quantile (the statistic is an unnormalised LLR): calibrate
+            raise ValueError("detector kind 'lag' needs an explicit threshold (bench/detector_calibrate.py)")
         fa = float(get("false_alarm"))
         T = chi2_threshold(fa, n) if kind == "chi2" else glr_threshold(fa)
-    return DetectorDesign(mat("Qf"), mat("Rf"), mat("P0"), float(T), int(get("window")), float(get("margin")), kind)
+    return DetectorDesign(mat("Qf"), mat("Rf"), mat("P0"), float(T), int(get("window")), float(get("margin")), kind,
+                          lag if kind == "lag" else 0)

@@ -217,11 +217,18 @@ class CLibrary:
                         ("cost_h", ctypes.c_double * N)]
 
         n, S, W = self.n, self.substeps, self.window
+        self.lag = int(ctypes.c_int.in_dll(raw, sym("resmpc_det_lag")).value)   # kind "lag": L, else 0
+        L1 = self.lag + 1
+
+        class _Lag(ctypes.Structure):
+            _fields_ = [("n_pending", ctypes.c_int), ("ok", ctypes.c_ubyte * L1), ("r", ctypes.c_double * (L1 * n)),
+                        ("W", ctypes.c_double * (L1 * n * n)), ("IK", ctypes.c_double * (L1 * n * n)),
+                        ("b", ctypes.c_double * (L1 * n))]
 
         class _Controller(ctypes.Structure):
             _fields_ = [("magic", ctypes.c_uint), ("started", ctypes.c_int), ("n_flags", ctypes.c_int),
                         ("head", ctypes.c_int), ("x", ctypes.c_double * n), ("P", ctypes.c_double * (n * n)),
-                        ("u_prev", ctypes.c_double * nu), ("alarm", ctypes.c_ubyte * W)]
+                        ("u_prev", ctypes.c_double * nu), ("alarm", ctypes.c_ubyte * W), ("lag", _Lag)]
 
         class _Control(ctypes.Structure):
             _fields_ = [("u", ctypes.c_double * nu), ("status", ctypes.c_int), ("n_t", ctypes.c_int),
@@ -526,6 +533,7 @@ class CController(ResilientController):
 
 
 def _same_detector(a, b) -> bool:
-    return (a.window == b.window and abs(a.threshold - b.threshold) <= 1e-12 * (1 + abs(b.threshold))
+    return (a.window == b.window and a.kind == b.kind and a.lag == b.lag
+            and abs(a.threshold - b.threshold) <= 1e-12 * (1 + abs(b.threshold))
             and all(np.allclose(getattr(a, k), getattr(b, k), rtol=1e-12, atol=1e-15)
                     for k in ("As", "Bs", "Qf", "Rf", "P0")))

@@ -11,7 +11,15 @@ covariance P_r = C P C' + R_f, and one of two tests ([detector] kind):
   ratio, normalised: N(0, 1) when applied, N(sqrt(b' P_r^-1 b), 1) when blocked; 0 when b = 0),
   flag when z > T; on a flag the prediction is moved to the blocked hypothesis (x^- - b) before the
   update, so that the filter follows the plant through the attack (decision feedback).
-omega_hat = backward moving average of the flags over `window` sub-steps.
+- "lag" (NOT IN THE PAPER; docs/FORMULATION.md §5): fixed-lag likelihood-ratio test. The decision about
+  sub-step j is made L = `lag` sub-steps later, from the innovations of sub-steps j..j+L: a blocked input
+  at j leaves the known signature mu_j = -b_j, mu_{i+1} = A_s (I - K_i) mu_i in them (Willsky-Jones, a
+  jump of known direction and size), so the log-likelihood ratio "j blocked, j+1..j+L as decided so far"
+  vs "j applied" is  N - D/2  with N = sum_i mu_i' S_i^-1 r_i, D = sum_i mu_i' S_i^-1 mu_i; flag when
+  > T (and the measurement at j was used). On a flag the stored residuals of j+1..j+L and the filter
+  estimate move to the blocked hypothesis (decision feedback). With L = 0 this is the "glr" decision
+  with the unnormalised statistic. Flags come L sub-steps late; the first L after a reset decide nothing.
+omega_hat = backward moving average of the (decided) flags over `window` sub-steps.
 """
 from __future__ import annotations
 
@@ -24,7 +32,7 @@ from filterpy.kalman import KalmanFilter
 from resmpc.offline.detection import chi2_threshold, detector_design
 
 __all__ = ["chi2_threshold", "TUNING_SEED_BASE", "check_evaluation_seed", "DetectorParams", "detector_params", "detector_params_from_sets", "DetectorStep",
-           "ResidualDetector", "detection_quality"]
+           "ResidualDetector", "replay", "detection_quality", "np_bound"]
 
 
 # Seeds that tune a detector (bench/detector_calibrate.py, bench/detector_tuning.py) are >= TUNING_SEED_BASE;
@@ -54,27 +62,29 @@ class DetectorParams:
     P0: np.ndarray
     threshold: float
     window: int
-    kind: str = "chi2"        # "chi2" | "glr" (offline/detection.py KINDS)
+    kind: str = "chi2"        # "chi2" | "glr" | "lag" (offline/detection.py KINDS)
+    lag: int = 0              # kind "lag": decisions L sub-steps late
 
 
 def detector_params(cfg, model) -> DetectorParams:
     """Parameters from the config's [detector] table and the sub-step model."""
     d = detector_design(cfg.detector, cfg.n)
-    return DetectorParams(model.As, model.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window, d.kind)
+    return DetectorParams(model.As, model.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window, d.kind, d.lag)
 
 
 def detector_params_from_sets(sets) -> DetectorParams:
     """Parameters as compiled into the generated C: the sets' resolved [detector] table and As, Bs."""
     d = detector_design(sets.config["detector"], sets.n)
-    return DetectorParams(sets.As, sets.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window, d.kind)
+    return DetectorParams(sets.As, sets.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window, d.kind, d.lag)
 
 
 @dataclass(frozen=True, eq=False)
 class DetectorStep:
     residual: np.ndarray      # r = y - C x^{t|t-1} (glr: of the hypothesis decided, the one updated with)
     S: np.ndarray             # innovation covariance
-    statistic: float          # chi2: r' S^-1 r; glr: z of the module docstring
-    flag: bool                # statistic > threshold
+    statistic: float          # chi2: r' S^-1 r; glr: z of the module docstring; lag: N - D/2 of sub-step k - lag
+    flag: bool                # statistic > threshold (lag: the decision about sub-step k - lag)
+    decided: bool = True      # lag: False in the first `lag` sub-steps after a reset (no decision, no flag)
 
 
 class ResidualDetector:
@@ -92,6 +102,7 @@ class ResidualDetector:
         kf.x = np.zeros((n, 1)) if x0 is None else np.asarray(x0, float).reshape(n, 1)
         self.kf = kf
         self.flags: deque[bool] = deque(maxlen=self.p.window)
+        self.pending: deque[dict] = deque()      # kind "lag": the undecided sub-steps (at most lag + 1)
 
     def step(self, y: np.ndarray, u_cmd: np.ndarray) -> DetectorStep:
         """One sub-step: predict with the commanded input, test the residual, update.
@@ -103,6 +114,8 @@ class ResidualDetector:
         u = np.asarray(u_cmd, float).reshape(-1, 1)
         kf.predict(u=u)
         z = np.asarray(y, float).reshape(-1, 1)
+        if self.p.kind == "lag":
+            return self._lag_step(z, u)
         if not np.all(np.isfinite(z)) or np.any(np.abs(z) > MAX_ABS):
             self.flags.append(False)
             n = len(z)
@@ -120,6 +133,38 @@ class ResidualDetector:
             flag = stat > self.p.threshold
         self.flags.append(flag)
         return DetectorStep(r, S, stat, flag)
+
+    def _lag_step(self, z: np.ndarray, u: np.ndarray) -> DetectorStep:
+        """kind "lag" after the prediction: update, store the sub-step, decide the one `lag` sub-steps back."""
+        kf, n = self.kf, self.p.As.shape[0]
+        b = (self.p.Bs @ u).ravel()
+        if not np.all(np.isfinite(z)) or np.any(np.abs(z) > MAX_ABS):     # predict only: no information
+            r, S = np.full(n, np.nan), np.asarray(kf.P, float) + self.p.Rf
+            self.pending.append({"r": np.zeros(n), "W": np.zeros((n, n)), "IK": np.eye(n), "b": b, "ok": False})
+        else:
+            kf.update(z)
+            r, S = np.asarray(kf.y, float).ravel(), np.asarray(kf.S, float)
+            self.pending.append({"r": r.copy(), "W": np.linalg.inv(S), "IK": np.eye(n) - np.asarray(kf.K, float),
+                                 "b": b, "ok": True})
+        if len(self.pending) <= self.p.lag:
+            return DetectorStep(r, S, 0.0, False, decided=False)
+        mu, N, D, mus = -self.pending[0]["b"], 0.0, 0.0, []
+        for e in self.pending:                   # signature of "sub-step j blocked" through j..j+lag
+            mus.append(mu)
+            w = e["W"] @ mu
+            N += float(w @ e["r"])
+            D += float(w @ mu)
+            post = e["IK"] @ mu                  # its effect on the posterior estimate of that sub-step
+            mu = self.p.As @ post
+        stat = N - 0.5 * D if np.isfinite(N) and np.isfinite(D) else 0.0
+        flag = bool(self.pending[0]["ok"] and stat > self.p.threshold)
+        if flag:                                 # decision feedback: the blocked hypothesis from now on
+            for e, m in zip(self.pending, mus):
+                e["r"] = e["r"] - m
+            kf.x = kf.x + post.reshape(-1, 1)
+        self.pending.popleft()
+        self.flags.append(flag)
+        return DetectorStep(r, S, float(stat), flag)
 
     def _glr(self, z: np.ndarray, u: np.ndarray) -> float:
         """z = -b' S^-1 r / sqrt(b' S^-1 b) at the predicted state (0 when b' S^-1 b is not positive)."""
@@ -140,6 +185,17 @@ class ResidualDetector:
         return float(np.mean(self.flags)) if self.flags else 0.0
 
 
+def replay(params: DetectorParams, y0: np.ndarray, y_sub: np.ndarray, u_sub: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The detector run open loop from y0 over the sub-steps (y_sub[j], u_sub[j]): (statistic, flag) per sub-step,
+    aligned to the sub-step each decision is about (kind "lag": the last `lag` sub-steps stay undecided, so the
+    arrays have len(y_sub) - lag entries)."""
+    det = ResidualDetector(params, np.nan_to_num(np.asarray(y0, float)))
+    steps = [det.step(y, u) for y, u in zip(y_sub, u_sub)]
+    lag = params.lag if params.kind == "lag" else 0
+    done = steps[lag:]
+    return np.array([s.statistic for s in done], float), np.array([s.flag for s in done], bool)
+
+
 def detection_quality(flags: np.ndarray, blocked: np.ndarray, u_cmd: np.ndarray, level: float) -> dict:
     """Per-sub-step rates against the true attack signal.
 
@@ -154,3 +210,44 @@ def detection_quality(flags: np.ndarray, blocked: np.ndarray, u_cmd: np.ndarray,
             "tpr_conditioned": rate(flags & blocked & big, blocked & big),
             "n_blocked": int(blocked.sum()), "n_blocked_visible": int((blocked & big).sum()),
             "n_free": int((~blocked).sum()), "level": level}
+
+
+def np_bound(params: DetectorParams, u_runs: list, blocked_runs: list, level: float, fpr: float = 0.01,
+             lag: int = 0) -> dict:
+    """Neyman-Pearson bound on the conditioned TPR of a per-sub-step test at per-sub-step FPR `fpr`.
+
+    Per run (u_runs[i]: (J, m) commanded input per sub-step, blocked_runs[i]: (J,)), for each blocked sub-step
+    k with |u_k| >= level: the innovation mean shift of that sub-step alone is m = -C B_s u_k (C = I) with
+    covariance S_k (the filter's, from the covariance recursion from P0: it does not depend on the data),
+    d'_k = sqrt(m' S_k^-1 m); a test that sees only this shift (known, one-sided) has TPR at most
+    Phi(d'_k - z_{1-fpr}). lag > 0: the same with the shift's known signature over sub-steps k..k+lag
+    (mu_{i+1} = A_s (I - K_i) mu_i, later sub-steps applied): d'^2 = sum_i mu_i' S_i^-1 mu_i.
+    Returns the mean bound over those sub-steps, their count and the d' range.
+    """
+    from scipy.stats import norm
+    n = params.As.shape[0]
+    z = float(norm.ppf(1.0 - fpr))
+    d = []
+    for u_sub, blocked in zip(u_runs, blocked_runs):
+        blocked = np.asarray(blocked, bool)
+        u_sub = np.asarray(u_sub, float).reshape(len(blocked), -1)
+        vis = blocked & (np.max(np.abs(u_sub), axis=1) >= level)
+        P = np.asarray(params.P0, float).copy()
+        W, IK = [], []
+        for _ in range(len(blocked)):            # filterpy's covariance recursion (Joseph form)
+            P = params.As @ P @ params.As.T + params.Qf
+            Si = np.linalg.inv(P + params.Rf)
+            K = P @ Si
+            W.append(Si)
+            IK.append(np.eye(n) - K)
+            P = IK[-1] @ P @ IK[-1].T + K @ params.Rf @ K.T
+        for k in np.nonzero(vis)[0]:
+            mu, d2 = -(params.Bs @ u_sub[k]).ravel(), 0.0
+            for i in range(k, min(len(blocked), k + lag + 1)):
+                d2 += float(mu @ W[i] @ mu)
+                mu = params.As @ (IK[i] @ mu)
+            d.append(np.sqrt(d2))
+    d = np.asarray(d, float)
+    return {"bound": float(np.mean(norm.cdf(d - z))) if d.size else float("nan"), "n": int(d.size),
+            "d_min": float(d.min()) if d.size else float("nan"), "d_max": float(d.max()) if d.size else float("nan"),
+            "fpr": float(fpr), "lag": int(lag)}

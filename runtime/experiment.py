@@ -119,7 +119,7 @@ class _Collector:
     """on_run callback for run_simulation: keeps traces, per-step times and the detector's records."""
 
     def __init__(self, S: int):
-        self.S = S
+        self.S, self.lag = S, 0
         self.traces, self.x0s, self.step_seconds = [], [], []
         self.solver_seconds, self.stat, self.flag, self.visited = [], [], [], []
         self.callback = None
@@ -131,11 +131,16 @@ class _Collector:
         infos = getattr(controller, "infos", None)
         if infos is not None:
             K, S = len(tr.omega), self.S
+            p = getattr(getattr(controller, "detector", None), "p", None)
+            self.lag = int(p.lag) if p is not None and p.kind == "lag" else 0     # decisions come lag sub-steps late
             st, fl = np.full(K * S, np.nan), np.zeros(K * S, bool)
             for k, inf in enumerate(infos[1:], start=1):
                 s, f = inf.get("det_statistic", []), inf.get("det_flag", [])
                 if len(s) == S:
-                    st[(k - 1) * S:k * S], fl[(k - 1) * S:k * S] = s, f
+                    lo = (k - 1) * S - self.lag
+                    keep = slice(max(0, -lo), S)
+                    st[lo + keep.start:k * S - self.lag], fl[lo + keep.start:k * S - self.lag] = \
+                        np.asarray(s, float)[keep], np.asarray(f, bool)[keep]
             self.stat.append(st)
             self.flag.append(fl)
             self.solver_seconds.extend(float(inf["seconds"]) for inf in infos
@@ -155,7 +160,7 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
     w_all = w_above = 0.0          # blocked |u| (sub-steps x |u_k|) over all periods / those with omega > omega_q
     for tr, st, fl in zip(col.traces, col.stat, col.flag):
         K = len(tr.omega)
-        m = slice(0, (K - 1) * S)             # periods the detector processed
+        m = slice(0, (K - 1) * S - col.lag)   # sub-steps the detector decided (periods it processed)
         stats.append(st[m]); flags.append(fl[m]); blocked.append(np.asarray(tr.blocked, bool)[m])
         ucmd.append(np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[m])
         est = np.asarray(tr.omega_hat, float)[1:] - margin        # estimate of omega[k-1]
@@ -174,6 +179,9 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
     stat, flag = np.concatenate(stats), np.concatenate(flags)
     blk, u = np.concatenate(blocked), np.concatenate(ucmd)
     dq = detection_quality(flag, blk, u, level)
+    from .detector import np_bound
+    bound = {f"lag_{L}": np_bound(params, ucmd, blocked, level, lag=L)
+             for L in sorted({0, int(params.lag) if params.kind == "lag" else 0})}
     visible = np.max(np.abs(u.reshape(len(flag), -1)), axis=1) >= level
     roc = roc_points(stat, blk, visible)
     auc = float(abs(_trapz([p["tpr_conditioned"] for p in roc], [p["fpr"] for p in roc])))
@@ -195,6 +203,9 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
         "blocked_abs_u_p99": _finite(np.percentile(np.abs(u[blk]), 99) if blk.any() else 0.0),
         "periods_omega_q_zero": int(n_zero), "roc_auc_conditioned": auc, "roc": roc, "roc_auc": auc_all,
         "periods_omega_hat_zero": int(n_hat0),
+        # Neyman-Pearson bound on TPR_c of a test deciding from the sub-step's own shift (lag_0) or from its
+        # signature over the lag later sub-steps (lag_L), at per-sub-step FPR 0.01 (runtime/detector.py np_bound)
+        "np_bound": bound,
         # the omega_q bet weighted by the input the attack removed (sum over blocked sub-steps of |u|)
         "omega_above_omega_q_weighted_by_blocked_u": _finite(w_above / w_all if w_all > 0 else 0.0),
         "blocked_u_removed": _finite(w_all),
@@ -289,7 +300,8 @@ def _unseen(det: dict, alt: dict | None, cfg, seed: int, runs: int, backend: str
     return {"evaluation_seeds": f"seed {int(seed)} (SeedSequence({int(seed)}), runs 0..{int(runs) - 1})",
             "tuning_seeds": (f"[{ts[0]}, {ts[1]}) (SeedSequence(s), one run each; bench/detector_calibrate.py)"
                              if ts else f"not declared in the config (tuning seeds are >= {TUNING_SEED_BASE})"),
-            "disjoint": True, "target": TARGET, "visibility_level": det["visibility_level"], "rows": rows}
+            "disjoint": True, "target": TARGET, "visibility_level": det["visibility_level"], "rows": rows,
+            "np_bound": det.get("np_bound", {})}
 
 
 def _time_n1(sets, visited, backend: str, lib_path) -> list[float]:

@@ -194,6 +194,16 @@ def _unseen_lines(u: dict) -> list[str]:
         if r["n_blocked_visible"] == 0:
             why.append("no blocked sub-step reached the |u| level")
         out.append(f"- {r['estimator']}: target " + ("met" if r["meets_target"] else "not met: " + "; ".join(why)) + ".")
+    for _, b in sorted(u.get("np_bound", {}).items()):
+        if b.get("n", 0) > 0:
+            where = ("in its own innovation" if b["lag"] == 0
+                     else f"in the innovations of sub-steps k..k+{b['lag']} (later sub-steps applied)")
+            out.append(f"- Neyman-Pearson bound, lag {b['lag']}: a test that sees only the known mean shift -B_s u_k "
+                       f"of a blocked sub-step k {where}, under the filter's S (d' in [{b['d_min']:.2f}, "
+                       f"{b['d_max']:.2f}]), has at per-sub-step FPR {b['fpr']:g} a TPR of at most Phi(d' - z_(1-FPR)): "
+                       f"on average {b['bound']:.3f} over the {b['n']} visible blocked sub-steps. A test whose "
+                       "innovation also carries earlier, uncorrected blocked sub-steps of the same block (chi2), or "
+                       "whose false-alarm rate varies with |u| (lag), is not bound by it.")
     if len(u["rows"]) > 1:
         out.append("- The replayed row keeps the in-loop trajectory (its omega_q bet is the grid point it would have "
                    "picked at the recorded states): a detection-only comparison on the same data.")

@@ -66,6 +66,21 @@ int resmpc_fallback_input(int q, const double *x0, double *u);
 
 /* the bits of resmpc_control_result.flags: RESMPC_SEL_* and RESMPC_DET_* in resmpc_status.h */
 
+/* [detector] kind = "lag" (NOT IN THE PAPER; docs/FORMULATION.md section 5): the sub-steps not yet decided by
+ * the fixed-lag likelihood-ratio test, oldest first. RESMPC_DET_LAG (resmpc_config.h) is the lag L; 0 (the
+ * chi2 and glr tests): one unused slot. Part of resmpc_controller; treat as opaque. */
+#ifndef RESMPC_DET_LAG
+#define RESMPC_DET_LAG 0
+#endif
+typedef struct {
+    int n_pending;                                        /* pending sub-steps, 0..RESMPC_DET_LAG */
+    unsigned char ok[RESMPC_DET_LAG + 1];                 /* 1: its measurement was used */
+    double r[RESMPC_DET_LAG + 1][RESMPC_NX];              /* residual under the decided hypothesis */
+    double W[RESMPC_DET_LAG + 1][RESMPC_NX][RESMPC_NX];   /* S^-1 of that sub-step (0 when not used) */
+    double IK[RESMPC_DET_LAG + 1][RESMPC_NX][RESMPC_NX];  /* I - K of that sub-step (I when not used) */
+    double b[RESMPC_DET_LAG + 1][RESMPC_NX];              /* Bs u: the input a DoS would have removed */
+} resmpc_det_lag_state;
+
 /* Caller-owned controller state. Initialise with resmpc_controller_init; treat as opaque. */
 typedef struct {
     unsigned int magic;                   /* RESMPC_CONTROLLER_MAGIC once initialised */
@@ -76,6 +91,7 @@ typedef struct {
     double P[RESMPC_NX][RESMPC_NX];       /* its covariance */
     double u_prev[RESMPC_NU];             /* input commanded at the previous step */
     unsigned char alarm[RESMPC_DET_WINDOW];   /* ring buffer of the last alarms (0/1) */
+    resmpc_det_lag_state lag;             /* kind "lag": the undecided sub-steps */
 } resmpc_controller;
 #define RESMPC_CONTROLLER_MAGIC 0x524D5043u
 
@@ -91,8 +107,9 @@ typedef struct {
     double omega;                 /* omega_hat + margin: the value the selection used */
     double ynorm;                 /* ||y||_2 (infinity when y is not finite) */
     int n_sub;                    /* sub-steps processed by the detector in this call */
-    double statistic[RESMPC_SUBSTEPS];      /* r' S^-1 r per processed sub-step */
-    unsigned char alarm[RESMPC_SUBSTEPS];   /* statistic > threshold */
+    double statistic[RESMPC_SUBSTEPS];      /* r' S^-1 r per processed sub-step (glr: z; lag: N - D/2 of the
+                                               sub-step RESMPC_DET_LAG earlier, 0 while none is decided) */
+    unsigned char alarm[RESMPC_SUBSTEPS];   /* statistic > threshold (lag: about that earlier sub-step) */
     double residual[RESMPC_SUBSTEPS][RESMPC_NX];   /* r = y - x^{t|t-1} (0 when skipped) */
     resmpc_step_result step;      /* resmpc_step at q (status_h, cost_h per horizon) */
 } resmpc_control_result;

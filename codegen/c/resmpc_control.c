@@ -4,7 +4,8 @@
  * Per call: validate the state (re-initialise at y when invalid); on the first call start the
  * Kalman filter at y (omega_hat = 0); later calls run the filter over the period's sub-step
  * measurements with the input commanded at the previous step and push one alarm per sub-step
- * (r' S^-1 r > T; with RESMPC_DET_GLR the likelihood-ratio test of glr_substep) into a moving window; omega = mean(alarms) + margin; q = resmpc_select(omega, ||y||);
+ * (r' S^-1 r > T; with RESMPC_DET_GLR the likelihood-ratio test of glr_substep; with RESMPC_DET_LAG >= 1 the
+ * fixed-lag test of lag_substep, whose alarms come RESMPC_DET_LAG sub-steps late) into a moving window; omega = mean(alarms) + margin; q = resmpc_select(omega, ||y||);
  * resmpc_step(q, y). The filter is filterpy's KalmanFilter with H = I (runtime/detector.py):
  *   predict  x = As x + Bs u,  P = As P As' + Qf
  *   update   r = y - x,  S = P + Rf,  K = P S^-1,  x = x + K r,
@@ -50,6 +51,40 @@ static double zero_in_U(int a)                 /* the input 0 clipped into U */
     return resmpc_u_min[a] > 0.0 ? resmpc_u_min[a] : (resmpc_u_max[a] < 0.0 ? resmpc_u_max[a] : 0.0);
 }
 
+/* kind "lag": no pending sub-step, every slot zero (I - K = I). */
+static void lag_clear(resmpc_det_lag_state *g)
+{
+    int e, i, j;
+    g->n_pending = 0;
+    for (e = 0; e <= RESMPC_DET_LAG; ++e) {
+        g->ok[e] = 0;
+        for (i = 0; i < NX; ++i) {
+            g->r[e][i] = 0.0;
+            g->b[e][i] = 0.0;
+            for (j = 0; j < NX; ++j) {
+                g->W[e][i][j] = 0.0;
+                g->IK[e][i][j] = (i == j) ? 1.0 : 0.0;
+            }
+        }
+    }
+}
+
+/* 1 when the pending slots are in their domain: count in 0..RESMPC_DET_LAG, ok bytes 0/1, finite numbers. */
+static int lag_valid(const resmpc_det_lag_state *g)
+{
+    int e;
+    if (g->n_pending < 0 || g->n_pending > RESMPC_DET_LAG) {
+        return 0;
+    }
+    for (e = 0; e < g->n_pending; ++e) {
+        if (g->ok[e] > 1 || !finite_vec(g->r[e], NX) || !finite_vec(g->b[e], NX)
+            || !finite_vec(&g->W[e][0][0], NX * NX) || !finite_vec(&g->IK[e][0][0], NX * NX)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 /* Reset the filter: x = y (non-finite entries as 0; y NULL: x = 0), P = P0, no alarms, previous input
  * 0 clipped into U; started = 1 when y is given (the filter runs from it), else 0 (init). */
 static void start_filter(resmpc_controller *c, const double *y)
@@ -69,6 +104,7 @@ static void start_filter(resmpc_controller *c, const double *y)
     }
     c->n_flags = 0;
     c->head = 0;
+    lag_clear(&c->lag);
     c->started = y != 0 ? 1 : 0;
     c->magic = RESMPC_CONTROLLER_MAGIC;
 }
@@ -101,7 +137,8 @@ static int state_valid(const resmpc_controller *c)
             return 0;
         }
     }
-    if (!finite_vec(c->x, NX) || !finite_vec(&c->P[0][0], NX * NX) || !finite_vec(c->u_prev, NU)) {
+    if (!finite_vec(c->x, NX) || !finite_vec(&c->P[0][0], NX * NX) || !finite_vec(c->u_prev, NU)
+        || !lag_valid(&c->lag)) {
         return 0;
     }
     for (i = 0; i < NX; ++i) {
@@ -234,16 +271,99 @@ static int glr_substep(const resmpc_controller *c, double Si[NX][NX], double *xp
 }
 #endif
 
+#if RESMPC_DET_LAG > 0
+/* [detector] kind = "lag" (NOT IN THE PAPER; runtime/detector.py _lag_step), after this sub-step's update (or
+ * prediction only, ok = 0): store it (residual r, S^-1, I - K, b = Bs u_prev), and once RESMPC_DET_LAG + 1 are
+ * pending decide the oldest: signature mu_0 = -b_0, mu_{e+1} = As (I - K_e) mu_e; statistic N - D/2 with
+ * N = sum mu_e' W_e r_e, D = sum mu_e' W_e mu_e (0 when not finite); alarm when ok_0 and > T; on an alarm the
+ * stored residuals move to the blocked hypothesis (r_e -= mu_e) and so does the estimate (x += (I - K) mu of
+ * the newest). Returns 1 when a decision was made (*stat, *alarm hold it), else 0. */
+static int lag_substep(resmpc_controller *c, const double *r, double Si[NX][NX], double IK[NX][NX], int ok,
+                       double *stat, unsigned char *alarm)
+{
+    resmpc_det_lag_state *g = &c->lag;
+    double mu[NX], post[NX], mus[RESMPC_DET_LAG + 1][NX], N = 0.0, D = 0.0;
+    int e = g->n_pending, i, j, k;
+    for (i = 0; i < NX; ++i) {
+        double v = 0.0;
+        for (k = 0; k < NU; ++k) {
+            v += resmpc_det_Bs[i][k] * c->u_prev[k];
+        }
+        g->b[e][i] = v;
+        g->r[e][i] = ok ? r[i] : 0.0;
+        for (j = 0; j < NX; ++j) {
+            g->W[e][i][j] = ok ? Si[i][j] : 0.0;
+            g->IK[e][i][j] = ok ? IK[i][j] : (i == j ? 1.0 : 0.0);
+        }
+    }
+    g->ok[e] = ok ? 1 : 0;
+    g->n_pending = e + 1;
+    if (g->n_pending <= RESMPC_DET_LAG) {
+        return 0;
+    }
+    for (i = 0; i < NX; ++i) {
+        mu[i] = -g->b[0][i];
+        post[i] = 0.0;
+    }
+    for (e = 0; e < g->n_pending; ++e) {
+        for (i = 0; i < NX; ++i) {
+            double w = 0.0, p = 0.0;
+            for (k = 0; k < NX; ++k) {
+                w += g->W[e][i][k] * mu[k];
+                p += g->IK[e][i][k] * mu[k];
+            }
+            N += w * g->r[e][i];
+            D += w * mu[i];
+            post[i] = p;
+            mus[e][i] = mu[i];
+        }
+        for (i = 0; i < NX; ++i) {
+            double v = 0.0;
+            for (k = 0; k < NX; ++k) {
+                v += resmpc_det_As[i][k] * post[k];
+            }
+            mu[i] = v;
+        }
+    }
+    *stat = (isfinite(N) && isfinite(D)) ? N - 0.5 * D : 0.0;
+    *alarm = (g->ok[0] && *stat > resmpc_det_threshold) ? 1 : 0;
+    if (*alarm) {
+        for (e = 0; e < g->n_pending; ++e) {
+            for (i = 0; i < NX; ++i) {
+                g->r[e][i] -= mus[e][i];
+            }
+        }
+        for (i = 0; i < NX; ++i) {
+            c->x[i] += post[i];
+        }
+    }
+    for (e = 1; e < g->n_pending; ++e) {       /* drop the decided sub-step */
+        g->ok[e - 1] = g->ok[e];
+        for (i = 0; i < NX; ++i) {
+            g->r[e - 1][i] = g->r[e][i];
+            g->b[e - 1][i] = g->b[e][i];
+            for (j = 0; j < NX; ++j) {
+                g->W[e - 1][i][j] = g->W[e][i][j];
+                g->IK[e - 1][i][j] = g->IK[e][i][j];
+            }
+        }
+    }
+    g->n_pending -= 1;
+    return 1;
+}
+#endif
+
 /* One sub-step. Returns 0, RESMPC_DET_NONFINITE (y not finite: predict only, no alarm) or
  * RESMPC_DET_NUMERIC (S or the updated P not positive definite, or an overflow; the caller resets). */
 static int filter_substep(resmpc_controller *c, const double *y, double *stat, unsigned char *alarm,
-                          double *res)
+                          double *res, int *decided)
 {
     double xp[NX], Pp[NX][NX], T1[NX][NX], S[NX][NX], L[NX][NX], Si[NX][NX], K[NX][NX], IK[NX][NX];
     double r[NX];
     int i, j, k;
     *stat = 0.0;
     *alarm = 0;
+    *decided = RESMPC_DET_LAG > 0 ? 0 : 1;
     for (i = 0; i < NX; ++i) {
         double v = 0.0;
         for (k = 0; k < NX; ++k) {
@@ -282,6 +402,9 @@ static int filter_substep(resmpc_controller *c, const double *y, double *stat, u
                 c->P[i][j] = Pp[i][j];
             }
         }
+#if RESMPC_DET_LAG > 0
+        *decided = lag_substep(c, res, Pp, Pp, 0, stat, alarm);   /* the matrices are unused when ok = 0 */
+#endif
         return settle(c) ? RESMPC_DET_NONFINITE : RESMPC_DET_NUMERIC;
     }
     for (i = 0; i < NX; ++i) {
@@ -307,6 +430,8 @@ static int filter_substep(resmpc_controller *c, const double *y, double *stat, u
     if (glr_substep(c, Si, xp, r, stat, alarm) != 0) {
         return RESMPC_DET_NUMERIC;
     }
+#elif RESMPC_DET_LAG > 0
+    /* decided after the update (lag_substep below) */
 #else
     for (i = 0; i < NX; ++i) {
         double v = 0.0;
@@ -359,6 +484,9 @@ static int filter_substep(resmpc_controller *c, const double *y, double *stat, u
             c->P[i][j] = v + w;
         }
     }
+#if RESMPC_DET_LAG > 0
+    *decided = lag_substep(c, r, Si, IK, 1, stat, alarm);
+#endif
     return settle(c) ? 0 : RESMPC_DET_NUMERIC;
 }
 
@@ -516,7 +644,9 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
             }
         }
         for (k = 0; k < n_sub; ++k) {
-            int f = filter_substep(ctrl, &y_sub[k * NX], &out->statistic[k], &out->alarm[k], out->residual[k]);
+            int decided = 1;
+            int f = filter_substep(ctrl, &y_sub[k * NX], &out->statistic[k], &out->alarm[k], out->residual[k],
+                                   &decided);
             if (f == RESMPC_DET_NUMERIC) {
                 out->flags |= RESMPC_DET_NUMERIC;
                 out->statistic[k] = 0.0;
@@ -528,7 +658,9 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
                 break;
             }
             out->flags |= f;
-            push_alarm(ctrl, out->alarm[k]);
+            if (decided) {                       /* kind "lag": none in the first RESMPC_DET_LAG sub-steps */
+                push_alarm(ctrl, out->alarm[k]);
+            }
             out->n_sub = k + 1;
         }
     }

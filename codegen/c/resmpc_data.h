@@ -51,6 +51,7 @@ extern const double resmpc_det_Rf[RESMPC_NX][RESMPC_NX];
 extern const double resmpc_det_P0[RESMPC_NX][RESMPC_NX];
 extern const double resmpc_det_threshold;
 extern const double resmpc_det_margin;
+extern const int resmpc_det_lag;           /* kind "lag": L (RESMPC_DET_LAG); 0 otherwise */
 
 /* Exact N_t = 1 problem at a certified point for a validated x0 (finite, in X), single input.
  * RESMPC_OK: *v, *cost set; RESMPC_INFEASIBLE: *v = *cost = 0;

@@ -27,6 +27,7 @@ const resmpc_layout_entry resmpc_layout[] = {
     {"controller.P", offsetof(resmpc_controller, P)},
     {"controller.u_prev", offsetof(resmpc_controller, u_prev)},
     {"controller.alarm", offsetof(resmpc_controller, alarm)},
+    {"controller.lag", offsetof(resmpc_controller, lag)},
     {"control_result", sizeof(resmpc_control_result)},
     {"control_result.u", offsetof(resmpc_control_result, u)},
     {"control_result.status", offsetof(resmpc_control_result, status)},

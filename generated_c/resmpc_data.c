@@ -94,6 +94,8 @@ const double resmpc_det_threshold = 14.0;
 
 const double resmpc_det_margin = 0.0;
 
+const int resmpc_det_lag = 0;
+
 /* A + dA_i, 8 dA vertices (first used by q = 0) */
 static const double resmpc_Av_0[8 * RESMPC_NX * RESMPC_NX] = {
     0.98999999999999999, 0.19799999999999998, -0.27413160626728511,

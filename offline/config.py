@@ -113,6 +113,7 @@ class DetectorConfig:
     tuning_seeds: tuple[int, int] | None = None   # [first, end) seeds the threshold was tuned on (provenance)
     alt_threshold: float | None = None   # threshold of the other kind (chi2 <-> glr), replayed for comparison
     lag: int = 0              # kind "lag": sub-steps after sub-step k whose innovations decide it (1..substeps)
+    compare: dict | None = None   # {kind: threshold} of per-sub-step tests (chi2, glr) replayed for comparison
 
 
 @dataclass(frozen=True, eq=False)
@@ -390,7 +391,7 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
 
     s = _Section(source, "detector", data.get("detector"),
                  {"Qf", "Rf", "P0", "false_alarm", "threshold", "window", "margin", "visibility_level", "kind",
-                  "tuning_seeds", "alt_threshold", "lag"})
+                  "tuning_seeds", "alt_threshold", "lag", "compare"})
     kind = s.choice("kind", ("chi2", "glr", "lag"), "chi2")
     if kind == "lag":
         lag = s.integer("lag", 1, minimum=1)
@@ -403,6 +404,15 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
         raise ConfigError(source, s.path("lag"), 'no value unless kind = "lag"', s.table["lag"])
     else:
         lag = 0
+    compare = None
+    if s.has("compare"):
+        compare = s.table["compare"]
+        if (not isinstance(compare, dict) or any(k not in ("chi2", "glr") for k in compare)
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0
+                       for v in compare.values())):
+            raise ConfigError(source, s.path("compare"), "a table {chi2 = T, glr = T} of positive thresholds",
+                              compare)
+        compare = {str(k): float(v) for k, v in compare.items()}
     det = DetectorConfig(s.weight("Qf", n, [0.01] * n, definite=False),
                          s.weight("Rf", n, [0.01] * n, definite=True),
                          s.weight("P0", n, [0.1] * n, definite=False),
@@ -413,7 +423,7 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
                          s.number("visibility_level", positive=True) if s.has("visibility_level") else None,
                          kind,
                          s.seed_range("tuning_seeds") if s.has("tuning_seeds") else None,
-                         s.number("alt_threshold") if s.has("alt_threshold") else None, lag)
+                         s.number("alt_threshold") if s.has("alt_threshold") else None, lag, compare)
 
     s = _Section(source, "simulation", data.get("simulation"),
                  {"t_final", "attack_start", "omega_min", "omega_max", "stress_period",

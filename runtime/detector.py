@@ -248,6 +248,6 @@ def np_bound(params: DetectorParams, u_runs: list, blocked_runs: list, level: fl
                 mu = params.As @ (IK[i] @ mu)
             d.append(np.sqrt(d2))
     d = np.asarray(d, float)
-    return {"bound": float(np.mean(norm.cdf(d - z))) if d.size else float("nan"), "n": int(d.size),
-            "d_min": float(d.min()) if d.size else float("nan"), "d_max": float(d.max()) if d.size else float("nan"),
+    return {"bound": float(np.mean(norm.cdf(d - z))) if d.size else 0.0, "n": int(d.size),      # n = 0: no such
+            "d_min": float(d.min()) if d.size else 0.0, "d_max": float(d.max()) if d.size else 0.0,   # sub-step
             "fpr": float(fpr), "lag": int(lag)}

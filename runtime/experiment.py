@@ -223,16 +223,15 @@ def _replay_variant(col: _Collector, params, Qf_scale: float, level_u: float) ->
     """
     import dataclasses
 
-    from .detector import ResidualDetector, detection_quality
+    from .detector import detection_quality, replay
     p = dataclasses.replace(params, Qf=np.asarray(params.Qf, float) * Qf_scale)
     S = col.S
     flags, blocked, ucmd = [], [], []
     for tr in col.traces:
-        K = len(tr.omega)
-        det = ResidualDetector(p, np.nan_to_num(np.asarray(tr.y[0], float)))
-        fl = [det.step(tr.y_sub[s], tr.u_commanded[s // S]).flag for s in range((K - 1) * S)]
-        flags.append(np.array(fl, bool)); blocked.append(np.asarray(tr.blocked, bool)[:(K - 1) * S])
-        ucmd.append(np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[:(K - 1) * S])
+        J = (len(tr.omega) - 1) * S
+        u_sub = np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[:J]
+        fl = replay(p, tr.y[0], tr.y_sub[:J], u_sub)[1]          # aligned (kind "lag": lag sub-steps fewer)
+        flags.append(fl); blocked.append(np.asarray(tr.blocked, bool)[:len(fl)]); ucmd.append(u_sub[:len(fl)])
     dq = detection_quality(np.concatenate(flags), np.concatenate(blocked), np.concatenate(ucmd), level_u)
     return {"Qf_scale": Qf_scale, "tpr": _finite(dq["tpr"]), "tpr_conditioned": _finite(dq["tpr_conditioned"]),
             "fpr": _finite(dq["fpr"]), "visibility_level": float(level_u)}
@@ -283,7 +282,7 @@ def _replay_estimator(col: _Collector, sets, params, margin: float, level: float
 TARGET = {"fpr_max": 0.01, "tpr_conditioned_min": 0.9}    # issue 14 item 5, per sub-step on unseen seeds
 
 
-def _unseen(det: dict, alt: dict | None, cfg, seed: int, runs: int, backend: str) -> dict:
+def _unseen(det: dict, alts: list[dict], cfg, seed: int, runs: int, backend: str) -> dict:
     """Detection on the evaluation seeds: the in-loop estimator and the replayed alternative vs the targets."""
     from .detector import TUNING_SEED_BASE
     ts = cfg.detector.tuning_seeds
@@ -292,7 +291,7 @@ def _unseen(det: dict, alt: dict | None, cfg, seed: int, runs: int, backend: str
              "tpr_conditioned": det["tpr_conditioned"], "n_blocked_visible": det["n_blocked_visible"],
              "omega_above_omega_q_weighted_by_blocked_u": det["omega_above_omega_q_weighted_by_blocked_u"],
              "periods_omega_above_omega_q": det["periods_omega_above_omega_q"], "periods": det["periods"]}]
-    if alt is not None:
+    for alt in alts:
         rows.append(dict(alt, estimator=f"{alt['kind']} (replayed open loop on the same runs, Python)"))
     for r in rows:
         r["meets_target"] = bool(r["fpr"] <= TARGET["fpr_max"] and r["tpr_conditioned"] >= TARGET["tpr_conditioned_min"]
@@ -594,14 +593,15 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
 
     det = _detection(results["nominal"]["resilient"], sets, params, margin, level)
     det_stress = _detection(results["stress"]["resilient"], sets, params, margin, level)
-    alt = None
-    if cfg.detector.alt_threshold is not None:           # the other test kind, tuned on the same seeds
-        import dataclasses
-        other = "glr" if params.kind == "chi2" else "chi2"
-        alt = _replay_estimator(results["nominal"]["resilient"], sets,
-                                dataclasses.replace(params, kind=other, threshold=float(cfg.detector.alt_threshold)),
-                                margin, level)
-    unseen = _unseen(det, alt, cfg, seed, runs, backend)
+    import dataclasses
+    others: dict[str, float] = {}       # per-sub-step tests replayed on the same runs, tuned on the same seeds
+    if cfg.detector.alt_threshold is not None:
+        others["glr" if params.kind == "chi2" else "chi2"] = float(cfg.detector.alt_threshold)
+    others.update({k: v for k, v in (cfg.detector.compare or {}).items() if k != params.kind})
+    alts = [_replay_estimator(results["nominal"]["resilient"], sets,
+                              dataclasses.replace(params, kind=k, threshold=T, lag=0), margin, level)
+            for k, T in others.items()]
+    unseen = _unseen(det, alts, cfg, seed, runs, backend)
     variant = None
     if variant_qf_scale:
         variant = _replay_variant(results["nominal"]["resilient"], params, float(variant_qf_scale), level)

@@ -68,6 +68,16 @@ def add_key(text: str, section: str, key: str, value: str) -> str:
     return text[:s1] + f"{key} = {value}\n" + text[s1:]
 
 
+def _det(text: str, **kv: str) -> str:
+    """[detector] with kind/lag replaced by the given entries (whatever the template has)."""
+    for key in ("kind", "lag"):
+        if re.search(rf"^{key}\s*=", text[slice(*_section_span(text, "detector"))], flags=re.M):
+            text = del_key(text, "detector", key)
+    for key, value in kv.items():
+        text = add_key(text, "detector", key, value)
+    return text
+
+
 def del_section(text: str, section: str) -> str:
     m = re.search(rf"^\[{re.escape(section)}\]\s*$", text, flags=re.M)
     _, s1 = _section_span(text, section)
@@ -136,6 +146,14 @@ CASES = {
     "shared_not_bool": (lambda t: set_key(t, "gain", "shared", "1"), "gain.shared"),
     "A_nan": (lambda t: set_key(t, "model", "A", "[[nan, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]"), "model.A"),
     "section_not_table": (lambda t: add_key(del_section(t, "grid"), "", "grid", "3"), "grid"),
+    # detector kind and lag (kind "lag", NOT IN THE PAPER)
+    "detector_bad_kind": (lambda t: _det(t, kind='"cusum"'), "detector.kind"),
+    "detector_lag_zero": (lambda t: _det(t, kind='"lag"', lag="0"), "detector.lag"),
+    "detector_lag_float": (lambda t: _det(t, kind='"lag"', lag="1.5"), "detector.lag"),
+    "detector_lag_above_substeps": (lambda t: _det(t, kind='"lag"', lag="21"), "detector.lag"),
+    "detector_lag_without_kind_lag": (lambda t: _det(t, kind='"chi2"', lag="2"), "detector.lag"),
+    "detector_lag_without_threshold": (lambda t: _det(del_key(t, "detector", "threshold"), kind='"lag"', lag="1"),
+                                       "detector.threshold"),
 }
 
 

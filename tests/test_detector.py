@@ -191,3 +191,50 @@ def test_detector_kind_and_tuning_seeds_are_validated(tmp_path):
             check_evaluation_seed(s, cfg.detector.tuning_seeds)
     with pytest.raises(ValueError):
         check_evaluation_seed(3, (0, 10))
+
+
+def _lag_params(lag=2, threshold=1.0):
+    cfg, m = _setup()
+    return dataclasses.replace(detector_params(cfg, m), kind="lag", lag=lag, threshold=threshold), m
+
+
+def test_lag_decides_lag_substeps_late_and_nan_never_gives_nan_omega():
+    """kind "lag": the first `lag` sub-steps decide nothing; a non-finite measurement is never an alarm and
+    omega_hat stays finite (also with NaN and Inf over a whole period)."""
+    p, m = _lag_params(lag=3)
+    det = ResidualDetector(p, np.zeros(3))
+    u = np.array([15.0])
+    x = np.zeros(3)
+    decided = []
+    for k in range(60):
+        x = p.As @ x + (0.0 if 20 <= k < 26 else 1.0) * (p.Bs @ u)
+        y = x.copy() if not 30 <= k < 50 else np.array([np.nan, np.inf, -np.inf])
+        st = det.step(y, u)
+        decided.append(st.decided)
+        assert np.isfinite(det.omega_hat) and np.isfinite(st.statistic)
+        if 30 + 3 <= k < 50 + 3:              # decisions about the non-finite sub-steps
+            assert not st.flag
+    assert decided[:3] == [False] * 3 and all(decided[3:])
+
+
+def test_lag_detects_a_block_the_single_substep_test_misses():
+    """A blocked sub-step whose own shift is below the threshold is found from the later innovations (noise-free
+    data: the statistic of the blocked sub-step is D/2; after its alarm the decision feedback leaves the later
+    applied ones at -D/2, no alarm). The applied sub-step just before it also leans to "blocked" (its signature
+    overlaps): the threshold must sit between the two, the weakness of a sequential fixed-lag decision."""
+    p, m = _lag_params(lag=5, threshold=2.0)
+    from resmpc.runtime.detector import replay
+    J = 80
+    u = np.tile([8.0], (J, 1))
+    x, ys = np.zeros(3), []
+    blocked = np.zeros(J, bool)
+    blocked[40] = True
+    for j in range(J):
+        x = p.As @ x + (0.0 if blocked[j] else 1.0) * (p.Bs @ u[j])
+        ys.append(x.copy())
+    stat, flag = replay(p, np.zeros(3), np.array(ys), u)
+    assert len(stat) == J - 5
+    assert flag[40] and flag.sum() == 1
+    assert 0.0 < stat[39] < 2.0 < stat[40] and np.all(stat[41:] < 0.0)
+    p0 = dataclasses.replace(p, lag=0)
+    assert stat[40] > 2.0 > replay(p0, np.zeros(3), np.array(ys), u)[0][40]

@@ -418,7 +418,7 @@ static void test_control(void)
     CHECK(st == RESMPC_ERR_NONFINITE && r.n_t == 0 && u_is_zero_input(r.u) && isinf(r.ynorm), "NaN y st=%d", st);
     y[0] = 0.0;
     /* corrupted state: every field in turn, then random bytes; always a defined result */
-    for (trial = 0; trial < 10 + 200; ++trial) {
+    for (trial = 0; trial < 12 + 200; ++trial) {
         unsigned char *b = (unsigned char *)&c;
         resmpc_controller_init(&c);
         (void)resmpc_control(&c, y, &ysub[0][0], 0, &r);
@@ -433,6 +433,8 @@ static void test_control(void)
         case 7: c.alarm[0] = 9; break;
         case 8: c.P[0][1] = -62.49; c.P[1][0] = 0.0; break;             /* asymmetric (fuzzer find) */
         case 9: c.P[0][1] = c.P[1][0] = 10.0; break;                   /* symmetric, indefinite */
+        case 10: c.lag.n_pending = RESMPC_DET_LAG + 1; break;          /* kind "lag" slots */
+        case 11: c.lag.n_pending = -1; break;
         default:
             for (k = 0; k < 16; ++k) {
                 b[(unsigned long)(urand() * (double)sizeof c) % sizeof c] = (unsigned char)(urand() * 256.0);
@@ -440,7 +442,7 @@ static void test_control(void)
         }
         st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
         CHECK(u_in_U(r.u) && st == r.status, "corrupted state trial %d: st=%d", trial, st);
-        CHECK(trial >= 10 || (st == RESMPC_ERR_STATE && (r.flags & RESMPC_DET_RESET)), "trial %d st=%d", trial, st);
+        CHECK(trial >= 12 || (st == RESMPC_ERR_STATE && (r.flags & RESMPC_DET_RESET)), "trial %d st=%d", trial, st);
         st = resmpc_control(&c, y, &ysub[0][0], RESMPC_SUBSTEPS, &r);
         CHECK(st == RESMPC_OK && !(r.flags & RESMPC_DET_RESET), "after reset trial %d: st=%d", trial, st);
     }

@@ -21,9 +21,9 @@ def test_threshold_is_the_chi2_quantile():
 def test_false_alarms_within_binomial_bound_on_gaussian_data():
     """Data drawn from the filter's own model: the flag rate is P(chi2_n > T) (statistical bound).
 
-    T is the configured threshold (acc.toml sets T = 7.6 explicitly: alpha = 5.5 % on Gaussian data)."""
+    T is the chi-square threshold acc.toml tuned (its `compare` table; the config runs kind "lag")."""
     cfg, m = _setup()
-    p = detector_params(cfg, m)
+    p = dataclasses.replace(detector_params(cfg, m), kind="chi2", lag=0, threshold=cfg.detector.compare["chi2"])
     rng = np.random.default_rng(5)
     det = ResidualDetector(p, np.zeros(3))
     x = rng.multivariate_normal(np.zeros(3), p.P0)
@@ -35,14 +35,14 @@ def test_false_alarms_within_binomial_bound_on_gaussian_data():
         flags += det.step(y, u).flag
     from scipy.stats import chi2
     alpha = float(chi2.sf(p.threshold, 3))
-    assert abs(p.threshold - (cfg.detector.threshold or chi2_threshold(cfg.detector.false_alarm, 3))) < 1e-12
+    assert 0.0 < alpha < 0.01
     bound = alpha * n_steps + 4 * np.sqrt(n_steps * alpha * (1 - alpha))
     assert flags <= bound, (flags, bound)
 
 
 def test_residuals_match_a_hand_written_kalman_filter():
     cfg, m = _setup()
-    p = detector_params(cfg, m)
+    p = dataclasses.replace(detector_params(cfg, m), kind="chi2", lag=0)
     det = ResidualDetector(p, np.zeros(3))
     x, P = np.zeros(3), p.P0.copy()
     rng = np.random.default_rng(1)

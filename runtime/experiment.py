@@ -119,7 +119,7 @@ class _Collector:
     """on_run callback for run_simulation: keeps traces, per-step times and the detector's records."""
 
     def __init__(self, S: int):
-        self.S = S
+        self.S, self.lag = S, 0
         self.traces, self.x0s, self.step_seconds = [], [], []
         self.solver_seconds, self.stat, self.flag, self.visited = [], [], [], []
         self.callback = None
@@ -131,11 +131,16 @@ class _Collector:
         infos = getattr(controller, "infos", None)
         if infos is not None:
             K, S = len(tr.omega), self.S
+            p = getattr(getattr(controller, "detector", None), "p", None)
+            self.lag = int(p.lag) if p is not None and p.kind == "lag" else 0     # decisions come lag sub-steps late
             st, fl = np.full(K * S, np.nan), np.zeros(K * S, bool)
             for k, inf in enumerate(infos[1:], start=1):
                 s, f = inf.get("det_statistic", []), inf.get("det_flag", [])
                 if len(s) == S:
-                    st[(k - 1) * S:k * S], fl[(k - 1) * S:k * S] = s, f
+                    lo = (k - 1) * S - self.lag
+                    keep = slice(max(0, -lo), S)
+                    st[lo + keep.start:k * S - self.lag], fl[lo + keep.start:k * S - self.lag] = \
+                        np.asarray(s, float)[keep], np.asarray(f, bool)[keep]
             self.stat.append(st)
             self.flag.append(fl)
             self.solver_seconds.extend(float(inf["seconds"]) for inf in infos
@@ -155,7 +160,7 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
     w_all = w_above = 0.0          # blocked |u| (sub-steps x |u_k|) over all periods / those with omega > omega_q
     for tr, st, fl in zip(col.traces, col.stat, col.flag):
         K = len(tr.omega)
-        m = slice(0, (K - 1) * S)             # periods the detector processed
+        m = slice(0, (K - 1) * S - col.lag)   # sub-steps the detector decided (periods it processed)
         stats.append(st[m]); flags.append(fl[m]); blocked.append(np.asarray(tr.blocked, bool)[m])
         ucmd.append(np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[m])
         est = np.asarray(tr.omega_hat, float)[1:] - margin        # estimate of omega[k-1]
@@ -174,6 +179,9 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
     stat, flag = np.concatenate(stats), np.concatenate(flags)
     blk, u = np.concatenate(blocked), np.concatenate(ucmd)
     dq = detection_quality(flag, blk, u, level)
+    from .detector import np_bound
+    bound = {f"lag_{L}": np_bound(params, ucmd, blocked, level, lag=L)
+             for L in sorted({0, int(params.lag) if params.kind == "lag" else 0})}
     visible = np.max(np.abs(u.reshape(len(flag), -1)), axis=1) >= level
     roc = roc_points(stat, blk, visible)
     auc = float(abs(_trapz([p["tpr_conditioned"] for p in roc], [p["fpr"] for p in roc])))
@@ -195,6 +203,9 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
         "blocked_abs_u_p99": _finite(np.percentile(np.abs(u[blk]), 99) if blk.any() else 0.0),
         "periods_omega_q_zero": int(n_zero), "roc_auc_conditioned": auc, "roc": roc, "roc_auc": auc_all,
         "periods_omega_hat_zero": int(n_hat0),
+        # Neyman-Pearson bound on TPR_c of a test deciding from the sub-step's own shift (lag_0) or from its
+        # signature over the lag later sub-steps (lag_L), at per-sub-step FPR 0.01 (runtime/detector.py np_bound)
+        "np_bound": bound,
         # the omega_q bet weighted by the input the attack removed (sum over blocked sub-steps of |u|)
         "omega_above_omega_q_weighted_by_blocked_u": _finite(w_above / w_all if w_all > 0 else 0.0),
         "blocked_u_removed": _finite(w_all),
@@ -212,16 +223,15 @@ def _replay_variant(col: _Collector, params, Qf_scale: float, level_u: float) ->
     """
     import dataclasses
 
-    from .detector import ResidualDetector, detection_quality
+    from .detector import detection_quality, replay
     p = dataclasses.replace(params, Qf=np.asarray(params.Qf, float) * Qf_scale)
     S = col.S
     flags, blocked, ucmd = [], [], []
     for tr in col.traces:
-        K = len(tr.omega)
-        det = ResidualDetector(p, np.nan_to_num(np.asarray(tr.y[0], float)))
-        fl = [det.step(tr.y_sub[s], tr.u_commanded[s // S]).flag for s in range((K - 1) * S)]
-        flags.append(np.array(fl, bool)); blocked.append(np.asarray(tr.blocked, bool)[:(K - 1) * S])
-        ucmd.append(np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[:(K - 1) * S])
+        J = (len(tr.omega) - 1) * S
+        u_sub = np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[:J]
+        fl = replay(p, tr.y[0], tr.y_sub[:J], u_sub)[1]          # aligned (kind "lag": lag sub-steps fewer)
+        flags.append(fl); blocked.append(np.asarray(tr.blocked, bool)[:len(fl)]); ucmd.append(u_sub[:len(fl)])
     dq = detection_quality(np.concatenate(flags), np.concatenate(blocked), np.concatenate(ucmd), level_u)
     return {"Qf_scale": Qf_scale, "tpr": _finite(dq["tpr"]), "tpr_conditioned": _finite(dq["tpr_conditioned"]),
             "fpr": _finite(dq["fpr"]), "visibility_level": float(level_u)}
@@ -272,7 +282,7 @@ def _replay_estimator(col: _Collector, sets, params, margin: float, level: float
 TARGET = {"fpr_max": 0.01, "tpr_conditioned_min": 0.9}    # issue 14 item 5, per sub-step on unseen seeds
 
 
-def _unseen(det: dict, alt: dict | None, cfg, seed: int, runs: int, backend: str) -> dict:
+def _unseen(det: dict, alts: list[dict], cfg, seed: int, runs: int, backend: str) -> dict:
     """Detection on the evaluation seeds: the in-loop estimator and the replayed alternative vs the targets."""
     from .detector import TUNING_SEED_BASE
     ts = cfg.detector.tuning_seeds
@@ -281,7 +291,7 @@ def _unseen(det: dict, alt: dict | None, cfg, seed: int, runs: int, backend: str
              "tpr_conditioned": det["tpr_conditioned"], "n_blocked_visible": det["n_blocked_visible"],
              "omega_above_omega_q_weighted_by_blocked_u": det["omega_above_omega_q_weighted_by_blocked_u"],
              "periods_omega_above_omega_q": det["periods_omega_above_omega_q"], "periods": det["periods"]}]
-    if alt is not None:
+    for alt in alts:
         rows.append(dict(alt, estimator=f"{alt['kind']} (replayed open loop on the same runs, Python)"))
     for r in rows:
         r["meets_target"] = bool(r["fpr"] <= TARGET["fpr_max"] and r["tpr_conditioned"] >= TARGET["tpr_conditioned_min"]
@@ -289,7 +299,8 @@ def _unseen(det: dict, alt: dict | None, cfg, seed: int, runs: int, backend: str
     return {"evaluation_seeds": f"seed {int(seed)} (SeedSequence({int(seed)}), runs 0..{int(runs) - 1})",
             "tuning_seeds": (f"[{ts[0]}, {ts[1]}) (SeedSequence(s), one run each; bench/detector_calibrate.py)"
                              if ts else f"not declared in the config (tuning seeds are >= {TUNING_SEED_BASE})"),
-            "disjoint": True, "target": TARGET, "visibility_level": det["visibility_level"], "rows": rows}
+            "disjoint": True, "target": TARGET, "visibility_level": det["visibility_level"], "rows": rows,
+            "np_bound": det.get("np_bound", {})}
 
 
 def _time_n1(sets, visited, backend: str, lib_path) -> list[float]:
@@ -582,14 +593,15 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
 
     det = _detection(results["nominal"]["resilient"], sets, params, margin, level)
     det_stress = _detection(results["stress"]["resilient"], sets, params, margin, level)
-    alt = None
-    if cfg.detector.alt_threshold is not None:           # the other test kind, tuned on the same seeds
-        import dataclasses
-        other = "glr" if params.kind == "chi2" else "chi2"
-        alt = _replay_estimator(results["nominal"]["resilient"], sets,
-                                dataclasses.replace(params, kind=other, threshold=float(cfg.detector.alt_threshold)),
-                                margin, level)
-    unseen = _unseen(det, alt, cfg, seed, runs, backend)
+    import dataclasses
+    others: dict[str, float] = {}       # per-sub-step tests replayed on the same runs, tuned on the same seeds
+    if cfg.detector.alt_threshold is not None:
+        others["glr" if params.kind == "chi2" else "chi2"] = float(cfg.detector.alt_threshold)
+    others.update({k: v for k, v in (cfg.detector.compare or {}).items() if k != params.kind})
+    alts = [_replay_estimator(results["nominal"]["resilient"], sets,
+                              dataclasses.replace(params, kind=k, threshold=T, lag=0), margin, level)
+            for k, T in others.items()]
+    unseen = _unseen(det, alts, cfg, seed, runs, backend)
     variant = None
     if variant_qf_scale:
         variant = _replay_variant(results["nominal"]["resilient"], params, float(variant_qf_scale), level)

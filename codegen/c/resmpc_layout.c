@@ -27,6 +27,7 @@ const resmpc_layout_entry resmpc_layout[] = {
     {"controller.P", offsetof(resmpc_controller, P)},
     {"controller.u_prev", offsetof(resmpc_controller, u_prev)},
     {"controller.alarm", offsetof(resmpc_controller, alarm)},
+    {"controller.lag", offsetof(resmpc_controller, lag)},
     {"controller.warm", offsetof(resmpc_controller, warm)},
     {"warm", sizeof(resmpc_warm)},
     {"warm.h", offsetof(resmpc_warm, h)},

@@ -30,7 +30,7 @@ CORE_SYMBOLS = (
     "resmpc_points", "resmpc_A", "resmpc_B", "resmpc_Q", "resmpc_R", "resmpc_x_min", "resmpc_x_max",
     "resmpc_u_min", "resmpc_u_max", "resmpc_omega_levels", "resmpc_ynorm_levels", "resmpc_dimensions",
     "resmpc_certified", "resmpc_sets_fingerprint", "resmpc_det_As", "resmpc_det_Bs", "resmpc_det_Qf",
-    "resmpc_det_Rf", "resmpc_det_P0", "resmpc_det_threshold", "resmpc_det_margin",
+    "resmpc_det_Rf", "resmpc_det_P0", "resmpc_det_threshold", "resmpc_det_margin", "resmpc_det_lag",
     "resmpc_solution", "resmpc_step_result", "resmpc_controller", "resmpc_control_result", "resmpc_point",
     "resmpc_layout_entry",
     "resmpc_vqp_solve", "resmpc_vqp_points", "resmpc_vqp",     # m > 1 only (resmpc_vqp.c)

@@ -156,8 +156,9 @@ class ResidualDetector:
             D += float(w @ mu)
             post = e["IK"] @ mu                  # its effect on the posterior estimate of that sub-step
             mu = self.p.As @ post
-        stat = N - 0.5 * D if np.isfinite(N) and np.isfinite(D) else 0.0
-        flag = bool(self.pending[0]["ok"] and stat > self.p.threshold)
+        ok = self.pending[0]["ok"]               # an unmeasured sub-step is not decided blocked: statistic 0
+        stat = N - 0.5 * D if ok and np.isfinite(N) and np.isfinite(D) else 0.0
+        flag = bool(stat > self.p.threshold)
         if flag:                                 # decision feedback: the blocked hypothesis from now on
             for e, m in zip(self.pending, mus):
                 e["r"] = e["r"] - m

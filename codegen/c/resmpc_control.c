@@ -275,7 +275,7 @@ static int glr_substep(const resmpc_controller *c, double Si[NX][NX], double *xp
 /* [detector] kind = "lag" (NOT IN THE PAPER; runtime/detector.py _lag_step), after this sub-step's update (or
  * prediction only, ok = 0): store it (residual r, S^-1, I - K, b = Bs u_prev), and once RESMPC_DET_LAG + 1 are
  * pending decide the oldest: signature mu_0 = -b_0, mu_{e+1} = As (I - K_e) mu_e; statistic N - D/2 with
- * N = sum mu_e' W_e r_e, D = sum mu_e' W_e mu_e (0 when not finite); alarm when ok_0 and > T; on an alarm the
+ * N = sum mu_e' W_e r_e, D = sum mu_e' W_e mu_e (0 when not finite or ok_0 = 0); alarm when > T; on an alarm the
  * stored residuals move to the blocked hypothesis (r_e -= mu_e) and so does the estimate (x += (I - K) mu of
  * the newest). Returns 1 when a decision was made (*stat, *alarm hold it), else 0. */
 static int lag_substep(resmpc_controller *c, const double *r, double Si[NX][NX], double IK[NX][NX], int ok,
@@ -325,8 +325,8 @@ static int lag_substep(resmpc_controller *c, const double *r, double Si[NX][NX],
             mu[i] = v;
         }
     }
-    *stat = (isfinite(N) && isfinite(D)) ? N - 0.5 * D : 0.0;
-    *alarm = (g->ok[0] && *stat > resmpc_det_threshold) ? 1 : 0;
+    *stat = (g->ok[0] && isfinite(N) && isfinite(D)) ? N - 0.5 * D : 0.0;   /* 0: its measurement was not used */
+    *alarm = (*stat > resmpc_det_threshold) ? 1 : 0;
     if (*alarm) {
         for (e = 0; e < g->n_pending; ++e) {
             for (i = 0; i < NX; ++i) {

@@ -56,6 +56,25 @@ static int state_in_domain(const resmpc_controller *c)
         || c->n_flags > RESMPC_DET_WINDOW || c->head < 0 || c->head >= RESMPC_DET_WINDOW) {
         return 0;
     }
+    if (c->lag.n_pending < 0 || c->lag.n_pending > RESMPC_DET_LAG) {      /* kind "lag" slots (resmpc.h) */
+        return 0;
+    }
+    for (i = 0; i < c->lag.n_pending; ++i) {
+        const double *v = &c->lag.r[i][0];
+        if (c->lag.ok[i] > 1) {
+            return 0;
+        }
+        for (j = 0; j < RESMPC_NX; ++j) {
+            if (!isfinite(v[j]) || !isfinite(c->lag.b[i][j])) {
+                return 0;
+            }
+        }
+        for (j = 0; j < RESMPC_NX * RESMPC_NX; ++j) {
+            if (!isfinite((&c->lag.W[i][0][0])[j]) || !isfinite((&c->lag.IK[i][0][0])[j])) {
+                return 0;
+            }
+        }
+    }
     for (i = 0; i < RESMPC_DET_WINDOW; ++i) {
         if (c->alarm[i] > 1) {
             return 0;

@@ -14,6 +14,7 @@
 #define RESMPC_N_Y 3   /* ||y|| levels; q = i_omega * RESMPC_N_Y + i_y */
 #define RESMPC_HAVE_CLIP 1   /* 1: single input, N_t = 1 by the interval clip */
 #define RESMPC_NA_MAX 8   /* most dA vertices of a certified point */
+#define RESMPC_DF_WARM_CUTS 32   /* cuts per horizon of the DF warm start (resmpc_warm) */
 #define RESMPC_DET_LAG 1   /* detector test: fixed-lag likelihood ratio, decisions this many sub-steps late */
 
 #endif /* RESMPC_CONFIG_H */

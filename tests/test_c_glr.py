@@ -9,7 +9,6 @@ from the chi-square library of the same sets.
 """
 from __future__ import annotations
 
-import json
 
 import numpy as np
 import pytest
@@ -22,16 +21,9 @@ pytestmark = [pytest.mark.c]
 
 @pytest.fixture(scope="module")
 def glr_build(di_sets_path, tmp_path_factory):
-    from resmpc.offline.artifact import load_sets
-    work = tmp_path_factory.mktemp("c_glr")
-    doc = json.loads(di_sets_path.read_text())
-    det = doc["config"]["detector"]
-    det.update(kind="glr", threshold=2.0, Qf=(1e-8 * np.eye(2)).tolist(), Rf=(3e-5 * np.eye(2)).tolist(),
-               P0=(1e-4 * np.eye(2)).tolist())
-    path = work / "sets.json"
-    path.write_text(json.dumps(doc))
-    sets = load_sets(path)
-    return sets, cbuild.build(path, work)
+    return cbuild.build_with_detector(di_sets_path, tmp_path_factory.mktemp("c_glr"), kind="glr", threshold=2.0,
+                                      Qf=(1e-8 * np.eye(2)).tolist(), Rf=(3e-5 * np.eye(2)).tolist(),
+                                      P0=(1e-4 * np.eye(2)).tolist())
 
 
 def test_glr_library_is_marked_and_fingerprinted(glr_build, di_sets_path):

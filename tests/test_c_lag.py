@@ -10,7 +10,6 @@ and the fingerprint differs from the chi-square library of the same sets.
 """
 from __future__ import annotations
 
-import json
 
 import numpy as np
 import pytest
@@ -25,16 +24,9 @@ LAG = 3
 
 @pytest.fixture(scope="module")
 def lag_build(di_sets_path, tmp_path_factory):
-    from resmpc.offline.artifact import load_sets
-    work = tmp_path_factory.mktemp("c_lag")
-    doc = json.loads(di_sets_path.read_text())
-    det = doc["config"]["detector"]
-    det.update(kind="lag", lag=LAG, threshold=2.0, Qf=(1e-8 * np.eye(2)).tolist(), Rf=(3e-5 * np.eye(2)).tolist(),
-               P0=(1e-4 * np.eye(2)).tolist())
-    path = work / "sets.json"
-    path.write_text(json.dumps(doc))
-    sets = load_sets(path)
-    return sets, cbuild.build(path, work)
+    return cbuild.build_with_detector(di_sets_path, tmp_path_factory.mktemp("c_lag"), kind="lag", lag=LAG, threshold=2.0,
+                                      Qf=(1e-8 * np.eye(2)).tolist(), Rf=(3e-5 * np.eye(2)).tolist(),
+                                      P0=(1e-4 * np.eye(2)).tolist())
 
 
 def test_lag_library_is_marked_and_fingerprinted(lag_build, di_sets_path):

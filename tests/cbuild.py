@@ -80,3 +80,16 @@ def build_with_detector(sets_path: Path, work: Path, **detector):
     path = Path(work) / "sets.json"
     path.write_text(json.dumps(doc))
     return load_sets(path), build(path, work)
+
+
+def attacked_period(sets, x, u, rng, omega: float, noise: float = 0.005):
+    """One control period of the sub-step model with each sub-step blocked with probability omega:
+    (state at its end, the (S, n) noisy sub-step measurements, the blocked mask)."""
+    import numpy as np
+    S, n = sets.substeps, sets.n
+    blocked = rng.random(S) < omega
+    ys = np.empty((S, n))
+    for j in range(S):
+        x = sets.As @ x + (0.0 if blocked[j] else 1.0) * (sets.Bs @ u)
+        ys[j] = x + rng.normal(0, noise, n)
+    return x, ys, blocked

@@ -52,11 +52,7 @@ def test_c_glr_detector_equals_python(glr_build):
     det.reset(y)
     u = c.u
     for k in range(1, 60):
-        blocked = rng.random(S) < (0.4 if k > 10 else 0.0)
-        ys = np.empty((S, n))
-        for j in range(S):
-            x = sets.As @ x + (0.0 if blocked[j] else 1.0) * (sets.Bs @ u)
-            ys[j] = x + rng.normal(0, 0.005, n)
+        x, ys, _ = cbuild.attacked_period(sets, x, u, rng, 0.4 if k > 10 else 0.0)
         y = ys[-1]
         c = clib.control(state, y, ys)
         steps = det.run_period(ys, u)

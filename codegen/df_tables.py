@@ -2,7 +2,8 @@
 
 Writes resmpc_df_config.h (dimensions, caps, settings of runtime/df_cg.py, the table types) and
 resmpc_df_data.c (const tables): the model A, B, the boxes X, U; per grid point q the terminal set
-H x <= h and wbar; per (q, N_t >= 2) the cost Hv, F, Y (offline/df_rows.py). The robust rows are
+H x <= h and wbar; per (q, N_t >= 2) the cost Hv, F, Y (offline/df_rows.py) and the offline infeasibility
+certificates (offline/df_certificates.py). The robust rows are
 rebuilt online from these (A powers, B, H), so the data of every pair is a few hundred doubles.
 Deterministic (%.17g, fixed order), sha256 banner of the body, no timestamp.
 """
@@ -14,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from resmpc.offline import df_certificates as dcert
 from resmpc.offline import df_rows as dr
 
 from .ff_daqp import DAQP_VERSION
-from .tables import c_double, double_array
+from .tables import c_double, double_array, int_array, table_body
 
 __all__ = ["df_files", "emit", "C_FILES", "SETTINGS", "DAQP_VERSION", "DF_CONFIG_MACROS"]
 
@@ -58,6 +60,23 @@ def emit(sets, out_dir, only=None) -> dict:
     return manifest
 
 
+def _cert_tables(nm: str, certs) -> list[str]:
+    """Const tables of a pair's certificates: per certificate its cut rows, sign masks, multipliers, c; then the
+    resmpc_df_cert array {nm}_cert."""
+    out, init = [], []
+    for i, c in enumerate(certs):
+        k = f"{nm}_c{i}"
+        out.append(int_array(f"static const int {k}_row[{c.rows.size}]", c.rows))
+        out.append(f"static const unsigned long long {k}_signs[{c.signs.size}] = {{\n"
+                   + table_body([f"{int(v)}ULL" for v in c.signs], 8) + "\n};\n")
+        out.append(double_array(f"static const double {k}_y[{c.y.size}]", c.y))
+        out.append(double_array(f"static const double {k}_cx[{c.c.size}]", c.c))
+        init.append(f"  {{{c.rows.size}, {k}_row, {k}_signs, {k}_y, {k}_cx, {c_double(c.c0)}}}")
+    if certs:
+        out.append(f"static const resmpc_df_cert {nm}_cert[{len(certs)}] = {{\n" + ",\n".join(init) + "\n};\n")
+    return out
+
+
 def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
     """({file name: text}, manifest): resmpc_df_config.h, resmpc_df_data.c, resmpc_df_manifest.json.
     only: a set of (q, N_t) pairs to emit (None: every certified pair)."""
@@ -66,7 +85,7 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
     if N * n > 64:
         raise ValueError(f"N n = {N * n} > 64: the sign masks of the C solver hold 64 terms per row")
     pairs = []
-    max_nf, max_nz, max_nr = 1, 1, 1
+    max_nf, max_nz, max_nr, n_cert = 1, 1, 1, 0
     parts = []
     g = c_double
     parts.append(double_array(f"const double resmpc_df_A[{n * n}]", np.asarray(sets.A, float)))
@@ -98,7 +117,11 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
             parts.append(double_array(f"static const double {nm}_Hv[{rows.Hv.size}]", rows.Hv))
             parts.append(double_array(f"static const double {nm}_F[{rows.F.size}]", rows.F))
             parts.append(double_array(f"static const double {nm}_Y[{rows.Y.size}]", rows.Y))
-            parts.append(f"static const resmpc_df_pair {nm} = {{{q}, {T}, {nm}_Hv, {nm}_F, {nm}_Y}};\n")
+            certs = dcert.certificates(rows, sets.x_min, sets.x_max, int(SETTINGS["warm_cuts"]))
+            n_cert += len(certs)
+            parts += _cert_tables(nm, certs)
+            cref = f"{nm}_cert" if certs else "0"
+            parts.append(f"static const resmpc_df_pair {nm} = {{{q}, {T}, {nm}_Hv, {nm}_F, {nm}_Y, {len(certs)}, {cref}}};\n")
             pair_init.append(f"  &{nm}")
             pairs.append((q, T))
     parts.append(f"const resmpc_df_point resmpc_df_points[{nq}] = {{\n" + ",\n".join(point_init) + "\n};\n")
@@ -139,7 +162,12 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
 #define RESMPC_DF_DAQP_ITER {int(S['daqp_iter_limit'])}
 
 typedef struct {{ int nf; const double *H, *h, *wbar; }} resmpc_df_point;   /* nf = 0: not certified */
-typedef struct {{ int q, n_t; const double *Hv, *F, *Y; }} resmpc_df_pair;  /* cost 1/2 v'Hv v + (F x0)'v + x0'Y x0 */
+/* an offline infeasibility certificate (offline/df_certificates.py): cuts (row, signs) with multipliers y; its
+   unscaled Farkas margin is c0 + c'x0 (re-checked exactly from the cuts before any verdict) */
+typedef struct {{ int n_cuts; const int *row; const unsigned long long *signs; const double *y, *c; double c0; }}
+  resmpc_df_cert;
+/* cost 1/2 v'Hv v + (F x0)'v + x0'Y x0; n_cert certificates */
+typedef struct {{ int q, n_t; const double *Hv, *F, *Y; int n_cert; const resmpc_df_cert *cert; }} resmpc_df_pair;
 
 extern const double resmpc_df_A[RESMPC_DF_NX * RESMPC_DF_NX], resmpc_df_B[RESMPC_DF_NX * RESMPC_DF_NU];
 extern const double resmpc_df_x_min[RESMPC_DF_NX], resmpc_df_x_max[RESMPC_DF_NX];
@@ -150,7 +178,7 @@ extern const resmpc_df_pair *const resmpc_df_pairs[RESMPC_DF_NQ * RESMPC_DF_N];
 #endif
 """
     cfg = _banner(cfg_body, "DF solver dimensions and settings") + cfg_body
-    manifest = dict(pairs=pairs, max=dict(nf=max_nf, nz=max_nz, nr=max_nr), settings=S,
+    manifest = dict(pairs=pairs, max=dict(nf=max_nf, nz=max_nz, nr=max_nr), settings=S, certificates=n_cert,
                     data_bytes=len(data))
     files = {"resmpc_df_config.h": cfg, "resmpc_df_data.c": data,
              "resmpc_df_manifest.json": json.dumps(manifest, indent=1, sort_keys=True) + "\n"}

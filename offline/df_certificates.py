@@ -1,0 +1,184 @@
+"""Offline infeasibility certificates of the disturbance-feedback problems: the facets of each feasible region.
+
+For a pair (q, N_t) let F = {x0 in X : the DF problem (offline/df_rows.py) is feasible at x0}. For a direction
+d, the LP  max d'x0  over (x0 in X, z in the box, the robust rows lifted with one variable per absolute-value
+term) gives the supporting halfspace of F in direction d, and its dual multipliers give a combination y >= 0 of
+sign-pattern cuts (row r, signs sigma) whose Farkas margin
+
+    min over the box of (sum_c y_c d_c)'z - sum_c y_c (e_c - cx_c'x0)
+
+is affine in x0, c0 + c'x0, zero on that facet and positive beyond it. Stored with the C solver (per pair, a few
+certificates of <= WARM_CUTS cuts), they give infeasible verdicts without a QP: the C solver evaluates c0 + c'x0
+and, where it is positive, re-checks the margin exactly from the cuts (df_margin_of), so the verdict never rests
+on these numbers, only its speed does. The cuts of the certificate nearest to x0 also seed a cold cut pool.
+When F is empty (the horizon is infeasible everywhere in X), one certificate from the phase-1 LP
+min t s.t. robust rows <= b + t covers all of X.
+
+HiGHS (highspy) solves the LPs: one model per pair, re-solved warm for each direction (scipy's linprog would
+rebuild and cold-start every LP, about 10x slower here). Deterministic: same sets, same certificates.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .df_rows import DFRows, cut
+from .qp import readonly
+
+__all__ = ["Certificate", "certificates", "directions", "sign_mask"]
+
+SNAP = 1e-9          # sign weights within SNAP of 0 or 1 are rounded (a certificate is re-checked anyway)
+
+
+@dataclass(frozen=True, eq=False)
+class Certificate:
+    """A Farkas combination of cuts: rows (robust row per cut), signs (bit t set: term t has sign -1), y (> 0);
+    c0 + c'x0 is its unscaled margin (> 0: the problem is infeasible at x0; exact up to rounding)."""
+    rows: np.ndarray
+    signs: np.ndarray
+    y: np.ndarray
+    c0: float
+    c: np.ndarray
+
+    def value(self, x0) -> float:
+        return float(self.c0 + self.c @ np.asarray(x0, float))
+
+
+def sign_mask(sigma) -> int:
+    """The C solver's sign mask of a sign vector (bit t set: sigma_t < 0)."""
+    return int(sum(1 << t for t, s in enumerate(np.asarray(sigma)) if s < 0))
+
+
+def directions(n: int, x_min, x_max) -> np.ndarray:
+    """Unit directions in the box-scaled state space: +-e_i and the 2^n corners (2n + 2^n directions)."""
+    half = (np.asarray(x_max, float) - np.asarray(x_min, float)) / 2.0
+    cand = [np.eye(n)[i] * s for i in range(n) for s in (1.0, -1.0)]
+    cand += [np.array(c, float) for c in itertools.product((1.0, -1.0), repeat=n)]
+    out = [d / half for d in cand]
+    return np.array([d / np.linalg.norm(d) for d in out])
+
+
+def _lifted(rows: DFRows, x_min, x_max, with_t: bool):
+    """Columns (x0, z, tau[, t]) and rows (robust rows, +terms, -terms) of the lifted robust problem."""
+    n, nz, nr = rows.n, rows.nz, rows.nr
+    nt = rows.term_w.size
+    rid = np.repeat(np.arange(nr), np.diff(rows.term_ptr))
+    al = sp.csr_matrix(rows.term_alpha)
+    top = [sp.csr_matrix(rows.cx), sp.csr_matrix(rows.a), sp.csr_matrix((rows.term_w, (rid, np.arange(nt))),
+                                                                        shape=(nr, nt))]
+    plus = [sp.csr_matrix((nt, n)), al, -sp.identity(nt, format="csr")]
+    minus = [sp.csr_matrix((nt, n)), -al, -sp.identity(nt, format="csr")]
+    if with_t:
+        top.append(sp.csr_matrix(-np.ones((nr, 1))))
+        plus.append(sp.csr_matrix((nt, 1)))
+        minus.append(sp.csr_matrix((nt, 1)))
+    A = sp.vstack([sp.hstack(top), sp.hstack(plus), sp.hstack(minus)]).tocsc()
+    ub = np.r_[rows.b, -rows.term_beta, rows.term_beta]
+    lo = np.r_[np.asarray(x_min, float), rows.lo, np.full(nt, -np.inf)]
+    hi = np.r_[np.asarray(x_max, float), rows.hi, np.full(nt, np.inf)]
+    if with_t:
+        lo, hi = np.r_[lo, -np.inf], np.r_[hi, np.inf]
+    return A, ub, lo, hi
+
+
+def _highs(A, ub, lo, hi, cost):
+    import highspy
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("threads", 1)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
+    inf = highspy.kHighsInf
+    lp.col_cost_ = np.asarray(cost, float)
+    lp.col_lower_ = np.where(np.isfinite(lo), lo, -inf)
+    lp.col_upper_ = np.where(np.isfinite(hi), hi, inf)
+    lp.row_lower_ = np.full(A.shape[0], -inf)
+    lp.row_upper_ = np.asarray(ub, float)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = A.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = A.indices.astype(np.int32)
+    lp.a_matrix_.value_ = A.data.astype(float)
+    lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = A.shape[1], A.shape[0]
+    h.passModel(lp)
+    return h
+
+
+def _solve(h) -> np.ndarray | None:
+    """Row multipliers y >= 0 of the <= rows at the optimum, None if not optimal."""
+    import highspy
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    return np.maximum(-np.asarray(h.getSolution().row_dual, float), 0.0)
+
+
+def _to_cuts(rows: DFRows, yrow: np.ndarray, max_cuts: int) -> Certificate | None:
+    """Multipliers of the lifted rows -> a combination of sign-pattern cuts. A row with multiplier lam and term
+    multipliers mu+-_t has sign weights s_t = (mu+ - mu-)/(w_t lam) in [-1, 1]; s is written as a convex
+    combination of sign vectors by thresholds on p = (1 + s)/2 (one cut per distinct p)."""
+    nr, nt = rows.nr, rows.term_w.size
+    lam, mup, mum = yrow[:nr], yrow[nr:nr + nt], yrow[nr + nt:]
+    if not lam.size or lam.max() <= 0.0:
+        return None
+    keep = np.flatnonzero(lam > 1e-12 * lam.max())
+    rr, ss, yy = [], [], []
+    for r in keep:
+        t0, t1 = int(rows.term_ptr[r]), int(rows.term_ptr[r + 1])
+        s = (mup[t0:t1] - mum[t0:t1]) / (rows.term_w[t0:t1] * lam[r])
+        p = np.clip(0.5 * (1.0 + s), 0.0, 1.0)
+        p[p < SNAP] = 0.0
+        p[p > 1.0 - SNAP] = 1.0
+        prev = 0.0
+        for u in np.unique(np.r_[p[(p > 0.0) & (p < 1.0)], 1.0]):
+            rr.append(int(r)); ss.append(np.where(p >= u, 1.0, -1.0)); yy.append(float(lam[r] * (u - prev)))
+            prev = u
+    if len(rr) > max_cuts:
+        return None
+    y = np.array(yy) / max(yy)
+    D = np.empty((len(rr), rows.nz))
+    e = np.empty(len(rr))
+    for i, (r, sg) in enumerate(zip(rr, ss)):
+        D[i], e[i] = cut(rows, r, sg)
+    g = D.T @ y
+    bm = float(np.sum(np.minimum(g * rows.lo, g * rows.hi)))
+    c = rows.cx[rr].T @ y
+    order = np.lexsort((np.array([sign_mask(s) for s in ss], dtype=np.uint64), np.array(rr)))
+    return Certificate(readonly(np.array(rr, np.int64)[order]),
+                       readonly(np.array([sign_mask(s) for s in ss], dtype=np.uint64)[order]),
+                       readonly(y[order]), bm - float(y @ e), readonly(c))
+
+
+def certificates(rows: DFRows, x_min, x_max, max_cuts: int, dirs=None) -> tuple[Certificate, ...]:
+    """Certificates of the pair of `rows` (module docstring): one per direction whose support is not the box X
+    (distinct), or a single one valid on all of X when the feasible region is empty. max_cuts: certificates
+    with more cuts are left out (they must fit a caller's warm pool)."""
+    n = rows.n
+    N = n + rows.nz + rows.term_w.size
+    A, ub, lo, hi = _lifted(rows, x_min, x_max, with_t=True)
+    cost = np.zeros(N + 1)
+    cost[-1] = 1.0
+    h = _highs(A, ub, lo, hi, cost)
+    y = _solve(h)
+    if y is None:
+        raise RuntimeError(f"phase-1 LP of (q={rows.q_index}, N_t={rows.n_t}) not solved")
+    if h.getInfo().objective_function_value > 1e-9:
+        cert = _to_cuts(rows, y, max_cuts)
+        return () if cert is None else (cert,)
+    A, ub, lo, hi = _lifted(rows, x_min, x_max, with_t=False)
+    h = _highs(A, ub, lo, hi, np.zeros(N))
+    out, seen = [], set()
+    dirs = directions(n, x_min, x_max) if dirs is None else np.asarray(dirs, float)
+    for d in dirs:
+        h.changeColsCost(n, np.arange(n, dtype=np.int32), -d)
+        y = _solve(h)
+        cert = None if y is None else _to_cuts(rows, y, max_cuts)
+        if cert is None:
+            continue                       # support on the box X (no cut involved) or too many cuts
+        key = (cert.rows.tobytes(), cert.signs.tobytes())
+        if key not in seen:
+            seen.add(key)
+            out.append(cert)
+    return tuple(out)

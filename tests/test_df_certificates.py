@@ -1,0 +1,81 @@
+"""Offline infeasibility certificates of the DF problems (offline/df_certificates.py), checked independently.
+
+For every certificate: its stored affine margin c0 + c'x0 equals the exact Farkas margin recomputed from its cuts
+(offline/df_rows.cut + the box minimum of runtime/df_cg.farkas_margin); where it is positive the full standard-form
+problem has no solution (LP margin of offline/df_rows.min_violation > 0, an LP on the auxiliary-variable form
+that shares no code with the certificates); on every sampled feasible x0 it is <= 0 (the facet is a valid outer
+bound); and the certificates are not vacuous (some sampled infeasible x0 is certified). A pair whose region is
+empty gets one certificate positive on all of X.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from resmpc.codegen import df_tables
+from resmpc.offline import df_certificates as dcert
+from resmpc.offline import df_rows as dr
+from resmpc.offline.qp import df_qp
+from resmpc.runtime.df_cg import farkas_margin
+
+PAIRS = [(0, 2), (0, 5), (10, 4), (16, 2), (16, 4)]
+SAMPLES = 60
+pytestmark = pytest.mark.slow
+
+
+def _exact(rows, cert, x0):
+    D = np.empty((cert.rows.size, rows.nz))
+    e = np.empty(cert.rows.size)
+    for i, (r, m) in enumerate(zip(cert.rows, cert.signs)):
+        sigma = np.array([-1.0 if (int(m) >> t) & 1 else 1.0
+                          for t in range(int(rows.term_ptr[r + 1] - rows.term_ptr[r]))])
+        D[i], e[i] = dr.cut(rows, int(r), sigma)
+    rhs = e - rows.cx[cert.rows] @ x0
+    yr = float(cert.y @ rhs)
+    return farkas_margin(D, rhs, cert.y, rows.lo, rows.hi) * (1.0 + abs(yr))
+
+
+@pytest.fixture(scope="module")
+def certs(acc):
+    out = {}
+    for q, T in PAIRS:
+        rows = dr.df_rows(acc, acc.points[q], T)
+        out[(q, T)] = rows, dcert.certificates(rows, acc.x_min, acc.x_max, df_tables.SETTINGS["warm_cuts"])
+    return out
+
+
+def test_sign_mask_and_directions():
+    assert dcert.sign_mask([1, -1, 1, -1]) == 0b1010
+    d = dcert.directions(3, [-1, -2, -4], [1, 2, 4])
+    assert d.shape == (14, 3) and np.allclose(np.linalg.norm(d, axis=1), 1.0)
+
+
+@pytest.mark.parametrize("q,n_t", PAIRS)
+def test_certificates_are_valid_and_tight(acc, certs, q, n_t):
+    rows, cs = certs[(q, n_t)]
+    assert cs, (q, n_t)
+    for c in cs:
+        assert 1 <= c.rows.size <= df_tables.SETTINGS["warm_cuts"] and np.all(c.y > 0) and np.all(np.isfinite(c.y))
+    qp = df_qp(acc, acc.points[q], n_t, feedback="full", bound="paper")
+    rng = np.random.default_rng(7 * q + n_t)
+    lo, hi = np.asarray(acc.x_min, float), np.asarray(acc.x_max, float)
+    xs = (lo + (hi - lo) * rng.random((SAMPLES, lo.size))) * rng.random((SAMPLES, 1)) ** 2
+    n_cert = n_feas = 0
+    for x0 in xs:
+        vals = np.array([c.value(x0) for c in cs])
+        for c, v in zip(cs, vals):                          # stored affine margin = exact margin of the cuts
+            assert abs(v - _exact(rows, c, x0)) <= 1e-7 * (1.0 + abs(v)), (x0.tolist(), v)
+        lp = dr.min_violation(qp, x0)
+        if vals.max() > 1e-7:
+            n_cert += 1
+            assert lp > 0, (x0.tolist(), vals.max(), lp)     # certified => infeasible (independent LP)
+        if lp < -1e-7:
+            n_feas += 1
+            assert vals.max() <= 1e-7, (x0.tolist(), vals.max())
+    if len(cs) == 1 and n_feas == 0:                         # empty region: one certificate over all of X
+        corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(lo.size, -1).T
+        assert min(cs[0].value(x) for x in corners) > 0
+    else:
+        assert n_feas > 0 and n_cert > 0, (n_feas, n_cert)
+    print(f"(q={q}, N_t={n_t}): {len(cs)} certificates, {n_cert} of {SAMPLES} x0 certified, {n_feas} feasible")
+

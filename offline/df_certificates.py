@@ -10,7 +10,7 @@ sign-pattern cuts (row r, signs sigma) whose Farkas margin
 is affine in x0, c0 + c'x0, zero on that facet and positive beyond it. Stored with the C solver (per pair, a few
 certificates of <= WARM_CUTS cuts), they give infeasible verdicts without a QP: the C solver evaluates c0 + c'x0
 and, where it is positive, re-checks the margin exactly from the cuts (df_margin_of), so the verdict never rests
-on these numbers, only its speed does. The cuts of the certificate nearest to x0 also seed a cold cut pool.
+on these numbers, only its speed does.
 When F is empty (the horizon is infeasible everywhere in X), one certificate from the phase-1 LP
 min t s.t. robust rows <= b + t covers all of X.
 

@@ -587,18 +587,16 @@ static int df_certify(int *iters, double *margin)
 
 /* The pair's stored certificates (offline/df_certificates.py) at x0: the index of one whose exact margin
    (df_margin_of, from its cuts: the stored c0 + c'x0 only decides which ones to check) proves infeasibility,
-   its margin in *margin; else -1. *near: the certificate of largest c0 + c'x0 (-1: none), the facet nearest x0. */
-static int df_stored(const double *x0, int *near, double *margin)
+   its margin in *margin; else -1. (Seeding a cold pool with the cuts of the nearest facet was tried: on the
+   ECU replay it raised the worst resmpc_control from 54 M to 167 M instructions.) */
+static int df_stored(const double *x0, double *margin)
 {
-  double vb = -DF_INF;
   int k, i;
-  *near = -1;
   for (k = 0; k < s_pair->n_cert; ++k) {
     const resmpc_df_cert *ct = &s_pair->cert[k];
     double v = ct->c0;
     if (ct->n_cuts < 1 || ct->n_cuts > RESMPC_DF_WARM_CUTS) continue;
     for (i = 0; i < NX; ++i) v += ct->c[i] * x0[i];
-    if (v > vb) { vb = v; *near = k; }
     if (v > 0.0) {
       *margin = df_margin_of(ct->row, ct->signs, ct->y, ct->n_cuts);
       if (*margin > RESMPC_DF_FARKAS_TOL) return k;
@@ -683,20 +681,14 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
     }
   }
   {
-    int near;
     double mg = 0.0;
-    int k = df_stored(x0, &near, &mg);
+    int k = df_stored(x0, &mg);
     if (k >= 0) {                 /* an offline certificate holds at x0: it becomes the pool (carried on) */
       const resmpc_df_cert *ct = &s_pair->cert[k];
       for (c = 0; c < ct->n_cuts; ++c) { s_crow[c] = ct->row[c]; s_cmask[c] = ct->signs[c]; s_y[c] = ct->y[c]; }
       s_nc = ct->n_cuts;
       s_last_farkas = mg; s_last_cuts = s_nc;
       return RESMPC_INFEASIBLE;
-    }
-    if (ncut0 == 0 && near >= 0) {   /* empty pool: start from the cuts of the nearest facet's certificate */
-      const resmpc_df_cert *ct = &s_pair->cert[near];
-      for (c = 0; c < ct->n_cuts; ++c) { crow0[c] = ct->row[c]; cmask0[c] = ct->signs[c]; }
-      ncut0 = ct->n_cuts;
     }
   }
   if (!df_rinv(n, s_nv, 1.0 / sqrt(RESMPC_DF_EPS_PROX))) return RESMPC_ERR_SOLVER;

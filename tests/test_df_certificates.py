@@ -16,6 +16,7 @@ from resmpc.codegen import df_tables
 from resmpc.offline import df_certificates as dcert
 from resmpc.offline import df_rows as dr
 from resmpc.offline.qp import df_qp
+from resmpc.runtime import df_cg
 from resmpc.runtime.df_cg import farkas_margin
 
 PAIRS = [(0, 2), (0, 5), (10, 4), (16, 2), (16, 4)]
@@ -24,6 +25,7 @@ pytestmark = pytest.mark.slow
 
 
 def _exact(rows, cert, x0):
+    """Unscaled exact margin of the certificate's cuts at x0 (runtime/df_cg.stored_margin x (1 + |y'rhs|))."""
     D = np.empty((cert.rows.size, rows.nz))
     e = np.empty(cert.rows.size)
     for i, (r, m) in enumerate(zip(cert.rows, cert.signs)):
@@ -32,7 +34,9 @@ def _exact(rows, cert, x0):
         D[i], e[i] = dr.cut(rows, int(r), sigma)
     rhs = e - rows.cx[cert.rows] @ x0
     yr = float(cert.y @ rhs)
-    return farkas_margin(D, rhs, cert.y, rows.lo, rows.hi) * (1.0 + abs(yr))
+    scaled = farkas_margin(D, rhs, cert.y, rows.lo, rows.hi)
+    assert scaled == df_cg.stored_margin(rows, cert, x0)
+    return scaled * (1.0 + abs(yr))
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +55,7 @@ def test_sign_mask_and_directions():
 
 
 @pytest.mark.parametrize("q,n_t", PAIRS)
-def test_certificates_are_valid_and_tight(acc, certs, q, n_t):
+def test_certificates_are_valid(acc, certs, q, n_t):
     rows, cs = certs[(q, n_t)]
     assert cs, (q, n_t)
     for c in cs:
@@ -79,3 +83,23 @@ def test_certificates_are_valid_and_tight(acc, certs, q, n_t):
         assert n_feas > 0 and n_cert > 0, (n_feas, n_cert)
     print(f"(q={q}, N_t={n_t}): {len(cs)} certificates, {n_cert} of {SAMPLES} x0 certified, {n_feas} feasible")
 
+
+
+@pytest.mark.parametrize("q,n_t", [(0, 5), (16, 2)])
+def test_python_solver_uses_certificates(acc, certs, q, n_t):
+    """runtime/df_cg.solve(certificates=...) mirrors the C check: where a certificate holds, infeasible with
+    0 rounds; the verdict is the one without certificates (or that one is at tolerance level: solver_error)."""
+    rows, cs = certs[(q, n_t)]
+    rng = np.random.default_rng(3)
+    lo, hi = np.asarray(acc.x_min, float), np.asarray(acc.x_max, float)
+    n_stored = 0
+    for x0 in lo + (hi - lo) * rng.random((15, lo.size)):
+        a = df_cg.solve(rows, x0, certificates=cs)
+        b = df_cg.solve(rows, x0)
+        if a.detail.startswith("offline certificate"):
+            n_stored += 1
+            assert a.status == "infeasible" and a.rounds == 0 and a.farkas > df_cg.DEFAULTS.farkas_tol
+            assert b.status in ("infeasible", "solver_error"), b.status
+        else:
+            assert a.status == b.status and a.rounds == b.rounds
+    assert n_stored > 0

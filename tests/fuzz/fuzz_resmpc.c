@@ -12,7 +12,7 @@
  * (BAD_Q / NONFINITE / OUTSIDE_X / BAD_HORIZON in the precedence of resmpc_step.c), a fallback
  * input different from K_q x0 saturated to U (or 0 clipped into U), a resmpc_step choice other than
  * the least-cost horizon with the documented tie rule, and any difference between resmpc_step and
- * resmpc_solve for the same arguments (each horizon; with DF the chosen one only) or between two
+ * resmpc_solve for the same arguments (each horizon, bitwise) or between two
  * identical calls; resmpc_solve/step and resmpc_solve_with/step_with(kind) are both exercised. Built with -fsanitize=fuzzer,address,undefined by tests/fuzz/fuzz.py.
  * RESMPC_FUZZ_TRACE=1 in the environment prints the decoded arguments and the statuses (replay). */
 #include "fuzz_checks.h"
@@ -21,18 +21,6 @@
 #endif
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
-
-/* Two calls with the same arguments: bitwise equal (clip, FF/DAQP). With the DF solvers only to
- * 1e-9 relative: the first solve of a (q, N_t) workspace after start-up runs on OSQP's generated
- * factorisation, later ones on the one refactored after resetting the adaptive rho, which differs in
- * the last bits (found by this harness: build/fuzz/df/crashes/, q 16, N_t 2; see the README). */
-static int repeat_close(double a, double b, int df)
-{
-    if (!df) {
-        return same_double(a, b);
-    }
-    return fabs(a - b) <= 1e-9 * (1.0 + (fabs(a) > fabs(b) ? fabs(a) : fabs(b)));
-}
 
 #if RESMPC_WITH_DF
 static void check_df_direct(int q, int n_t, const double *x0)
@@ -71,18 +59,17 @@ static int step_k(int plain, int kind, int q, const double *x0, resmpc_step_resu
 static void exercise(int plain, int kind, unsigned flags, int q, int n_t, const double *x0, resmpc_step_result *r)
 {
     resmpc_solution so, so2;
-    int k, ret, ret2, a, fb = fz_resolve(kind);
-    int slow = fb == RESMPC_FEEDBACK_FULL;          /* DF: OSQP, up to seconds under the sanitizers */
+    int k, ret, ret2, a;
 
     prefill(&so, sizeof so, flags >> 5);
     ret = solve_k(plain, kind, q, n_t, x0, &so);
     check_solution(kind, q, n_t, x0, ret, &so);
     prefill(&so2, sizeof so2, (flags >> 5) + 1u);
     ret2 = solve_k(plain, kind, q, n_t, x0, &so2);
-    FZ_REQUIRE(ret2 == ret && repeat_close(so2.cost, so.cost, slow) && (slow || so2.iterations == so.iterations),
+    FZ_REQUIRE(ret2 == ret && same_double(so2.cost, so.cost) && so2.iterations == so.iterations,
                "resmpc_solve not repeatable: %d/%d cost %.17g/%.17g", ret, ret2, so.cost, so2.cost);
     for (a = 0; a < RESMPC_NU; ++a) {
-        FZ_REQUIRE(repeat_close(so2.u[a], so.u[a], slow), "resmpc_solve not repeatable: u %.17g/%.17g", so.u[a],
+        FZ_REQUIRE(same_double(so2.u[a], so.u[a]), "resmpc_solve not repeatable: u %.17g/%.17g", so.u[a],
                    so2.u[a]);
     }
 
@@ -98,17 +85,14 @@ static void exercise(int plain, int kind, unsigned flags, int q, int n_t, const 
         fprintf(stderr, "\n");
     }
     for (k = 0; k < RESMPC_N; ++k) {               /* the step against resmpc_solve per horizon */
-        if (slow && !(ret == RESMPC_OK && k + 1 == r->n_t)) {
-            continue;                               /* DF solves are slow: the chosen horizon only */
-        }
         prefill(&so, sizeof so, flags >> 5);
         ret2 = solve_k(plain, kind, q, k + 1, x0, &so);
-        FZ_REQUIRE(ret2 == r->status_h[k] && repeat_close(so.cost, r->cost_h[k], slow),
+        FZ_REQUIRE(ret2 == r->status_h[k] && same_double(so.cost, r->cost_h[k]),
                    "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", k + 1, ret2, so.cost,
                    r->status_h[k], r->cost_h[k]);
         if (ret == RESMPC_OK && k + 1 == r->n_t) {
             for (a = 0; a < RESMPC_NU; ++a) {
-                FZ_REQUIRE(repeat_close(so.u[a], r->u[a], slow), "chosen horizon %d: u %.17g vs %.17g", k + 1,
+                FZ_REQUIRE(same_double(so.u[a], r->u[a]), "chosen horizon %d: u %.17g vs %.17g", k + 1,
                            so.u[a], r->u[a]);
             }
         }

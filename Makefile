@@ -9,10 +9,11 @@ OFFLINE_SRC := $(wildcard offline/*.py)
 
 .PHONY: setup test demo offline codegen ctest clean worstcase plant2 paperclaim regime
 
-.venv/.stamp: pyproject.toml
+# the venv at the pinned versions of constraints.txt (bit-reproducible offline sets and generated_c/)
+.venv/.stamp: pyproject.toml constraints.txt
 	python3 -m venv .venv
 	.venv/bin/pip install --upgrade pip setuptools wheel
-	.venv/bin/pip install -e '.[test]'
+	.venv/bin/pip install -c constraints.txt -e '.[test]'
 	touch $@
 
 # system packages (cross toolchain, QEMU, clang sanitizers, valgrind) when missing, then the venv

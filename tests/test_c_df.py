@@ -234,15 +234,37 @@ def test_warm_walk_reuses_certificates_and_agrees(acc, df_lib, q, n_t):
 
 
 def test_warm_pool_walk_exercises_reuse(acc, df_lib):
-    """The certificate reuse is exercised: some walk at an infeasible-heavy pair reuses one."""
+    """The certificate reuse is exercised: some walk reuses the previous period's certificate at an x0 where no
+    offline certificate holds (the cold solve there needs rounds)."""
     lib = df_lib[0]
     reused = 0
-    for seed in range(6):
-        w = lib.warm()
-        for x0 in _walk(acc, 12, 5, seed=seed, k=25):
-            if lib.solve(12, 5, x0, warm=w)[0] == INFEASIBLE and lib.info()[0] == 0:
-                reused += 1
+    for q, n_t in ((0, 5), (10, 5), (13, 3)):
+        for seed in range(4):
+            w = lib.warm()
+            for x0 in _walk(acc, q, n_t, seed=seed, k=25):
+                st = lib.solve(q, n_t, x0, warm=w)[0]
+                warm_rounds = lib.info()[0]
+                if st == INFEASIBLE and warm_rounds == 0 and lib.solve(q, n_t, x0)[0] == INFEASIBLE \
+                        and lib.info()[0] > 0:
+                    reused += 1
     assert reused > 0
+
+
+def test_offline_certificates_decide_without_a_qp(acc, df_lib):
+    """(12, 5) is infeasible on all of X: one offline certificate proves every sample cold, with 0 rounds; at
+    (0, 5) some infeasible samples are decided that way too, and every such verdict has a checked margin."""
+    lib = df_lib[0]
+    for x0 in samples(acc, 12, 5, 20):
+        assert lib.solve(12, 5, x0)[0] == INFEASIBLE
+        rounds, cuts, farkas = lib.info()
+        assert rounds == 0 and cuts > 0 and farkas > df_tables.SETTINGS["farkas_tol"]
+    n0 = 0
+    for x0 in samples(acc, 0, 5, SAMPLES):
+        if lib.solve(0, 5, x0)[0] == INFEASIBLE:
+            rounds, _, farkas = lib.info()
+            n0 += rounds == 0
+            assert farkas > df_tables.SETTINGS["farkas_tol"]
+    assert n0 > 0
 
 
 def test_warm_garbage_pool_is_harmless(acc, df_lib):

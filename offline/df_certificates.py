@@ -46,6 +46,21 @@ class Certificate:
     def value(self, x0) -> float:
         return float(self.c0 + self.c @ np.asarray(x0, float))
 
+    def cuts(self, rows: DFRows) -> tuple[np.ndarray, np.ndarray]:
+        """(D, e) of its cuts: D z <= e - cx_r' x0 (what the C solver rebuilds from row and signs)."""
+        sigmas = [np.where((int(m) >> np.arange(int(rows.term_ptr[r + 1] - rows.term_ptr[r]))) & 1, -1.0, 1.0)
+                  for r, m in zip(self.rows, self.signs)]
+        return _cut_rows(rows, self.rows, sigmas)
+
+
+def _cut_rows(rows: DFRows, rr, sigmas) -> tuple[np.ndarray, np.ndarray]:
+    """(D, e) of the cuts (row rr[i], signs sigmas[i]) (offline/df_rows.cut)."""
+    D = np.empty((len(rr), rows.nz))
+    e = np.empty(len(rr))
+    for i, (r, sg) in enumerate(zip(rr, sigmas)):
+        D[i], e[i] = cut(rows, int(r), sg)
+    return D, e
+
 
 def sign_mask(sigma) -> int:
     """The C solver's sign mask of a sign vector (bit t set: sigma_t < 0)."""
@@ -138,16 +153,13 @@ def _to_cuts(rows: DFRows, yrow: np.ndarray, max_cuts: int) -> Certificate | Non
     if len(rr) > max_cuts:
         return None
     y = np.array(yy) / max(yy)
-    D = np.empty((len(rr), rows.nz))
-    e = np.empty(len(rr))
-    for i, (r, sg) in enumerate(zip(rr, ss)):
-        D[i], e[i] = cut(rows, r, sg)
+    D, e = _cut_rows(rows, rr, ss)
     g = D.T @ y
     bm = float(np.sum(np.minimum(g * rows.lo, g * rows.hi)))
     c = rows.cx[rr].T @ y
-    order = np.lexsort((np.array([sign_mask(s) for s in ss], dtype=np.uint64), np.array(rr)))
-    return Certificate(readonly(np.array(rr, np.int64)[order]),
-                       readonly(np.array([sign_mask(s) for s in ss], dtype=np.uint64)[order]),
+    masks = np.array([sign_mask(s) for s in ss], dtype=np.uint64)
+    order = np.lexsort((masks, np.array(rr)))
+    return Certificate(readonly(np.array(rr, np.int64)[order]), readonly(masks[order]),
                        readonly(y[order]), bm - float(y @ e), readonly(c))
 
 

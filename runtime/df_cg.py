@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import daqp
 import numpy as np
 
-from resmpc.offline.df_rows import DFRows, cut, evaluate
+from resmpc.offline.df_rows import DFRows, evaluate
 
 __all__ = ["CGSettings", "CGResult", "CutPool", "solve", "farkas_margin", "stored_margin", "DEFAULTS"]
 
@@ -145,12 +145,7 @@ def _certificate(rows: DFRows, D: np.ndarray, rhs: np.ndarray, st: CGSettings) -
 def stored_margin(rows: DFRows, cert, x0) -> float:
     """Exact scaled Farkas margin of an offline certificate (offline/df_certificates.Certificate) at x0,
     recomputed from its cuts (as the C solver's df_margin_of)."""
-    D = np.empty((cert.rows.size, rows.nz))
-    e = np.empty(cert.rows.size)
-    for i, (r, m) in enumerate(zip(cert.rows, cert.signs)):
-        n_terms = int(rows.term_ptr[r + 1] - rows.term_ptr[r])
-        sigma = np.array([-1.0 if (int(m) >> t) & 1 else 1.0 for t in range(n_terms)])
-        D[i], e[i] = cut(rows, int(r), sigma)
+    D, e = cert.cuts(rows)
     return farkas_margin(D, e - rows.cx[cert.rows] @ x0, cert.y, rows.lo, rows.hi)
 
 
@@ -167,8 +162,9 @@ def solve(rows: DFRows, x0, pool: CutPool | None = None, settings: CGSettings = 
         if cert.value(x0) > 0.0:
             mg = stored_margin(rows, cert, x0)
             if mg > st.farkas_tol:
-                return CGResult("infeasible", None, None, float("nan"), 0, len(pool) if pool else 0, float("nan"),
-                                mg, time.perf_counter() - t0, f"offline certificate {k}")
+                n_pool = 0 if pool is None else len(pool)
+                return CGResult("infeasible", None, None, float("nan"), 0, n_pool, float("nan"), mg,
+                                time.perf_counter() - t0, f"offline certificate {k}")
     pool = CutPool(rows) if pool is None else pool
     rhs_row, scale = _scale(rows, x0)
     nv, nz = rows.nv, rows.nz

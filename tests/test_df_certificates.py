@@ -26,12 +26,7 @@ pytestmark = pytest.mark.slow
 
 def _exact(rows, cert, x0):
     """Unscaled exact margin of the certificate's cuts at x0 (runtime/df_cg.stored_margin x (1 + |y'rhs|))."""
-    D = np.empty((cert.rows.size, rows.nz))
-    e = np.empty(cert.rows.size)
-    for i, (r, m) in enumerate(zip(cert.rows, cert.signs)):
-        sigma = np.array([-1.0 if (int(m) >> t) & 1 else 1.0
-                          for t in range(int(rows.term_ptr[r + 1] - rows.term_ptr[r]))])
-        D[i], e[i] = dr.cut(rows, int(r), sigma)
+    D, e = cert.cuts(rows)
     rhs = e - rows.cx[cert.rows] @ x0
     yr = float(cert.y @ rhs)
     scaled = farkas_margin(D, rhs, cert.y, rows.lo, rows.hi)

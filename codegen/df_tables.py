@@ -19,7 +19,7 @@ from resmpc.offline import df_certificates as dcert
 from resmpc.offline import df_rows as dr
 
 from .ff_daqp import DAQP_VERSION
-from .tables import c_double, double_array, int_array, table_body
+from .tables import c_double, c_float, double_array, int_array, table_body
 
 __all__ = ["df_files", "emit", "C_FILES", "SETTINGS", "DAQP_VERSION", "DF_CONFIG_MACROS"]
 
@@ -28,7 +28,9 @@ __all__ = ["df_files", "emit", "C_FILES", "SETTINGS", "DAQP_VERSION", "DF_CONFIG
 # are dropped when full, runtime/df_cg.py keeps every cut). 48, not 64: the same instructions per warm-started step
 # on the bench's states, and the ECU profile df fits 64 KiB of RAM with the controller's cut pools (docs/ECU.md).
 # warm_cuts: cuts carried per horizon in a caller-owned resmpc_df_warm
+# seed_dist: a cold solve within this box-scaled distance inside a stored facet starts from the facet's cuts
 SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, pool_cap=48, warm_cuts=32, eps_prox=1e-3,
+                seed_dist=1e-6,
                 eps_phase1=1e-8,
                 phase1_steps=16, prox_tol=1e-11,
                 farkas_tol=1e-9, primal_tol=1e-12, daqp_iter_limit=2000)
@@ -60,21 +62,27 @@ def emit(sets, out_dir, only=None) -> dict:
     return manifest
 
 
-def _cert_tables(nm: str, certs) -> list[str]:
-    """Const tables of a pair's certificates: per certificate its cut rows, sign masks, multipliers, c; then the
-    resmpc_df_cert array {nm}_cert."""
-    out, init = [], []
-    for i, c in enumerate(certs):
-        k = f"{nm}_c{i}"
-        out.append(int_array(f"static const int {k}_row[{c.rows.size}]", c.rows))
-        out.append(f"static const unsigned long long {k}_signs[{c.signs.size}] = {{\n"
-                   + table_body([f"{int(v)}ULL" for v in c.signs], 8) + "\n};\n")
-        out.append(double_array(f"static const double {k}_y[{c.y.size}]", c.y))
-        out.append(double_array(f"static const double {k}_cx[{c.c.size}]", c.c))
-        init.append(f"  {{{c.rows.size}, {k}_row, {k}_signs, {k}_y, {k}_cx, {c_double(c.c0)}}}")
-    if certs:
-        out.append(f"static const resmpc_df_cert {nm}_cert[{len(certs)}] = {{\n" + ",\n".join(init) + "\n};\n")
-    return out
+def _cert_tables(nm: str, certs) -> tuple[list[str], str]:
+    """Const tables of a pair's certificates (offline/df_certificates.py) and the initializer of their members
+    of resmpc_df_pair: the pair's distinct cuts (row, sign mask), per certificate the indices of its cuts
+    (cert_ptr / cert_cut, CSR) and its halfspace h (float: it only chooses cuts, never a verdict)."""
+    if not certs:
+        return [], "0, 0, 0, 0, 0, 0"
+    table = sorted({(int(r), int(m)) for c in certs for r, m in zip(c.rows, c.signs)})
+    if len(table) > 65535:
+        raise ValueError(f"{nm}: {len(table)} distinct certificate cuts (the indices are unsigned short)")
+    index = {k: i for i, k in enumerate(table)}
+    members = [index[(int(r), int(m))] for c in certs for r, m in zip(c.rows, c.signs)]
+    ptr = np.cumsum([0] + [c.rows.size for c in certs])
+    h = np.concatenate([c.h for c in certs])
+    out = [int_array(f"static const int {nm}_cut_row[{len(table)}]", [r for r, _ in table]),
+           f"static const unsigned long long {nm}_cut_mask[{len(table)}] = {{\n"
+           + table_body([f"{m}ULL" for _, m in table], 8) + "\n};\n",
+           int_array(f"static const unsigned short {nm}_cert_ptr[{ptr.size}]", ptr),
+           int_array(f"static const unsigned short {nm}_cert_cut[{len(members)}]", members),
+           f"static const float {nm}_cert_h[{h.size}] = {{\n" + table_body([c_float(v) for v in h], 6) + "\n};\n"]
+    return out, (f"{len(table)}, {nm}_cut_row, {nm}_cut_mask, {len(certs)}, {nm}_cert_ptr, {nm}_cert_cut, "
+                 f"{nm}_cert_h")
 
 
 def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
@@ -85,7 +93,7 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
     if N * n > 64:
         raise ValueError(f"N n = {N * n} > 64: the sign masks of the C solver hold 64 terms per row")
     pairs = []
-    max_nf, max_nz, max_nr, n_cert = 1, 1, 1, 0
+    max_nf, max_nz, max_nr, n_cert, n_incomplete = 1, 1, 1, 0, 0
     parts = []
     g = c_double
     parts.append(double_array(f"const double resmpc_df_A[{n * n}]", np.asarray(sets.A, float)))
@@ -117,11 +125,12 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
             parts.append(double_array(f"static const double {nm}_Hv[{rows.Hv.size}]", rows.Hv))
             parts.append(double_array(f"static const double {nm}_F[{rows.F.size}]", rows.F))
             parts.append(double_array(f"static const double {nm}_Y[{rows.Y.size}]", rows.Y))
-            certs = dcert.certificates(rows, sets.x_min, sets.x_max, int(SETTINGS["warm_cuts"]))
-            n_cert += len(certs)
-            parts += _cert_tables(nm, certs)
-            cref = f"{nm}_cert" if certs else "0"
-            parts.append(f"static const resmpc_df_pair {nm} = {{{q}, {T}, {nm}_Hv, {nm}_F, {nm}_Y, {len(certs)}, {cref}}};\n")
+            cs = dcert.certificates(rows, sets.x_min, sets.x_max, int(SETTINGS["warm_cuts"]))
+            n_cert += len(cs.certificates)
+            n_incomplete += not cs.complete
+            tables, members = _cert_tables(nm, cs.certificates)
+            parts += tables
+            parts.append(f"static const resmpc_df_pair {nm} = {{{q}, {T}, {nm}_Hv, {nm}_F, {nm}_Y, {members}}};\n")
             pair_init.append(f"  &{nm}")
             pairs.append((q, T))
     parts.append(f"const resmpc_df_point resmpc_df_points[{nq}] = {{\n" + ",\n".join(point_init) + "\n};\n")
@@ -158,16 +167,22 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
 #define RESMPC_DF_PHASE1_STEPS {int(S['phase1_steps'])}   /* phase-1 steps when DAQP's ray gives no certificate */
 #define RESMPC_DF_PROX_TOL {g(S['prox_tol'])}
 #define RESMPC_DF_FARKAS_TOL {g(S['farkas_tol'])}
+#ifndef RESMPC_DF_SEED_DIST
+#define RESMPC_DF_SEED_DIST {g(S['seed_dist'])}      /* cold pool seeded from a facet this close (box-scaled) */
+#endif
 #define RESMPC_DF_PRIMAL_TOL {g(S['primal_tol'])}
 #define RESMPC_DF_DAQP_ITER {int(S['daqp_iter_limit'])}
 
 typedef struct {{ int nf; const double *H, *h, *wbar; }} resmpc_df_point;   /* nf = 0: not certified */
-/* an offline infeasibility certificate (offline/df_certificates.py): cuts (row, signs) with multipliers y; its
-   unscaled Farkas margin is c0 + c'x0 (re-checked exactly from the cuts before any verdict) */
-typedef struct {{ int n_cuts; const int *row; const unsigned long long *signs; const double *y, *c; double c0; }}
-  resmpc_df_cert;
-/* cost 1/2 v'Hv v + (F x0)'v + x0'Y x0; n_cert certificates */
-typedef struct {{ int q, n_t; const double *Hv, *F, *Y; int n_cert; const resmpc_df_cert *cert; }} resmpc_df_pair;
+/* cost 1/2 v'Hv v + (F x0)'v + x0'Y x0; the offline certificates of the facets of its feasible region
+   (offline/df_certificates.py): n_cut distinct cuts (cut_row, cut_mask); certificate k has the cuts
+   cert_cut[cert_ptr[k] .. cert_ptr[k + 1]) and the halfspace cert_h[k (NX + 1) ..]: h0 + h'x0 > 0 beyond it
+   (a box-scaled distance; it only chooses the cuts of a pool) */
+typedef struct {{
+  int q, n_t; const double *Hv, *F, *Y;
+  int n_cut; const int *cut_row; const unsigned long long *cut_mask;
+  int n_cert; const unsigned short *cert_ptr, *cert_cut; const float *cert_h;
+}} resmpc_df_pair;
 
 extern const double resmpc_df_A[RESMPC_DF_NX * RESMPC_DF_NX], resmpc_df_B[RESMPC_DF_NX * RESMPC_DF_NU];
 extern const double resmpc_df_x_min[RESMPC_DF_NX], resmpc_df_x_max[RESMPC_DF_NX];
@@ -179,6 +194,7 @@ extern const resmpc_df_pair *const resmpc_df_pairs[RESMPC_DF_NQ * RESMPC_DF_N];
 """
     cfg = _banner(cfg_body, "DF solver dimensions and settings") + cfg_body
     manifest = dict(pairs=pairs, max=dict(nf=max_nf, nz=max_nz, nr=max_nr), settings=S, certificates=n_cert,
+                    incomplete_certificate_sets=n_incomplete,
                     data_bytes=len(data))
     files = {"resmpc_df_config.h": cfg, "resmpc_df_data.c": data,
              "resmpc_df_manifest.json": json.dumps(manifest, indent=1, sort_keys=True) + "\n"}

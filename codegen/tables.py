@@ -33,6 +33,23 @@ def c_double(x) -> str:
     return s
 
 
+def c_float(x) -> str:
+    """One float32 value as a C float literal that round-trips exactly (x must be float32-representable)."""
+    f = float(x)
+    if not math.isfinite(f):
+        raise TableError(f"non-finite value {f!r} cannot be written into a C table")
+    if float(np.float32(f)) != f:
+        raise TableError(f"{f!r} is not a float32 value")
+    if f == 0.0:
+        return "-0.0f" if math.copysign(1.0, f) < 0 else "0.0f"
+    s = "%.9g" % f
+    if float(np.float32(float(s))) != f:   # 9 significant digits round-trip every float32; guard anyway
+        raise TableError(f"{f!r} does not round-trip through %.9g")
+    if not any(ch in s for ch in ".eE"):
+        s += ".0"
+    return s + "f"
+
+
 def c_int(x) -> str:
     return str(int(x))
 

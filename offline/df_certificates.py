@@ -1,16 +1,26 @@
 """Offline infeasibility certificates of the disturbance-feedback problems: the facets of each feasible region.
 
-For a pair (q, N_t) let F = {x0 in X : the DF problem (offline/df_rows.py) is feasible at x0}. For a direction
-d, the LP  max d'x0  over (x0 in X, z in the box, the robust rows lifted with one variable per absolute-value
-term) gives the supporting halfspace of F in direction d, and its dual multipliers give a combination y >= 0 of
-sign-pattern cuts (row r, signs sigma) whose Farkas margin
+For a pair (q, N_t) let F = {x0 in X : the DF problem (offline/df_rows.py) is feasible at x0}, a polytope (the
+projection of the lifted robust problem). For a direction d, the LP  max d'x0  over (x0 in X, z in the box, the
+robust rows lifted with one variable per absolute-value term) gives the supporting halfspace of F in direction
+d, and its dual multipliers give a combination y >= 0 of sign-pattern cuts (row r, signs sigma) whose Farkas
+margin
 
     min over the box of (sum_c y_c d_c)'z - sum_c y_c (e_c - cx_c'x0)
 
-is affine in x0, c0 + c'x0, zero on that facet and positive beyond it. Stored with the C solver (per pair, a few
-certificates of <= WARM_CUTS cuts), they give infeasible verdicts without a QP: the C solver evaluates c0 + c'x0
-and, where it is positive, re-checks the margin exactly from the cuts (df_margin_of), so the verdict never rests
-on these numbers, only its speed does.
+is affine in x0, c0 + c'x0, zero on that facet and positive beyond it.
+
+Every facet of F, not a fixed set of directions: starting from the supports in the 2n + 2^n directions +-e_i
+and the box corners, the convex hull of the support points found so far is refined (scipy's ConvexHull, i.e.
+qhull) -- each hull facet's normal is an LP direction; a support beyond that facet is a new hull point, one on it
+makes the facet a facet of F. This ends with the hull equal to F (a polytope has finitely many vertices), after
+about (vertices + facets) LPs; `max_lps` bounds it (then the set is marked incomplete, still valid).
+
+What the C solver stores per certificate is its cuts (indices into the pair's table of distinct cuts) and h, the
+halfspace c0 + c'x0 scaled to a distance in the box-scaled state space and rounded to float: h only chooses
+which cuts go into the pool (beyond a facet: that facet's cuts, and the first relaxation proves infeasibility
+with a Farkas vector the solver checks; just inside it: its cuts as the warm start of a cold solve), so no
+verdict rests on these numbers. The multipliers y stay offline (the tests check each certificate with them).
 When F is empty (the horizon is infeasible everywhere in X), one certificate from the phase-1 LP
 min t s.t. robust rows <= b + t covers all of X.
 
@@ -24,13 +34,16 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.spatial import ConvexHull, QhullError
 
 from .df_rows import DFRows, cut
 from .qp import readonly
 
-__all__ = ["Certificate", "certificates", "directions", "sign_mask"]
+__all__ = ["Certificate", "CertificateSet", "certificates", "directions", "sign_mask"]
 
 SNAP = 1e-9          # sign weights within SNAP of 0 or 1 are rounded (a certificate is re-checked anyway)
+HULL_TOL = 1e-7      # a support within HULL_TOL (box-scaled) of its hull facet confirms the facet
+MAX_LPS = 2000       # LPs per pair before the facet set is given up as incomplete
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,15 +55,26 @@ class Certificate:
     y: np.ndarray
     c0: float
     c: np.ndarray
+    h: np.ndarray        # (c0, c) / |c * half-widths of X|, float32 values: a box-scaled distance (what C stores)
 
     def value(self, x0) -> float:
         return float(self.c0 + self.c @ np.asarray(x0, float))
 
+    def distance(self, x0) -> float:
+        """h0 + h'x0 summed in C's order (runtime/df_cg.py and resmpc_df.c choose the same facet)."""
+        v = float(self.h[0])
+        for hi, xi in zip(self.h[1:], np.asarray(x0, float)):
+            v += float(hi) * float(xi)
+        return v
+
+    def sign_vectors(self, rows: DFRows) -> list[np.ndarray]:
+        """The sign vector (+-1, int8) of each cut, from its mask."""
+        return [np.where((int(m) >> np.arange(int(rows.term_ptr[r + 1] - rows.term_ptr[r]))) & 1, -1, 1)
+                .astype(np.int8) for r, m in zip(self.rows, self.signs)]
+
     def cuts(self, rows: DFRows) -> tuple[np.ndarray, np.ndarray]:
         """(D, e) of its cuts: D z <= e - cx_r' x0 (what the C solver rebuilds from row and signs)."""
-        sigmas = [np.where((int(m) >> np.arange(int(rows.term_ptr[r + 1] - rows.term_ptr[r]))) & 1, -1.0, 1.0)
-                  for r, m in zip(self.rows, self.signs)]
-        return _cut_rows(rows, self.rows, sigmas)
+        return _cut_rows(rows, self.rows, [s.astype(float) for s in self.sign_vectors(rows)])
 
 
 def _cut_rows(rows: DFRows, rr, sigmas) -> tuple[np.ndarray, np.ndarray]:
@@ -130,7 +154,7 @@ def _solve(h) -> np.ndarray | None:
     return np.maximum(-np.asarray(h.getSolution().row_dual, float), 0.0)
 
 
-def _to_cuts(rows: DFRows, yrow: np.ndarray, max_cuts: int) -> Certificate | None:
+def _to_cuts(rows: DFRows, yrow: np.ndarray, max_cuts: int, half: np.ndarray) -> Certificate | None:
     """Multipliers of the lifted rows -> a combination of sign-pattern cuts. A row with multiplier lam and term
     multipliers mu+-_t has sign weights s_t = (mu+ - mu-)/(w_t lam) in [-1, 1]; s is written as a convex
     combination of sign vectors by thresholds on p = (1 + s)/2 (one cut per distinct p)."""
@@ -159,15 +183,28 @@ def _to_cuts(rows: DFRows, yrow: np.ndarray, max_cuts: int) -> Certificate | Non
     c = rows.cx[rr].T @ y
     masks = np.array([sign_mask(s) for s in ss], dtype=np.uint64)
     order = np.lexsort((masks, np.array(rr)))
+    c0 = bm - float(y @ e)
+    s = float(np.linalg.norm(c * half))
+    h = np.r_[c0, c] / (s if s > 0.0 else 1.0)
     return Certificate(readonly(np.array(rr, np.int64)[order]), readonly(masks[order]),
-                       readonly(y[order]), bm - float(y @ e), readonly(c))
+                       readonly(y[order]), c0, readonly(c), readonly(h.astype(np.float32).astype(float)))
 
 
-def certificates(rows: DFRows, x_min, x_max, max_cuts: int, dirs=None) -> tuple[Certificate, ...]:
-    """Certificates of the pair of `rows` (module docstring): one per direction whose support is not the box X
-    (distinct), or a single one valid on all of X when the feasible region is empty. max_cuts: certificates
-    with more cuts are left out (they must fit a caller's warm pool)."""
+@dataclass(frozen=True, eq=False)
+class CertificateSet:
+    """The certificates of one pair: complete = every facet of F found (or F empty); lps = LPs solved."""
+    certificates: tuple
+    complete: bool
+    lps: int
+
+
+def certificates(rows: DFRows, x_min, x_max, max_cuts: int, max_lps: int = MAX_LPS) -> CertificateSet:
+    """Certificates of the pair of `rows` (module docstring): one per facet of F that is not a facet of the box
+    X, or a single one valid on all of X when F is empty. max_cuts: certificates with more cuts are left out
+    (they must fit a caller's warm pool; the set is then incomplete)."""
     n = rows.n
+    x_min, x_max = np.asarray(x_min, float), np.asarray(x_max, float)
+    half, mid = (x_max - x_min) / 2.0, (x_max + x_min) / 2.0
     N = n + rows.nz + rows.term_w.size
     A, ub, lo, hi = _lifted(rows, x_min, x_max, with_t=True)
     cost = np.zeros(N + 1)
@@ -177,20 +214,57 @@ def certificates(rows: DFRows, x_min, x_max, max_cuts: int, dirs=None) -> tuple[
     if y is None:
         raise RuntimeError(f"phase-1 LP of (q={rows.q_index}, N_t={rows.n_t}) not solved")
     if h.getInfo().objective_function_value > 1e-9:
-        cert = _to_cuts(rows, y, max_cuts)
-        return () if cert is None else (cert,)
+        cert = _to_cuts(rows, y, max_cuts, half)
+        return CertificateSet(() if cert is None else (cert,), cert is not None, 1)
     A, ub, lo, hi = _lifted(rows, x_min, x_max, with_t=False)
     h = _highs(A, ub, lo, hi, np.zeros(N))
+    lps = 0
+
+    def support(a):
+        """(support point in box-scaled coordinates, row multipliers) of max a'xs, xs = (x0 - mid) / half."""
+        nonlocal lps
+        lps += 1
+        h.changeColsCost(n, np.arange(n, dtype=np.int32), -np.asarray(a, float) / half)
+        yy = _solve(h)
+        if yy is None:
+            raise RuntimeError(f"support LP of (q={rows.q_index}, N_t={rows.n_t}) not solved")
+        return (np.asarray(h.getSolution().col_value[:n], float) - mid) / half, yy
+
+    found = {}                                   # facet normal (rounded) -> its multipliers
+    points = []
+    for d in directions(n, -np.ones(n), np.ones(n)):
+        p, yy = support(d)
+        points.append(p)
+        found[tuple(np.round(d, 7))] = yy
+    complete = n == 1                            # in 1-D the two directions are the facets
+    while not complete and lps < max_lps:
+        try:
+            hull = ConvexHull(np.unique(np.round(np.array(points), 12), axis=0))
+        except QhullError:                       # F flat in some direction: keep the direction facets
+            break
+        new = False
+        for eq in np.unique(np.round(hull.equations, 9), axis=0):
+            a, b = eq[:n], -eq[n]
+            key = tuple(np.round(a, 7))
+            if key in found or lps >= max_lps:
+                continue
+            p, yy = support(a)
+            if a @ p > b + HULL_TOL:
+                points.append(p)
+                new = True
+            else:
+                found[key] = yy
+        complete = not new
     out, seen = [], set()
-    dirs = directions(n, x_min, x_max) if dirs is None else np.asarray(dirs, float)
-    for d in dirs:
-        h.changeColsCost(n, np.arange(n, dtype=np.int32), -d)
-        y = _solve(h)
-        cert = None if y is None else _to_cuts(rows, y, max_cuts)
+    for key in sorted(found):
+        cert = _to_cuts(rows, found[key], 10 ** 9, half)
         if cert is None:
-            continue                       # support on the box X (no cut involved) or too many cuts
-        key = (cert.rows.tobytes(), cert.signs.tobytes())
-        if key not in seen:
-            seen.add(key)
+            continue                             # a facet of the box X (no cut involved)
+        if cert.rows.size > max_cuts:
+            complete = False
+            continue
+        k = (cert.rows.tobytes(), cert.signs.tobytes())
+        if k not in seen:
+            seen.add(k)
             out.append(cert)
-    return tuple(out)
+    return CertificateSet(tuple(out), complete, lps)

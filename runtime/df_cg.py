@@ -45,6 +45,7 @@ class CGSettings:
     phase1_steps: int = 16        # phase-1 steps; none certifies: tolerance level at the boundary, 'solver_error'
     prox_tol: float = 1e-11       # proximal step converged: eps |dM|_inf <= prox_tol (1 + |f|_inf)
     farkas_tol: float = 1e-9      # certificate margin: boxmin(D'y)'z - y'rhs > farkas_tol (1 + |y'rhs|)
+    seed_dist: float = 1e-6       # a cold solve this close inside a stored facet starts from its cuts
     primal_tol: float = 1e-12     # DAQP's primal tolerance (on the normalised LDP rows)
 
 
@@ -78,6 +79,11 @@ class CutPool:
 
     def __len__(self) -> int:
         return len(self.keys)
+
+    def clear(self) -> None:
+        for part in (self.keys, self.D, self.e, self.r):
+            part.clear()
+        self.index.clear()
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,19 +159,19 @@ def solve(rows: DFRows, x0, pool: CutPool | None = None, settings: CGSettings = 
           certificates=()) -> CGResult:
     """DF problem `rows` at x0 by constraint generation (module docstring). `pool`: caller-owned cut
     pool (warm start; new cuts are added to it), None: a fresh one. certificates: the pair's offline
-    certificates, checked first as in C (where c0 + c'x0 > 0, the exact margin; above farkas_tol:
-    infeasible with no QP, 0 rounds)."""
+    certificates (offline/df_certificates.py), used as in C: beyond the farthest facet (distance > 0) its
+    cuts replace the pool; within seed_dist inside it, they seed an empty pool."""
     t0 = time.perf_counter()
     st = settings
     x0 = np.asarray(x0, float).reshape(rows.n)
-    for k, cert in enumerate(certificates):
-        if cert.value(x0) > 0.0:
-            mg = stored_margin(rows, cert, x0)
-            if mg > st.farkas_tol:
-                n_pool = 0 if pool is None else len(pool)
-                return CGResult("infeasible", None, None, float("nan"), 0, n_pool, float("nan"), mg,
-                                time.perf_counter() - t0, f"offline certificate {k}")
     pool = CutPool(rows) if pool is None else pool
+    if certificates:
+        dist = [c.distance(x0) for c in certificates]
+        k = int(np.argmax(dist))                 # the first of equal maxima, as in C
+        if dist[k] > 0.0 or (len(pool) == 0 and dist[k] > -st.seed_dist):
+            pool.clear()
+            for r, sigma in zip(certificates[k].rows, certificates[k].sign_vectors(rows)):
+                pool.add(int(r), sigma)
     rhs_row, scale = _scale(rows, x0)
     nv, nz = rows.nv, rows.nz
     H = rows.hessian()

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from resmpc.codegen import df_tables
+from resmpc.offline import df_certificates as dcert
 from resmpc.offline import df_rows as dr
 from resmpc.runtime import df_cg
 from resmpc.runtime.reference import ReferenceSolver
@@ -250,21 +251,25 @@ def test_warm_pool_walk_exercises_reuse(acc, df_lib):
     assert reused > 0
 
 
-def test_offline_certificates_decide_without_a_qp(acc, df_lib):
-    """(12, 5) is infeasible on all of X: one offline certificate proves every sample cold, with 0 rounds; at
-    (0, 5) some infeasible samples are decided that way too, and every such verdict has a checked margin."""
+def test_offline_facets_decide_in_one_round(acc, df_lib):
+    """(12, 5) is infeasible on all of X: its one offline certificate's cuts prove every sample cold in one round;
+    at (0, 5) every sample the Python mirror finds clearly beyond a stored facet is decided in one round too, and
+    every such verdict has a checked margin."""
     lib = df_lib[0]
     for x0 in samples(acc, 12, 5, 20):
         assert lib.solve(12, 5, x0)[0] == INFEASIBLE
         rounds, cuts, farkas = lib.info()
-        assert rounds == 0 and cuts > 0 and farkas > df_tables.SETTINGS["farkas_tol"]
-    n0 = 0
+        assert rounds == 1 and cuts > 0 and farkas > df_tables.SETTINGS["farkas_tol"]
+    rows = dr.df_rows(acc, acc.points[0], 5)
+    cs = dcert.certificates(rows, acc.x_min, acc.x_max, df_tables.SETTINGS["warm_cuts"]).certificates
+    n1 = 0
     for x0 in samples(acc, 0, 5, SAMPLES):
-        if lib.solve(0, 5, x0)[0] == INFEASIBLE:
+        if max(c.distance(x0) for c in cs) > 1e-6:
+            assert lib.solve(0, 5, x0)[0] == INFEASIBLE
             rounds, _, farkas = lib.info()
-            n0 += rounds == 0
-            assert farkas > df_tables.SETTINGS["farkas_tol"]
-    assert n0 > 0
+            assert rounds == 1 and farkas > df_tables.SETTINGS["farkas_tol"]
+            n1 += 1
+    assert n1 > 0
 
 
 def test_warm_garbage_pool_is_harmless(acc, df_lib):

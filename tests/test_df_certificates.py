@@ -1,11 +1,12 @@
 """Offline infeasibility certificates of the DF problems (offline/df_certificates.py), checked independently.
 
-For every certificate: its stored affine margin c0 + c'x0 equals the exact Farkas margin recomputed from its cuts
+For every certificate: its affine margin c0 + c'x0 equals the exact Farkas margin recomputed from its cuts
 (offline/df_rows.cut + the box minimum of runtime/df_cg.farkas_margin); where it is positive the full standard-form
 problem has no solution (LP margin of offline/df_rows.min_violation > 0, an LP on the auxiliary-variable form
 that shares no code with the certificates); on every sampled feasible x0 it is <= 0 (the facet is a valid outer
-bound); and the certificates are not vacuous (some sampled infeasible x0 is certified). A pair whose region is
-empty gets one certificate positive on all of X.
+bound); the stored float distance h0 + h'x0 has its sign. The set is complete: every sampled x0 that the LP
+finds infeasible is beyond some stored facet. A pair whose region is empty gets one certificate positive on all
+of X.
 """
 from __future__ import annotations
 
@@ -39,7 +40,9 @@ def certs(acc):
     out = {}
     for q, T in PAIRS:
         rows = dr.df_rows(acc, acc.points[q], T)
-        out[(q, T)] = rows, dcert.certificates(rows, acc.x_min, acc.x_max, df_tables.SETTINGS["warm_cuts"])
+        cs = dcert.certificates(rows, acc.x_min, acc.x_max, df_tables.SETTINGS["warm_cuts"])
+        assert cs.complete and cs.lps <= dcert.MAX_LPS, (q, T)
+        out[(q, T)] = rows, cs.certificates
     return out
 
 
@@ -62,8 +65,10 @@ def test_certificates_are_valid(acc, certs, q, n_t):
     n_cert = n_feas = 0
     for x0 in xs:
         vals = np.array([c.value(x0) for c in cs])
-        for c, v in zip(cs, vals):                          # stored affine margin = exact margin of the cuts
+        dist = np.array([c.distance(x0) for c in cs])
+        for c, v, d in zip(cs, vals, dist):                 # affine margin = exact margin of the cuts
             assert abs(v - _exact(rows, c, x0)) <= 1e-7 * (1.0 + abs(v)), (x0.tolist(), v)
+            assert abs(v) <= 1e-6 or np.sign(d) == np.sign(v), (x0.tolist(), v, d)
         lp = dr.min_violation(qp, x0)
         if vals.max() > 1e-7:
             n_cert += 1
@@ -71,6 +76,8 @@ def test_certificates_are_valid(acc, certs, q, n_t):
         if lp < -1e-7:
             n_feas += 1
             assert vals.max() <= 1e-7, (x0.tolist(), vals.max())
+        if lp > 1e-6:                                        # complete: every infeasible x0 is beyond a facet
+            assert dist.max() > 0.0, (x0.tolist(), lp, dist.max())
     if len(cs) == 1 and n_feas == 0:                         # empty region: one certificate over all of X
         corners = np.array(np.meshgrid(*zip(lo, hi))).reshape(lo.size, -1).T
         assert min(cs[0].value(x) for x in corners) > 0
@@ -82,19 +89,22 @@ def test_certificates_are_valid(acc, certs, q, n_t):
 
 @pytest.mark.parametrize("q,n_t", [(0, 5), (16, 2)])
 def test_python_solver_uses_certificates(acc, certs, q, n_t):
-    """runtime/df_cg.solve(certificates=...) mirrors the C check: where a certificate holds, infeasible with
-    0 rounds; the verdict is the one without certificates (or that one is at tolerance level: solver_error)."""
+    """runtime/df_cg.solve(certificates=...) mirrors the C: beyond a stored facet the first relaxation (its
+    cuts) is infeasible, with a checked Farkas margin; the verdict is the one without certificates (or that one
+    is at tolerance level: solver_error), and so is u0."""
     rows, cs = certs[(q, n_t)]
     rng = np.random.default_rng(3)
     lo, hi = np.asarray(acc.x_min, float), np.asarray(acc.x_max, float)
-    n_stored = 0
+    n_beyond = 0
     for x0 in lo + (hi - lo) * rng.random((15, lo.size)):
         a = df_cg.solve(rows, x0, certificates=cs)
         b = df_cg.solve(rows, x0)
-        if a.detail.startswith("offline certificate"):
-            n_stored += 1
-            assert a.status == "infeasible" and a.rounds == 0 and a.farkas > df_cg.DEFAULTS.farkas_tol
+        if max(c.distance(x0) for c in cs) > 1e-6:
+            n_beyond += 1
+            assert a.status == "infeasible" and a.rounds == 1 and a.farkas > df_cg.DEFAULTS.farkas_tol
             assert b.status in ("infeasible", "solver_error"), b.status
         else:
-            assert a.status == b.status and a.rounds == b.rounds
-    assert n_stored > 0
+            assert a.status == b.status
+            if a.status == "ok":
+                assert np.allclose(a.v, b.v, rtol=0, atol=1e-8 * (1 + np.abs(b.v).max()))
+    assert n_beyond > 0

@@ -585,24 +585,18 @@ static int df_certify(int *iters, double *margin)
 
 /* ---------------------------------------------------------------- offline certificates */
 
-/* The pair's stored certificates (offline/df_certificates.py) at x0: the index of one whose exact margin
-   (df_margin_of, from its cuts: the stored c0 + c'x0 only decides which ones to check) proves infeasibility,
-   its margin in *margin; else -1. (Seeding a cold pool with the cuts of the nearest facet was tried: on the
-   ECU replay it raised the worst resmpc_control from 54 M to 167 M instructions.) */
-static int df_stored(const double *x0, double *margin)
+/* The pair's stored facet (offline/df_certificates.py) farthest beyond x0: its index, and its box-scaled
+   distance h0 + h'x0 in *dist (> 0: beyond it); -1 if the pair stores none. */
+static int df_facet(const double *x0, double *dist)
 {
-  int k, i;
+  int k, i, best = -1;
   for (k = 0; k < s_pair->n_cert; ++k) {
-    const resmpc_df_cert *ct = &s_pair->cert[k];
-    double v = ct->c0;
-    if (ct->n_cuts < 1 || ct->n_cuts > RESMPC_DF_WARM_CUTS) continue;
-    for (i = 0; i < NX; ++i) v += ct->c[i] * x0[i];
-    if (v > 0.0) {
-      *margin = df_margin_of(ct->row, ct->signs, ct->y, ct->n_cuts);
-      if (*margin > RESMPC_DF_FARKAS_TOL) return k;
-    }
+    const float *h = s_pair->cert_h + k * (NX + 1);
+    double v = (double)h[0];
+    for (i = 0; i < NX; ++i) v += (double)h[i + 1] * x0[i];
+    if (best < 0 || v > *dist) { best = k; *dist = v; }
   }
-  return -1;
+  return best;
 }
 
 /* ---------------------------------------------------------------- cut pool in the LDP */
@@ -681,21 +675,26 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
     }
   }
   {
-    double mg = 0.0;
-    int k = df_stored(x0, &mg);
-    if (k >= 0) {                 /* an offline certificate holds at x0: it becomes the pool (carried on) */
-      const resmpc_df_cert *ct = &s_pair->cert[k];
-      for (c = 0; c < ct->n_cuts; ++c) { s_crow[c] = ct->row[c]; s_cmask[c] = ct->signs[c]; s_y[c] = ct->y[c]; }
-      s_nc = ct->n_cuts;
-      s_last_farkas = mg; s_last_cuts = s_nc;
-      return RESMPC_INFEASIBLE;
+    /* beyond a stored facet: its cuts replace the pool, so the first relaxation is infeasible and its Farkas
+       vector is checked like any other; just inside one with no warm pool: its cuts seed the pool (the
+       facet only chooses cuts, a verdict never rests on it) */
+    double dist = 0.0;
+    int k = df_facet(x0, &dist);
+    if (k >= 0 && (dist > 0.0 || (ncut0 == 0 && dist > -RESMPC_DF_SEED_DIST))) {
+      int a = s_pair->cert_ptr[k], b = s_pair->cert_ptr[k + 1];
+      ncut0 = 0;
+      for (c = a; c < b && ncut0 < RESMPC_DF_WARM_CUTS; ++c) {
+        int id = s_pair->cert_cut[c];
+        if (id >= s_pair->n_cut) continue;
+        crow0[ncut0] = s_pair->cut_row[id]; cmask0[ncut0] = s_pair->cut_mask[id]; ++ncut0;
+      }
     }
   }
   if (!df_rinv(n, s_nv, 1.0 / sqrt(RESMPC_DF_EPS_PROX))) return RESMPC_ERR_SOLVER;
   df_workspace(n);
   for (i = 0; i < n; ++i) df_set_bound(i, s_lo[i], s_hi[i]);
   s_nc = 0;                       /* the warm cuts as LDP rows */
-  for (c = 0; c < ncut0; ++c) s_y[c] = 0.0;
+  for (c = 0; c < RESMPC_DF_MAX_CUTS; ++c) s_y[c] = 0.0;
   for (c = 0; c < ncut0; ++c)
     if (crow0[c] >= 0 && crow0[c] < s_nr && df_push_cut(n, crow0[c], cmask0[c]) < 0) return RESMPC_ERR_SOLVER;
   for (rounds = 1; rounds <= RESMPC_DF_MAX_ROUNDS; ++rounds) {

@@ -33,7 +33,7 @@ SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, pool_cap=48, w
                 seed_dist=1e-6,
                 eps_phase1=1e-8,
                 phase1_steps=16, prox_tol=1e-11,
-                farkas_tol=1e-9, primal_tol=1e-12, daqp_iter_limit=2000)
+                farkas_tol=1e-9, primal_tol=1e-12, daqp_iter_limit=2000, hot_iter_limit=100)
 # macros of resmpc_df_config.h that the prefix map aliases under NAME_DF_* (symbols.py)
 DF_CONFIG_MACROS = tuple(f"RESMPC_DF_{k}" for k in ("NQ", "N", "NX", "NU", "MAX_CUTS", "MAX_ROUNDS"))
 C_FILES = ("resmpc_df.c", "resmpc_df.h")     # the solver's own C (codegen/c/), compiled against the data
@@ -172,6 +172,9 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
 #endif
 #define RESMPC_DF_PRIMAL_TOL {g(S['primal_tol'])}
 #define RESMPC_DF_DAQP_ITER {int(S['daqp_iter_limit'])}
+#ifndef RESMPC_DF_HOT_ITER
+#define RESMPC_DF_HOT_ITER {int(S['hot_iter_limit'])}   /* DAQP iterations of a hot start before one cold retry */
+#endif
 
 typedef struct {{ int nf; const double *H, *h, *wbar; }} resmpc_df_point;   /* nf = 0: not certified */
 /* cost 1/2 v'Hv v + (F x0)'v + x0'Y x0; the offline certificates of the facets of its feasible region

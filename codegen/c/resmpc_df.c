@@ -704,13 +704,18 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
     for (i = s_nv; i < n; ++i) s_f[i] = -RESMPC_DF_EPS_PROX * s_c[i];
     for (i = 0; i < s_nv; ++i) s_f[i] = f0[i];
     df_set_rhs(n, n + s_nc);
+    /* a hot start gets HOT_ITER iterations: on a degenerate working set DAQP can take > 1000 before it leaves
+       it, where a cold start from the same relaxation takes tens */
+    s_settings.iter_limit = s_work.n_active > 0 ? RESMPC_DF_HOT_ITER : RESMPC_DF_DAQP_ITER;
     flag = daqp_ldp(&s_work);
     *iterations += s_work.iterations;
     if (flag == DAQP_EXIT_ITERLIMIT || flag == DAQP_EXIT_CYCLE) {   /* hot start stalled: once cold */
       df_cold(n + s_nc);
+      s_settings.iter_limit = RESMPC_DF_DAQP_ITER;
       flag = daqp_ldp(&s_work);
       *iterations += s_work.iterations;
     }
+    s_settings.iter_limit = RESMPC_DF_DAQP_ITER;
     s_last_rounds = rounds; s_last_cuts = s_nc;
     if (flag == DAQP_EXIT_INFEASIBLE) {
       double mg = df_ray_margin(n);

@@ -12,7 +12,7 @@
  * (BAD_Q / NONFINITE / OUTSIDE_X / BAD_HORIZON in the precedence of resmpc_step.c), a fallback
  * input different from K_q x0 saturated to U (or 0 clipped into U), a resmpc_step choice other than
  * the least-cost horizon with the documented tie rule, and any difference between resmpc_step and
- * resmpc_solve for the same arguments (each horizon, bitwise) or between two
+ * resmpc_solve for the same arguments (the fuzzed and the chosen horizon, bitwise) or between two
  * identical calls; resmpc_solve/step and resmpc_solve_with/step_with(kind) are both exercised. Built with -fsanitize=fuzzer,address,undefined by tests/fuzz/fuzz.py.
  * RESMPC_FUZZ_TRACE=1 in the environment prints the decoded arguments and the statuses (replay). */
 #include "fuzz_checks.h"
@@ -84,13 +84,20 @@ static void exercise(int plain, int kind, unsigned flags, int q, int n_t, const 
         }
         fprintf(stderr, "\n");
     }
-    for (k = 0; k < RESMPC_N; ++k) {               /* the step against resmpc_solve per horizon */
-        prefill(&so, sizeof so, flags >> 5);
-        ret2 = solve_k(plain, kind, q, k + 1, x0, &so);
-        FZ_REQUIRE(ret2 == r->status_h[k] && same_double(so.cost, r->cost_h[k]),
-                   "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", k + 1, ret2, so.cost,
-                   r->status_h[k], r->cost_h[k]);
+    /* the step against resmpc_solve: on the fuzzed horizon (solved above; over the inputs every horizon is
+       checked) and on the chosen one, bitwise */
+    for (k = 0; k < RESMPC_N; ++k) {
+        if (k + 1 == n_t) {
+            FZ_REQUIRE(so2.status == r->status_h[k] && same_double(so2.cost, r->cost_h[k]),
+                       "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", k + 1, so2.status,
+                       so2.cost, r->status_h[k], r->cost_h[k]);
+        }
         if (ret == RESMPC_OK && k + 1 == r->n_t) {
+            prefill(&so, sizeof so, flags >> 5);
+            ret2 = solve_k(plain, kind, q, k + 1, x0, &so);
+            FZ_REQUIRE(ret2 == r->status_h[k] && same_double(so.cost, r->cost_h[k]),
+                       "chosen horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", k + 1, ret2,
+                       so.cost, r->status_h[k], r->cost_h[k]);
             for (a = 0; a < RESMPC_NU; ++a) {
                 FZ_REQUIRE(same_double(so.u[a], r->u[a]), "chosen horizon %d: u %.17g vs %.17g", k + 1,
                            so.u[a], r->u[a]);

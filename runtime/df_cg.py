@@ -172,6 +172,16 @@ def solve(rows: DFRows, x0, pool: CutPool | None = None, settings: CGSettings = 
             pool.clear()
             for r, sigma in zip(certificates[k].rows, certificates[k].sign_vectors(rows)):
                 pool.add(int(r), sigma)
+            res = _solve(rows, x0, pool, st, t0)
+            if dist[k] > st.seed_dist and res.status == "solver_error" and res.detail != "round cap":
+                pool.clear()                     # as in C (resmpc_df.c, df_run): once more, from an empty pool
+                res = _solve(rows, x0, pool, st, t0)
+            return res
+    return _solve(rows, x0, pool, st, t0)
+
+
+def _solve(rows: DFRows, x0: np.ndarray, pool: CutPool, st: CGSettings, t0: float) -> CGResult:
+    """The constraint generation from `pool` (solve's loop)."""
     rhs_row, scale = _scale(rows, x0)
     nv, nz = rows.nv, rows.nz
     H = rows.hessian()

@@ -21,6 +21,7 @@ import pytest
 from resmpc.codegen import df_tables
 from resmpc.offline import df_certificates as dcert
 from resmpc.offline import df_rows as dr
+from resmpc.offline.qp import df_qp
 from resmpc.runtime import df_cg
 from resmpc.runtime.reference import ReferenceSolver
 
@@ -270,6 +271,18 @@ def test_offline_facets_decide_in_one_round(acc, df_lib):
             assert rounds == 1 and farkas > df_tables.SETTINGS["farkas_tol"]
             n1 += 1
     assert n1 > 0
+
+
+def test_facet_pool_without_certificate_falls_back(acc, df_lib):
+    """x0 clearly beyond a stored facet of (16, 2) (LP margin 0.038) whose cuts DAQP finds infeasible but C's
+    phase 1 certifies no margin for: the solver starts once more without the facets and proves it
+    infeasible (this was RESMPC_ERR_SOLVER, the one failure of a `make agreement` run)."""
+    lib = df_lib[0]
+    x0 = np.array([-3.941241865582964, 9.813081644358318, 10.988147031022551])
+    qp = df_qp(acc, acc.points[16], 2, feedback="full", bound="paper")
+    assert dr.min_violation(qp, x0) > 1e-2
+    assert lib.solve(16, 2, x0)[0] == INFEASIBLE
+    assert lib.info()[2] > df_tables.SETTINGS["farkas_tol"]
 
 
 def test_warm_garbage_pool_is_harmless(acc, df_lib):

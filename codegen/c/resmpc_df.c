@@ -644,7 +644,8 @@ static int df_prune(int n, int need)
 
 /* ---------------------------------------------------------------- main loop */
 
-static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
+static int df_run_once(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations,
+                       int facets, int *beyond)
 {
   int i, j, n, c, rounds, ncut0;
   double fscale = 1.0, f0[MZ], y0[RESMPC_DF_MAX_CUTS];
@@ -680,7 +681,8 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
        facet only chooses cuts, a verdict never rests on it) */
     double dist = 0.0;
     int k = df_facet(x0, &dist);
-    if (k >= 0 && (dist > 0.0 || (ncut0 == 0 && dist > -RESMPC_DF_SEED_DIST))) {
+    if (facets && k >= 0 && (dist > 0.0 || (ncut0 == 0 && dist > -RESMPC_DF_SEED_DIST))) {
+      *beyond = dist > RESMPC_DF_SEED_DIST;
       int a = s_pair->cert_ptr[k], b = s_pair->cert_ptr[k + 1];
       ncut0 = 0;
       for (c = a; c < b && ncut0 < RESMPC_DF_WARM_CUTS; ++c) {
@@ -765,6 +767,21 @@ static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, in
     if (!added && RESMPC_DF_EPS_PROX * dM <= RESMPC_DF_PROX_TOL * fscale) return RESMPC_ERR_SOLVER;
   }
   return RESMPC_ERR_ITER;
+}
+
+/* df_run_once with the stored facets; if x0 is more than SEED_DIST beyond the facet whose cuts started it and
+   it ends without a verdict (phase 1 found no Farkas vector with a margin for that infeasible relaxation, or
+   DAQP failed), once more from an empty pool without them (seen once in 14,400 `make agreement` x0, at LP
+   margin 0.038). Not within SEED_DIST of a facet: such x0 are at tolerance level (the Python solver finds no
+   certificate either), and a second solve there raised the worst near-boundary times 1.5-2x. */
+static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
+{
+  int beyond = 0, st = df_run_once(q, n_t, x0, u0, cost, iterations, 1, &beyond);
+  if (st == RESMPC_ERR_SOLVER && beyond) {
+    s_nc = 0;
+    st = df_run_once(q, n_t, x0, u0, cost, iterations, 0, &beyond);
+  }
+  return st;
 }
 
 static int df_check(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)

@@ -115,11 +115,32 @@ def _fuzz(d: dict) -> list[str]:
 
 
 def _bench(d: dict) -> list[str]:
-    rows = []
-    for kind, o in sorted(d.get("overall", {}).items()):
-        rows.append([kind, o.get("c_min_median_us"), o.get("c_min_max_us"), o.get("target_median_us"),
-                     o.get("meets_median"), o.get("target_max_us"), o.get("meets_max")])
-    out = _table(["step", "C median [µs]", "C max [µs]", "target median [µs]", "met", "target max [µs]", "met"], rows)
+    """One row per measured step kind of bench.json's `overall` (the pure-C loop: min-of-k per state); a kind
+    with a target but no verdict of its own is judged here against it (near-boundary states: the DF step's)."""
+    def first(o, *keys):
+        return next((o[k] for k in keys if o.get(k) is not None), None)
+
+    def met(v, target, given):
+        if given is not None:
+            return given
+        return None if v is None or target is None else v <= target
+
+    rows, hists = [], []
+    overall = d.get("overall", {})
+    for kind, o in sorted(overall.items()):
+        if kind.startswith("df_boundary") and isinstance(o, dict):   # the DF step's targets hold there too
+            o = {**{k: overall.get("df", {}).get(k) for k in ("target_median_us", "target_max_us")}, **o}
+        if not isinstance(o, dict) or not any(k.endswith("_us") for k in o):
+            hists.append(f"{kind}: {json.dumps(o, sort_keys=True)}")
+            continue
+        med = first(o, "c_min_median_us", "min_median_us", "median_us")
+        mx = first(o, "c_min_max_us", "min_max_us", "max_us")
+        tm, tx = o.get("target_median_us"), o.get("target_max_us")
+        rows.append([kind, o.get("n"), med, mx, tm, met(med, tm, o.get("meets_median")), tx,
+                     met(mx, tx, o.get("meets_max"))])
+    out = _table(["step", "calls", "C median [µs]", "C max [µs]", "target median [µs]", "met", "target max [µs]",
+                  "met"], rows)
+    out += [f"Horizon statuses: {h}." for h in hists] + ([""] if hists else [])
     host = d.get("meta", {}).get("host")
     if host:
         out += [f"Host: {json.dumps(host, sort_keys=True)}.", ""]

@@ -154,7 +154,7 @@ def _solve(h) -> np.ndarray | None:
     return np.maximum(-np.asarray(h.getSolution().row_dual, float), 0.0)
 
 
-def _to_cuts(rows: DFRows, yrow: np.ndarray, max_cuts: int, half: np.ndarray) -> Certificate | None:
+def _to_cuts(rows: DFRows, yrow: np.ndarray, half: np.ndarray) -> Certificate | None:
     """Multipliers of the lifted rows -> a combination of sign-pattern cuts. A row with multiplier lam and term
     multipliers mu+-_t has sign weights s_t = (mu+ - mu-)/(w_t lam) in [-1, 1]; s is written as a convex
     combination of sign vectors by thresholds on p = (1 + s)/2 (one cut per distinct p)."""
@@ -174,8 +174,6 @@ def _to_cuts(rows: DFRows, yrow: np.ndarray, max_cuts: int, half: np.ndarray) ->
         for u in np.unique(np.r_[p[(p > 0.0) & (p < 1.0)], 1.0]):
             rr.append(int(r)); ss.append(np.where(p >= u, 1.0, -1.0)); yy.append(float(lam[r] * (u - prev)))
             prev = u
-    if len(rr) > max_cuts:
-        return None
     y = np.array(yy) / max(yy)
     D, e = _cut_rows(rows, rr, ss)
     g = D.T @ y
@@ -214,8 +212,9 @@ def certificates(rows: DFRows, x_min, x_max, max_cuts: int, max_lps: int = MAX_L
     if y is None:
         raise RuntimeError(f"phase-1 LP of (q={rows.q_index}, N_t={rows.n_t}) not solved")
     if h.getInfo().objective_function_value > 1e-9:
-        cert = _to_cuts(rows, y, max_cuts, half)
-        return CertificateSet(() if cert is None else (cert,), cert is not None, 1)
+        cert = _to_cuts(rows, y, half)
+        ok = cert is not None and cert.rows.size <= max_cuts
+        return CertificateSet((cert,) if ok else (), ok, 1)
     A, ub, lo, hi = _lifted(rows, x_min, x_max, with_t=False)
     h = _highs(A, ub, lo, hi, np.zeros(N))
     lps = 0
@@ -242,11 +241,14 @@ def certificates(rows: DFRows, x_min, x_max, max_cuts: int, max_lps: int = MAX_L
             hull = ConvexHull(np.unique(np.round(np.array(points), 12), axis=0))
         except QhullError:                       # F flat in some direction: keep the direction facets
             break
-        new = False
+        new = skipped = False
         for eq in np.unique(np.round(hull.equations, 9), axis=0):
             a, b = eq[:n], -eq[n]
             key = tuple(np.round(a, 7))
-            if key in found or lps >= max_lps:
+            if key in found:
+                continue
+            if lps >= max_lps:                   # LP cap: this hull facet stays unconfirmed
+                skipped = True
                 continue
             p, yy = support(a)
             if a @ p > b + HULL_TOL:
@@ -254,10 +256,10 @@ def certificates(rows: DFRows, x_min, x_max, max_cuts: int, max_lps: int = MAX_L
                 new = True
             else:
                 found[key] = yy
-        complete = not new
+        complete = not new and not skipped
     out, seen = [], set()
     for key in sorted(found):
-        cert = _to_cuts(rows, found[key], 10 ** 9, half)
+        cert = _to_cuts(rows, found[key], half)
         if cert is None:
             continue                             # a facet of the box X (no cut involved)
         if cert.rows.size > max_cuts:

@@ -680,10 +680,10 @@ static int df_run_once(int q, int n_t, const double *x0, double *u0, double *cos
        vector is checked like any other; just inside one with no warm pool: its cuts seed the pool (the
        facet only chooses cuts, a verdict never rests on it) */
     double dist = 0.0;
-    int k = df_facet(x0, &dist);
-    if (facets && k >= 0 && (dist > 0.0 || (ncut0 == 0 && dist > -RESMPC_DF_SEED_DIST))) {
-      *beyond = dist > RESMPC_DF_SEED_DIST;
+    int k = facets ? df_facet(x0, &dist) : -1;
+    if (k >= 0 && (dist > 0.0 || (ncut0 == 0 && dist > -RESMPC_DF_SEED_DIST))) {
       int a = s_pair->cert_ptr[k], b = s_pair->cert_ptr[k + 1];
+      *beyond = dist > RESMPC_DF_SEED_DIST;
       ncut0 = 0;
       for (c = a; c < b && ncut0 < RESMPC_DF_WARM_CUTS; ++c) {
         int id = s_pair->cert_cut[c];
@@ -711,13 +711,12 @@ static int df_run_once(int q, int n_t, const double *x0, double *u0, double *cos
     s_settings.iter_limit = s_work.n_active > 0 ? RESMPC_DF_HOT_ITER : RESMPC_DF_DAQP_ITER;
     flag = daqp_ldp(&s_work);
     *iterations += s_work.iterations;
+    s_settings.iter_limit = RESMPC_DF_DAQP_ITER;      /* the cold retry and phase 1 */
     if (flag == DAQP_EXIT_ITERLIMIT || flag == DAQP_EXIT_CYCLE) {   /* hot start stalled: once cold */
       df_cold(n + s_nc);
-      s_settings.iter_limit = RESMPC_DF_DAQP_ITER;
       flag = daqp_ldp(&s_work);
       *iterations += s_work.iterations;
     }
-    s_settings.iter_limit = RESMPC_DF_DAQP_ITER;
     s_last_rounds = rounds; s_last_cuts = s_nc;
     if (flag == DAQP_EXIT_INFEASIBLE) {
       double mg = df_ray_margin(n);

@@ -86,22 +86,22 @@ static void exercise(int plain, int kind, unsigned flags, int q, int n_t, const 
     }
     /* the step against resmpc_solve: on the fuzzed horizon (solved above; over the inputs every horizon is
        checked) and on the chosen one, bitwise */
-    for (k = 0; k < RESMPC_N; ++k) {
-        if (k + 1 == n_t) {
-            FZ_REQUIRE(so2.status == r->status_h[k] && same_double(so2.cost, r->cost_h[k]),
-                       "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", k + 1, so2.status,
-                       so2.cost, r->status_h[k], r->cost_h[k]);
-        }
-        if (ret == RESMPC_OK && k + 1 == r->n_t) {
-            prefill(&so, sizeof so, flags >> 5);
-            ret2 = solve_k(plain, kind, q, k + 1, x0, &so);
-            FZ_REQUIRE(ret2 == r->status_h[k] && same_double(so.cost, r->cost_h[k]),
-                       "chosen horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", k + 1, ret2,
-                       so.cost, r->status_h[k], r->cost_h[k]);
-            for (a = 0; a < RESMPC_NU; ++a) {
-                FZ_REQUIRE(same_double(so.u[a], r->u[a]), "chosen horizon %d: u %.17g vs %.17g", k + 1,
-                           so.u[a], r->u[a]);
-            }
+    if (n_t >= 1 && n_t <= RESMPC_N) {
+        k = n_t - 1;
+        FZ_REQUIRE(so2.status == r->status_h[k] && same_double(so2.cost, r->cost_h[k]),
+                   "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", n_t, so2.status,
+                   so2.cost, r->status_h[k], r->cost_h[k]);
+    }
+    if (ret == RESMPC_OK && r->n_t >= 1 && r->n_t <= RESMPC_N) {
+        k = r->n_t - 1;
+        prefill(&so, sizeof so, flags >> 5);
+        ret2 = solve_k(plain, kind, q, r->n_t, x0, &so);
+        FZ_REQUIRE(ret2 == r->status_h[k] && same_double(so.cost, r->cost_h[k]),
+                   "chosen horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", r->n_t, ret2,
+                   so.cost, r->status_h[k], r->cost_h[k]);
+        for (a = 0; a < RESMPC_NU; ++a) {
+            FZ_REQUIRE(same_double(so.u[a], r->u[a]), "chosen horizon %d: u %.17g vs %.17g", r->n_t,
+                       so.u[a], r->u[a]);
         }
     }
 }

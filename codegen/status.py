@@ -25,6 +25,7 @@ class Status(enum.IntEnum):
     ERR_NULL = 9
     ERR_ARG = 10
     ERR_STATE = 11
+    DOMINATED = 12
 
     @property
     def c_name(self) -> str:
@@ -34,7 +35,7 @@ class Status(enum.IntEnum):
     @property
     def is_error(self) -> bool:
         """RESMPC_ERR_*: the call could not compute a solution (the defined fallback input was written)."""
-        return self >= Status.ERR_NONFINITE
+        return Status.ERR_NONFINITE <= self <= Status.ERR_STATE
 
 
 STATUS_DOC = {
@@ -52,6 +53,8 @@ STATUS_DOC = {
                     "resmpc_*_with an unknown feedback kind",
     Status.ERR_STATE: "resmpc_control: the controller state was invalid (corrupted or never initialised); "
                       "it was re-initialised at y and this step computed",
+    Status.DOMINATED: "resmpc_step: a horizon stopped early because a lower bound on its cost shows a cheaper "
+                      "horizon wins (status_h only; cost_h holds the bound)",
 }
 
 

@@ -18,6 +18,7 @@
 #define RESMPC_ERR_NULL          9   /* NULL pointer argument */
 #define RESMPC_ERR_ARG          10   /* bad argument: resmpc_control n_sub outside 0..RESMPC_SUBSTEPS (or y_sub NULL); resmpc_*_with an unknown feedback kind */
 #define RESMPC_ERR_STATE        11   /* resmpc_control: the controller state was invalid (corrupted or never initialised); it was re-initialised at y and this step computed */
+#define RESMPC_DOMINATED        12   /* resmpc_step: a horizon stopped early because a lower bound on its cost shows a cheaper horizon wins (status_h only; cost_h holds the bound) */
 
 /* resmpc_control_result.flags bits (resmpc.codegen.status.ControlFlag). */
 #define RESMPC_SEL_OMEGA_ABOVE   1   /* omega above the largest certified omega_q of the ||y|| level */

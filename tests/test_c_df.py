@@ -33,6 +33,7 @@ PAIRS = [(0, 2), (0, 3), (0, 4), (0, 5), (10, 5), (13, 3), (16, 2), (12, 5)]
 SAMPLES = 25
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
 OK, INFEASIBLE, ERR_ITER, ERR_SOLVER, ERR_BAD_HORIZON, ERR_BAD_Q, ERR_NONFINITE, ERR_NULL = 0, 1, 7, 8, 6, 5, 3, 9
+DOMINATED = 12
 DAQP_OBJS = ("daqp", "auxiliary", "factorization")      # what the solver pulls from DAQP's core
 
 
@@ -77,6 +78,8 @@ class DFLib:
         self.so.resmpc_df_solve.argtypes = [ctypes.c_int, ctypes.c_int, D, D, D, I]
         self.so.resmpc_df_solve_ws.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, D, D, D, I]
         self.so.resmpc_df_last_info.argtypes = [I, I, D]
+        self.so.resmpc_df_solve_below.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, D, ctypes.c_double,
+                                                  D, D, I]
 
     def solve(self, q, n_t, x0, warm=None):
         x = np.ascontiguousarray(x0, dtype=float)
@@ -85,6 +88,15 @@ class DFLib:
         it = ctypes.c_int(-1)
         args = (q, n_t, x.ctypes.data_as(self.D), u.ctypes.data_as(self.D), ctypes.byref(c), ctypes.byref(it))
         st = self.so.resmpc_df_solve_ws(warm, *args) if warm is not None else self.so.resmpc_df_solve(*args)
+        return st, u, c.value, it.value
+
+    def solve_below(self, q, n_t, x0, bound, warm=None):
+        x = np.ascontiguousarray(x0, dtype=float)
+        u = np.full(self.m, np.nan)
+        c = ctypes.c_double(np.nan)
+        it = ctypes.c_int(-1)
+        st = self.so.resmpc_df_solve_below(warm, q, n_t, x.ctypes.data_as(self.D), bound, u.ctypes.data_as(self.D),
+                                           ctypes.byref(c), ctypes.byref(it))
         return st, u, c.value, it.value
 
     def info(self):
@@ -182,6 +194,36 @@ def test_agreement(acc, df_lib, tight, q, n_t):
     print(f"(q={q}, N_t={n_t}) {SAMPLES} x0: {n_ok} ok, {n_inf} infeasible")
     assert n_ok + n_inf == SAMPLES
     assert n_ok > 0 or (q, n_t) == (12, 5)          # (12, 5): infeasible at every sample (certified each time)
+
+
+def test_cost_bound_stops_only_above_the_optimum(acc, df_lib, tight):
+    """resmpc_df_solve_below: the weak-duality lower bound never exceeds the optimal cost (Clarabel at 1e-14), in
+    any round: a bound just above the optimum never stops the solve, which then gives the unbounded solve's bits;
+    a bound below it stops it (RESMPC_DOMINATED) with a cost bound between the two; infeasible stays a verdict
+    or stops, never OK."""
+    lib = df_lib[0]
+    n_dom = n_stop_early = 0
+    for q, n_t in PAIRS:
+        for x0 in samples(acc, q, n_t, 12):
+            base = lib.solve(q, n_t, x0)
+            base_rounds = lib.info()[0]
+            ref = tight.solve_one(q, n_t, x0)
+            if base[0] != OK or ref.status != "ok":
+                st = lib.solve_below(q, n_t, x0, -1e300)
+                assert st[0] in (INFEASIBLE, DOMINATED) and st[1].tolist() == [0.0] * acc.m, (q, n_t, x0, st)
+                continue
+            c = ref.cost
+            above = lib.solve_below(q, n_t, x0, c + 1e-9 * (1 + abs(c)))
+            assert above[0] == OK, (q, n_t, x0.tolist(), above, c)
+            assert above[1].tobytes() == base[1].tobytes() and above[2] == base[2] and above[3] == base[3]
+            bound = c - 1e-3 * (1 + abs(c))
+            below = lib.solve_below(q, n_t, x0, bound)
+            assert below[0] == DOMINATED, (q, n_t, x0.tolist(), below, c)
+            assert bound < below[2] <= c + 1e-9 * (1 + abs(c)) and below[1].tolist() == [0.0] * acc.m
+            n_dom += 1
+            n_stop_early += lib.info()[0] < base_rounds
+    print(f"{n_dom} feasible x0 stopped below their optimum, {n_stop_early} before the unbounded solve's last round")
+    assert n_dom > 20 and n_stop_early > 0
 
 
 def test_warm_start_same_answers(acc, df_lib):

@@ -19,7 +19,8 @@ from resmpc.offline.config import ConfigError, parse_config
 
 UTOL = 1e-8
 TIGHT = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-13, tol_ktratio=1e-12, max_iter=400)
-OK, INFEASIBLE = 0, 1
+OK, INFEASIBLE, DOMINATED = 0, 1, 12
+TIE = 1e-9             # resmpc_step's tie rule (RESMPC_COST_TIE_REL)
 
 
 @pytest.fixture(scope="module")
@@ -256,6 +257,41 @@ def test_c_df_horizons_match_clarabel(tt, ttlib):
     print(f"DF (m = 2): verdicts {verdicts}, worst |du| / (1 + |u|) = {worst:.3g}")
 
 
+def _tie_choice(statuses, costs) -> int:
+    """The documented rule: least cost, ties within 1e-9 (1 + |best|) to the smaller N_t; 0 if none is OK."""
+    ok = [(c, h) for h, (s, c) in enumerate(zip(statuses, costs), 1) if s == OK]
+    if not ok:
+        return 0
+    best = min(c for c, _ in ok)
+    return min(h for c, h in ok if c <= best + TIE * (1 + abs(best)))
+
+
+def test_step_cost_bound_keeps_the_choice(tt, ttlib):
+    """resmpc_step stops a DF horizon once its cost is proved too high to be chosen (RESMPC_DOMINATED): the step
+    equals solving every horizon to the end (resmpc_solve) and applying the tie rule, bitwise; a stopped horizon's
+    bound is below its full cost (or it is infeasible)."""
+    rng = np.random.default_rng(3)
+    n_dom = 0
+    for q in (tt.certified[0].q, tt.certified[len(tt.certified) // 2].q, tt.certified[-1].q):
+        for k in range(30):
+            x0 = rng.uniform(tt.x_min, tt.x_max) * (1.0 if k % 3 == 0 else 0.3)
+            step = ttlib.step(q, x0, raise_errors=False, feedback="full")
+            full = [ttlib.solve(q, h, x0, raise_errors=False, feedback="full") for h in range(1, tt.N + 1)]
+            want = _tie_choice([f.status for f in full], [f.cost for f in full])
+            assert step.n_t == want, (q, x0, step, [(f.status, f.cost) for f in full])
+            if want:
+                assert step.u.tobytes() == full[want - 1].u.tobytes() and step.cost == full[want - 1].cost
+            for h, (s, c, f) in enumerate(zip(step.status_h, step.cost_h, full), 1):
+                if s == DOMINATED:
+                    n_dom += 1
+                    # no solution (infeasible; or a solver failure that the bound spared) or a cost above the bound
+                    assert f.status != OK or c <= f.cost + 1e-9 * (1 + abs(f.cost)), (q, x0, h, c, f)
+                else:
+                    assert s == f.status and c == f.cost, (q, x0, h, s, c, f)
+    print(f"{n_dom} horizons stopped by their cost bound")
+    assert n_dom > 0
+
+
 def test_warm_step_equals_cold_step(tt, ttlib):
     """resmpc_step_ws along a closed-loop-like walk (warm cut pools, reused certificates) = resmpc_step cold:
     the same status per horizon, the same chosen horizon, u within the DF tolerance; a copy of the pool
@@ -272,7 +308,9 @@ def test_warm_step_equals_cold_step(tt, ttlib):
         twin = ttlib.WarmState.from_buffer_copy(warm)
         hot = ttlib.step(q, x, raise_errors=False, feedback="full", warm=warm)
         again = ttlib.step(q, x, raise_errors=False, feedback="full", warm=twin)
-        assert hot.status_h == cold.status_h and hot.n_t == cold.n_t, (x, cold, hot)
+        assert hot.n_t == cold.n_t, (x, cold, hot)
+        # a horizon stopped by its cost bound may stop in another round from another pool: DOMINATED in either
+        assert all(a == b or DOMINATED in (a, b) for a, b in zip(hot.status_h, cold.status_h)), (x, cold, hot)
         assert np.max(np.abs(hot.u - cold.u) / (1.0 + np.abs(cold.u))) <= UTOL
         assert again.u.tobytes() == hot.u.tobytes() and again.status_h == hot.status_h
         assert bytes(twin) == bytes(warm)

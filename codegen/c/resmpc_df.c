@@ -642,10 +642,76 @@ static int df_prune(int n, int need)
   return i;
 }
 
+/* ---------------------------------------------------------------- lower bound on the cost */
+
+/* the cost 1/2 v'Hv v + (F x0)'v + x0'Y x0 at the current point s_z */
+static double df_cost(const double *f0, const double *x0)
+{
+  double cst = 0.0;
+  const double *Hv = s_pair->Hv;
+  int i, j;
+  for (i = 0; i < s_nv; ++i) {
+    double hz = 0.0;
+    for (j = 0; j < s_nv; ++j) hz += Hv[i * s_nv + j] * s_z[j];
+    cst += s_z[i] * (0.5 * hz + f0[i]);
+  }
+  for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) cst += x0[i] * s_pair->Y[i * NX + j] * x0[j];
+  return cst;
+}
+
+/* A lower bound on the horizon's optimal cost from the relaxation just solved (weak duality): with DAQP's
+   multipliers y >= 0 of the active rows (cuts and bounds), min over v free and M in its box of
+   J(v) + y'(A z - b) <= min over the relaxation of J <= the optimal cost, since every cut is implied.
+   Valid for any y >= 0 (only rounding enters), tight once the proximal step has converged. v part:
+   -1/2 |Rv^-T g|^2 with g = F x0 + (A'y)_v; M part: the box minimum of (A'y)_M' M. */
+static double df_lower_bound(int n, const double *f0, const double *x0)
+{
+  double w[MW], g[MW], lb = 0.0, yb = 0.0;
+  int i, j;
+  for (j = 0; j < n; ++j) { w[j] = 0.0; g[j] = 0.0; }
+  for (i = 0; i < s_work.n_active; ++i) {
+    int id = s_WS[i], lower = (s_sense[id] & 2) != 0;     /* DAQP_IS_LOWER: its multiplier is <= 0 */
+    double lam = lower ? -s_lam_star[i] : s_lam_star[i], y, b;
+    if (!(lam > 0.0) || !df_finite(lam) || id < 0 || id >= n + s_nc) continue;
+    y = lam * s_scal[id];                                 /* QP-row units */
+    b = id < n ? (lower ? s_lo[id] : s_hi[id]) : s_cutrhs[id - n];
+    if (!df_finite(b)) return -DF_INF;
+    if (id < n) {
+      g[id] += lower ? -y : y;                            /* a bound row: a = e_id */
+    } else {                                              /* a cut: a = (LDP row / scaling) R, R = Rinv^-1 */
+      const double *m = s_M + (id - n) * n;
+      for (j = 0; j < n; ++j) w[j] += (lower ? -lam : lam) * m[j];
+    }
+    yb += lower ? -y * b : y * b;
+  }
+  for (j = 0; j < s_nb; ++j) {                            /* (R' w)_j: Rv upper on v, 1 / rd on M */
+    double acc = 0.0;
+    for (i = 0; i <= j; ++i) acc += w[i] * s_Rv[i][j];
+    g[j] += acc;
+  }
+  if (s_nb < n) {
+    double rinv = 1.0 / s_rd[s_nb];                       /* s_rd is one value on M */
+    for (j = s_nb; j < n; ++j) g[j] += w[j] * rinv;
+  }
+  for (j = 0; j < s_nv; ++j) {                            /* -1/2 |Rv^-T (f0 + g_v)|^2 */
+    double acc = 0.0;
+    for (i = 0; i <= j; ++i) acc += s_Rvi[i][j] * (f0[i] + g[i]);
+    lb -= 0.5 * acc * acc;
+  }
+  for (j = s_nv; j < n; ++j) {
+    double lo = g[j] > 0.0 ? s_lo[j] : s_hi[j];
+    if (g[j] != 0.0 && !(lo > -DF_INF && lo < DF_INF)) return -DF_INF;   /* unbounded direction */
+    lb += g[j] * lo;
+  }
+  for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) lb += x0[i] * s_pair->Y[i * NX + j] * x0[j];
+  lb -= yb;
+  return df_finite(lb) ? lb : -DF_INF;
+}
+
 /* ---------------------------------------------------------------- main loop */
 
-static int df_run_once(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations,
-                       int facets, int *beyond)
+static int df_run_once(int q, int n_t, const double *x0, double bound, double *u0, double *cost,
+                       int *iterations, int facets, int *beyond)
 {
   int i, j, n, c, rounds, ncut0;
   double fscale = 1.0, f0[MZ], y0[RESMPC_DF_MAX_CUTS];
@@ -732,6 +798,15 @@ static int df_run_once(int q, int n_t, const double *x0, double *u0, double *cos
     if (flag != DAQP_EXIT_OPTIMAL) return RESMPC_ERR_SOLVER;   /* DAQP failed cold too (tolerance level) */
     df_primal(n, s_z);
     for (i = 0; i < n; ++i) if (!df_finite(s_z[i])) return RESMPC_ERR_SOLVER;
+    /* the caller has a cheaper horizon already: stop once this one cannot win. The relaxation's own point
+       bounds its minimum from above, so the dual bound is formed only when that point costs more than `bound` */
+    if (bound < DF_INF && df_cost(f0, x0) > bound) {
+      double lb = df_lower_bound(n, f0, x0);
+      if (lb > bound) {
+        *cost = lb;
+        return RESMPC_DOMINATED;
+      }
+    }
     /* exact separation: every robust row (screened); the KSEL most violated kept */
     df_predict(s_z);
     worst = df_separate(s_z, rounds == 1, &nsel, bestr, bestm);
@@ -742,14 +817,7 @@ static int df_run_once(int q, int n_t, const double *x0, double *u0, double *cos
     }
     if (worst <= RESMPC_DF_VIOL_TOL) {
       if (RESMPC_DF_EPS_PROX * dM <= RESMPC_DF_PROX_TOL * fscale) {
-        double cst = 0.0;
-        const double *Hv = s_pair->Hv;
-        for (i = 0; i < s_nv; ++i) {
-          double hz = 0.0;
-          for (j = 0; j < s_nv; ++j) hz += Hv[i * s_nv + j] * s_z[j];
-          cst += s_z[i] * (0.5 * hz + f0[i]);
-        }
-        for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) cst += x0[i] * s_pair->Y[i * NX + j] * x0[j];
+        double cst = df_cost(f0, x0);
         if (!df_finite(cst)) return RESMPC_ERR_SOLVER;
         for (i = 0; i < NU; ++i) u0[i] = s_z[i];
         *cost = cst;
@@ -773,12 +841,12 @@ static int df_run_once(int q, int n_t, const double *x0, double *u0, double *cos
    DAQP failed), once more from an empty pool without them (seen once in 14,400 `make agreement` x0, at LP
    margin 0.038). Not within SEED_DIST of a facet: such x0 are at tolerance level (the Python solver finds no
    certificate either), and a second solve there raised the worst near-boundary times 1.5-2x. */
-static int df_run(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
+static int df_run(int q, int n_t, const double *x0, double bound, double *u0, double *cost, int *iterations)
 {
-  int beyond = 0, st = df_run_once(q, n_t, x0, u0, cost, iterations, 1, &beyond);
+  int beyond = 0, st = df_run_once(q, n_t, x0, bound, u0, cost, iterations, 1, &beyond);
   if (st == RESMPC_ERR_SOLVER && beyond) {
     s_nc = 0;
-    st = df_run_once(q, n_t, x0, u0, cost, iterations, 0, &beyond);
+    st = df_run_once(q, n_t, x0, bound, u0, cost, iterations, 0, &beyond);
   }
   return st;
 }
@@ -803,17 +871,14 @@ static int df_finish(int st, double *u0, double *cost)
   if (st != RESMPC_OK) {
     int i;
     for (i = 0; i < NU; ++i) u0[i] = 0.0;
-    *cost = 0.0;
+    if (st != RESMPC_DOMINATED) *cost = 0.0;
   }
   return st;
 }
 
 int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
 {
-  int st = df_check(q, n_t, x0, u0, cost, iterations);
-  if (st != RESMPC_OK) return st;
-  s_nc = 0;
-  return df_finish(df_run(q, n_t, x0, u0, cost, iterations), u0, cost);
+  return resmpc_df_solve_below(0, q, n_t, x0, DF_INF, u0, cost, iterations);
 }
 
 int resmpc_df_warm_reset(resmpc_df_warm *w)
@@ -826,15 +891,26 @@ int resmpc_df_warm_reset(resmpc_df_warm *w)
 int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, double *u0, double *cost,
                        int *iterations)
 {
+  if (!w) {
+    int st = df_check(q, n_t, x0, u0, cost, iterations);
+    return st != RESMPC_OK ? st : RESMPC_ERR_NULL;
+  }
+  return resmpc_df_solve_below(w, q, n_t, x0, DF_INF, u0, cost, iterations);
+}
+
+int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, double *u0,
+                          double *cost, int *iterations)
+{
   int st = df_check(q, n_t, x0, u0, cost, iterations), c, k;
   if (st != RESMPC_OK) return st;
-  if (!w) return RESMPC_ERR_NULL;
+  if (bound != bound) bound = DF_INF;                   /* NaN: no bound */
   s_nc = 0;
-  if (w->q == q && w->n_t == n_t && w->n_cuts > 0 && w->n_cuts <= RESMPC_DF_WARM_CUTS)
+  if (w && w->q == q && w->n_t == n_t && w->n_cuts > 0 && w->n_cuts <= RESMPC_DF_WARM_CUTS)
     for (c = 0; c < w->n_cuts; ++c) {
       s_crow[c] = w->row[c]; s_cmask[c] = w->signs[c]; s_y[c] = w->y[c]; s_nc = c + 1;
     }
-  st = df_finish(df_run(q, n_t, x0, u0, cost, iterations), u0, cost);
+  st = df_finish(df_run(q, n_t, x0, bound, u0, cost, iterations), u0, cost);
+  if (!w) return st;
   w->q = q; w->n_t = n_t;
   k = 0;
   if (st == RESMPC_INFEASIBLE) {  /* the certificate's cuts first, with their multipliers, if they all fit */

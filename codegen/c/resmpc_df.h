@@ -25,6 +25,13 @@ int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
 int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, double *u0, double *cost,
                        int *iterations);
 
+/* As resmpc_df_solve_ws (w NULL: a cold start, w not touched), stopping early with RESMPC_DOMINATED once a
+   lower bound on this horizon's optimal cost (weak duality on the current relaxation, docs/DF_SOLVER.md)
+   exceeds `bound`: then *cost is that lower bound, u0 is 0, and the horizon cannot be the cheapest for a
+   caller whose best cost so far is below `bound`. bound = +Inf (or NaN): no early stop, as resmpc_df_solve_ws. */
+int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, double *u0,
+                          double *cost, int *iterations);
+
 /* Empty pool. Returns RESMPC_OK or RESMPC_ERR_NULL. */
 int resmpc_df_warm_reset(resmpc_df_warm *w);
 

@@ -100,9 +100,10 @@ static int check(int q, const double *x0, double *u, const resmpc_point **pp)
 }
 
 /* One horizon at a certified point for a validated x0; u, cost, iterations always written.
-   warm: the cut pool of this horizon (DF only), NULL for a cold start. */
+   warm: the cut pool of this horizon (DF only), NULL for a cold start. bound: a DF horizon stops with
+   RESMPC_DOMINATED (cost = its lower bound) once its cost is proved above it; HUGE_VAL for none. */
 static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, const double *x0,
-                         resmpc_df_warm *warm, double *u, double *cost, int *iterations)
+                         resmpc_df_warm *warm, double bound, double *u, double *cost, int *iterations)
 {
     int st;
     *cost = 0.0;
@@ -143,7 +144,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
         st = RESMPC_ERR_BAD_HORIZON;          /* the requested kind is not compiled in */
 #if RESMPC_WITH_DF
         if (feedback == RESMPC_FEEDBACK_FULL) {
-            st = warm ? resmpc_df_solve_ws(warm, q, n_t, x0, u0, &c, &it) : resmpc_df_solve(q, n_t, x0, u0, &c, &it);
+            st = resmpc_df_solve_below(warm, q, n_t, x0, bound, u0, &c, &it);
         }
 #endif
 #if RESMPC_WITH_FF
@@ -154,6 +155,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
         (void)q;
         (void)feedback;
         (void)warm;
+        (void)bound;
         *iterations = it > 0 ? it : 0;
         if (st == RESMPC_OK) {
             for (a = 0; a < RESMPC_NU; ++a) {
@@ -167,6 +169,8 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
                 return RESMPC_OK;
             }
             st = RESMPC_ERR_SOLVER;           /* "solved" with non-finite outputs */
+        } else if (st == RESMPC_DOMINATED) {
+            *cost = c;                        /* the lower bound that stopped it */
         } else if (st != RESMPC_INFEASIBLE && st != RESMPC_ERR_ITER && st != RESMPC_ERR_SOLVER
                    && st != RESMPC_ERR_BAD_HORIZON) {
             st = RESMPC_ERR_SOLVER;           /* unexpected status */
@@ -175,6 +179,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
         (void)q;
         (void)feedback;
         (void)warm;
+        (void)bound;
         st = RESMPC_ERR_BAD_HORIZON;          /* no N_t >= 2 solver compiled in */
 #endif
     }
@@ -215,7 +220,7 @@ int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_sol
         st = RESMPC_ERR_ARG;
     }
     if (st == RESMPC_OK) {
-        st = solve_checked(p, q, n_t, fb, x0, 0, out->u, &out->cost, &out->iterations);
+        st = solve_checked(p, q, n_t, fb, x0, 0, HUGE_VAL, out->u, &out->cost, &out->iterations);
     }
     out->status = st;
     return st;
@@ -224,6 +229,33 @@ int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_sol
 int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *out)
 {
     return resmpc_step_ws(0, feedback, q, x0, out);
+}
+
+typedef char step_horizons_fit_mask[RESMPC_N <= 32 ? 1 : -1];
+
+static double absd(double v)
+{
+    return v < 0.0 ? -v : v;
+}
+
+/* The tie rule over the horizons solved so far: the least cost in *best and the smallest horizon index whose
+   cost is within RESMPC_COST_TIE_REL (1 + |best|) of it; -1 if none is RESMPC_OK. */
+static int choose(const resmpc_step_result *out, unsigned long solved, double *best)
+{
+    int k, kb = -1;
+    for (k = 0; k < RESMPC_N; ++k) {
+        if (((solved >> k) & 1ul) && out->status_h[k] == RESMPC_OK && (kb < 0 || out->cost_h[k] < *best)) {
+            *best = out->cost_h[k];
+            kb = k;
+        }
+    }
+    for (k = 0; k < kb; ++k) {
+        if (((solved >> k) & 1ul) && out->status_h[k] == RESMPC_OK
+            && out->cost_h[k] <= *best + RESMPC_COST_TIE_REL * (1.0 + absd(*best))) {
+            return k;
+        }
+    }
+    return kb;
 }
 
 int resmpc_warm_reset(resmpc_warm *w)
@@ -245,7 +277,8 @@ int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc
     const resmpc_point *p;
     double uh[RESMPC_N][RESMPC_NU];
     double best = 0.0;
-    int st, k, a, it, kb = -1, fb = resolve_feedback(feedback);
+    unsigned long solved = 0ul;              /* bit k: horizon k + 1 solved */
+    int st, i, k, a, it, kc = -1, fb = resolve_feedback(feedback);
     if (out == 0) {
         return RESMPC_ERR_NULL;
     }
@@ -265,24 +298,31 @@ int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc
         out->status = st;
         return st;
     }
-    for (k = 0; k < RESMPC_N; ++k) {
-        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w && k > 0 ? &w->h[k - 1] : 0, uh[k], &out->cost_h[k], &it);
-        if (out->status_h[k] == RESMPC_OK && (kb < 0 || out->cost_h[k] < best)) {
-            best = out->cost_h[k];
-            kb = k;
+    /* N_t = 1, then N, N - 1, ..., 2 (the longer horizons are the cheaper ones more often: they bound the others
+       sooner). A DF horizon gets a bound and stops (RESMPC_DOMINATED) once its cost is proved above it, where
+       that proves it cannot change the choice of the tie rule among the horizons solved so far (chosen kc,
+       least cost best): a horizon before kc must stay above best + the tie margin (RESMPC_BOUND_TOL covers the
+       solvers' tolerance on the costs compared), one after kc must not undercut cost_h[kc] by the tie margin
+       (half of it: it then cannot push kc out of the tie set). The choice is that of solving every horizon. */
+    for (i = 0; i < RESMPC_N; ++i) {
+        double bound = HUGE_VAL;
+        k = i == 0 ? 0 : RESMPC_N - i;
+        if (kc >= 0) {
+            double c = out->cost_h[kc];
+            bound = k < kc ? best + (RESMPC_COST_TIE_REL + RESMPC_BOUND_TOL) * (1.0 + absd(best))
+                           : c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + absd(c));
         }
+        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w && k > 0 ? &w->h[k - 1] : 0, bound, uh[k],
+                                         &out->cost_h[k], &it);
+        solved |= 1ul << k;
+        kc = choose(out, solved, &best);
     }
-    if (kb < 0) {
+    if (kc < 0) {
         fallback(p, x0, out->u);
         out->status = RESMPC_FALLBACK;
         return RESMPC_FALLBACK;
     }
-    for (k = 0; k < kb; ++k) {                /* ties (within 1e-9 relative) -> the smaller N_t; kb itself ties */
-        if (out->status_h[k] == RESMPC_OK
-            && out->cost_h[k] <= best + RESMPC_COST_TIE_REL * (1.0 + (best < 0.0 ? -best : best))) {
-            break;
-        }
-    }
+    k = kc;
     for (a = 0; a < RESMPC_NU; ++a) {
         out->u[a] = uh[k][a];
     }
@@ -307,6 +347,7 @@ const char *resmpc_status_name(int status)
     case RESMPC_ERR_NULL: return "RESMPC_ERR_NULL";
     case RESMPC_ERR_ARG: return "RESMPC_ERR_ARG";
     case RESMPC_ERR_STATE: return "RESMPC_ERR_STATE";
+    case RESMPC_DOMINATED: return "RESMPC_DOMINATED";
     default: return "RESMPC_UNKNOWN";
     }
 }

@@ -54,3 +54,11 @@ int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, doub
     w->n_t = n_t;
     return resmpc_df_solve(q, n_t, x0, u0, cost, iterations);
 }
+
+/* the bounded variant: the same script (never stops early); w may be NULL (cold) */
+int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, double *u0,
+                          double *cost, int *iterations)
+{
+    (void)bound;
+    return w ? resmpc_df_solve_ws(w, q, n_t, x0, u0, cost, iterations) : resmpc_df_solve(q, n_t, x0, u0, cost, iterations);
+}

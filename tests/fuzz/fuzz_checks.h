@@ -187,10 +187,11 @@ FZ_UNUSED static void check_step(int kind, int q, const double *x0, int ret, con
     FZ_REQUIRE(isfinite(r->cost), "resmpc_step: cost %g", r->cost);
     FZ_REQUIRE(ret == RESMPC_OK || r->cost == 0.0, "resmpc_step: status %d with cost %g", ret, r->cost);
     for (k = 0; k < RESMPC_N; ++k) {
-        FZ_REQUIRE(solve_status_ok(r->status_h[k]), "resmpc_step: status_h[%d] = %d", k, r->status_h[k]);
+        FZ_REQUIRE(solve_status_ok(r->status_h[k]) || (k > 0 && r->status_h[k] == RESMPC_DOMINATED),
+                   "resmpc_step: status_h[%d] = %d", k, r->status_h[k]);
         FZ_REQUIRE(isfinite(r->cost_h[k]), "resmpc_step: cost_h[%d] = %g", k, r->cost_h[k]);
-        FZ_REQUIRE(r->status_h[k] == RESMPC_OK || r->cost_h[k] == 0.0, "resmpc_step: status_h[%d] %d, cost %g",
-                   k, r->status_h[k], r->cost_h[k]);
+        FZ_REQUIRE(r->status_h[k] == RESMPC_OK || r->status_h[k] == RESMPC_DOMINATED || r->cost_h[k] == 0.0,
+                   "resmpc_step: status_h[%d] %d, cost %g", k, r->status_h[k], r->cost_h[k]);
         if (r->status_h[k] == RESMPC_OK && (!found || r->cost_h[k] < best)) {
             best = r->cost_h[k];
             found = 1;
@@ -233,6 +234,28 @@ FZ_UNUSED static void check_step(int kind, int q, const double *x0, int ret, con
         fallback_ref(q, x0, v.q_ok && v.finite, ref);
         check_fallback(r->u, ref, ret, "resmpc_step");
     }
+}
+
+/* the tie rule of resmpc_step over its per-horizon results, horizon k replaced by (st, cost): the chosen n_t,
+   0 if none is RESMPC_OK */
+FZ_UNUSED static int tie_choice_with(const resmpc_step_result *r, int k, int st, double cost)
+{
+    double best = 0.0, c;
+    int j, found = 0;
+    for (j = 0; j < RESMPC_N; ++j) {
+        c = j == k ? cost : r->cost_h[j];
+        if ((j == k ? st : r->status_h[j]) == RESMPC_OK && (!found || c < best)) {
+            best = c;
+            found = 1;
+        }
+    }
+    for (j = 0; found && j < RESMPC_N; ++j) {
+        c = j == k ? cost : r->cost_h[j];
+        if ((j == k ? st : r->status_h[j]) == RESMPC_OK && c <= best + RESMPC_COST_TIE_REL * (1.0 + fabs(best))) {
+            return j + 1;
+        }
+    }
+    return 0;
 }
 
 FZ_UNUSED static void prefill(void *p, size_t n, unsigned pattern)

@@ -86,7 +86,18 @@ static void exercise(int plain, int kind, unsigned flags, int q, int n_t, const 
     }
     /* the step against resmpc_solve: on the fuzzed horizon (solved above; over the inputs every horizon is
        checked) and on the chosen one, bitwise */
-    if (n_t >= 1 && n_t <= RESMPC_N) {
+    if (n_t >= 1 && n_t <= RESMPC_N && r->status_h[n_t - 1] == RESMPC_DOMINATED) {
+        /* stopped early by its cost bound: the full solve has no solution (infeasible, or a solver failure the
+           bound spared the step), or costs at least that bound and leaves the step's choice as it is */
+        k = n_t - 1;
+        FZ_REQUIRE(so2.status == RESMPC_INFEASIBLE || so2.status == RESMPC_ERR_SOLVER || so2.status == RESMPC_ERR_ITER
+                   || (so2.status == RESMPC_OK && so2.cost >= r->cost_h[k] - 1e-9 * (1.0 + fabs(so2.cost))),
+                   "horizon %d stopped at cost bound %.17g: resmpc_solve %d cost %.17g", n_t, r->cost_h[k],
+                   so2.status, so2.cost);
+        FZ_REQUIRE(tie_choice_with(r, k, so2.status, so2.cost) == r->n_t,
+                   "horizon %d (resmpc_solve %d cost %.17g) would change the step's choice %d", n_t, so2.status,
+                   so2.cost, r->n_t);
+    } else if (n_t >= 1 && n_t <= RESMPC_N) {
         k = n_t - 1;
         FZ_REQUIRE(so2.status == r->status_h[k] && same_double(so2.cost, r->cost_h[k]),
                    "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", n_t, so2.status,

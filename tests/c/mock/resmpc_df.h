@@ -5,4 +5,6 @@
 int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations);
 int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, double *u0, double *cost,
                        int *iterations);
+int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, double *u0,
+                          double *cost, int *iterations);
 #endif

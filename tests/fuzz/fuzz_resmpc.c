@@ -56,60 +56,67 @@ static int step_k(int plain, int kind, int q, const double *x0, resmpc_step_resu
 }
 
 /* one horizon twice, the adaptive step, each horizon again; the step result in *r */
+/* One call of each kind on the fuzzed arguments. resmpc_solve's result is checked against resmpc_step's result for
+   the same horizon (bitwise: two computations of the same thing, which also checks repeatability), and on the
+   chosen horizon; a second identical resmpc_solve (iterations and u bitwise too) runs where the step cannot vouch
+   for it (a horizon the step stopped early, or another horizon chosen) and on inputs with flag bit 5. */
 static void exercise(int plain, int kind, unsigned flags, int q, int n_t, const double *x0, resmpc_step_result *r)
 {
     resmpc_solution so, so2;
-    int k, ret, ret2, a;
+    int k, ret, ret2, a, valid_h = n_t >= 1 && n_t <= RESMPC_N;
 
     prefill(&so, sizeof so, flags >> 5);
     ret = solve_k(plain, kind, q, n_t, x0, &so);
     check_solution(kind, q, n_t, x0, ret, &so);
-    prefill(&so2, sizeof so2, (flags >> 5) + 1u);
-    ret2 = solve_k(plain, kind, q, n_t, x0, &so2);
-    FZ_REQUIRE(ret2 == ret && same_double(so2.cost, so.cost) && so2.iterations == so.iterations,
-               "resmpc_solve not repeatable: %d/%d cost %.17g/%.17g", ret, ret2, so.cost, so2.cost);
-    for (a = 0; a < RESMPC_NU; ++a) {
-        FZ_REQUIRE(same_double(so2.u[a], so.u[a]), "resmpc_solve not repeatable: u %.17g/%.17g", so.u[a],
-                   so2.u[a]);
-    }
 
     prefill(r, sizeof *r, flags >> 5);
-    ret = step_k(plain, kind, q, x0, r);
-    check_step(kind, q, x0, ret, r);
+    ret2 = step_k(plain, kind, q, x0, r);
+    check_step(kind, q, x0, ret2, r);
     if (getenv("RESMPC_FUZZ_TRACE") != 0) {
         fprintf(stderr, "resmpc fuzz: feedback %d%s: solve %s; step %s n_t %d u %.17g, per horizon:", kind,
-                plain ? " (plain)" : "", resmpc_status_name(so.status), resmpc_status_name(ret), r->n_t, r->u[0]);
+                plain ? " (plain)" : "", resmpc_status_name(so.status), resmpc_status_name(ret2), r->n_t, r->u[0]);
         for (k = 0; k < RESMPC_N; ++k) {
             fprintf(stderr, " %s", resmpc_status_name(r->status_h[k]));
         }
         fprintf(stderr, "\n");
     }
-    /* the step against resmpc_solve: on the fuzzed horizon (solved above; over the inputs every horizon is
-       checked) and on the chosen one, bitwise */
-    if (n_t >= 1 && n_t <= RESMPC_N && r->status_h[n_t - 1] == RESMPC_DOMINATED) {
+    if (!valid_h || r->status_h[n_t - 1] == RESMPC_DOMINATED || ret2 != RESMPC_OK || r->n_t != n_t
+        || (flags & 0x20u)) {
+        prefill(&so2, sizeof so2, (flags >> 5) + 1u);
+        ret2 = solve_k(plain, kind, q, n_t, x0, &so2);
+        FZ_REQUIRE(ret2 == ret && same_double(so2.cost, so.cost) && so2.iterations == so.iterations,
+                   "resmpc_solve not repeatable: %d/%d cost %.17g/%.17g", ret, ret2, so.cost, so2.cost);
+        for (a = 0; a < RESMPC_NU; ++a) {
+            FZ_REQUIRE(same_double(so2.u[a], so.u[a]), "resmpc_solve not repeatable: u %.17g/%.17g", so.u[a],
+                       so2.u[a]);
+        }
+    }
+    if (valid_h && r->status_h[n_t - 1] == RESMPC_DOMINATED) {
         /* stopped early by its cost bound: the full solve has no solution (infeasible, or a solver failure the
            bound spared the step), or costs at least that bound and leaves the step's choice as it is */
         k = n_t - 1;
-        FZ_REQUIRE(so2.status == RESMPC_INFEASIBLE || so2.status == RESMPC_ERR_SOLVER || so2.status == RESMPC_ERR_ITER
-                   || (so2.status == RESMPC_OK && so2.cost >= r->cost_h[k] - 1e-9 * (1.0 + fabs(so2.cost))),
+        FZ_REQUIRE(so.status == RESMPC_INFEASIBLE || so.status == RESMPC_ERR_SOLVER || so.status == RESMPC_ERR_ITER
+                   || (so.status == RESMPC_OK && so.cost >= r->cost_h[k] - 1e-9 * (1.0 + fabs(so.cost))),
                    "horizon %d stopped at cost bound %.17g: resmpc_solve %d cost %.17g", n_t, r->cost_h[k],
-                   so2.status, so2.cost);
-        FZ_REQUIRE(tie_choice_with(r, k, so2.status, so2.cost) == r->n_t,
-                   "horizon %d (resmpc_solve %d cost %.17g) would change the step's choice %d", n_t, so2.status,
-                   so2.cost, r->n_t);
-    } else if (n_t >= 1 && n_t <= RESMPC_N) {
+                   so.status, so.cost);
+        FZ_REQUIRE(tie_choice_with(r, k, so.status, so.cost) == r->n_t,
+                   "horizon %d (resmpc_solve %d cost %.17g) would change the step's choice %d", n_t, so.status,
+                   so.cost, r->n_t);
+    } else if (valid_h) {
         k = n_t - 1;
-        FZ_REQUIRE(so2.status == r->status_h[k] && same_double(so2.cost, r->cost_h[k]),
-                   "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", n_t, so2.status,
-                   so2.cost, r->status_h[k], r->cost_h[k]);
-    }
-    if (ret == RESMPC_OK && r->n_t >= 1 && r->n_t <= RESMPC_N) {
-        k = r->n_t - 1;
-        prefill(&so, sizeof so, flags >> 5);
-        ret2 = solve_k(plain, kind, q, r->n_t, x0, &so);
-        FZ_REQUIRE(ret2 == r->status_h[k] && same_double(so.cost, r->cost_h[k]),
-                   "chosen horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", r->n_t, ret2,
+        FZ_REQUIRE(so.status == r->status_h[k] && same_double(so.cost, r->cost_h[k]),
+                   "horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", n_t, so.status,
                    so.cost, r->status_h[k], r->cost_h[k]);
+    }
+    if (r->status == RESMPC_OK && r->n_t >= 1 && r->n_t <= RESMPC_N) {
+        k = r->n_t - 1;
+        if (r->n_t != n_t) {                       /* else: so is that horizon's resmpc_solve */
+            prefill(&so, sizeof so, flags >> 5);
+            ret2 = solve_k(plain, kind, q, r->n_t, x0, &so);
+            FZ_REQUIRE(ret2 == r->status_h[k] && same_double(so.cost, r->cost_h[k]),
+                       "chosen horizon %d: resmpc_solve %d cost %.17g, resmpc_step %d cost %.17g", r->n_t, ret2,
+                       so.cost, r->status_h[k], r->cost_h[k]);
+        }
         for (a = 0; a < RESMPC_NU; ++a) {
             FZ_REQUIRE(same_double(so.u[a], r->u[a]), "chosen horizon %d: u %.17g vs %.17g", r->n_t,
                        so.u[a], r->u[a]);

@@ -40,8 +40,8 @@ CORE_SYMBOLS = (
 FF_SYMBOLS = ("resmpc_ff_solve", "resmpc_ff_available", "resmpc_ff_table", "resmpc_ff_certified",
               "resmpc_ff_problem", "resmpc_ff_entry")
 # the disturbance-feedback horizons (codegen/c/resmpc_df.c, resmpc_df_data.c)
-DF_SYMBOLS = ("resmpc_df_solve", "resmpc_df_solve_ws", "resmpc_df_solve_below", "resmpc_df_warm_reset", "resmpc_df_available",
-              "resmpc_df_last_info", "resmpc_df_point", "resmpc_df_pair", "resmpc_df_points",
+DF_SYMBOLS = ("resmpc_df_solve", "resmpc_df_solve_ws", "resmpc_df_solve_below", "resmpc_df_warm_reset",
+              "resmpc_df_available", "resmpc_df_last_info", "resmpc_df_point", "resmpc_df_pair", "resmpc_df_points",
               "resmpc_df_pairs", "resmpc_df_A", "resmpc_df_B", "resmpc_df_x_min", "resmpc_df_x_max",
               "resmpc_df_u_min", "resmpc_df_u_max")
 MODULE_SYMBOLS = {"core": CORE_SYMBOLS, "fixed": FF_SYMBOLS, "full": DF_SYMBOLS}

@@ -523,6 +523,15 @@ static double df_farkas_margin(const double *y) { return df_margin_of(s_crow, s_
    checked margin (> RESMPC_DF_FARKAS_TOL: certified), -1e300 if no direction is available. */
 static double s_y[RESMPC_DF_MAX_CUTS];               /* the Farkas vector of the last infeasible verdict */
 
+/* multiplier of working-set entry i, sign-folded (DAQP stores it <= 0 for a row active at its lower bound,
+   DAQP_IS_LOWER), in LDP units; *id: its LDP row, *lower: 1 if active at the lower bound */
+static double df_ws_lam(int i, int *id, int *lower)
+{
+  *id = s_WS[i];
+  *lower = (s_sense[*id] & 2) != 0;
+  return *lower ? -s_lam_star[i] : s_lam_star[i];
+}
+
 static double df_ray_margin(int n)
 {
   double *y = s_y;
@@ -530,8 +539,8 @@ static double df_ray_margin(int n)
   if (s_work.sing_ind == DAQP_EMPTY_IND) return -1e300;
   for (c = 0; c < s_nc; ++c) y[c] = 0.0;
   for (i = 0; i < s_work.n_active; ++i) {
-    int id = s_WS[i];
-    double yi = (s_sense[id] & 2) ? -s_lam_star[i] : s_lam_star[i];     /* DAQP_IS_LOWER */
+    int id, lower;
+    double yi = df_ws_lam(i, &id, &lower);
     if (id >= n && yi > 0.0) y[id - n] = yi * s_scal[id];
   }
   return df_farkas_margin(y);
@@ -644,7 +653,15 @@ static int df_prune(int n, int need)
 
 /* ---------------------------------------------------------------- lower bound on the cost */
 
-/* the cost 1/2 v'Hv v + (F x0)'v + x0'Y x0 at the current point s_z */
+/* acc + x0'Y x0 (the cost's constant), term by term */
+static double df_plus_x0Yx0(double acc, const double *x0)
+{
+  int i, j;
+  for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) acc += x0[i] * s_pair->Y[i * NX + j] * x0[j];
+  return acc;
+}
+
+/* the cost 1/2 v'Hv v + (F x0)'v + x0'Y x0 at the current point s_z (f0 = F x0) */
 static double df_cost(const double *f0, const double *x0)
 {
   double cst = 0.0;
@@ -655,8 +672,7 @@ static double df_cost(const double *f0, const double *x0)
     for (j = 0; j < s_nv; ++j) hz += Hv[i * s_nv + j] * s_z[j];
     cst += s_z[i] * (0.5 * hz + f0[i]);
   }
-  for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) cst += x0[i] * s_pair->Y[i * NX + j] * x0[j];
-  return cst;
+  return df_plus_x0Yx0(cst, x0);
 }
 
 /* A lower bound on the horizon's optimal cost from the relaxation just solved (weak duality): with DAQP's
@@ -670,8 +686,8 @@ static double df_lower_bound(int n, const double *f0, const double *x0)
   int i, j;
   for (j = 0; j < n; ++j) { w[j] = 0.0; g[j] = 0.0; }
   for (i = 0; i < s_work.n_active; ++i) {
-    int id = s_WS[i], lower = (s_sense[id] & 2) != 0;     /* DAQP_IS_LOWER: its multiplier is <= 0 */
-    double lam = lower ? -s_lam_star[i] : s_lam_star[i], y, b;
+    int id, lower;
+    double lam = df_ws_lam(i, &id, &lower), y, b;
     if (!(lam > 0.0) || !df_finite(lam) || id < 0 || id >= n + s_nc) continue;
     y = lam * s_scal[id];                                 /* QP-row units */
     b = id < n ? (lower ? s_lo[id] : s_hi[id]) : s_cutrhs[id - n];
@@ -703,8 +719,7 @@ static double df_lower_bound(int n, const double *f0, const double *x0)
     if (g[j] != 0.0 && !(lo > -DF_INF && lo < DF_INF)) return -DF_INF;   /* unbounded direction */
     lb += g[j] * lo;
   }
-  for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) lb += x0[i] * s_pair->Y[i * NX + j] * x0[j];
-  lb -= yb;
+  lb = df_plus_x0Yx0(lb, x0) - yb;
   return df_finite(lb) ? lb : -DF_INF;
 }
 

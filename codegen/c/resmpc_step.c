@@ -233,11 +233,6 @@ int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *
 
 typedef char step_horizons_fit_mask[RESMPC_N <= 32 ? 1 : -1];
 
-static double absd(double v)
-{
-    return v < 0.0 ? -v : v;
-}
-
 /* The tie rule over the horizons solved so far: the least cost in *best and the smallest horizon index whose
    cost is within RESMPC_COST_TIE_REL (1 + |best|) of it; -1 if none is RESMPC_OK. */
 static int choose(const resmpc_step_result *out, unsigned long solved, double *best)
@@ -251,7 +246,7 @@ static int choose(const resmpc_step_result *out, unsigned long solved, double *b
     }
     for (k = 0; k < kb; ++k) {
         if (((solved >> k) & 1ul) && out->status_h[k] == RESMPC_OK
-            && out->cost_h[k] <= *best + RESMPC_COST_TIE_REL * (1.0 + absd(*best))) {
+            && out->cost_h[k] <= *best + RESMPC_COST_TIE_REL * (1.0 + fabs(*best))) {
             return k;
         }
     }
@@ -309,8 +304,8 @@ int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc
         k = i == 0 ? 0 : RESMPC_N - i;
         if (kc >= 0) {
             double c = out->cost_h[kc];
-            bound = k < kc ? best + (RESMPC_COST_TIE_REL + RESMPC_BOUND_TOL) * (1.0 + absd(best))
-                           : c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + absd(c));
+            bound = k < kc ? best + (RESMPC_COST_TIE_REL + RESMPC_BOUND_TOL) * (1.0 + fabs(best))
+                           : c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + fabs(c));
         }
         out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w && k > 0 ? &w->h[k - 1] : 0, bound, uh[k],
                                          &out->cost_h[k], &it);

@@ -12,7 +12,8 @@ Targets (the harness tests/fuzz/fuzz_resmpc.c built three ways, plus tests/fuzz/
            constraint-generation solver codegen/c/resmpc_df.c on generated_c/resmpc_df_data.c (as
            cmake/df_cg.cmake), on the same DAQP core
 Our sources, the harness and DAQP are compiled with clang -O2 -g -fsanitize=fuzzer-no-link,address,undefined
--fno-sanitize-recover=all (ours also with -std=c99 -pedantic -Wall -Wextra -Werror); linked with
+-fno-sanitize-recover=all (ours also with -std=c99 -pedantic -Wall -Wextra -Werror; the numeric cores
+resmpc_df.c, resmpc_ff.c and DAQP without compare tracing, -fno-sanitize-coverage=trace-cmp); linked with
 -fsanitize=fuzzer,address,undefined: any ASan/UBSan report or harness assertion aborts.
 
 The seed corpus is generated at run time (`write_seeds`, seeded, deterministic) into OUT/<target>/seeds;
@@ -47,6 +48,10 @@ MAX_LENS = {"ecu": 64, "n1": 64, "df": 64, "control": 2048}   # flags + q + n_t 
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
 CFLAGS = ["-g", "-fno-omit-frame-pointer", *SANITIZE]
 COVERAGE = ["-O2", "-fsanitize=fuzzer-no-link"]      # libFuzzer's guidance; -O2: 933 vs 690 exec/s (DF, 60 s)
+# The numeric cores (resmpc_df.c, resmpc_ff.c, DAQP) keep edge counters but not compare tracing: their integer
+# compares are loop bounds and counters over computed values, which libFuzzer's compare operands cannot steer,
+# and tracing them made the DF target 5x slower (600 corpus units replayed in 5.4 s against 1.1 s, same coverage).
+NUMERIC = COVERAGE + ["-fno-sanitize-coverage=trace-cmp"]
 LDFLAGS = ["-fsanitize=fuzzer", *SANITIZE]
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
 CC = "clang"
@@ -113,8 +118,8 @@ def ff_sources() -> tuple[list[tuple[Path, list[str]]], list[str]]:
     d = daqp_dir()
     if d is None:
         return [], ["-DRESMPC_WITH_FF=0"]
-    srcs = [(FIXED / "resmpc_ff.c", COVERAGE + STRICT), (GEN / "resmpc_ff_data.c", COVERAGE + STRICT)]
-    srcs += [(f, COVERAGE + ["-std=gnu99", "-w"]) for f in sorted((d / "src").glob("*.c"))]
+    srcs = [(FIXED / "resmpc_ff.c", NUMERIC + STRICT), (GEN / "resmpc_ff_data.c", COVERAGE + STRICT)]
+    srcs += [(f, NUMERIC + ["-std=gnu99", "-w"]) for f in sorted((d / "src").glob("*.c"))]
     return srcs, ["-DRESMPC_WITH_FF=1", "-isystem", str(d / "include")]
 
 
@@ -135,8 +140,8 @@ def sources(target: str, out: Path) -> tuple[list[tuple[Path, list[str]]], list[
         raise FuzzError(f"{GEN / 'resmpc_df_data.c'} missing: the DF target needs `make codegen` (WITH_DF=1)")
     if not ff:
         raise FuzzError("the DF target needs DAQP's C sources (`make daqp`) and resmpc_ff.c (`make codegen`)")
-    df = [FIXED / "resmpc_df.c", GEN / "resmpc_df_data.c"]
-    srcs = [(f, COVERAGE + STRICT) for f in ours + df + [harness]]
+    srcs = [(f, COVERAGE + STRICT) for f in ours + [GEN / "resmpc_df_data.c", harness]]
+    srcs.append((FIXED / "resmpc_df.c", NUMERIC + STRICT))
     srcs += ff                                      # the host library's configuration: DF + FF (DAQP's core)
     return srcs, ["-I", str(GEN), "-I", str(FIXED), "-DRESMPC_WITH_DF=1", *ff_flags]
 

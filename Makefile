@@ -171,6 +171,12 @@ ecu: setup $(OUT)/sets.json
 	$(PY) ecu/ecu_tool.py all --profile $(ECU_PROFILE) --config $(CONFIG) --sets $(OUT)/sets.json --gen $(GEN) \
 	  --out $(ECU_OUT) --host-build $(ECU_HOST) --daqp-dir $(DAQP_DIR) --jobs $(JOBS) $(ECU_FLAGS)
 
+# Where the Cortex-M4F spends its instructions (ecu/m4_profile.py, after `make ecu`, ~20 s): PC samples of the
+# replay under QEMU, toolchain routines (software double) charged to their callers -> $(ECU_OUT)/<profile>/m4_profile.json
+.PHONY: ecu-profile
+ecu-profile: setup
+	$(PY) ecu/m4_profile.py --profile $(ECU_PROFILE) --out $(ECU_OUT) --gen $(GEN) --daqp-dir $(DAQP_DIR)
+
 # Monte-Carlo campaign on Dask (runtime/campaign.py, docs/CAMPAIGNS.md): CAMPAIGN_RUNS seeded 20 s runs per cell
 # (nominal, stress) x (oracle, detector) on the ECU-profile library -- build it first with `make codegen WITH_DF=0`.
 # -> $(CAMPAIGN_OUT)/records.parquet, summary.json, summary.txt. RESUME=1 finishes an interrupted campaign.

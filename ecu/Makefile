@@ -28,7 +28,9 @@ CC      = $(CROSS)gcc
 AR      = $(CROSS)ar
 
 ARCH    = -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
-STRICT  = -Os -std=c99 -pedantic -Wall -Wextra -Werror
+# OPT: optimisation flags of ours and DAQP (ecu/m4_profile.py adds -fno-inline, so static helpers keep their names)
+OPT    ?= -Os
+STRICT  = $(OPT) -std=c99 -pedantic -Wall -Wextra -Werror
 CFLAGS  = $(ARCH) $(STRICT) -ffunction-sections -fdata-sections -fstack-usage
 # libm: sqrt (resmpc_control.c); libc (newlib-nano): the memcpy/memset GCC emits, errno for sqrt;
 # libgcc: the software double
@@ -68,7 +70,7 @@ FW_OBJ   = $(BUILD)/fw/startup.o $(BUILD)/fw/semihost.o $(BUILD)/fw/main.o
 GEN_H    = $(wildcard $(GEN)/*.h) $(wildcard $(FIXED)/*.h)
 FW_H     = replay.h semihost.h startup.h
 # DAQP is third-party: its own code without our warning flags (as cmake/daqp_ff.cmake)
-DAQP_CFLAGS = $(ARCH) -Os -std=c99 -w -ffunction-sections -fdata-sections -fstack-usage
+DAQP_CFLAGS = $(ARCH) $(OPT) -std=c99 -w -ffunction-sections -fdata-sections -fstack-usage
 
 .PHONY: all lib df clean FORCE
 all: $(BUILD)/resmpc_ecu.elf

@@ -227,3 +227,40 @@ def test_make_ecu_target_runs_the_tool():
     assert p.returncode == 0, p.stderr
     assert "ecu/ecu_tool.py all" in p.stdout and "--out /tmp/x" in p.stdout, p.stdout
     assert "--profile df" in p.stdout and "--daqp-dir build/daqp_sdist/daqp-" in p.stdout, p.stdout
+
+
+def _load_profiler():
+    spec = importlib.util.spec_from_file_location("m4_profile", REPO / "ecu" / "m4_profile.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_profiler_charges_toolchain_routines_to_their_caller():
+    prof = _load_profiler()
+    addrs, names = [0x40, 0x100, 0x200, 0x300], ["fault_report", "df_row", "daqp_ldp", "__aeabi_dadd"]
+    ours, handlers = {"fault_report", "df_row", "daqp_ldp"}, {"fault_report"}
+    samples = [(0x110, 0, []),                          # own code of df_row
+               (0x310, 0x205, []),                      # dadd, lr into daqp_ldp
+               (0x310, 0x311, [0x41, 0x20001000, 0x103]),   # lr is the routine's own scratch: first caller on the stack
+               (0x310, 0x0, [0x7, 0x12])]               # nothing of ours: unattributed
+    r = prof.attribute(samples, addrs, names, ours, handlers)
+    assert r["own"] == {"df_row": 1}
+    assert r["incl"] == {"df_row": 2, "daqp_ldp": 1, "(unattributed)": 1}
+    assert r["lib"] == {"__aeabi_dadd": 3}
+
+
+def test_profiler_on_the_replay(ecu_all):
+    """make ecu-profile's tool on profile ff of this run: samples, shares that add up, our functions named."""
+    _, out = ecu_all
+    prof = _load_profiler()
+    assert prof.main(["--profile", "ff", "--out", str(out), "--daqp-dir", str(need_daqp()), "--interval", "0.002"]) == 0
+    rep = json.loads((out / "ff" / "m4_profile.json").read_text())
+    assert rep["samples"] >= 100, rep["samples"]
+    assert 0.0 < rep["toolchain_routine_share"] < 1.0
+    fns = {f["function"]: f for f in rep["functions"]}
+    assert abs(sum(f["with_toolchain_routines"] for f in rep["functions"]) - 1.0) < 1e-9
+    assert abs(sum(f["own"] for f in rep["functions"]) + rep["toolchain_routine_share"] - 1.0) < 1e-9
+    assert fns.get("(unattributed)", {"with_toolchain_routines": 0.0})["with_toolchain_routines"] < 0.2, fns
+    assert any(f.startswith("daqp_") for f in fns) and "resmpc_clip_solve" in fns, sorted(fns)[:20]
+    assert "fault_report" not in fns

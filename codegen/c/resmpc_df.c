@@ -70,7 +70,6 @@ static DAQPWorkspace s_work;
 static int s_last_rounds, s_last_cuts, s_last_pruned;
 static double s_last_farkas;
 
-static double df_abs(double a) { return a < 0.0 ? -a : a; }
 static int df_finite(double a) { return a == a && a < 1e300 && a > -1e300; }
 
 static void df_settings(DAQPSettings *s)
@@ -229,7 +228,7 @@ static double df_row(int kind, int k, int ia, double sg, const double *f, double
     }
   }
   *mask = mk;
-  *scale = 1.0 + df_abs(rhs);
+  *scale = 1.0 + fabs(rhs);
   return acc;
 }
 
@@ -288,14 +287,14 @@ static void df_drift(const double *z, double *D, double *Du)
   int k, t, i, a;
   for (k = 0; k <= s_T; ++k) {
     double d = 0.0, du = 0.0;
-    for (i = 0; i < NX; ++i) { double e = df_abs(s_G[k][0][i] - s_Gp[k][0][i]); if (e > d) d = e; }
-    for (a = 0; a < NU && k < s_T; ++a) { double e = df_abs(z[k * NU + a] - s_zp[k * NU + a]); if (e > du) du = e; }
+    for (i = 0; i < NX; ++i) { double e = fabs(s_G[k][0][i] - s_Gp[k][0][i]); if (e > d) d = e; }
+    for (a = 0; a < NU && k < s_T; ++a) { double e = fabs(z[k * NU + a] - s_zp[k * NU + a]); if (e > du) du = e; }
     for (t = 0; t < s_nterm[k]; ++t) {
       double m = 0.0, mu = 0.0;
-      for (i = 0; i < NX; ++i) { double e = df_abs(s_G[k][1 + t][i] - s_Gp[k][1 + t][i]); if (e > m) m = e; }
+      for (i = 0; i < NX; ++i) { double e = fabs(s_G[k][1 + t][i] - s_Gp[k][1 + t][i]); if (e > m) m = e; }
       for (a = 0; a < NU && k < s_T; ++a) {
         int id = s_idx[k][s_tj[t]][a][s_ts[t]];
-        double e = df_abs(z[id] - s_zp[id]);
+        double e = fabs(z[id] - s_zp[id]);
         if (e > mu) mu = e;
       }
       d += s_gw[t] * m; du += s_gw[t] * mu;
@@ -327,7 +326,7 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
     }
     if (!first) {
       double bnd;
-      if (r >= s_nin) { double fn = 0.0; for (i = 0; i < NX; ++i) fn += df_abs(f[i]); bnd = fn * D[k]; }
+      if (r >= s_nin) { double fn = 0.0; for (i = 0; i < NX; ++i) fn += fabs(f[i]); bnd = fn * D[k]; }
       else bnd = Du[k];
       if (s_ub[r] + bnd <= 0.0) {                    /* provably satisfied */
         s_ub[r] += bnd;
@@ -513,7 +512,7 @@ static double df_margin_of(const int *row, const unsigned long long *mask, const
     yr += y[c] * rhs;
   }
   for (i = 0; i < s_nz; ++i) bm += g[i] > 0.0 ? g[i] * s_lo[i] : g[i] * s_hi[i];
-  return (bm - yr) / (1.0 + df_abs(yr));
+  return (bm - yr) / (1.0 + fabs(yr));
 }
 
 static double df_farkas_margin(const double *y) { return df_margin_of(s_crow, s_cmask, y, s_nc); }
@@ -563,7 +562,7 @@ static int df_certify(int *iters, double *margin)
   df_set_bound(s_nz, 0.0, DF_INF);
   for (c = 0; c < s_nc; ++c) {
     (void)df_cut(s_crow[c], s_cmask[c], row);
-    row[s_nz] = -(1.0 + df_abs(s_cutrhs[c]));
+    row[s_nz] = -(1.0 + fabs(s_cutrhs[c]));
     if (!df_set_row(n, n + c, row)) return -1;
   }
   for (i = 0; i < s_nz; ++i) s_c[i] = 0.0;
@@ -740,7 +739,7 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
     double acc = 0.0;
     for (j = 0; j < NX; ++j) acc += s_pair->F[i * NX + j] * x0[j];
     s_f[i] = acc;
-    if (df_abs(acc) + 1.0 > fscale) fscale = df_abs(acc) + 1.0;
+    if (fabs(acc) + 1.0 > fscale) fscale = fabs(acc) + 1.0;
   }
   for (i = 0; i < n; ++i) { f0[i] = s_f[i]; s_c[i] = 0.0; }
   /* the warm pool (resmpc_df_solve_ws: cuts of (q, n_t) from the caller's state) */
@@ -826,7 +825,7 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
     df_predict(s_z);
     worst = df_separate(s_z, rounds == 1, &nsel, bestr, bestm);
     for (i = s_nv; i < n; ++i) {
-      double d = df_abs(s_z[i] - s_c[i]);
+      double d = fabs(s_z[i] - s_c[i]);
       if (d > dM) dM = d;
       s_c[i] = s_z[i];
     }

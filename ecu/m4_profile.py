@@ -1,7 +1,7 @@
 """Where the Cortex-M4F spends its instructions: a sampling profile of the ECU replay (`make ecu-profile`).
 
     .venv/bin/python ecu/m4_profile.py [--profile df] [--out build/ecu] [--gen generated_c] [--daqp-dir DIR]
-                                       [--interval 0.002] [--top 25]
+                                       [--interval 0.002] [--top 25] [--record I --repeat R]
 
 Needs `make ecu` first (it reuses that run's replay, OUT/P/replay_data.c). The profile's firmware is built
 again with -Os -fno-inline into OUT/P/m4prof/ (static helpers keep their own names) and run under
@@ -11,8 +11,10 @@ function of ours that called it: the link register when it points into our code,
 return address of ours among the top stack words (the routines push lr before using it as a scratch
 register). QEMU translates code and models no cycles, so wall-time samples estimate shares of executed
 instructions; the run itself is deterministic, the sample times are not.
--> OUT/P/m4_profile.json (per function: samples in its own code, and with the toolchain routines it
-called) and a table on stdout.
+--record I profiles one stateless record of that replay (a STEP or SOLVE call, index I of OUT/P/replay.json)
+executed R times in a row instead (build in OUT/P/m4prof_record/), e.g. the slowest `resmpc_step`.
+-> OUT/P/m4_profile.json (m4_profile_record_I.json; per function: samples in its own code, and with the
+toolchain routines it called) and a table on stdout.
 
 Our own sampler because Debian's QEMU 7.2 ships no TCG plugins (hotblocks/howvec) and the replay of the DF
 profile executes ~10^10 instructions, far too many for -d exec logging.
@@ -120,14 +122,25 @@ def main(argv=None) -> int:
     ap.add_argument("--daqp-dir", type=Path, default=None)
     ap.add_argument("--interval", type=float, default=0.002, help="wall seconds between samples")
     ap.add_argument("--top", type=int, default=25)
+    ap.add_argument("--record", type=int, default=None, help="profile this STEP/SOLVE record of the replay alone")
+    ap.add_argument("--repeat", type=int, default=100, help="times the --record call is executed")
     a = ap.parse_args(argv)
     out = a.out / a.profile
     replay_c = out / "replay_data.c"
     if not replay_c.exists():
         print(f"m4_profile: {replay_c} missing: run `make ecu` first", file=sys.stderr)
         return 2
-    work = out / "m4prof"
+    work = out / ("m4prof" if a.record is None else "m4prof_record")
     work.mkdir(parents=True, exist_ok=True)
+    if a.record is not None:
+        records = json.loads((out / "replay.json").read_text())["records"]
+        if not 0 <= a.record < len(records) or records[a.record]["kind"] not in ("STEP", "SOLVE"):
+            print(f"m4_profile: --record {a.record} is not a STEP or SOLVE record of {out / 'replay.json'} "
+                  f"({len(records)} records)", file=sys.stderr)
+            return 2
+        fingerprint = re.search(r'ecu_replay_fingerprint\[65\] = "([0-9a-f]{64})"', replay_c.read_text()).group(1)
+        replay_c = work / "replay_data.c"
+        E.write_replay_c([records[a.record]] * max(1, a.repeat), E.record_kinds(), fingerprint, replay_c)
     daqp = E.daqp_dir(a.gen, a.daqp_dir) if E.PROFILES[a.profile]["with_ff"] or E.PROFILES[a.profile]["with_df"] else None
     E.run(["make", "-C", E.ECU_DIR, "-j2", f"PROFILE={a.profile}", f"GEN={a.gen.resolve()}", f"BUILD={work.resolve()}",
            f"REPLAY={replay_c.resolve()}", "OPT=-Os -fno-inline", *([f"DAQP={daqp}"] if daqp else []), "all"])
@@ -141,12 +154,15 @@ def main(argv=None) -> int:
     r = attribute(samples, addrs, names, ours, E.nm_defined([work / "fw" / "startup.o"]))
     n = len(samples)
     rows = [{"function": f, "own": r["own"][f] / n, "with_toolchain_routines": k / n} for f, k in r["incl"].most_common()]
-    report = {"profile": a.profile, "samples": n, "interval_s": a.interval, "build": "-Os -fno-inline",
+    report = {"profile": a.profile, "record": a.record, "repeat": a.repeat if a.record is not None else None,
+              "samples": n, "interval_s": a.interval, "build": "-Os -fno-inline",
               "toolchain_routine_share": sum(r["lib"].values()) / n,
               "toolchain_routines": {f: k / n for f, k in r["lib"].most_common()}, "functions": rows}
-    (out / "m4_profile.json").write_text(json.dumps(report, indent=1) + "\n")
-    print(f"m4_profile[{a.profile}]: {n} samples; {100 * report['toolchain_routine_share']:.1f} % in toolchain "
-          f"routines (software double, libm); -> {out / 'm4_profile.json'}")
+    dest = out / ("m4_profile.json" if a.record is None else f"m4_profile_record_{a.record}.json")
+    dest.write_text(json.dumps(report, indent=1) + "\n")
+    what = "the replay" if a.record is None else f"record {a.record} x {a.repeat}"
+    print(f"m4_profile[{a.profile}]: {what}: {n} samples; {100 * report['toolchain_routine_share']:.1f} % in "
+          f"toolchain routines (software double, libm); -> {dest}")
     print(f"  {'with routines':>13} {'own code':>9}  function")
     for row in rows[:a.top]:
         print(f"  {100 * row['with_toolchain_routines']:12.1f}% {100 * row['own']:8.1f}%  {row['function']}")

@@ -264,3 +264,15 @@ def test_profiler_on_the_replay(ecu_all):
     assert fns.get("(unattributed)", {"with_toolchain_routines": 0.0})["with_toolchain_routines"] < 0.2, fns
     assert any(f.startswith("daqp_") for f in fns) and "resmpc_clip_solve" in fns, sorted(fns)[:20]
     assert "fault_report" not in fns
+    # one stateless record repeated: the slowest STEP of the replay; a record that is not one is refused
+    records = json.loads((out / "ff" / "replay.json").read_text())["records"]
+    rep_ff = json.loads((out / "ff" / "replay_report.json").read_text())
+    steps = [i for i, r in enumerate(records) if r["kind"] == "STEP"]
+    assert steps and rep_ff["ok"]
+    i = steps[len(steps) // 2]
+    assert prof.main(["--profile", "ff", "--out", str(out), "--record", str(i), "--repeat", "2000"]) == 0
+    one = json.loads((out / "ff" / f"m4_profile_record_{i}.json").read_text())
+    assert one["record"] == i and one["repeat"] == 2000 and one["samples"] > 0
+    init = next(i for i, r in enumerate(records) if r["kind"] == "CONTROL_INIT")
+    assert prof.main(["--profile", "ff", "--out", str(out), "--record", str(init)]) == 2
+    assert prof.main(["--profile", "ff", "--out", str(out), "--record", str(len(records))]) == 2

@@ -2,7 +2,7 @@
 
 Writes resmpc_df_config.h (dimensions, caps, settings of runtime/df_cg.py, the table types) and
 resmpc_df_data.c (const tables): the model A, B, the boxes X, U; per grid point q the terminal set
-H x <= h and wbar; per (q, N_t >= 2) the cost Hv, F, Y (offline/df_rows.py) and the offline infeasibility
+H x <= h and wbar; per (q, N_t >= 2) the cost Hv, F, Y, the warm-start centre Mc (offline/df_rows.py) and the offline infeasibility
 certificates (offline/df_certificates.py). The robust rows are
 rebuilt online from these (A powers, B, H), so the data of every pair is a few hundred doubles.
 Deterministic (%.17g, fixed order), sha256 banner of the body, no timestamp.
@@ -125,12 +125,14 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
             parts.append(double_array(f"static const double {nm}_Hv[{rows.Hv.size}]", rows.Hv))
             parts.append(double_array(f"static const double {nm}_F[{rows.F.size}]", rows.F))
             parts.append(double_array(f"static const double {nm}_Y[{rows.Y.size}]", rows.Y))
+            parts.append(double_array(f"static const double {nm}_Mc[{max(rows.m_centre.size, 1)}]",
+                                      rows.m_centre if rows.m_centre.size else np.zeros(1)))
             cs = dcert.certificates(rows, sets.x_min, sets.x_max, int(SETTINGS["warm_cuts"]))
             n_cert += len(cs.certificates)
             n_incomplete += not cs.complete
             tables, members = _cert_tables(nm, cs.certificates)
             parts += tables
-            parts.append(f"static const resmpc_df_pair {nm} = {{{q}, {T}, {nm}_Hv, {nm}_F, {nm}_Y, {members}}};\n")
+            parts.append(f"static const resmpc_df_pair {nm} = {{{q}, {T}, {nm}_Hv, {nm}_F, {nm}_Y, {nm}_Mc, {members}}};\n")
             pair_init.append(f"  &{nm}")
             pairs.append((q, T))
     parts.append(f"const resmpc_df_point resmpc_df_points[{nq}] = {{\n" + ",\n".join(point_init) + "\n};\n")
@@ -177,12 +179,13 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
 #endif
 
 typedef struct {{ int nf; const double *H, *h, *wbar; }} resmpc_df_point;   /* nf = 0: not certified */
-/* cost 1/2 v'Hv v + (F x0)'v + x0'Y x0; the offline certificates of the facets of its feasible region
+/* cost 1/2 v'Hv v + (F x0)'v + x0'Y x0; Mc: the M entries of u = K x, the proximal centre of a warm start;
+   the offline certificates of the facets of its feasible region
    (offline/df_certificates.py): n_cut distinct cuts (cut_row, cut_mask); certificate k has the cuts
    cert_cut[cert_ptr[k] .. cert_ptr[k + 1]) and the halfspace cert_h[k (NX + 1) ..]: h0 + h'x0 > 0 beyond it
    (a box-scaled distance; it only chooses the cuts of a pool) */
 typedef struct {{
-  int q, n_t; const double *Hv, *F, *Y;
+  int q, n_t; const double *Hv, *F, *Y, *Mc;
   int n_cut; const int *cut_row; const unsigned long long *cut_mask;
   int n_cert; const unsigned short *cert_ptr, *cert_cut; const float *cert_h;
 }} resmpc_df_pair;

@@ -39,6 +39,8 @@ class DFRows:
     Terms are stored per row: term_ptr (nr+1,) offsets into term_alpha (nt, nz), term_beta (nt,),
     term_w (nt,). lo/hi (nz,): the implied simple bounds. idx_M (T, T, m, n): position of M_kj[a, s]
     in z (-1: not a variable). kind (nr,): 0 input box, 1 state box, 2 terminal; stage (nr,): k.
+    m_centre (nz - T m,): the M entries of the fixed-feedback policy u = K x (M_kj = K (A + B K)^(k-1-j)),
+    clipped to lo/hi: the proximal centre of a warm-started solve (docs/DF_SOLVER.md).
     """
     q_index: int
     n_t: int
@@ -60,6 +62,7 @@ class DFRows:
     idx_M: np.ndarray
     kind: np.ndarray
     stage: np.ndarray
+    m_centre: np.ndarray
 
     @property
     def nr(self) -> int:
@@ -195,9 +198,26 @@ def df_rows(sets, point, n_t: int) -> DFRows:
                     lo[idx[k, j, aa, s]] = -bnd
                     hi[idx[k, j, aa, s]] = bnd
     Hv, F, Y = _cost(A, B, np.asarray(sets.Q, float), np.asarray(sets.R, float), np.asarray(point.QN, float), T)
+    centre = np.clip(_feedback_m(A, B, np.asarray(point.K, float), idx, nz, T), lo, hi)[T * m:]
     arrays = (a, cx, b, np.array(ptr, np.int64), np.array(al).reshape(-1, nz), np.array(be), np.array(ww), lo, hi,
-              Hv, F, Y, idx, kind, stage)
+              Hv, F, Y, idx, kind, stage, centre)
     return DFRows(int(point.q), T, n, m, nz, *map(readonly, arrays))
+
+
+def _feedback_m(A, B, K, idx, nz: int, T: int) -> np.ndarray:
+    """z with the M entries of u = K x: the response of u_k to w_j is K (A + B K)^(k-1-j); v part 0."""
+    AK = A + B @ K
+    P = [np.eye(A.shape[0])]
+    for _ in range(T):
+        P.append(AK @ P[-1])
+    z = np.zeros(nz)
+    for k in range(1, T):
+        for j in range(k):
+            Mkj = K @ P[k - 1 - j]
+            for (aa, s), pos in np.ndenumerate(idx[k, j]):
+                if pos >= 0:
+                    z[pos] = Mkj[aa, s]
+    return z
 
 
 def evaluate(rows: DFRows, z: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

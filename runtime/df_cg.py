@@ -6,7 +6,8 @@ per sign pattern). The solver keeps a relaxation: the implied simple bounds plus
 
   1. solve the relaxation with DAQP (dense dual active set) -- M has no cost, so each solve is a
      proximal-point step: min 1/2 z'Hz + f'z + EPS_PROX/2 |z_M - c_M|^2 with the centre c_M the
-     previous M (one Cholesky per call, only f changes between steps);
+     previous M (one Cholesky per call, only f changes between steps); the first centre is 0, or with a
+     warm pool the M of the fixed-feedback policy u = K x (DFRows.m_centre);
   2. separate exactly: evaluate every robust row at z, add the cuts of the (at most CUTS_PER_ROUND)
      most violated rows (signs of their terms at z);
 
@@ -165,6 +166,7 @@ def solve(rows: DFRows, x0, pool: CutPool | None = None, settings: CGSettings = 
     st = settings
     x0 = np.asarray(x0, float).reshape(rows.n)
     pool = CutPool(rows) if pool is None else pool
+    warm = len(pool) > 0                         # a warm pool: the fixed-feedback proximal centre (as in C)
     if certificates:
         dist = [c.distance(x0) for c in certificates]
         k = int(np.argmax(dist))                 # the first of equal maxima, as in C
@@ -172,23 +174,24 @@ def solve(rows: DFRows, x0, pool: CutPool | None = None, settings: CGSettings = 
             pool.clear()
             for r, sigma in zip(certificates[k].rows, certificates[k].sign_vectors(rows)):
                 pool.add(int(r), sigma)
-            res = _solve(rows, x0, pool, st, t0)
+            res = _solve(rows, x0, pool, st, t0, warm)
             if dist[k] > st.seed_dist and res.status == "solver_error" and res.detail != "round cap":
                 pool.clear()                     # as in C (resmpc_df.c, df_run): once more, from an empty pool
-                res = _solve(rows, x0, pool, st, t0)
+                res = _solve(rows, x0, pool, st, t0, False)
             return res
-    return _solve(rows, x0, pool, st, t0)
+    return _solve(rows, x0, pool, st, t0, warm)
 
 
-def _solve(rows: DFRows, x0: np.ndarray, pool: CutPool, st: CGSettings, t0: float) -> CGResult:
-    """The constraint generation from `pool` (solve's loop)."""
+def _solve(rows: DFRows, x0: np.ndarray, pool: CutPool, st: CGSettings, t0: float, warm: bool) -> CGResult:
+    """The constraint generation from `pool` (solve's loop); warm: the proximal centre of M starts at the
+    fixed-feedback policy (rows.m_centre), else at 0."""
     rhs_row, scale = _scale(rows, x0)
     nv, nz = rows.nv, rows.nz
     H = rows.hessian()
     H[nv:, nv:] += st.eps_prox * np.eye(nz - nv)
     f0 = np.zeros(nz)
     f0[:nv] = rows.F @ x0
-    centre = np.zeros(nz - nv)
+    centre = rows.m_centre.copy() if warm else np.zeros(nz - nv)
     fscale = 1.0 + float(np.max(np.abs(f0)))
     rounds = 0
     while True:

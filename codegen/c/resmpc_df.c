@@ -741,7 +741,9 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
     s_f[i] = acc;
     if (fabs(acc) + 1.0 > fscale) fscale = fabs(acc) + 1.0;
   }
-  for (i = 0; i < n; ++i) { f0[i] = s_f[i]; s_c[i] = 0.0; }
+  /* proximal centre of M: 0 cold; with a warm pool the fixed-feedback policy u = K x (the pair's Mc): measured
+     fewer rounds in closed loop, while a cold solve from it proves a horizon dominated later (docs/DF_SOLVER.md) */
+  for (i = 0; i < n; ++i) { f0[i] = s_f[i]; s_c[i] = i >= s_nv && s_nc > 0 ? s_pair->Mc[i - s_nv] : 0.0; }
   /* the warm pool (resmpc_df_solve_ws: cuts of (q, n_t) from the caller's state) */
   ncut0 = s_nc;
   for (c = 0; c < ncut0; ++c) {

@@ -115,6 +115,29 @@ def test_warm_pool_same_answers(acc):
     assert len(pool) <= df_cg.DEFAULTS.max_cuts
 
 
+def test_warm_centre_is_the_fixed_feedback_response(acc):
+    """DFRows.m_centre: M_kj[a, s] is the response of u_k = K x_k to a unit w_j = e_s under x+ = (A + B K) x + w,
+    simulated here (independently of df_rows), clipped to the implied box; the v part is not in it."""
+    A, B = np.asarray(acc.A, float), np.asarray(acc.B, float)
+    for q, n_t in ((8, 4), (0, 5)):
+        rows = _pair(acc, q, n_t)
+        K = np.asarray(acc.points[q].K, float)
+        want = np.zeros(rows.nz)
+        for j in range(n_t):
+            for s in range(rows.n):
+                x = np.eye(rows.n)[s]                       # x_{j+1} after the unit disturbance w_j = e_s
+                for k in range(j + 1, n_t):
+                    u = K @ x
+                    for a in range(rows.m):
+                        if rows.idx_M[k, j, a, s] >= 0:
+                            want[rows.idx_M[k, j, a, s]] = u[a]
+                    x = A @ x + B @ u
+        want = np.clip(want, rows.lo, rows.hi)[rows.nv:]
+        assert rows.m_centre.shape == (rows.nz - rows.nv,)
+        assert np.allclose(rows.m_centre, want, rtol=1e-12, atol=1e-12)
+        assert np.any(rows.m_centre != 0.0)
+
+
 def test_proximal_weight_does_not_move_u0(acc):
     rows = _pair(acc, 4, 5)
     other = df_cg.CGSettings(eps_prox=1e-1)

@@ -145,7 +145,8 @@ agreement: setup
 # libFuzzer + ASan + UBSan campaign on the generated C (tests/fuzz/fuzz.py): one fuzzer process,
 # FUZZ_SECONDS per target -> build/fuzz/fuzz.json (crash inputs under build/fuzz/<target>/crashes/).
 # FUZZ_TARGETS: ecu (resmpc_solve/_step(_with), ECU profile ff: clip + DAQP), control (resmpc_control
-# with corrupted state, ff), n1 (clip only), df (host build DF + FF, with resmpc_df_solve: the constraint-generation solver on DAQP)
+# with corrupted state, ff), n1 (clip only), df (host build DF + FF, with resmpc_df_solve: the constraint-generation solver on DAQP),
+# control_df (resmpc_control with corrupted state in the host build: the DF horizons and their warm cut pools)
 FUZZ_SECONDS ?= 600
 FUZZ_TARGETS ?= ecu
 .PHONY: fuzz

@@ -4,7 +4,8 @@ tests/fuzz/fuzz.py builds tests/fuzz/fuzz_resmpc.c with the generated C of gener
 ECU profile (RESMPC_WITH_DF=0, fixed-feedback horizons on DAQP: `make daqp`) under -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all and runs
 20 000 inputs from the generated seed corpus with -seed=1: any sanitizer report or harness
 assertion (status outside the documented set, non-finite or out-of-U input, ...) fails the test;
-likewise 5 000 resmpc_control episodes with corrupted controller state (tests/fuzz/fuzz_control.c).
+likewise 5 000 resmpc_control episodes with corrupted controller state (tests/fuzz/fuzz_control.c), and
+1 500 of them in the library's configuration with the DF horizons and their warm pools (target control_df).
 A negative control links the harness against tests/fuzz/mock_broken.c (one planted defect) and
 requires the run to report the crash. A machine without clang or its sanitizer/libFuzzer runtimes
 (Debian: clang, libclang-rt-14-dev; `make setup` installs them) fails, never skips.
@@ -57,6 +58,15 @@ def test_fuzz_control_seeded_run(toolchain, out):
     r = fz.run(exe, out / "control", runs=5000, seed=1, target="control")
     assert r["exit_code"] == 0 and r["crashes"] == 0, f"{r['crash_inputs']}\n{r['failure']}\n{r['log_tail']}"
     assert r["executions"] >= 5000
+
+
+def test_fuzz_control_df_seeded_run(toolchain, out):
+    """resmpc_control with the DF horizons and their warm cut pools (the library's configuration). Its seed
+    corpus caught a pool written back from DAQP's stale workspace after a verdict that solved no QP."""
+    exe, _ = fz.build("control_df", out)
+    r = fz.run(exe, out / "control_df", runs=1500, seed=1, target="control_df")
+    assert r["exit_code"] == 0 and r["crashes"] == 0, f"{r['crash_inputs']}\n{r['failure']}\n{r['log_tail']}"
+    assert r["executions"] >= 1500
 
 
 def test_fuzz_harness_catches_a_planted_defect(toolchain, out):

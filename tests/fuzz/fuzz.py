@@ -11,6 +11,8 @@ Targets (the harness tests/fuzz/fuzz_resmpc.c built three ways, plus tests/fuzz/
   df       the host library's configuration (RESMPC_WITH_DF=1, RESMPC_WITH_FF=1): also the DF
            constraint-generation solver codegen/c/resmpc_df.c on generated_c/resmpc_df_data.c (as
            cmake/df_cg.cmake), on the same DAQP core
+  control_df  fuzz_control.c in the df configuration: resmpc_control with the DF horizons and their warm
+           cut pools (the state corrupted between periods as for control)
 Our sources, the harness and DAQP are compiled with clang -O2 -g -fsanitize=fuzzer-no-link,address,undefined
 -fno-sanitize-recover=all (ours also with -std=c99 -pedantic -Wall -Wextra -Werror; the numeric cores
 resmpc_df.c, resmpc_ff.c and DAQP without compare tracing, -fno-sanitize-coverage=trace-cmp); linked with
@@ -43,8 +45,9 @@ ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 GEN = ROOT / "generated_c"
 FIXED = ROOT / "codegen" / "c"        # the fixed C, compiled against GEN's generated data
-HARNESSES = {"ecu": "fuzz_resmpc.c", "n1": "fuzz_resmpc.c", "df": "fuzz_resmpc.c", "control": "fuzz_control.c"}
-MAX_LENS = {"ecu": 64, "n1": 64, "df": 64, "control": 2048}   # flags + q + n_t + NX * 9 + kind = 41 bytes
+HARNESSES = {"ecu": "fuzz_resmpc.c", "n1": "fuzz_resmpc.c", "df": "fuzz_resmpc.c", "control": "fuzz_control.c",
+             "control_df": "fuzz_control.c"}
+MAX_LENS = {"ecu": 64, "n1": 64, "df": 64, "control": 2048, "control_df": 2048}   # flags + q + n_t + NX * 9 + kind = 41 bytes
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
 CFLAGS = ["-g", "-fno-omit-frame-pointer", *SANITIZE]
 COVERAGE = ["-O2", "-fsanitize=fuzzer-no-link"]      # libFuzzer's guidance; -O2: 933 vs 690 exec/s (DF, 60 s)
@@ -134,7 +137,7 @@ def sources(target: str, out: Path) -> tuple[list[tuple[Path, list[str]]], list[
     if target in ("ecu", "control"):                # the default ECU profile: clip + fixed feedback (DAQP)
         srcs = [(f, COVERAGE + STRICT) for f in ours + [harness]] + ff
         return srcs, ["-I", str(GEN), "-I", str(FIXED), "-DRESMPC_WITH_DF=0", *ff_flags]
-    if target != "df":
+    if target not in ("df", "control_df"):
         raise FuzzError(f"unknown target {target!r} ({', '.join(sorted(HARNESSES))})")
     if not (GEN / "resmpc_df_data.c").exists():
         raise FuzzError(f"{GEN / 'resmpc_df_data.c'} missing: the DF target needs `make codegen` (WITH_DF=1)")
@@ -311,7 +314,7 @@ def write_seeds(directory: Path, seed: int = 0, target: str = "ecu") -> int:
     directory.mkdir(parents=True, exist_ok=True)
     for f in directory.glob("seed-*"):
         f.unlink()
-    inputs = control_seed_inputs(seed) if target == "control" else seed_inputs(seed)
+    inputs = control_seed_inputs(seed) if target.startswith("control") else seed_inputs(seed)
     for i, data in enumerate(inputs):
         (directory / f"seed-{i:04d}").write_bytes(data)
     return len(inputs)
@@ -427,6 +430,8 @@ def main(argv=None) -> int:
                                "resmpc_step(_with)",
                         "n1": "ECU profile n1 (RESMPC_WITH_DF=0, RESMPC_WITH_FF=0): resmpc_solve(_with), resmpc_step(_with)",
                         "control": "ECU profile ff: resmpc_control episodes with corrupted state, resmpc_select",
+                        "control_df": "host build (RESMPC_WITH_DF=1, RESMPC_WITH_FF=1): resmpc_control episodes "
+                                      "with corrupted state and the DF warm pools, resmpc_select",
                         "df": "host build (RESMPC_WITH_DF=1 every generated (q, N_t), RESMPC_WITH_FF=1): "
                               "resmpc_solve(_with), resmpc_step(_with), resmpc_df_solve"}[t]
         r["harness"] = f"tests/fuzz/{HARNESSES[t]}"

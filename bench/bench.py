@@ -353,8 +353,9 @@ def main(argv=None) -> int:
     ap.add_argument("--py-states", type=int, default=30, help="common states per q for the Python-side methods")
     ap.add_argument("--c-reps", type=int, default=200, help="passes of the pure-C loop, clip and ff")
     ap.add_argument("--c-reps-df", type=int, default=3, help="passes of the pure-C loop, df")
-    ap.add_argument("--c-reps-dfh", type=int, default=1,
-                    help="passes of the per-horizon DF loop (resmpc_solve_with, common states)")
+    ap.add_argument("--c-reps-dfh", type=int, default=3,
+                    help="passes of the per-horizon DF loop (resmpc_solve_with, common states); min-of-k as the "
+                         "DF step (1 pass: one preempted call of ~10 us read 332 us on this 2-core VM)")
     ap.add_argument("--ctypes-reps", type=int, default=20)
     ap.add_argument("--df-py-qs", default="all",
                     help="q for the DF Ipopt / OSQP comparison: 'all', 'even' (every other certified q), "

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .qp import readonly
+from .qp import fixed_feedback_m, readonly
 
 __all__ = ["DFRows", "df_rows", "z_index", "cut", "evaluate", "to_standard", "min_violation"]
 
@@ -198,26 +198,12 @@ def df_rows(sets, point, n_t: int) -> DFRows:
                     lo[idx[k, j, aa, s]] = -bnd
                     hi[idx[k, j, aa, s]] = bnd
     Hv, F, Y = _cost(A, B, np.asarray(sets.Q, float), np.asarray(sets.R, float), np.asarray(point.QN, float), T)
-    centre = np.clip(_feedback_m(A, B, np.asarray(point.K, float), idx, nz, T), lo, hi)[T * m:]
+    centre = np.zeros(nz)                          # the M entries of u = K x, clipped to the box
+    centre[idx[idx >= 0]] = fixed_feedback_m(A, B, np.asarray(point.K, float), T)[idx >= 0]
+    centre = np.clip(centre, lo, hi)[T * m:]
     arrays = (a, cx, b, np.array(ptr, np.int64), np.array(al).reshape(-1, nz), np.array(be), np.array(ww), lo, hi,
               Hv, F, Y, idx, kind, stage, centre)
     return DFRows(int(point.q), T, n, m, nz, *map(readonly, arrays))
-
-
-def _feedback_m(A, B, K, idx, nz: int, T: int) -> np.ndarray:
-    """z with the M entries of u = K x: the response of u_k to w_j is K (A + B K)^(k-1-j); v part 0."""
-    AK = A + B @ K
-    P = [np.eye(A.shape[0])]
-    for _ in range(T):
-        P.append(AK @ P[-1])
-    z = np.zeros(nz)
-    for k in range(1, T):
-        for j in range(k):
-            Mkj = K @ P[k - 1 - j]
-            for (aa, s), pos in np.ndenumerate(idx[k, j]):
-                if pos >= 0:
-                    z[pos] = Mkj[aa, s]
-    return z
 
 
 def evaluate(rows: DFRows, z: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

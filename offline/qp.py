@@ -404,6 +404,21 @@ def centred_model(sets, point) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     return Bc, lo, hi, worst + np.asarray(point.delta, float)
 
 
+def fixed_feedback_m(A, B, K, T: int) -> np.ndarray:
+    """M_kj = K (A + B K)^(k-1-j) for 0 <= j < k < T, zero elsewhere, shape (T, T, m, n): the disturbance
+    feedback that the state feedback u = K x applies."""
+    m, n = K.shape
+    Acl = A + B @ K
+    Kp = [K]
+    for _ in range(T):
+        Kp.append(Kp[-1] @ Acl)
+    Mc = np.zeros((T, T, m, n))
+    for k in range(1, T):
+        for j in range(k):
+            Mc[k, j] = Kp[k - 1 - j]
+    return Mc
+
+
 def df_qp(sets, point, n_t: int, feedback: str = "full", bound: str = "paper") -> StandardQP:
     """Disturbance-feedback problem for horizon n_t >= 2 (docs/FORMULATION.md §4), standard form.
 
@@ -430,16 +445,7 @@ def df_qp(sets, point, n_t: int, feedback: str = "full", bound: str = "paper") -
     for _ in range(T):
         Ap.append(Ap[-1] @ A)
     ApB = [P @ B for P in Ap]
-    Mc = np.zeros((T, T, m, n))
-    if not full:
-        K = np.asarray(point.K, float)
-        Acl = A + B @ K
-        Kp = [K]
-        for _ in range(T):
-            Kp.append(Kp[-1] @ Acl)
-        for k in range(1, T):
-            for j in range(k):
-                Mc[k, j] = Kp[k - 1 - j]
+    Mc = np.zeros((T, T, m, n)) if full else fixed_feedback_m(A, B, np.asarray(point.K, float), T)
 
     b = _Builder(n)
     iv = b.var(T * m).reshape(T, m)

@@ -67,7 +67,7 @@ static int s_WS[MW + 1], s_prox[MW + 1];
 static double s_f[MW], s_z[MW], s_c[MW], s_Rv[NT * NU][NT * NU];
 static DAQPSettings s_settings;
 static DAQPWorkspace s_work;
-static int s_last_rounds, s_last_cuts, s_last_pruned, s_no_qp;   /* s_no_qp: the last verdict solved no QP */
+static int s_last_rounds, s_last_cuts, s_last_pruned;
 static double s_last_farkas;
 
 static int df_finite(double a) { return a == a && a < 1e300 && a > -1e300; }
@@ -731,7 +731,7 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
   double fscale = 1.0, f0[MZ], y0[RESMPC_DF_MAX_CUTS];
   unsigned long long cmask0[RESMPC_DF_MAX_CUTS];
   int crow0[RESMPC_DF_MAX_CUTS], has_y = 0;
-  s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0; s_last_pruned = 0; s_no_qp = 0;
+  s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0; s_last_pruned = 0;
   if (!df_build(q, n_t, x0)) return RESMPC_ERR_SOLVER;
   n = s_nz;
   for (i = 0; i < n; ++i) s_f[i] = 0.0;
@@ -753,8 +753,8 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
   if (has_y) {                    /* the previous certificate, re-checked at this x0: infeasible without a QP */
     double mg = df_margin_of(crow0, cmask0, y0, ncut0);
     if (mg > RESMPC_DF_FARKAS_TOL) {
-      s_last_farkas = mg; s_last_cuts = ncut0; s_no_qp = 1;
-      return RESMPC_INFEASIBLE;   /* the caller's pool stays as it was */
+      s_last_farkas = mg; s_last_cuts = ncut0;
+      return RESMPC_INFEASIBLE;   /* 0 rounds: the caller's pool stays as it was */
     }
   }
   {
@@ -926,9 +926,9 @@ int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, d
       s_crow[c] = w->row[c]; s_cmask[c] = w->signs[c]; s_y[c] = w->y[c]; s_nc = c + 1;
     }
   st = df_finish(df_run(q, n_t, x0, bound, u0, cost, iterations), u0, cost);
-  /* no QP solved (the carried certificate still holds): the pool is kept as it is; DAQP's workspace, which the
-     write-back below reads, belongs to an earlier solve (found by the control_df fuzz target) */
-  if (!w || (st == RESMPC_INFEASIBLE && s_no_qp)) return st;
+  /* infeasible in 0 rounds (the carried certificate still holds, no QP solved): the pool is kept as it is; DAQP's
+     workspace, which the write-back below reads, belongs to an earlier solve (found by the control_df fuzz target) */
+  if (!w || (st == RESMPC_INFEASIBLE && s_last_rounds == 0)) return st;
   w->q = q; w->n_t = n_t;
   k = 0;
   if (st == RESMPC_INFEASIBLE) {  /* the certificate's cuts first, with their multipliers, if they all fit */

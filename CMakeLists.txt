@@ -4,6 +4,9 @@
 #
 #   cmake -S . -B build/c [-DRESMPC_GENERATED_DIR=DIR] [-DRESMPC_WITH_DF=ON|OFF] && cmake --build build/c
 #
+# RESMPC_BUDGET_ROUNDS / RESMPC_BUDGET_WORK (default 0 = no limit): the work budget resmpc_controller_init
+# gives a controller (resmpc_budget in resmpc.h: DF rounds / work per step).
+#
 # RESMPC_WITH_DF (AUTO = ON when ${RESMPC_GENERATED_DIR}/resmpc_df_data.c exists; ON; OFF): compile the
 # disturbance-feedback solvers (N_t >= 2, resmpc_df_solve). OFF: resmpc_solve returns
 # RESMPC_ERR_BAD_HORIZON for n_t >= 2 and resmpc_step uses N_t = 1 only (a build
@@ -46,6 +49,13 @@ else()
   set(RESMPC_WITH_DF_ON OFF)
 endif()
 option(RESMPC_BUILD_TESTS "build the C unit tests (ctest)" ON)
+set(RESMPC_BUDGET_ROUNDS 0 CACHE STRING "resmpc_controller_init's budget: DF rounds per step (0: no limit)")
+set(RESMPC_BUDGET_WORK 0 CACHE STRING "resmpc_controller_init's budget: work (multiply-adds) per step (0: no limit)")
+foreach(_b RESMPC_BUDGET_ROUNDS RESMPC_BUDGET_WORK)
+  if(NOT "${${_b}}" MATCHES "^[0-9]+$")
+    message(FATAL_ERROR "${_b} must be a non-negative integer, got '${${_b}}'")
+  endif()
+endforeach()
 
 # The fixed C (codegen/c/: API header, status/flag logic, clip, step, control, layout) is compiled
 # directly from the source tree (or an installed resmpc package's codegen/c) against the generated
@@ -135,7 +145,8 @@ foreach(_kind shared static)
       "$<INSTALL_INTERFACE:${RESMPC_INSTALL_INCLUDEDIR}>")
   target_include_directories(${_t} PRIVATE ${RESMPC_DF_INCLUDE_DIRS} ${RESMPC_FF_INCLUDE_DIRS})
   target_compile_definitions(${_t} PRIVATE RESMPC_WITH_DF=${RESMPC_WITH_DF_VALUE} ${RESMPC_DF_DEFINITIONS}
-                             RESMPC_WITH_FF=${RESMPC_WITH_FF_VALUE})
+                             RESMPC_WITH_FF=${RESMPC_WITH_FF_VALUE} RESMPC_BUDGET_ROUNDS=${RESMPC_BUDGET_ROUNDS}
+                             RESMPC_BUDGET_WORK=${RESMPC_BUDGET_WORK})
   if(RESMPC_FF_LINK_LIBRARIES)
     target_link_libraries(${_t} PRIVATE ${RESMPC_FF_LINK_LIBRARIES})
   endif()

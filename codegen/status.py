@@ -26,6 +26,7 @@ class Status(enum.IntEnum):
     ERR_ARG = 10
     ERR_STATE = 11
     DOMINATED = 12
+    BUDGET = 13
 
     @property
     def c_name(self) -> str:
@@ -55,6 +56,7 @@ STATUS_DOC = {
                       "it was re-initialised at y and this step computed",
     Status.DOMINATED: "resmpc_step: a horizon stopped early because a lower bound on its cost shows a cheaper "
                       "horizon wins (status_h only; cost_h holds the bound)",
+    Status.BUDGET: "resmpc_step: a horizon not solved within the step's work budget (resmpc_budget; status_h only)",
 }
 
 
@@ -69,6 +71,7 @@ class ControlFlag(enum.IntFlag):
     DET_FIRST = 64
     DET_FROZEN = 128
     DET_NO_DATA = 256
+    SEL_BUDGET = 512
 
 
 FLAG_DOC = {
@@ -81,6 +84,7 @@ FLAG_DOC = {
     ControlFlag.DET_FIRST: "first step after init: the filter started at y, omega_hat = 0",
     ControlFlag.DET_FROZEN: "the period's sub-step measurements are bit-identical (frozen sensor)",
     ControlFlag.DET_NO_DATA: "no sub-step measurements after the first step: omega_hat not updated",
+    ControlFlag.SEL_BUDGET: "the step's work budget stopped a horizon (status_h RESMPC_BUDGET): the choice is among the others",
 }
 
 # the words of runtime/resilient.py's info['flags'] / info['c_flags'] for each bit
@@ -89,7 +93,7 @@ FLAG_WORDS = {
     ControlFlag.SEL_NO_POINT: "no_certified_point", ControlFlag.DET_NONFINITE: "det_nonfinite_measurement",
     ControlFlag.DET_RESET: "det_state_reset", ControlFlag.DET_NUMERIC: "det_numeric_reset",
     ControlFlag.DET_FIRST: "det_first", ControlFlag.DET_FROZEN: "det_frozen_sensor",
-    ControlFlag.DET_NO_DATA: "det_no_substeps",
+    ControlFlag.DET_NO_DATA: "det_no_substeps", ControlFlag.SEL_BUDGET: "step_budget",
 }
 
 

@@ -24,7 +24,7 @@ DEFAULT_PREFIX = "resmpc"
 
 # functions, const tables and types of the core (resmpc.h, resmpc_data.h, resmpc_layout.c)
 CORE_SYMBOLS = (
-    "resmpc_solve", "resmpc_step", "resmpc_solve_with", "resmpc_step_with", "resmpc_step_ws", "resmpc_warm_reset",
+    "resmpc_solve", "resmpc_step", "resmpc_solve_with", "resmpc_step_with", "resmpc_step_ws", "resmpc_step_budget", "resmpc_warm_reset",
     "resmpc_default_feedback",
     "resmpc_fallback_input", "resmpc_controller_init", "resmpc_control", "resmpc_select", "resmpc_status_name",
     "resmpc_has_df", "resmpc_has_ff", "resmpc_clip_solve", "resmpc_layout", "resmpc_layout_count",
@@ -33,21 +33,21 @@ CORE_SYMBOLS = (
     "resmpc_certified", "resmpc_sets_fingerprint", "resmpc_det_As", "resmpc_det_Bs", "resmpc_det_Qf",
     "resmpc_det_Rf", "resmpc_det_P0", "resmpc_det_threshold", "resmpc_det_margin", "resmpc_det_lag",
     "resmpc_solution", "resmpc_step_result", "resmpc_controller", "resmpc_control_result", "resmpc_point",
-    "resmpc_layout_entry", "resmpc_warm", "resmpc_df_warm",
+    "resmpc_layout_entry", "resmpc_warm", "resmpc_df_warm", "resmpc_budget",
     "resmpc_vqp_solve", "resmpc_vqp_points", "resmpc_vqp",     # m > 1 only (resmpc_vqp.c)
 )
 # the fixed-feedback horizons (codegen/c/resmpc_ff.c, resmpc_ff_data.c)
 FF_SYMBOLS = ("resmpc_ff_solve", "resmpc_ff_available", "resmpc_ff_table", "resmpc_ff_certified",
               "resmpc_ff_problem", "resmpc_ff_entry")
 # the disturbance-feedback horizons (codegen/c/resmpc_df.c, resmpc_df_data.c)
-DF_SYMBOLS = ("resmpc_df_solve", "resmpc_df_solve_ws", "resmpc_df_solve_below", "resmpc_df_warm_reset",
+DF_SYMBOLS = ("resmpc_df_solve", "resmpc_df_solve_ws", "resmpc_df_solve_below", "resmpc_df_solve_limited", "resmpc_df_last_work", "resmpc_df_warm_reset",
               "resmpc_df_available", "resmpc_df_last_info", "resmpc_df_point", "resmpc_df_pair", "resmpc_df_points",
               "resmpc_df_pairs", "resmpc_df_A", "resmpc_df_B", "resmpc_df_x_min", "resmpc_df_x_max",
               "resmpc_df_u_min", "resmpc_df_u_max")
 MODULE_SYMBOLS = {"core": CORE_SYMBOLS, "fixed": FF_SYMBOLS, "full": DF_SYMBOLS}
 
 # public macros of the fixed headers (the generated ones come from status.py and the config renderers)
-PUBLIC_MACROS = ("RESMPC_CONTROLLER_MAGIC", "RESMPC_WARM_POOLS")
+PUBLIC_MACROS = ("RESMPC_CONTROLLER_MAGIC", "RESMPC_WARM_POOLS", "RESMPC_BUDGET_ROUNDS", "RESMPC_BUDGET_WORK")
 
 
 def exported_symbols() -> tuple[str, ...]:

@@ -21,6 +21,9 @@ BUILD   ?= $(abspath ../build/ecu/$(PROFILE))
 REPLAY  ?= $(BUILD)/replay_data.c
 STACK   ?= 8192
 PROFILE ?= ff
+# the work budget resmpc_controller_init gives a controller: DF rounds / work (multiply-adds) per step (0: no limit)
+BUDGET_ROUNDS ?= 0
+BUDGET_WORK ?= 0
 DAQP    ?= $(abspath ../build/daqp_sdist/daqp-0.11.0)
 
 CROSS  ?= arm-none-eabi-
@@ -31,7 +34,8 @@ ARCH    = -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
 # OPT: optimisation flags of ours and DAQP (ecu/m4_profile.py adds -fno-inline, so static helpers keep their names)
 OPT    ?= -Os
 STRICT  = $(OPT) -std=c99 -pedantic -Wall -Wextra -Werror
-CFLAGS  = $(ARCH) $(STRICT) -ffunction-sections -fdata-sections -fstack-usage
+CFLAGS  = $(ARCH) $(STRICT) -ffunction-sections -fdata-sections -fstack-usage \
+          -DRESMPC_BUDGET_ROUNDS=$(BUDGET_ROUNDS) -DRESMPC_BUDGET_WORK=$(BUDGET_WORK)
 # libm: sqrt (resmpc_control.c); libc (newlib-nano): the memcpy/memset GCC emits, errno for sqrt;
 # libgcc: the software double
 LDLIBS  = -lm -lc -lgcc
@@ -76,10 +80,10 @@ DAQP_CFLAGS = $(ARCH) $(OPT) -std=c99 -w -ffunction-sections -fdata-sections -fs
 all: $(BUILD)/resmpc_ecu.elf
 lib: $(BUILD)/libresmpc_ecu.a
 
-# rewritten only when PROFILE changes: the objects depend on it
+# rewritten only when PROFILE or the budget changes: the objects depend on it
 $(BUILD)/profile.txt: FORCE
 	@mkdir -p $(@D)
-	@echo '$(PROFILE)' | cmp -s - $@ || echo '$(PROFILE)' > $@
+	@echo '$(PROFILE) $(BUDGET_ROUNDS) $(BUDGET_WORK)' | cmp -s - $@ || echo '$(PROFILE) $(BUDGET_ROUNDS) $(BUDGET_WORK)' > $@
 
 # generated data (GEN) and fixed C (FIXED): the same flags
 $(BUILD)/lib/%.o: $(GEN)/%.c $(GEN_H) $(BUILD)/profile.txt

@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from resmpc.codegen.status import Status
+from resmpc.codegen.status import ControlFlag, Status
 
 REPO = Path(__file__).resolve().parents[1]
 ECU_DIR = REPO / "ecu"
@@ -80,9 +80,28 @@ PROFILES = {
                                                               "RESMPC_WITH_FF=0)"},
     "df": {"with_ff": False, "with_df": True,
            "description": "the paper's method: N_t = 1 (exact interval clip) + disturbance-feedback horizons "
-                          "N_t = 2..N by constraint generation on DAQP (RESMPC_WITH_DF=1, RESMPC_WITH_FF=0)"},
+                          "N_t = 2..N by constraint generation on DAQP (RESMPC_WITH_DF=1, RESMPC_WITH_FF=0), "
+                          "within a work budget per step (RESMPC_BUDGET_WORK)",
+           # the controllers' step budget (rounds, work): chosen so that no resmpc_control call of the replay
+           # exceeds 10 M instructions (docs/ECU.md); (0, 0) with RESMPC_ECU_BUDGET=0,0 is the exact controller
+           "budget": (0, 60000)},
 }
 DEFAULT_PROFILE = "df"      # the paper's method; ff and n1 run as its companions
+
+
+def profile_budget(profile: str) -> tuple[int, int]:
+    """The step budget (DF rounds, work; 0 = no limit) the profile's controllers get at init: the
+    profile's "budget", overridden by the environment variable RESMPC_ECU_BUDGET="ROUNDS,WORK"."""
+    env = os.environ.get("RESMPC_ECU_BUDGET")
+    if env:
+        try:
+            r, i = (int(v) for v in env.split(","))
+        except ValueError:
+            raise ValueError(f"RESMPC_ECU_BUDGET must be 'ROUNDS,WORK' (integers >= 0), got {env!r}") from None
+        if r < 0 or i < 0:
+            raise ValueError(f"RESMPC_ECU_BUDGET must be 'ROUNDS,WORK' (integers >= 0), got {env!r}")
+        return r, i
+    return tuple(PROFILES[profile].get("budget", (0, 0)))
 # QEMU wall-time limit per profile: profile df replays the DF horizons in software double (~0.3 s per call
 # under QEMU on the shared machine)
 QEMU_TIMEOUT = {"df": 1800.0}
@@ -198,11 +217,13 @@ def daqp_dir(gen: Path, given: Path | None = None) -> Path:
     return d
 
 
-def host_build(gen: Path, host: Path, profile: str = DEFAULT_PROFILE, jobs: int = 2, daqp: Path | None = None) -> Path:
-    """A profile built for the host (CMake, RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON for ff / OFF for n1):
-    returns libresmpc.so."""
+def host_build(gen: Path, host: Path, profile: str = DEFAULT_PROFILE, jobs: int = 2, daqp: Path | None = None,
+               budget: tuple[int, int] = (0, 0)) -> Path:
+    """A profile built for the host (CMake, RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON for ff / OFF for n1; budget:
+    the controllers' step budget, rounds and work): returns libresmpc.so."""
     ff, df = PROFILES[profile]["with_ff"], PROFILES[profile]["with_df"]
     flags = ["-DRESMPC_WITH_FF=ON" if ff else "-DRESMPC_WITH_FF=OFF", "-DRESMPC_WITH_DF=ON" if df else "-DRESMPC_WITH_DF=OFF"]
+    flags += [f"-DRESMPC_BUDGET_ROUNDS={int(budget[0])}", f"-DRESMPC_BUDGET_WORK={int(budget[1])}"]
     flags += [f"-DRESMPC_DAQP_DIR={daqp}"] if ff or df else []
     run(["cmake", "-S", REPO, "-B", host, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={Path(gen).resolve()}",
          *flags, "-DRESMPC_BUILD_TESTS=OFF", "--no-warn-unused-cli"])
@@ -404,9 +425,10 @@ def _state_vals(lib, st) -> dict:
 
 
 def cross_build(gen: Path, out: Path, replay_c: Path, profile: str = DEFAULT_PROFILE, jobs: int = 2,
-                daqp: Path | None = None) -> float:
+                daqp: Path | None = None, budget: tuple[int, int] = (0, 0)) -> float:
     t0 = time.perf_counter()
     extra = [f"DAQP={daqp}"] if daqp is not None else []
+    extra += [f"BUDGET_ROUNDS={int(budget[0])}", f"BUDGET_WORK={int(budget[1])}"]
     p = run(["make", "-C", ECU_DIR, f"-j{jobs}", f"PROFILE={profile}", f"GEN={Path(gen).resolve()}",
              f"BUILD={out.resolve()}", f"REPLAY={replay_c.resolve()}", *extra, "all"])
     usage = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\s*(FLASH|RAM|REPLAY):\s+(\d+) B", p.stdout, re.M)}
@@ -757,10 +779,11 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     from resmpc.runtime.cbinding import CLibrary
     ff, df = PROFILES[profile]["with_ff"], PROFILES[profile]["with_df"]
     fb = "fixed" if ff else ("full" if df else None)
+    budget = profile_budget(profile)
     out.mkdir(parents=True, exist_ok=True)
     times = {}
     t = time.perf_counter()
-    so = host_build(gen, host, profile, jobs, daqp)
+    so = host_build(gen, host, profile, jobs, daqp, budget)
     times["host_build"] = time.perf_counter() - t
     lib = CLibrary(so)
     lib.check_sets(sets)
@@ -789,7 +812,8 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     write_replay_c(records, kinds, lib.fingerprint, out / "replay_data.c")
 
     log.write(f"ecu[{profile}]: cross-compiling (make -C ecu PROFILE={profile})\n")
-    times["cross_build"] = cross_build(gen, out, out / "replay_data.c", profile, jobs, daqp if ff or df else None)
+    times["cross_build"] = cross_build(gen, out, out / "replay_data.c", profile, jobs, daqp if ff or df else None,
+                                       budget)
     log.write(f"ecu[{profile}]: running the firmware under qemu-system-arm\n")
     times["qemu_run"], qrc = run_firmware(out / "resmpc_ecu.elf", out / "firmware_output.txt",
                                           timeout=QEMU_TIMEOUT.get(profile, 120.0))
@@ -816,10 +840,14 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
         for st in sts:
             st_hi[str(st)] = st_hi.get(str(st), 0) + 1
     fw_dims = fw.get("dims") or []
+    # resmpc_control calls in which the step budget stopped a horizon (flag RESMPC_SEL_BUDGET)
+    limited = sum(1 for r, h in zip(records, host_out)
+                  if r["kind"] == "CONTROL" and int(h["flags"][0]) & int(ControlFlag.SEL_BUDGET))
     report = {
         "profile": profile, "description": PROFILES[profile]["description"], "horizons": lib.horizons,
         "records": len(records), "closed_loop_records": len(loop), "edge_records": len(edges), "by_kind": count,
         "chosen_n_t": dict(sorted(n_t_used.items())), "status_n_t_ge_2": dict(sorted(st_hi.items())),
+        "step_budget": {"rounds": budget[0], "work": budget[1], "control_calls_limited": limited},
         "simulations": sim_meta, "replayed_entry_points": sorted(count),
         "firmware": {"qemu_exit": qrc, "end": fw["end"], "harness_errors": fw["errors"], "stack": fw["stack"],
                      "fingerprint": fw.get("fingerprint"), "dims": fw_dims},
@@ -911,6 +939,13 @@ def summary_lines(rep: dict, size: dict) -> list[str]:
         sz = size["profiles"][p]
         img = sz["image"]
         tag = f"ecu[{p}]" + (" (ECU profile)" if p == rep["ecu_profile"] else "")
+        ins = r["instructions"].get("by_kind", {}).get("CONTROL")
+        b = r.get("step_budget") or {}
+        if ins:
+            lines.append(f"{tag}: resmpc_control instructions median {ins['median'] / 1e6:.2f} M, max "
+                         f"{ins['max'] / 1e6:.2f} M; step budget rounds {b.get('rounds')}, work {b.get('work')} "
+                         f"(0 = no limit): it stopped a horizon in {b.get('control_calls_limited')} of "
+                         f"{r['by_kind'].get('CONTROL', 0)} calls")
         lines += [f"{tag}: {r['records']} calls replayed on the Cortex-M4F ({r['closed_loop_records']} from closed loops, "
                   f"{r['edge_records']} edge/random; {r['by_kind']}; chosen N_t {r['chosen_n_t']})",
                   f"{tag}: max |du| firmware vs host = {c['max_abs_du']:.3g} (target {DU_TARGET}); doubles not "

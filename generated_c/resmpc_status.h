@@ -19,6 +19,7 @@
 #define RESMPC_ERR_ARG          10   /* bad argument: resmpc_control n_sub outside 0..RESMPC_SUBSTEPS (or y_sub NULL); resmpc_*_with an unknown feedback kind */
 #define RESMPC_ERR_STATE        11   /* resmpc_control: the controller state was invalid (corrupted or never initialised); it was re-initialised at y and this step computed */
 #define RESMPC_DOMINATED        12   /* resmpc_step: a horizon stopped early because a lower bound on its cost shows a cheaper horizon wins (status_h only; cost_h holds the bound) */
+#define RESMPC_BUDGET           13   /* resmpc_step: a horizon not solved within the step's work budget (resmpc_budget; status_h only) */
 
 /* resmpc_control_result.flags bits (resmpc.codegen.status.ControlFlag). */
 #define RESMPC_SEL_OMEGA_ABOVE   1   /* omega above the largest certified omega_q of the ||y|| level */
@@ -30,6 +31,7 @@
 #define RESMPC_DET_FIRST        64   /* first step after init: the filter started at y, omega_hat = 0 */
 #define RESMPC_DET_FROZEN      128   /* the period's sub-step measurements are bit-identical (frozen sensor) */
 #define RESMPC_DET_NO_DATA     256   /* no sub-step measurements after the first step: omega_hat not updated */
+#define RESMPC_SEL_BUDGET      512   /* the step's work budget stopped a horizon (status_h RESMPC_BUDGET): the choice is among the others */
 
 /* feedback kinds of resmpc_solve_with / resmpc_step_with (resmpc.codegen.status.Feedback):
  * FULL = disturbance feedback (the paper), FIXED = feedback fixed from K_q (NOT IN THE PAPER),

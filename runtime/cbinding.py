@@ -43,7 +43,7 @@ from .resilient import ResilientController
 from .simulator import StepResult
 
 __all__ = ["ResmpcError", "LayoutError", "CLibrary", "CSolution", "CStep", "CControl", "CSolver", "CController", "STATUS_NAMES",
-           "CONTROL_FLAGS", "default_library_path", "load_library"]
+           "CONTROL_FLAGS", "default_library_path", "load_library", "parse_step_budget"]
 
 STATUS_NAMES = {int(s): s.c_name for s in Status}
 # resmpc_control_result.flags bits (resmpc_status.h) -> the words of runtime/resilient.py's info['flags']
@@ -56,6 +56,21 @@ _FALLBACK_REASON = {Status.FALLBACK: "no N_t feasible", Status.ERR_NONFINITE: "n
 # per-horizon status words of the Python reference (runtime/reference.py) for the info dicts
 _H_STATUS = {Status.OK: "ok", Status.INFEASIBLE: "infeasible", Status.ERR_BAD_HORIZON: "bad_horizon",
              Status.ERR_ITER: "iteration_limit", Status.ERR_SOLVER: "solver_error"}
+
+
+def parse_step_budget(value) -> tuple[int, int] | None:
+    """A step budget (resmpc_budget: DF rounds, work) from None, "ROUNDS,WORK" or a pair of integers >= 0
+    (0 = no limit); ValueError naming the expected form otherwise."""
+    if value is None:
+        return None
+    try:
+        parts = value.split(",") if isinstance(value, str) else list(value)
+        r, w = (int(str(v).strip()) for v in parts)
+    except (ValueError, TypeError):
+        raise ValueError(f"step budget must be ROUNDS,WORK (two integers >= 0), got {value!r}") from None
+    if r < 0 or w < 0:
+        raise ValueError(f"step budget must be ROUNDS,WORK (two integers >= 0), got {value!r}")
+    return r, w
 
 
 class LayoutError(RuntimeError):
@@ -238,11 +253,14 @@ class CLibrary:
         class _Warm(ctypes.Structure):
             _fields_ = [("h", _DFWarm * max(N - 1, 1))]          # RESMPC_WARM_POOLS: horizons 2..N
 
+        class _Budget(ctypes.Structure):
+            _fields_ = [("rounds", ctypes.c_int), ("work", ctypes.c_int)]
+
         class _Controller(ctypes.Structure):
             _fields_ = [("magic", ctypes.c_uint), ("started", ctypes.c_int), ("n_flags", ctypes.c_int),
                         ("head", ctypes.c_int), ("x", ctypes.c_double * n), ("P", ctypes.c_double * (n * n)),
                         ("u_prev", ctypes.c_double * nu), ("alarm", ctypes.c_ubyte * W), ("lag", _Lag),
-                        ("warm", _Warm)]
+                        ("warm", _Warm), ("budget", _Budget)]
 
         class _Control(ctypes.Structure):
             _fields_ = [("u", ctypes.c_double * nu), ("status", ctypes.c_int), ("n_t", ctypes.c_int),
@@ -253,8 +271,9 @@ class CLibrary:
 
         self.ControllerState = _Controller
         self.WarmState = _Warm
+        self.Budget = _Budget
         self._check_layout(dict(solution=_Solution, step_result=_Step, controller=_Controller,
-                                control_result=_Control, warm=_Warm, df_warm=_DFWarm))
+                                control_result=_Control, warm=_Warm, df_warm=_DFWarm, budget=_Budget))
         x_t = np.ctypeslib.ndpointer(dtype=np.float64, ndim=1, shape=(self.n,), flags="C_CONTIGUOUS")
         lib.resmpc_solve_with.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Solution)]
         lib.resmpc_solve_with.restype = ctypes.c_int
@@ -262,6 +281,9 @@ class CLibrary:
         lib.resmpc_step_with.restype = ctypes.c_int
         lib.resmpc_step_ws.argtypes = [ctypes.POINTER(_Warm), ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Step)]
         lib.resmpc_step_ws.restype = ctypes.c_int
+        lib.resmpc_step_budget.argtypes = [ctypes.POINTER(_Warm), ctypes.c_int, ctypes.c_int, x_t,
+                                           ctypes.POINTER(_Budget), ctypes.POINTER(_Step)]
+        lib.resmpc_step_budget.restype = ctypes.c_int
         lib.resmpc_warm_reset.argtypes = [ctypes.POINTER(_Warm)]
         lib.resmpc_warm_reset.restype = ctypes.c_int
         for f in ("resmpc_has_ff", "resmpc_default_feedback"):
@@ -333,10 +355,16 @@ class CLibrary:
             raise ResmpcError(st, r.name, r.u, r, f"resmpc_solve(q={q}, n_t={n_t})")
         return r
 
-    def step(self, q: int, x0, *, raise_errors: bool = True, feedback: str | None = None, warm=None) -> CStep:
+    def step(self, q: int, x0, *, raise_errors: bool = True, feedback: str | None = None, warm=None,
+             budget: tuple[int, int] | None = None) -> CStep:
         """resmpc_step_with(feedback, q, x0): all horizons, least cost, fallback. warm: a new_warm() state:
-        resmpc_step_ws, the DF horizons started from (and updating) its cut pools."""
-        if warm is None:
+        resmpc_step_ws, the DF horizons started from (and updating) its cut pools. budget: (rounds, work)
+        of the DF horizons together, 0 = no limit (resmpc_step_budget; warm may be None)."""
+        if budget is not None:
+            b = self.Budget(*(int(v) for v in budget))
+            st = self._lib.resmpc_step_budget(ctypes.byref(warm) if warm is not None else None, _fb_code(feedback),
+                                              int(q), self._x(x0), ctypes.byref(b), self._step_p)
+        elif warm is None:
             st = self._lib.resmpc_step_with(_fb_code(feedback), int(q), self._x(x0), self._step_p)
         else:
             st = self._lib.resmpc_step_ws(ctypes.byref(warm), _fb_code(feedback), int(q), self._x(x0), self._step_p)
@@ -495,12 +523,17 @@ class CController(ResilientController):
     """ResilientController (runtime/resilient.py) with the per-step solve in the generated C.
 
     Same arguments as ResilientController (mode 'oracle' | 'detector', detector, margin),
-    plus horizons (see CSolver), lib / lib_path (default build/c/libresmpc.so).
+    plus horizons (see CSolver), lib / lib_path (default build/c/libresmpc.so), step_budget
+    (detector mode: the resmpc_budget (rounds, work) put in the controller state at every reset;
+    None keeps the library's compiled default).
     """
 
     def __init__(self, sets, *, mode: str = "oracle", horizons=None, lib: CLibrary | None = None,
                  lib_path: str | Path | None = None, detector=None, margin: float | None = None,
-                 feedback: str | None = None):
+                 feedback: str | None = None, step_budget=None):
+        self.step_budget = parse_step_budget(step_budget)
+        if self.step_budget is not None and mode != "detector":
+            raise ValueError("step_budget applies to resmpc_control, i.e. mode='detector'")
         solver = CSolver(sets, horizons=horizons, lib=lib, lib_path=lib_path, feedback=feedback)
         lib = solver.lib
         if mode == "detector":
@@ -526,11 +559,17 @@ class CController(ResilientController):
         self.horizons = solver.horizons
         self.lib = lib
         self.state = lib.new_controller()
+        self._set_budget()
         self.last_control: CControl | None = None
+
+    def _set_budget(self) -> None:
+        if self.step_budget is not None:
+            self.state.budget.rounds, self.state.budget.work = self.step_budget
 
     def reset(self) -> None:
         super().reset()
         self.lib.controller_init(self.state)
+        self._set_budget()
         self.last_control = None
 
     def step(self, y, y_sub, u_prev, omega_next) -> StepResult:

@@ -85,12 +85,14 @@ def feasible_at_start(controller):
 def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed: int, out: Path,
                    t_final: float | None = None, feedback: str = "full", horizons=None,
                    progress=sys.stderr, backend: str = "python", lib_path=None, mode: str = "oracle",
-                   margin: float | None = None, on_run=None, bound: str = "paper", ic_horizons=None) -> dict:
+                   margin: float | None = None, on_run=None, bound: str = "paper", ic_horizons=None,
+                   step_budget=None) -> dict:
     """Run `runs` closed loops and write summary.json + run_XXX.npz into out; return the summary.
 
     mode: "oracle" (default, omega of the coming period known) or "detector" (the resilient
     controller picks q from the residual detector's omega_hat + margin; margin defaults to
-    the config's [detector] margin). on_run(i, x0, trace, controller, step_seconds), if given,
+    the config's [detector] margin). step_budget: (rounds, work) of each resmpc_control step (backend c,
+    mode detector; docs/C_API.md resmpc_budget). on_run(i, x0, trace, controller, step_seconds), if given,
     is called after every run (controller: the resilient controller or the baseline adapter,
     step_seconds: that run's wall time per controller step).
     """
@@ -105,6 +107,8 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
         raise ValueError(f"backend must be 'python' or 'c', got {backend!r}")
     if backend == "c" and bound != "paper":
         raise ValueError("the generated C library implements bound='paper' only; use --backend python")
+    if step_budget is not None and (backend != "c" or mode != "detector" or controller != "resilient"):
+        raise ValueError("a step budget applies to the C controller (resmpc_control): --backend c --mode detector")
     model = discretize(cfg)
     det_kw = {}
     if mode == "detector":
@@ -114,7 +118,8 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     cctl = None
     if backend == "c" and controller == "resilient":
         from .cbinding import CController
-        cctl = CController(sets, horizons=horizons, lib_path=lib_path, feedback=feedback, **det_kw)
+        cctl = CController(sets, horizons=horizons, lib_path=lib_path, feedback=feedback, step_budget=step_budget,
+                           **det_kw)
         horizons = cctl.horizons
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -136,7 +141,7 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     traces = []
     hist = np.zeros(int(sets.N) + 1, dtype=int)
     status_counts: dict[str, int] = {}
-    omega_above = 0
+    omega_above = budget_steps = 0
     t0 = time.perf_counter()
     for i, (x0, ss) in enumerate(zip(x0s, ss_runs)):
         rng = np.random.default_rng(ss)
@@ -149,6 +154,7 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
             for nt in tr.n_t:
                 hist[int(nt)] += 1
             omega_above += sum(1 for inf in (cctl or res).infos if inf.get("omega_flag") == "omega_above_certified")
+            budget_steps += sum(1 for inf in (cctl or res).infos if "step_budget" in inf.get("c_flags", ()))
         for st in tr.status:
             status_counts[str(st)] = status_counts.get(str(st), 0) + 1
         if on_run is not None:
@@ -172,6 +178,9 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
         "n_t_histogram": hist.tolist() if controller == "resilient" else None,
         "status_counts": status_counts,
         "omega_above_certified_steps": omega_above if controller == "resilient" else None,
+        # resmpc_control's work budget (None: the library's compiled default) and the steps it stopped a horizon in
+        "step_budget": list(cctl.step_budget) if cctl is not None and cctl.step_budget is not None else None,
+        "step_budget_limited_steps": budget_steps if cctl is not None else None,
         "step_seconds": {"mean": float(times.mean()), "median": float(np.median(times)),
                          "p95": float(np.percentile(times, 95)), "max": float(times.max())},
         "wall_seconds": time.perf_counter() - t0,
@@ -191,7 +200,7 @@ def cmd_simulate(args) -> int:
                        seed=args.seed, out=out, t_final=args.t_final, feedback=args.feedback,
                        progress=None if args.quiet else sys.stderr, backend=args.backend,
                        lib_path=args.lib, horizons=_horizons(args.horizons), bound=args.bound, mode=args.mode,
-                       ic_horizons=_horizons(args.ic_horizons))
+                       ic_horizons=_horizons(args.ic_horizons), step_budget=args.step_budget)
     print(f"{args.controller} / {args.scenario}: mean cost {s['mean_cost']:.6g} over {args.runs} runs, "
           f"violations {s['violations']}, non-ok steps {s['infeasible_steps']}, "
           f"fallback steps {s['fallback_steps']}"
@@ -237,6 +246,9 @@ def add_parser(sub) -> None:
     p.add_argument("--mode", choices=("oracle", "detector"), default="oracle",
                    help="resilient controller's omega: oracle (true omega of the coming period) or detector "
                         "(residual detector's omega_hat + margin; with --backend c the whole step is resmpc_control)")
+    p.add_argument("--step-budget", default=None, dest="step_budget", metavar="ROUNDS,WORK",
+                   help="--backend c --mode detector: the work budget of each resmpc_control step (DF rounds, "
+                        "work; 0 = no limit), as an ECU build with RESMPC_BUDGET_ROUNDS/_WORK")
     p.add_argument("--jobs", type=int, default=2, help="offline grid workers when --sets is not given")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_simulate)

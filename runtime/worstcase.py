@@ -84,11 +84,13 @@ def default_adversaries(cfg, budget: float) -> list[Adversary]:
             Adversary("large_u", budget, timing="large_u", u_threshold=0.1 * umax)]
 
 
-def _resilient(sets, cfg, model, backend, lib_path, feedback, mode, horizons):
-    """The resilient controller on the C library (its own horizons) or the Python reference."""
+def _resilient(sets, cfg, model, backend, lib_path, feedback, mode, horizons, step_budget=None):
+    """The resilient controller on the C library (its own horizons; step_budget: resmpc_control's work budget,
+    detector mode) or the Python reference."""
     if backend == "c":
         from .cbinding import CController
-        return CController(sets, mode=mode, lib_path=lib_path, feedback=feedback)
+        return CController(sets, mode=mode, lib_path=lib_path, feedback=feedback,
+                           step_budget=step_budget if mode == "detector" else None)
     from .resilient import ResilientController
     kw = {}
     if mode == "detector":
@@ -143,8 +145,9 @@ def _aggregate(runs: list[dict]) -> dict:
 
 def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = None, seed: int = 0,
                   backend: str = "c", lib_path=None, feedback: str | None = None, budget: float | None = None,
-                  ic_scale: float = 1.0, adversaries=None, horizons=None, progress=True) -> dict:
-    """All controllers x adversaries on the same seeds; writes summary.json, table.md, figures into out."""
+                  ic_scale: float = 1.0, adversaries=None, horizons=None, progress=True, step_budget=None) -> dict:
+    """All controllers x adversaries on the same seeds; writes summary.json, table.md, figures into out.
+    budget: the adversary's omega bound; step_budget: the C controller's work budget per step (detector)."""
     from tqdm import tqdm
 
     from resmpc.offline.artifact import write_atomic
@@ -174,7 +177,8 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
     plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
     ctls = {"mpc": (BaselineController(cfg, model), False, False),
             "resilient_oracle": (oracle, True, True),
-            "resilient_detector": (_resilient(sets, cfg, model, backend, lib_path, feedback, "detector", horizons),
+            "resilient_detector": (_resilient(sets, cfg, model, backend, lib_path, feedback, "detector", horizons,
+                                              step_budget),
                                    False, True),
             "robust_fixed_q": (MostRobust(_resilient(sets, cfg, model, backend, lib_path, feedback, "oracle",
                                                      horizons)), True, True),
@@ -204,6 +208,7 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
     summary = {
         "config": cfg.name, "omega_budget": W, "runs": int(runs), "t_final": T, "periods": K, "seed": int(seed),
         "ic_scale": float(ic_scale), "backend": backend,
+        "step_budget": list(getattr(ctls["resilient_detector"][0], "step_budget", None) or []) or None,
         "horizons": list(getattr(oracle, "horizons", None) or oracle.solver.horizons),
         "feedback": getattr(oracle.solver, "feedback", feedback),
         "adversaries": [{"name": a.name, "omega_budget": a.omega_budget, "timing": a.timing,
@@ -310,7 +315,8 @@ def cmd_worstcase(args) -> int:
         advs = [known[n] for n in names]
     s = run_worstcase(cfg, sets, args.out, runs=runs, t_final=T, seed=args.seed, backend=backend, lib_path=args.lib,
                       feedback=args.feedback, budget=args.omega_budget, ic_scale=args.ic_scale, adversaries=advs,
-                      horizons=[1] if backend == "python" else None, progress=not args.quiet)
+                      horizons=[1] if backend == "python" else None, progress=not args.quiet,
+                      step_budget=args.step_budget)
     for a, d in s["results"].items():
         for c, r in d.items():
             print(f"{a:8s} {c:28s} violated runs {r['runs_with_violation']:3d}/{r['runs']}  instants "
@@ -337,6 +343,9 @@ def add_parser(sub) -> None:
     p.add_argument("--ic-scale", type=float, default=1.0, dest="ic_scale")
     p.add_argument("--adversaries", default=None,
                    help="comma-separated subset of greedy, drift5, large_u (default: all three)")
+    p.add_argument("--step-budget", default=None, dest="step_budget", metavar="ROUNDS,WORK",
+                   help="--backend c: the work budget of each resmpc_control step of the detector controller "
+                        "(DF rounds, work; 0 = no limit)")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_worstcase)

@@ -34,6 +34,7 @@ SAMPLES = 25
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
 OK, INFEASIBLE, ERR_ITER, ERR_SOLVER, ERR_BAD_HORIZON, ERR_BAD_Q, ERR_NONFINITE, ERR_NULL = 0, 1, 7, 8, 6, 5, 3, 9
 DOMINATED = 12
+ERR_ARG, BUDGET = 10, 13
 DAQP_OBJS = ("daqp", "auxiliary", "factorization")      # what the solver pulls from DAQP's core
 
 
@@ -80,6 +81,9 @@ class DFLib:
         self.so.resmpc_df_last_info.argtypes = [I, I, D]
         self.so.resmpc_df_solve_below.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, D, ctypes.c_double,
                                                   D, D, I]
+        self.so.resmpc_df_solve_limited.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, D, ctypes.c_double,
+                                                    ctypes.c_int, ctypes.c_int, D, D, I]
+        self.so.resmpc_df_last_work.argtypes = [I]
 
     def solve(self, q, n_t, x0, warm=None):
         x = np.ascontiguousarray(x0, dtype=float)
@@ -98,6 +102,20 @@ class DFLib:
         st = self.so.resmpc_df_solve_below(warm, q, n_t, x.ctypes.data_as(self.D), bound, u.ctypes.data_as(self.D),
                                            ctypes.byref(c), ctypes.byref(it))
         return st, u, c.value, it.value
+
+    def solve_limited(self, q, n_t, x0, max_rounds, max_work, warm=None):
+        x = np.ascontiguousarray(x0, dtype=float)
+        u = np.full(self.m, np.nan)
+        c = ctypes.c_double(np.nan)
+        it = ctypes.c_int(-1)
+        st = self.so.resmpc_df_solve_limited(warm, q, n_t, x.ctypes.data_as(self.D), float("inf"), max_rounds,
+                                             max_work, u.ctypes.data_as(self.D), ctypes.byref(c), ctypes.byref(it))
+        return st, u, c.value, it.value
+
+    def work(self):
+        w = ctypes.c_int(-1)
+        self.so.resmpc_df_last_work(ctypes.byref(w))
+        return w.value
 
     def info(self):
         r, k, f = ctypes.c_int(), ctypes.c_int(), ctypes.c_double()
@@ -325,6 +343,39 @@ def test_facet_pool_without_certificate_falls_back(acc, df_lib):
     assert dr.min_violation(qp, x0) > 1e-2
     assert lib.solve(16, 2, x0)[0] == INFEASIBLE
     assert lib.info()[2] > df_tables.SETTINGS["farkas_tol"]
+
+
+def test_limited_solve_stops_within_its_budget(acc, df_lib):
+    """resmpc_df_solve_limited: a budget that covers a solve's rounds and work gives its bits; one round or half
+    the work less stops it with RESMPC_BUDGET (u0, cost 0) within the budget (work: plus at most one round's
+    prediction and separation and one DAQP iteration); the cuts it found leave a warm pool that gives the cold verdict; negative
+    limits are a bad argument."""
+    lib = df_lib[0]
+    n_stopped = 0
+    for q, n_t in PAIRS:
+        for x0 in samples(acc, q, n_t, 8):
+            base = lib.solve(q, n_t, x0)
+            rounds, work = lib.info()[0], lib.work()
+            assert work > 0
+            same = lib.solve_limited(q, n_t, x0, rounds, work)
+            assert same[0] == base[0] and same[1].tobytes() == base[1].tobytes() and same[2:] == base[2:]
+            assert lib.info()[0] == rounds and lib.work() == work
+            if rounds < 2:
+                continue
+            for limits in ((rounds - 1, 0), (0, work // 2)):
+                w = lib.warm()
+                st = lib.solve_limited(q, n_t, x0, *limits, warm=w)
+                assert st[0] == BUDGET and st[1].tolist() == [0.0] * acc.m and st[2] == 0.0, (q, n_t, limits, st)
+                assert lib.info()[0] <= rounds - 1 if limits[0] else lib.work() < work
+                n_stopped += 1
+                again = lib.solve(q, n_t, x0, warm=w)
+                assert again[0] == base[0], (q, n_t, x0, again, base)
+                if base[0] == OK:
+                    assert abs(again[1][0] - base[1][0]) <= UTOL * (1 + abs(base[1][0]))
+    assert n_stopped > 20
+    x0 = samples(acc, 0, 5, 1)[0]
+    for limits in ((-1, 0), (0, -1)):
+        assert lib.solve_limited(0, 5, x0, *limits)[0] == ERR_ARG
 
 
 def test_warm_garbage_pool_is_harmless(acc, df_lib):

@@ -4,7 +4,8 @@ Config validation of the input dimension; the N_t = 1 vertex-QP tables (codegen/
 the unreduced vertex rows of offline/qp.py; the generated C (resmpc_vqp.c on DAQP for N_t = 1, the DF
 solver for N_t >= 2) against Clarabel at 1e-14 on the full standard forms (same verdicts,
 |du| <= 1e-8 (1 + |u|)); byte-deterministic codegen; closed loops with attack through the C library
-(detector in the loop): every sub-step state in X, every input in U.
+(detector in the loop): every sub-step state in X, every input in U; the step's work budget
+(resmpc_step_budget): a choice among the horizons it let finish, and safe closed loops within it.
 """
 from __future__ import annotations
 
@@ -317,6 +318,88 @@ def test_warm_step_equals_cold_step(tt, ttlib):
         seen |= set(cold.status_h)
     assert {OK, INFEASIBLE} <= seen, seen
     assert ctypes.sizeof(warm) > 0
+
+
+BUDGET = 13            # RESMPC_BUDGET
+
+
+def test_step_budget_chooses_among_finished_horizons(tt, ttlib):
+    """resmpc_step_budget: with no limit it is resmpc_step, bitwise; within a budget every horizon it reports
+    solved is the full solve's bits (the budget only stops horizons, it never changes one), the choice is the
+    tie rule over the horizons it did not stop, and a step the budget never bit is the unlimited step."""
+    rng = np.random.default_rng(5)
+    bit = unbit = 0
+    for q in (tt.certified[0].q, tt.certified[-1].q):
+        for k in range(25):
+            x0 = rng.uniform(tt.x_min, tt.x_max) * (1.0 if k % 3 == 0 else 0.3)
+            exact = ttlib.step(q, x0, raise_errors=False, feedback="full")
+            free = ttlib.step(q, x0, raise_errors=False, feedback="full", budget=(0, 0))
+            assert (free.u.tobytes(), free.n_t, free.status_h, free.cost_h) == \
+                   (exact.u.tobytes(), exact.n_t, exact.status_h, exact.cost_h)
+            full = [ttlib.solve(q, h, x0, raise_errors=False, feedback="full") for h in range(1, tt.N + 1)]
+            for budget in ((2, 0), (3, 0), (0, 1500), (0, 5000)):
+                b = ttlib.step(q, x0, raise_errors=False, feedback="full", budget=budget)
+                for h, (s, c, f) in enumerate(zip(b.status_h, b.cost_h, full), 1):
+                    if s == OK:
+                        assert f.status == OK and c == f.cost, (q, x0, budget, h, c, f)
+                    else:
+                        assert s in (BUDGET, DOMINATED, f.status), (q, x0, budget, h, s, f)
+                finished = [f.status if s != BUDGET else BUDGET for s, f in zip(b.status_h, full)]
+                want = _tie_choice(finished, [f.cost for f in full])
+                assert b.n_t == want, (q, x0, budget, b, [(f.status, f.cost) for f in full])
+                if want:
+                    assert b.u.tobytes() == full[want - 1].u.tobytes()
+                if BUDGET in b.status_h:
+                    bit += 1
+                else:
+                    unbit += 1
+                    assert (b.u.tobytes(), b.n_t, b.cost) == (exact.u.tobytes(), exact.n_t, exact.cost)
+    print(f"budget stopped a horizon in {bit} steps, in {unbit} it did not")
+    assert bit > 20 and unbit > 20
+
+
+def test_step_budget_rejects_negative_fields(tt, ttlib):
+    """A negative budget field is a bad argument: RESMPC_ERR_ARG with the fallback input (in U), no horizon run."""
+    from resmpc.runtime.cbinding import parse_step_budget
+    q = tt.certified[-1].q
+    x0 = 0.3 * np.asarray(tt.x_max, float)
+    for budget in ((-1, 0), (0, -5)):
+        b = ttlib.step(q, x0, raise_errors=False, feedback="full", budget=budget)
+        assert b.status == 10 and b.n_t == 0, b                  # RESMPC_ERR_ARG
+        assert np.all(b.u >= tt.u_min) and np.all(b.u <= tt.u_max)
+    assert parse_step_budget("4, 70000") == (4, 70000) and parse_step_budget(None) is None
+    for bad in ("4", "a,b", "-1,0", (1, 2, 3)):
+        with pytest.raises(ValueError, match="ROUNDS,WORK"):
+            parse_step_budget(bad)
+
+
+@pytest.mark.c
+@pytest.mark.slow
+def test_closed_loop_within_a_step_budget(tt_sets_path, ctt, tmp_path, configs_dir):
+    """Closed loops under the stress attack with a step budget that stops horizons in many steps
+    (resmpc_control, detector in the loop): every sub-step state in X, every input in U, and the budget
+    really bit; and the worst-case adversaries inside the certified omega bound with the same budget leave
+    the budgeted controller inside X in every run."""
+    from resmpc.offline.artifact import load_sets
+    from resmpc.offline.config import load_config
+    from resmpc.runtime.simulate_cmd import run_simulation
+    from resmpc.runtime.worstcase import run_worstcase
+    cfg = load_config(configs_dir / "two_tank.toml")
+    sets = load_sets(tt_sets_path)
+    s = run_simulation(cfg, sets, controller="resilient", scenario="stress", runs=3, seed=4, out=tmp_path / "sim",
+                       t_final=15.0, backend="c", lib_path=ctt.so, mode="detector", progress=None,
+                       step_budget=(0, 1500))
+    assert s["violations"] == 0 and s["step_budget"] == [0, 1500]
+    assert s["step_budget_limited_steps"] > 10, s["step_budget_limited_steps"]
+    with pytest.raises(ValueError, match="step budget"):
+        run_simulation(cfg, sets, controller="resilient", scenario="stress", runs=1, seed=4, out=tmp_path / "x",
+                       backend="python", progress=None, step_budget=(0, 1500))
+    w = run_worstcase(cfg, sets, tmp_path / "wc", runs=3, t_final=15.0, backend="c", lib_path=ctt.so,
+                      progress=False, step_budget=(0, 1500))
+    assert w["step_budget"] == [0, 1500]
+    for adv, d in w["results"].items():
+        r = d["resilient_detector"]
+        assert r["violation_instants"] == 0 and r["input_violations"] == 0, (adv, r)
 
 
 @pytest.mark.c

@@ -71,6 +71,30 @@ int resmpc_warm_reset(resmpc_warm *w);
  * same as cold (the problem is the same, only the solver's starting relaxation differs); u may differ
  * at the solver's tolerance. w == NULL: cold, exactly resmpc_step_with. FIXED and N_t = 1 ignore w. */
 int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc_step_result *out);
+
+/* Work budget of one step for a bound on its computation (an ECU's control period): the
+ * disturbance-feedback horizons of the step together may use at most `rounds` constraint-generation
+ * rounds and about `work` multiply-adds (resmpc_df_solve_limited in resmpc_df.h: a deterministic count,
+ * so host and ECU make the same choices; 0: no limit; N_t = 1 and FIXED horizons are not counted).
+ * A horizon the budget stops, or leaves unstarted, gets status_h RESMPC_BUDGET; the step chooses among the
+ * horizons it solved (N_t = 1 first, then N, N - 1, ..., 2), so it is the exact choice of resmpc_step_ws
+ * whenever no horizon reports RESMPC_BUDGET. A stopped horizon's cuts stay in its pool for the next step. */
+typedef struct {
+    int rounds;
+    int work;
+} resmpc_budget;
+/* the budget resmpc_controller_init puts in a controller (compile with -D to change; 0 = exact, no limit) */
+#ifndef RESMPC_BUDGET_ROUNDS
+#define RESMPC_BUDGET_ROUNDS 0
+#endif
+#ifndef RESMPC_BUDGET_WORK
+#define RESMPC_BUDGET_WORK 0
+#endif
+
+/* resmpc_step_ws within `budget` (NULL, or both fields 0: exactly resmpc_step_ws). A negative field:
+ * RESMPC_ERR_ARG with the fallback input. */
+int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, const resmpc_budget *budget,
+                       resmpc_step_result *out);
 /* RESMPC_FEEDBACK_FULL / _FIXED: what RESMPC_FEEDBACK_DEFAULT resolves to; 0: N_t = 1 only */
 int resmpc_default_feedback(void);
 
@@ -112,6 +136,7 @@ typedef struct {
     unsigned char alarm[RESMPC_DET_WINDOW];   /* ring buffer of the last alarms (0/1) */
     resmpc_det_lag_state lag;             /* kind "lag": the undecided sub-steps */
     resmpc_warm warm;                     /* cut pools of the DF horizons (resmpc_step_ws) */
+    resmpc_budget budget;                 /* work budget of each step (RESMPC_BUDGET_* at init; fields >= 0) */
 } resmpc_controller;
 #define RESMPC_CONTROLLER_MAGIC 0x524D5043u
 

@@ -112,6 +112,12 @@ static void start_filter(resmpc_controller *c, const double *y)
 
 static int cholesky(double S[NX][NX], double L[NX][NX]);
 
+static void default_budget(resmpc_controller *c)   /* at init and after a reset */
+{
+    c->budget.rounds = RESMPC_BUDGET_ROUNDS;
+    c->budget.work = RESMPC_BUDGET_WORK;
+}
+
 static int pd_check(const double *P)      /* P: NX x NX row-major */
 {
     double S[NX][NX], L[NX][NX];
@@ -125,12 +131,13 @@ static int pd_check(const double *P)      /* P: NX x NX row-major */
 }
 
 /* 1 when every field is in its domain (a corrupted or uninitialised struct gives 0):
- * magic, counters, alarm bytes, finite x, P symmetric positive definite, u_prev in U. */
+ * magic, counters, alarm bytes, finite x, P symmetric positive definite, u_prev in U, budget >= 0. */
 static int state_valid(const resmpc_controller *c)
 {
     int i;
     if (c->magic != RESMPC_CONTROLLER_MAGIC || (c->started != 0 && c->started != 1)
-        || c->n_flags < 0 || c->n_flags > RESMPC_DET_WINDOW || c->head < 0 || c->head >= RESMPC_DET_WINDOW) {
+        || c->n_flags < 0 || c->n_flags > RESMPC_DET_WINDOW || c->head < 0 || c->head >= RESMPC_DET_WINDOW
+        || c->budget.rounds < 0 || c->budget.work < 0) {
         return 0;
     }
     for (i = 0; i < RESMPC_DET_WINDOW; ++i) {
@@ -569,6 +576,7 @@ int resmpc_controller_init(resmpc_controller *ctrl)
         return RESMPC_ERR_NULL;
     }
     start_filter(ctrl, 0);
+    default_budget(ctrl);
     return RESMPC_OK;
 }
 
@@ -625,6 +633,7 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
         reset = 1;
         out->flags |= RESMPC_DET_RESET;
         ctrl->started = 0;
+        default_budget(ctrl);
     }
     if (!ctrl->started) {
         start_filter(ctrl, y);
@@ -687,7 +696,13 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
             out->step.u[i] = out->u[i];
         }
     } else {
-        st = resmpc_step_ws(&ctrl->warm, RESMPC_FEEDBACK_DEFAULT, q, y, &out->step);
+        int k;
+        st = resmpc_step_budget(&ctrl->warm, RESMPC_FEEDBACK_DEFAULT, q, y, &ctrl->budget, &out->step);
+        for (k = 0; k < RESMPC_N; ++k) {
+            if (out->step.status_h[k] == RESMPC_BUDGET) {
+                out->flags |= RESMPC_SEL_BUDGET;
+            }
+        }
         for (i = 0; i < NU; ++i) {
             out->u[i] = out->step.u[i];
         }

@@ -70,6 +70,16 @@ static DAQPWorkspace s_work;
 static int s_last_rounds, s_last_cuts, s_last_pruned;
 static double s_last_farkas;
 
+/* the caller's budget of the solve in progress (resmpc_df_solve_limited): rounds and work, 0 = none. Work counts
+   the multiply-adds of the loops that dominate a solve (DAQP's iterations over its rows, the right-hand sides, the
+   cuts' LDP rows, prediction and separation, the dual bound); s_used_work is that of the solve so far. */
+static int s_cap_rounds, s_cap_work, s_used_work;
+
+static void df_spend(int w)                  /* saturating: an uncapped solve may count past INT_MAX */
+{
+  s_used_work = s_used_work > 2147483647 - w ? 2147483647 : s_used_work + w;
+}
+
 static int df_finite(double a) { return a == a && a < 1e300 && a > -1e300; }
 
 static void df_settings(DAQPSettings *s)
@@ -169,7 +179,7 @@ static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
    terms of stage k are the first ones of stage k + 1): G_{k+1}[t] = A G_k[t] + B M_kj e_s, new terms e_s. */
 static void df_predict(const double *z)
 {
-  int k, i, l, a, t;
+  int k, i, l, a, t, w = 0;
   for (i = 0; i < NX; ++i) s_G[0][0][i] = s_x0[i];
   s_nterm[0] = 0;
   for (k = 0; k < s_T; ++k) {
@@ -194,7 +204,9 @@ static void df_predict(const double *z)
     for (t = s_nterm[k]; t < s_nterm[k] + s_nw; ++t)
       for (i = 0; i < NX; ++i) s_G[k + 1][1 + t][i] = i == s_ts[t] ? 1.0 : 0.0;
     s_nterm[k + 1] = s_nterm[k] + s_nw;
+    w += (1 + s_nterm[k]) * NX * (NX + NU);
   }
+  df_spend(w);
 }
 
 /* lhs - rhs of robust row (kind, k, ia, sg, f, b) (df_row_def) at z (df_predict(z) done), scale
@@ -308,7 +320,7 @@ static void df_drift(const double *z, double *D, double *Du)
 static double df_separate(const double *z, int first, int *nsel, int *bestr, unsigned long long *bestm)
 {
   double worst = -1e300, bestv[KSEL], D[NT + 1], Du[NT + 1];
-  int r, n = 0, i, t, k;
+  int r, n = 0, i, t, k, w = 0;
   if (!first) df_drift(z, D, Du);
   for (r = 0; r < s_nr; ++r) {
     double g, sc;
@@ -328,11 +340,13 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
       double bnd;
       if (r >= s_nin) { double fn = 0.0; for (i = 0; i < NX; ++i) fn += fabs(f[i]); bnd = fn * D[k]; }
       else bnd = Du[k];
+      w += NX;
       if (s_ub[r] + bnd <= 0.0) {                    /* provably satisfied */
         s_ub[r] += bnd;
         continue;
       }
     }
+    w += (1 + s_nterm[k]) * NX;
     g = df_row(kind, k, ia, sgn, f, b, z, &sc, &mk);
     s_ub[r] = g;
     g /= sc;
@@ -351,6 +365,7 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
     for (t = 0; t <= s_nterm[k]; ++t) for (i = 0; i < NX; ++i) s_Gp[k][t][i] = s_G[k][t][i];
   for (i = 0; i < s_nz; ++i) s_zp[i] = z[i];
   *nsel = n;
+  df_spend(w);
   return worst > -1e300 ? worst : 0.0;
 }
 
@@ -545,8 +560,23 @@ static double df_ray_margin(int n)
   return df_farkas_margin(y);
 }
 
+/* DAQP's iteration limit for its next solve: `want`, or one more than the iterations of `per_iter` work each that
+   what is left of the caller's work budget pays for (*capped = 1 then; DAQP reports ITERLIMIT on reaching its
+   limit before it checks for a verdict, so a solve that the budget pays for exactly needs one iteration more);
+   0 when nothing is left */
+static int df_limit(int want, int per_iter, int *capped)
+{
+  int left = s_cap_work - s_used_work;
+  *capped = 0;
+  if (s_cap_work <= 0) return want;
+  if (left <= 0) { *capped = 1; return 0; }
+  if (left / per_iter < want) { *capped = 1; return left / per_iter + 1; }
+  return want;
+}
+
 /* phase 1 (runtime/df_cg._certificate): min 1/2 t^2 + eps/2 |z - c|^2 s.t. D z - s t <= rhs, box, t >= 0;
-   proximal steps until the multipliers certify infeasibility. Returns 1 certified, 0 not, -1 error. */
+   proximal steps until the multipliers certify infeasibility. Returns 1 certified, 0 not, -1 error, -2 the
+   caller's iteration budget ran out. */
 static int df_certify(int *iters, double *margin)
 {
   int n = s_nz + 1, i, c, step;
@@ -571,9 +601,15 @@ static int df_certify(int *iters, double *margin)
     for (i = 0; i < s_nz; ++i) s_f[i] = -RESMPC_DF_EPS_PHASE1 * s_c[i];
     s_f[s_nz] = 0.0;
     df_set_rhs(n, n + s_nc);
+    int capped;
     df_cold(n + s_nc);            /* cold steps: hot-started phase-1 steps were measured to fail */
+    df_spend((n + s_nc) * n);
+    s_settings.iter_limit = df_limit(RESMPC_DF_DAQP_ITER, (n + s_nc) * n, &capped);
+    if (s_settings.iter_limit == 0) return -2;
     flag = daqp_ldp(&s_work);
     *iters += s_work.iterations;
+    df_spend(s_work.iterations * (n + s_nc) * n);
+    if (flag == DAQP_EXIT_ITERLIMIT && capped) return -2;
     if (flag != DAQP_EXIT_OPTIMAL) return -1;
     for (c = 0; c < s_nc; ++c) y[c] = 0.0;
     for (i = 0; i < s_work.n_active; ++i) {
@@ -617,6 +653,7 @@ static int df_push_cut(int n, int r, unsigned long long mask)
   if (s_nc >= RESMPC_DF_MAX_CUTS) return -1;
   rhs = df_cut(r, mask, d);
   s_cutrhs[s_nc] = rhs;
+  df_spend(n * n);                       /* the row and R^-1 */
   if (!df_set_row(n, n + s_nc, d)) return -1;
   s_crow[s_nc] = r; s_cmask[s_nc] = mask;
   ++s_nc;
@@ -782,7 +819,7 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
   for (c = 0; c < ncut0; ++c)
     if (crow0[c] >= 0 && crow0[c] < s_nr && df_push_cut(n, crow0[c], cmask0[c]) < 0) return RESMPC_ERR_SOLVER;
   for (rounds = 1; rounds <= RESMPC_DF_MAX_ROUNDS; ++rounds) {
-    int flag, added = 0, sel, nsel = 0, bestr[KSEL];
+    int flag, added = 0, sel, nsel = 0, bestr[KSEL], capped;
     double worst, dM = 0.0;
     unsigned long long bestm[KSEL];
     for (i = s_nv; i < n; ++i) s_f[i] = -RESMPC_DF_EPS_PROX * s_c[i];
@@ -790,14 +827,24 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
     df_set_rhs(n, n + s_nc);
     /* a hot start gets HOT_ITER iterations: on a degenerate working set DAQP can take > 1000 before it leaves
        it, where a cold start from the same relaxation takes tens */
-    s_settings.iter_limit = s_work.n_active > 0 ? RESMPC_DF_HOT_ITER : RESMPC_DF_DAQP_ITER;
+    df_spend((n + s_nc) * n);
+    if ((s_cap_rounds > 0 && rounds > s_cap_rounds) || (s_cap_work > 0 && s_used_work >= s_cap_work))
+      return RESMPC_BUDGET;
+    s_settings.iter_limit = df_limit(s_work.n_active > 0 ? RESMPC_DF_HOT_ITER : RESMPC_DF_DAQP_ITER,
+                                     (n + s_nc) * n, &capped);
+    if (s_settings.iter_limit == 0) return RESMPC_BUDGET;
     flag = daqp_ldp(&s_work);
     *iterations += s_work.iterations;
-    s_settings.iter_limit = RESMPC_DF_DAQP_ITER;      /* the cold retry and phase 1 */
+    df_spend(s_work.iterations * (n + s_nc) * n);
+    if (flag == DAQP_EXIT_ITERLIMIT && capped) return RESMPC_BUDGET;
     if (flag == DAQP_EXIT_ITERLIMIT || flag == DAQP_EXIT_CYCLE) {   /* hot start stalled: once cold */
       df_cold(n + s_nc);
+      s_settings.iter_limit = df_limit(RESMPC_DF_DAQP_ITER, (n + s_nc) * n, &capped);
+      if (s_settings.iter_limit == 0) return RESMPC_BUDGET;
       flag = daqp_ldp(&s_work);
       *iterations += s_work.iterations;
+      df_spend(s_work.iterations * (n + s_nc) * n);
+      if (flag == DAQP_EXIT_ITERLIMIT && capped) return RESMPC_BUDGET;
     }
     s_last_rounds = rounds; s_last_cuts = s_nc;
     if (flag == DAQP_EXIT_INFEASIBLE) {
@@ -809,7 +856,7 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
       }
       cf = df_certify(iterations, &mg);
       s_last_farkas = mg;
-      return cf == 1 ? RESMPC_INFEASIBLE : RESMPC_ERR_SOLVER;
+      return cf == 1 ? RESMPC_INFEASIBLE : cf == -2 ? RESMPC_BUDGET : RESMPC_ERR_SOLVER;
     }
     if (flag != DAQP_EXIT_OPTIMAL) return RESMPC_ERR_SOLVER;   /* DAQP failed cold too (tolerance level) */
     df_primal(n, s_z);
@@ -818,6 +865,7 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
        bounds its minimum from above, so the dual bound is formed only when that point costs more than `bound` */
     if (bound < DF_INF && df_cost(f0, x0) > bound) {
       double lb = df_lower_bound(n, f0, x0);
+      df_spend((n + s_nc) * n);
       if (lb > bound) {
         *cost = lb;
         return RESMPC_DOMINATED;
@@ -861,8 +909,12 @@ static int df_run(int q, int n_t, const double *x0, double bound, double *u0, do
 {
   int beyond = 0, st = df_run_once(q, n_t, x0, bound, u0, cost, iterations, 1, &beyond);
   if (st == RESMPC_ERR_SOLVER && beyond) {
+    int used = s_last_rounds;
+    if (s_cap_rounds > 0 && used >= s_cap_rounds) return RESMPC_BUDGET;
+    if (s_cap_rounds > 0) s_cap_rounds -= used;   /* the retry gets what the first attempt left */
     s_nc = 0;
     st = df_run_once(q, n_t, x0, bound, u0, cost, iterations, 0, &beyond);
+    if (s_last_rounds > 0) s_last_rounds += used;   /* both attempts (resmpc_df_last_info, the step's budget) */
   }
   return st;
 }
@@ -917,8 +969,19 @@ int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, doub
 int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, double *u0,
                           double *cost, int *iterations)
 {
+  return resmpc_df_solve_limited(w, q, n_t, x0, bound, 0, 0, u0, cost, iterations);
+}
+
+int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, int max_rounds,
+                            int max_work, double *u0, double *cost, int *iterations)
+{
   int st = df_check(q, n_t, x0, u0, cost, iterations), c, k;
+  s_used_work = 0;
   if (st != RESMPC_OK) return st;
+  if (max_rounds < 0 || max_work < 0) return RESMPC_ERR_ARG;
+  s_cap_rounds = max_rounds < RESMPC_DF_MAX_ROUNDS ? max_rounds : 0;
+  s_cap_work = max_work;
+  s_used_work = 0;
   if (bound != bound) bound = DF_INF;                   /* NaN: no bound */
   s_nc = 0;
   if (w && w->q == q && w->n_t == n_t && w->n_cuts > 0 && w->n_cuts <= RESMPC_DF_WARM_CUTS)
@@ -926,9 +989,10 @@ int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, d
       s_crow[c] = w->row[c]; s_cmask[c] = w->signs[c]; s_y[c] = w->y[c]; s_nc = c + 1;
     }
   st = df_finish(df_run(q, n_t, x0, bound, u0, cost, iterations), u0, cost);
-  /* infeasible in 0 rounds (the carried certificate still holds, no QP solved): the pool is kept as it is; DAQP's
-     workspace, which the write-back below reads, belongs to an earlier solve (found by the control_df fuzz target) */
-  if (!w || (st == RESMPC_INFEASIBLE && s_last_rounds == 0)) return st;
+  /* infeasible in 0 rounds (the carried certificate still holds, no QP solved) or out of budget before a round
+     ended: the pool is kept as it is; DAQP's workspace, which the write-back below reads, belongs to an earlier
+     solve (found by the control_df fuzz target) */
+  if (!w || ((st == RESMPC_INFEASIBLE || st == RESMPC_BUDGET) && s_last_rounds == 0)) return st;
   w->q = q; w->n_t = n_t;
   k = 0;
   if (st == RESMPC_INFEASIBLE) {  /* the certificate's cuts first, with their multipliers, if they all fit */
@@ -955,6 +1019,13 @@ int resmpc_df_available(int q, int n_t)
 {
   if (q < 0 || q >= RESMPC_DF_NQ || n_t < 2 || n_t > NT) return 0;
   return resmpc_df_pairs[q * NT + (n_t - 1)] ? 1 : 0;
+}
+
+int resmpc_df_last_work(int *work)
+{
+  if (!work) return RESMPC_ERR_NULL;
+  *work = s_used_work;
+  return RESMPC_OK;
 }
 
 int resmpc_df_last_info(int *rounds, int *cuts, double *farkas)

@@ -32,6 +32,18 @@ int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, doub
 int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, double *u0,
                           double *cost, int *iterations);
 
+/* As resmpc_df_solve_below within a budget: at most max_rounds rounds and about max_work work (0: the solver's
+   own caps only). Work counts the multiply-adds of the solver's dominant loops (DAQP's iterations over its rows,
+   right-hand sides, cut rows, prediction, separation, the dual bound; docs/DF_SOLVER.md), a deterministic
+   proxy of its run time: a solve stops at the first check past the budget, so it exceeds it by at most one
+   round's prediction and separation and one DAQP iteration. Out of budget: RESMPC_BUDGET, u0 and cost 0, the cuts found so far kept
+   in w. A negative limit: RESMPC_ERR_ARG. */
+int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, int max_rounds,
+                            int max_work, double *u0, double *cost, int *iterations);
+
+/* The work of the last solve (as counted for max_work, whether or not it was limited). */
+int resmpc_df_last_work(int *work);
+
 /* Empty pool. Returns RESMPC_OK or RESMPC_ERR_NULL. */
 int resmpc_df_warm_reset(resmpc_df_warm *w);
 

@@ -101,9 +101,11 @@ static int check(int q, const double *x0, double *u, const resmpc_point **pp)
 
 /* One horizon at a certified point for a validated x0; u, cost, iterations always written.
    warm: the cut pool of this horizon (DF only), NULL for a cold start. bound: a DF horizon stops with
-   RESMPC_DOMINATED (cost = its lower bound) once its cost is proved above it; HUGE_VAL for none. */
+   RESMPC_DOMINATED (cost = its lower bound) once its cost is proved above it; HUGE_VAL for none.
+   limit: {rounds, iterations} left of the step's budget (DF only; 0 = no limit). */
 static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, const double *x0,
-                         resmpc_df_warm *warm, double bound, double *u, double *cost, int *iterations)
+                         resmpc_df_warm *warm, double bound, const int *limit, double *u, double *cost,
+                         int *iterations)
 {
     int st;
     *cost = 0.0;
@@ -144,7 +146,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
         st = RESMPC_ERR_BAD_HORIZON;          /* the requested kind is not compiled in */
 #if RESMPC_WITH_DF
         if (feedback == RESMPC_FEEDBACK_FULL) {
-            st = resmpc_df_solve_below(warm, q, n_t, x0, bound, u0, &c, &it);
+            st = resmpc_df_solve_limited(warm, q, n_t, x0, bound, limit[0], limit[1], u0, &c, &it);
         }
 #endif
 #if RESMPC_WITH_FF
@@ -156,6 +158,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
         (void)feedback;
         (void)warm;
         (void)bound;
+        (void)limit;
         *iterations = it > 0 ? it : 0;
         if (st == RESMPC_OK) {
             for (a = 0; a < RESMPC_NU; ++a) {
@@ -172,7 +175,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
         } else if (st == RESMPC_DOMINATED) {
             *cost = c;                        /* the lower bound that stopped it */
         } else if (st != RESMPC_INFEASIBLE && st != RESMPC_ERR_ITER && st != RESMPC_ERR_SOLVER
-                   && st != RESMPC_ERR_BAD_HORIZON) {
+                   && st != RESMPC_ERR_BAD_HORIZON && st != RESMPC_BUDGET) {
             st = RESMPC_ERR_SOLVER;           /* unexpected status */
         }
 #else
@@ -180,6 +183,7 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
         (void)feedback;
         (void)warm;
         (void)bound;
+        (void)limit;
         st = RESMPC_ERR_BAD_HORIZON;          /* no N_t >= 2 solver compiled in */
 #endif
     }
@@ -220,7 +224,8 @@ int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_sol
         st = RESMPC_ERR_ARG;
     }
     if (st == RESMPC_OK) {
-        st = solve_checked(p, q, n_t, fb, x0, 0, HUGE_VAL, out->u, &out->cost, &out->iterations);
+        static const int none[2] = {0, 0};
+        st = solve_checked(p, q, n_t, fb, x0, 0, HUGE_VAL, none, out->u, &out->cost, &out->iterations);
     }
     out->status = st;
     return st;
@@ -269,11 +274,35 @@ int resmpc_warm_reset(resmpc_warm *w)
 
 int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc_step_result *out)
 {
+    return resmpc_step_budget(w, feedback, q, x0, 0, out);
+}
+
+/* what is left of the step's budget (rounds, work) for the next DF horizon (0: no limit); 0 when used up */
+static int budget_left(const resmpc_budget *b, const int *used, int *left)
+{
+    left[0] = 0;
+    left[1] = 0;
+    if (b == 0) {
+        return 1;
+    }
+    if (b->rounds > 0) {
+        left[0] = b->rounds - used[0];
+    }
+    if (b->work > 0) {
+        left[1] = b->work - used[1];
+    }
+    return (b->rounds <= 0 || left[0] > 0) && (b->work <= 0 || left[1] > 0);
+}
+
+int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, const resmpc_budget *budget,
+                       resmpc_step_result *out)
+{
     const resmpc_point *p;
     double uh[RESMPC_N][RESMPC_NU];
     double best = 0.0;
     unsigned long solved = 0ul;              /* bit k: horizon k + 1 solved */
     int st, i, k, a, it, kc = -1, fb = resolve_feedback(feedback);
+    int used[2] = {0, 0}, left[2], limited;  /* DF rounds and work of this step so far */
     if (out == 0) {
         return RESMPC_ERR_NULL;
     }
@@ -281,7 +310,7 @@ int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc
     out->q = q;
     out->cost = 0.0;
     st = check(q, x0, out->u, &p);
-    if (st == RESMPC_OK && fb < 0) {
+    if (st == RESMPC_OK && (fb < 0 || (budget != 0 && (budget->rounds < 0 || budget->work < 0)))) {
         fallback(p, x0, out->u);
         st = RESMPC_ERR_ARG;
     }
@@ -299,16 +328,40 @@ int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc
        least cost best): a horizon before kc must stay above best + the tie margin (RESMPC_BOUND_TOL covers the
        solvers' tolerance on the costs compared), one after kc must not undercut cost_h[kc] by the tie margin
        (half of it: it then cannot push kc out of the tie set). The choice is that of solving every horizon. */
+    limited = budget != 0 && (budget->rounds > 0 || budget->work > 0);
     for (i = 0; i < RESMPC_N; ++i) {
         double bound = HUGE_VAL;
         k = i == 0 ? 0 : RESMPC_N - i;
+        if (limited && i > 0 && out->status_h[0] != RESMPC_OK) {
+            k = i;      /* within a budget and N_t = 1 infeasible: 2, 3, ..., N (the cheapest first: an input
+                           that keeps the state in its robust sets before the budget runs out) */
+        }
         if (kc >= 0) {
             double c = out->cost_h[kc];
             bound = k < kc ? best + (RESMPC_COST_TIE_REL + RESMPC_BOUND_TOL) * (1.0 + fabs(best))
                            : c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + fabs(c));
         }
-        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w && k > 0 ? &w->h[k - 1] : 0, bound, uh[k],
+        if (k > 0 && fb == RESMPC_FEEDBACK_FULL && !budget_left(budget, used, left)) {
+            out->status_h[k] = RESMPC_BUDGET;    /* the step's budget is used up: not started */
+            fallback(p, x0, uh[k]);
+            continue;
+        }
+        if (k == 0 || fb != RESMPC_FEEDBACK_FULL) {
+            left[0] = 0;
+            left[1] = 0;
+        }
+        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w && k > 0 ? &w->h[k - 1] : 0, bound, left, uh[k],
                                          &out->cost_h[k], &it);
+#if RESMPC_WITH_DF
+        if (k > 0 && fb == RESMPC_FEEDBACK_FULL) {
+            int rounds = 0, cuts = 0, work = 0;
+            double farkas = 0.0;
+            (void)resmpc_df_last_info(&rounds, &cuts, &farkas);
+            (void)resmpc_df_last_work(&work);
+            used[0] += rounds;
+            used[1] = used[1] > 2147483647 - work ? 2147483647 : used[1] + work;
+        }
+#endif
         solved |= 1ul << k;
         kc = choose(out, solved, &best);
     }
@@ -343,6 +396,7 @@ const char *resmpc_status_name(int status)
     case RESMPC_ERR_ARG: return "RESMPC_ERR_ARG";
     case RESMPC_ERR_STATE: return "RESMPC_ERR_STATE";
     case RESMPC_DOMINATED: return "RESMPC_DOMINATED";
+    case RESMPC_BUDGET: return "RESMPC_BUDGET";
     default: return "RESMPC_UNKNOWN";
     }
 }

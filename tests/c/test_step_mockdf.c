@@ -107,6 +107,53 @@ int main(void)
     mock_u[RESMPC_N] = -0.5;
     CHECK(resmpc_step(q, xi, &r) == RESMPC_OK && r.n_t == RESMPC_N && r.u[0] == -0.5 && r.cost == 123.0, "rescue");
 
+    /* a work budget: the DF horizons run N, N - 1, ... with what the earlier ones left; a horizon over it is
+       RESMPC_BUDGET, the later ones are not started, and the choice is among the solved horizons */
+    {
+        resmpc_budget b;
+        mock_reset(RESMPC_OK);
+        for (k = 2; k <= RESMPC_N; ++k) {
+            mock_cost[k] = c1 * (1.0 - 0.01 * k);     /* N_t = N the cheapest */
+            mock_rounds[k] = 3;
+            mock_iter[k] = 10;
+            mock_u[k] = 0.01 * k;
+        }
+        b.rounds = 0;
+        b.work = 0;
+        CHECK(resmpc_step_budget(0, RESMPC_FEEDBACK_FULL, q, x, &b, &r) == RESMPC_OK && r.n_t == RESMPC_N,
+              "no limit -> n_t %d", r.n_t);
+        CHECK(mock_limits[2][0] == 0 && mock_limits[2][1] == 0, "no limit passed on");
+        for (k = 0; k <= RESMPC_N; ++k) {
+            mock_limits[k][0] = -1;                  /* -1: not called */
+        }
+        mock_rounds[RESMPC_N] = 5;                   /* 5 > 4: stopped; N - 1 gets nothing, N - 2 ... neither */
+        b.rounds = 4;
+        CHECK(resmpc_step_budget(0, RESMPC_FEEDBACK_FULL, q, x, &b, &r) == RESMPC_OK && r.n_t == 1 && r.u[0] == u1,
+              "budget -> n_t %d", r.n_t);
+        for (k = 1; k < RESMPC_N; ++k) {
+            CHECK(r.status_h[k] == RESMPC_BUDGET && r.cost_h[k] == 0.0, "status_h[%d] = %d", k, r.status_h[k]);
+        }
+        CHECK(mock_limits[RESMPC_N][0] == 4 && mock_limits[RESMPC_N - 1][0] == -1, "limits %d %d",
+              mock_limits[RESMPC_N][0], mock_limits[RESMPC_N - 1][0]);
+        mock_rounds[RESMPC_N] = 3;                   /* N takes 3 of 7, N - 1 gets 4 and takes 3, N - 2 gets 1 */
+        mock_limits[RESMPC_N - 2][0] = -1;
+        b.rounds = 7;
+        b.work = 25;                                 /* 10 + 10 (the mock's work: its iterations), then 5 left */
+        CHECK(resmpc_step_budget(0, RESMPC_FEEDBACK_FULL, q, x, &b, &r) == RESMPC_OK && r.n_t == RESMPC_N,
+              "budget, N solved -> n_t %d", r.n_t);
+        CHECK(mock_limits[RESMPC_N - 1][0] == 4 && mock_limits[RESMPC_N - 1][1] == 15, "N - 1 limits %d %d",
+              mock_limits[RESMPC_N - 1][0], mock_limits[RESMPC_N - 1][1]);
+        CHECK(mock_limits[RESMPC_N - 2][0] == 1 && mock_limits[RESMPC_N - 2][1] == 5, "N - 2 limits %d %d",
+              mock_limits[RESMPC_N - 2][0], mock_limits[RESMPC_N - 2][1]);
+        CHECK(r.status_h[RESMPC_N - 1] == RESMPC_OK && r.status_h[RESMPC_N - 2] == RESMPC_OK
+              && r.status_h[RESMPC_N - 3] == RESMPC_BUDGET, "statuses %d %d %d", r.status_h[RESMPC_N - 1],
+              r.status_h[RESMPC_N - 2], r.status_h[RESMPC_N - 3]);
+        b.rounds = -1;
+        CHECK(resmpc_step_budget(0, RESMPC_FEEDBACK_FULL, q, x, &b, &r) == RESMPC_ERR_ARG && r.n_t == 0,
+              "negative budget");
+        CHECK(isfinite(r.u[0]) && r.u[0] >= resmpc_u_min[0] && r.u[0] <= resmpc_u_max[0], "negative budget: u in U");
+    }
+
     /* the DF solver is never called for invalid arguments */
     mock_reset(RESMPC_OK);
     resmpc_solve(q, RESMPC_N + 1, x, &so);

@@ -7,4 +7,8 @@ int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, doub
                        int *iterations);
 int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, double *u0,
                           double *cost, int *iterations);
+int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, int max_rounds,
+                            int max_work, double *u0, double *cost, int *iterations);
+int resmpc_df_last_info(int *rounds, int *cuts, double *farkas);
+int resmpc_df_last_work(int *work);
 #endif

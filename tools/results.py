@@ -7,6 +7,7 @@
 Artefacts (`make results` collects whichever exist):
   summary.json  out/acc/summary.json       `make demo` (resmpc experiment: MPC vs resilient, detection, runtime)
   size.json     build/ecu/size.json        `make ecu` (flash / RAM of the ECU profiles, stack)
+  ecu_replay.json build/ecu/replay_report.json `make ecu` (QEMU replay: bit-identity, instructions per call, step budget)
   fuzz.json     build/fuzz/fuzz.json       `make fuzz` (libFuzzer campaign per target)
   bench.json    build/bench/bench.json     `make bench` (online-step timing, C vs Python / Ipopt / OSQP)
   campaign.json build/campaign/summary.json `make campaign` (Monte-Carlo closed loops on Dask, per cell)
@@ -26,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ARTEFACTS = {  # name -> (where the run writes it, the command that makes it)
     "summary.json": (ROOT / "out" / "acc" / "summary.json", "make demo"),
     "size.json": (ROOT / "build" / "ecu" / "size.json", "make ecu"),
+    "ecu_replay.json": (ROOT / "build" / "ecu" / "replay_report.json", "make ecu"),
     "fuzz.json": (ROOT / "build" / "fuzz" / "fuzz.json", "make fuzz"),
     "bench.json": (ROOT / "build" / "bench" / "bench.json", "make bench"),
     "campaign.json": (ROOT / "build" / "campaign" / "summary.json", "make campaign"),
@@ -172,8 +174,25 @@ def _fine_grid(d: dict) -> list[str]:
                          "machine load (5 min) after"], rows)
 
 
+def _ecu_replay(d: dict) -> list[str]:
+    out = [f"ECU profile `{d.get('ecu_profile')}`; replay OK: {_g(d.get('ok'))}. Guest instructions per call under QEMU "
+           "(software double); the step budget is the one the profile's controllers get at init "
+           "(0 = no limit).", ""]
+    rows = []
+    for name, p in sorted(d.get("profiles", {}).items()):
+        c, ins = p.get("comparison", {}), p.get("instructions", {}).get("by_kind", {})
+        ctl, step, b = ins.get("CONTROL", {}), ins.get("STEP", {}), p.get("step_budget", {})
+        rows.append([name, p.get("records"), c.get("doubles_not_bit_identical"), c.get("doubles_compared"),
+                     ctl.get("median"), ctl.get("p90"), ctl.get("max"), step.get("max"), b.get("rounds"), b.get("work"),
+                     b.get("control_calls_limited"), p.get("by_kind", {}).get("CONTROL")])
+    return out + _table(["profile", "calls", "doubles differing", "doubles compared", "resmpc_control median",
+                         "p90", "max", "resmpc_step_ws max (no budget)", "budget rounds", "budget work",
+                         "calls the budget stopped a horizon in", "resmpc_control calls"], rows)
+
+
 SECTIONS = [("summary.json", "Closed-loop experiment (`make demo`)", _summary),
             ("size.json", "ECU footprint (`make ecu`)", _size),
+            ("ecu_replay.json", "ECU replay (`make ecu`)", _ecu_replay),
             ("fuzz.json", "Fuzzing (`make fuzz`)", _fuzz),
             ("bench.json", "Online-step benchmark (`make bench`)", _bench),
             ("campaign.json", "Monte-Carlo campaign (`make campaign`)", _campaign),

@@ -187,7 +187,8 @@ FZ_UNUSED static void check_step(int kind, int q, const double *x0, int ret, con
     FZ_REQUIRE(isfinite(r->cost), "resmpc_step: cost %g", r->cost);
     FZ_REQUIRE(ret == RESMPC_OK || r->cost == 0.0, "resmpc_step: status %d with cost %g", ret, r->cost);
     for (k = 0; k < RESMPC_N; ++k) {
-        FZ_REQUIRE(solve_status_ok(r->status_h[k]) || (k > 0 && r->status_h[k] == RESMPC_DOMINATED),
+        FZ_REQUIRE(solve_status_ok(r->status_h[k])
+                   || (k > 0 && (r->status_h[k] == RESMPC_DOMINATED || r->status_h[k] == RESMPC_BUDGET)),
                    "resmpc_step: status_h[%d] = %d", k, r->status_h[k]);
         FZ_REQUIRE(isfinite(r->cost_h[k]), "resmpc_step: cost_h[%d] = %g", k, r->cost_h[k]);
         FZ_REQUIRE(r->status_h[k] == RESMPC_OK || r->status_h[k] == RESMPC_DOMINATED || r->cost_h[k] == 0.0,

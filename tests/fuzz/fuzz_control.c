@@ -7,7 +7,8 @@
  * NULL-pointer probes), the number of steps (1..8), then per step: an op byte (bits 0-1: number of
  * corruptions, bits 2-3: sub-step measurement mode, bit 4: n_sub as raw int32, bit 5: y_sub NULL,
  * bit 6: y NULL), the corruptions (a byte XOR at an offset, a double field := a decoded value, an int
- * field := raw int32, an alarm byte := raw byte), y (RESMPC_NX coordinates), n_sub, the sub-step
+ * field := raw int32 (magic, started, n_flags, head, the budget's rounds or work, or a small budget that
+ * stops horizons), an alarm byte := raw byte), y (RESMPC_NX coordinates), n_sub, the sub-step
  * measurements (all equal to y = frozen sensor; y + seeded noise of a chosen amplitude; noise plus one
  * decoded row = spike/NaN; noise with seeded dropouts to special values), and a raw (omega, ||y||)
  * pair for resmpc_select.
@@ -15,7 +16,7 @@
  * Aborts on: a status outside {OK, FALLBACK, NONFINITE, OUTSIDE_X, NULL, ARG, STATE}, return value !=
  * out->status, u non-finite or outside U, a state whose fields are out of their documented domain
  * (magic, started, n_flags, head, alarm bytes, non-finite x / P / u_prev, u_prev outside U, P not
- * symmetric positive definite) not reported as RESMPC_ERR_STATE + RESMPC_DET_RESET (or a valid one
+ * symmetric positive definite, a negative budget field) not reported as RESMPC_ERR_STATE + RESMPC_DET_RESET (or a valid one
  * reported so), a state left invalid after a call from a valid state (when the values involved are
  * <= 1e100 in magnitude),
  * RESMPC_ERR_ARG / _NULL changing the state, unknown flag bits, omega_hat outside [0, 1], non-finite
@@ -36,6 +37,9 @@ static unsigned known_flags(void)
 #ifdef RESMPC_DET_FROZEN
     m |= RESMPC_DET_FROZEN;
 #endif
+#ifdef RESMPC_SEL_BUDGET
+    m |= RESMPC_SEL_BUDGET;
+#endif
 #ifdef RESMPC_DET_NO_DATA
     m |= RESMPC_DET_NO_DATA;
 #endif
@@ -53,7 +57,8 @@ static int state_in_domain(const resmpc_controller *c)
 {
     int i, j;
     if (c->magic != RESMPC_CONTROLLER_MAGIC || (c->started != 0 && c->started != 1) || c->n_flags < 0
-        || c->n_flags > RESMPC_DET_WINDOW || c->head < 0 || c->head >= RESMPC_DET_WINDOW) {
+        || c->n_flags > RESMPC_DET_WINDOW || c->head < 0 || c->head >= RESMPC_DET_WINDOW
+        || c->budget.rounds < 0 || c->budget.work < 0) {
         return 0;
     }
     if (c->lag.n_pending < 0 || c->lag.n_pending > RESMPC_DET_LAG) {      /* kind "lag" slots (resmpc.h) */
@@ -180,11 +185,15 @@ static void corrupt(fz_reader *rd, resmpc_controller *c)
         break;
     case 2: {                                                   /* an int field := raw int32 */
         int32_t v = fz_i32(rd);
-        switch (idx % 4u) {
+        switch (idx % 8u) {
         case 0: c->magic = (unsigned int)(uint32_t)v; break;
         case 1: c->started = (int)v; break;
         case 2: c->n_flags = (int)v; break;
-        default: c->head = (int)v; break;
+        case 3: c->head = (int)v; break;
+        case 4: c->budget.rounds = (int)v; break;                   /* any: a negative one is invalid */
+        case 5: c->budget.work = (int)v; break;
+        case 6: c->budget.rounds = (int)(v & 7); break;             /* small budgets that stop horizons */
+        default: c->budget.work = (int)(v & 0x1ffff); break;
         }
         break;
     }
@@ -327,6 +336,14 @@ static int control_checked(resmpc_controller *c, const double *y, const double *
         FZ_REQUIRE(ret == (want_state ? RESMPC_ERR_STATE : st), "status %s, step %s", resmpc_status_name(ret),
                    resmpc_status_name(st));
         FZ_REQUIRE(out.n_t == out.step.n_t && same_double(out.cost, out.step.cost), "n_t/cost differ from step");
+        {
+            int stopped = 0;
+            for (k = 0; k < RESMPC_N; ++k) {
+                stopped |= out.step.status_h[k] == RESMPC_BUDGET;
+            }
+            FZ_REQUIRE(stopped == ((out.flags & RESMPC_SEL_BUDGET) != 0), "RESMPC_SEL_BUDGET 0x%x, a horizon "
+                       "stopped by the budget: %d", out.flags, stopped);
+        }
         for (k = 0; k < RESMPC_NU; ++k) {
             FZ_REQUIRE(same_double(out.u[k], out.step.u[k]), "u %.17g, step.u %.17g", out.u[k], out.step.u[k]);
         }

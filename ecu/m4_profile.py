@@ -142,8 +142,10 @@ def main(argv=None) -> int:
         replay_c = work / "replay_data.c"
         E.write_replay_c([records[a.record]] * max(1, a.repeat), E.record_kinds(), fingerprint, replay_c)
     daqp = E.daqp_dir(a.gen, a.daqp_dir) if E.PROFILES[a.profile]["with_ff"] or E.PROFILES[a.profile]["with_df"] else None
+    budget = E.profile_budget(a.profile)            # the controllers of `make ecu`'s replay had this budget
     E.run(["make", "-C", E.ECU_DIR, "-j2", f"PROFILE={a.profile}", f"GEN={a.gen.resolve()}", f"BUILD={work.resolve()}",
-           f"REPLAY={replay_c.resolve()}", "OPT=-Os -fno-inline", *([f"DAQP={daqp}"] if daqp else []), "all"])
+           f"REPLAY={replay_c.resolve()}", "OPT=-Os -fno-inline", *([f"DAQP={daqp}"] if daqp else []),
+           f"BUDGET_ROUNDS={budget[0]}", f"BUDGET_WORK={budget[1]}", "all"])
     elf = work / "resmpc_ecu.elf"
     ours = E.nm_defined(sorted(work.glob("*/*.o")))
     addrs, names = text_symbols(elf)

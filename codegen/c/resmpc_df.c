@@ -977,6 +977,7 @@ int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const double *x0,
 {
   int st = df_check(q, n_t, x0, u0, cost, iterations), c, k;
   s_used_work = 0;
+  s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0;   /* resmpc_df_last_info of a rejected call: none */
   if (st != RESMPC_OK) return st;
   if (max_rounds < 0 || max_work < 0) return RESMPC_ERR_ARG;
   s_cap_rounds = max_rounds < RESMPC_DF_MAX_ROUNDS ? max_rounds : 0;

@@ -102,7 +102,7 @@ static int check(int q, const double *x0, double *u, const resmpc_point **pp)
 /* One horizon at a certified point for a validated x0; u, cost, iterations always written.
    warm: the cut pool of this horizon (DF only), NULL for a cold start. bound: a DF horizon stops with
    RESMPC_DOMINATED (cost = its lower bound) once its cost is proved above it; HUGE_VAL for none.
-   limit: {rounds, iterations} left of the step's budget (DF only; 0 = no limit). */
+   limit: {rounds, work} left of the step's budget (DF only; 0 = no limit). */
 static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, const double *x0,
                          resmpc_df_warm *warm, double bound, const int *limit, double *u, double *cost,
                          int *iterations)

@@ -92,15 +92,13 @@ DEFAULT_PROFILE = "df"      # the paper's method; ff and n1 run as its companion
 def profile_budget(profile: str) -> tuple[int, int]:
     """The step budget (DF rounds, work; 0 = no limit) the profile's controllers get at init: the
     profile's "budget", overridden by the environment variable RESMPC_ECU_BUDGET="ROUNDS,WORK"."""
+    from resmpc.runtime.cbinding import parse_step_budget
     env = os.environ.get("RESMPC_ECU_BUDGET")
     if env:
         try:
-            r, i = (int(v) for v in env.split(","))
-        except ValueError:
-            raise ValueError(f"RESMPC_ECU_BUDGET must be 'ROUNDS,WORK' (integers >= 0), got {env!r}") from None
-        if r < 0 or i < 0:
-            raise ValueError(f"RESMPC_ECU_BUDGET must be 'ROUNDS,WORK' (integers >= 0), got {env!r}")
-        return r, i
+            return parse_step_budget(env)
+        except ValueError as e:
+            raise ValueError(f"RESMPC_ECU_BUDGET: {e}") from None
     return tuple(PROFILES[profile].get("budget", (0, 0)))
 # QEMU wall-time limit per profile: profile df replays the DF horizons in software double (~0.3 s per call
 # under QEMU on the shared machine)

@@ -208,7 +208,8 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
     summary = {
         "config": cfg.name, "omega_budget": W, "runs": int(runs), "t_final": T, "periods": K, "seed": int(seed),
         "ic_scale": float(ic_scale), "backend": backend,
-        "step_budget": list(getattr(ctls["resilient_detector"][0], "step_budget", None) or []) or None,
+        "step_budget": (None if getattr(ctls["resilient_detector"][0], "step_budget", None) is None
+                        else list(ctls["resilient_detector"][0].step_budget)),
         "horizons": list(getattr(oracle, "horizons", None) or oracle.solver.horizons),
         "feedback": getattr(oracle.solver, "feedback", feedback),
         "adversaries": [{"name": a.name, "omega_budget": a.omega_budget, "timing": a.timing,

@@ -487,6 +487,7 @@ static void df_set_rhs(int n, int m)
   }
   s_work.m = m;
   s_work.reuse_ind = 0;
+  df_spend(m * n);
 }
 
 /* empty working set (cold start of the next daqp_ldp) */
@@ -560,18 +561,25 @@ static double df_ray_margin(int n)
   return df_farkas_margin(y);
 }
 
-/* DAQP's iteration limit for its next solve: `want`, or one more than the iterations of `per_iter` work each that
-   what is left of the caller's work budget pays for (*capped = 1 then; DAQP reports ITERLIMIT on reaching its
-   limit before it checks for a verdict, so a solve that the budget pays for exactly needs one iteration more);
-   0 when nothing is left */
-static int df_limit(int want, int per_iter, int *capped)
+#define DF_OUT_OF_BUDGET (-100)   /* df_daqp: the caller's work budget ran out (not a DAQP exit flag) */
+
+/* One daqp_ldp on the m rows of the workspace (width n), its iterations added to *iterations and counted as work
+   (m n each), with at most `want` iterations or, when less, one more than what is left of the caller's work budget
+   pays for (DAQP reports ITERLIMIT on reaching its limit before it checks for a verdict, so a solve that the
+   budget pays for exactly needs one iteration more). Returns DAQP's exit flag, or DF_OUT_OF_BUDGET when the
+   budget stopped it or nothing was left. */
+static int df_daqp(int want, int m, int n, int *iterations)
 {
-  int left = s_cap_work - s_used_work;
-  *capped = 0;
-  if (s_cap_work <= 0) return want;
-  if (left <= 0) { *capped = 1; return 0; }
-  if (left / per_iter < want) { *capped = 1; return left / per_iter + 1; }
-  return want;
+  int per = m * n, left = s_cap_work - s_used_work, capped = 0, flag;
+  if (s_cap_work > 0) {
+    if (left <= 0) return DF_OUT_OF_BUDGET;
+    if (left / per < want) { want = left / per + 1; capped = 1; }
+  }
+  s_settings.iter_limit = want;
+  flag = daqp_ldp(&s_work);
+  *iterations += s_work.iterations;
+  df_spend(s_work.iterations * per);
+  return flag == DAQP_EXIT_ITERLIMIT && capped ? DF_OUT_OF_BUDGET : flag;
 }
 
 /* phase 1 (runtime/df_cg._certificate): min 1/2 t^2 + eps/2 |z - c|^2 s.t. D z - s t <= rhs, box, t >= 0;
@@ -601,15 +609,9 @@ static int df_certify(int *iters, double *margin)
     for (i = 0; i < s_nz; ++i) s_f[i] = -RESMPC_DF_EPS_PHASE1 * s_c[i];
     s_f[s_nz] = 0.0;
     df_set_rhs(n, n + s_nc);
-    int capped;
     df_cold(n + s_nc);            /* cold steps: hot-started phase-1 steps were measured to fail */
-    df_spend((n + s_nc) * n);
-    s_settings.iter_limit = df_limit(RESMPC_DF_DAQP_ITER, (n + s_nc) * n, &capped);
-    if (s_settings.iter_limit == 0) return -2;
-    flag = daqp_ldp(&s_work);
-    *iters += s_work.iterations;
-    df_spend(s_work.iterations * (n + s_nc) * n);
-    if (flag == DAQP_EXIT_ITERLIMIT && capped) return -2;
+    flag = df_daqp(RESMPC_DF_DAQP_ITER, n + s_nc, n, iters);
+    if (flag == DF_OUT_OF_BUDGET) return -2;
     if (flag != DAQP_EXIT_OPTIMAL) return -1;
     for (c = 0; c < s_nc; ++c) y[c] = 0.0;
     for (i = 0; i < s_work.n_active; ++i) {
@@ -720,6 +722,7 @@ static double df_lower_bound(int n, const double *f0, const double *x0)
 {
   double w[MW], g[MW], lb = 0.0, yb = 0.0;
   int i, j;
+  df_spend((n + s_nc) * n);
   for (j = 0; j < n; ++j) { w[j] = 0.0; g[j] = 0.0; }
   for (i = 0; i < s_work.n_active; ++i) {
     int id, lower;
@@ -819,33 +822,22 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
   for (c = 0; c < ncut0; ++c)
     if (crow0[c] >= 0 && crow0[c] < s_nr && df_push_cut(n, crow0[c], cmask0[c]) < 0) return RESMPC_ERR_SOLVER;
   for (rounds = 1; rounds <= RESMPC_DF_MAX_ROUNDS; ++rounds) {
-    int flag, added = 0, sel, nsel = 0, bestr[KSEL], capped;
+    int flag, added = 0, sel, nsel = 0, bestr[KSEL];
     double worst, dM = 0.0;
     unsigned long long bestm[KSEL];
     for (i = s_nv; i < n; ++i) s_f[i] = -RESMPC_DF_EPS_PROX * s_c[i];
     for (i = 0; i < s_nv; ++i) s_f[i] = f0[i];
     df_set_rhs(n, n + s_nc);
-    /* a hot start gets HOT_ITER iterations: on a degenerate working set DAQP can take > 1000 before it leaves
-       it, where a cold start from the same relaxation takes tens */
-    df_spend((n + s_nc) * n);
     if ((s_cap_rounds > 0 && rounds > s_cap_rounds) || (s_cap_work > 0 && s_used_work >= s_cap_work))
       return RESMPC_BUDGET;
-    s_settings.iter_limit = df_limit(s_work.n_active > 0 ? RESMPC_DF_HOT_ITER : RESMPC_DF_DAQP_ITER,
-                                     (n + s_nc) * n, &capped);
-    if (s_settings.iter_limit == 0) return RESMPC_BUDGET;
-    flag = daqp_ldp(&s_work);
-    *iterations += s_work.iterations;
-    df_spend(s_work.iterations * (n + s_nc) * n);
-    if (flag == DAQP_EXIT_ITERLIMIT && capped) return RESMPC_BUDGET;
+    /* a hot start gets HOT_ITER iterations: on a degenerate working set DAQP can take > 1000 before it leaves
+       it, where a cold start from the same relaxation takes tens */
+    flag = df_daqp(s_work.n_active > 0 ? RESMPC_DF_HOT_ITER : RESMPC_DF_DAQP_ITER, n + s_nc, n, iterations);
     if (flag == DAQP_EXIT_ITERLIMIT || flag == DAQP_EXIT_CYCLE) {   /* hot start stalled: once cold */
       df_cold(n + s_nc);
-      s_settings.iter_limit = df_limit(RESMPC_DF_DAQP_ITER, (n + s_nc) * n, &capped);
-      if (s_settings.iter_limit == 0) return RESMPC_BUDGET;
-      flag = daqp_ldp(&s_work);
-      *iterations += s_work.iterations;
-      df_spend(s_work.iterations * (n + s_nc) * n);
-      if (flag == DAQP_EXIT_ITERLIMIT && capped) return RESMPC_BUDGET;
+      flag = df_daqp(RESMPC_DF_DAQP_ITER, n + s_nc, n, iterations);
     }
+    if (flag == DF_OUT_OF_BUDGET) return RESMPC_BUDGET;
     s_last_rounds = rounds; s_last_cuts = s_nc;
     if (flag == DAQP_EXIT_INFEASIBLE) {
       double mg = df_ray_margin(n);
@@ -865,7 +857,6 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
        bounds its minimum from above, so the dual bound is formed only when that point costs more than `bound` */
     if (bound < DF_INF && df_cost(f0, x0) > bound) {
       double lb = df_lower_bound(n, f0, x0);
-      df_spend((n + s_nc) * n);
       if (lb > bound) {
         *cost = lb;
         return RESMPC_DOMINATED;
@@ -982,7 +973,6 @@ int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const double *x0,
   if (max_rounds < 0 || max_work < 0) return RESMPC_ERR_ARG;
   s_cap_rounds = max_rounds < RESMPC_DF_MAX_ROUNDS ? max_rounds : 0;
   s_cap_work = max_work;
-  s_used_work = 0;
   if (bound != bound) bound = DF_INF;                   /* NaN: no bound */
   s_nc = 0;
   if (w && w->q == q && w->n_t == n_t && w->n_cuts > 0 && w->n_cuts <= RESMPC_DF_WARM_CUTS)

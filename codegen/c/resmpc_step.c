@@ -277,11 +277,10 @@ int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc
     return resmpc_step_budget(w, feedback, q, x0, 0, out);
 }
 
-/* what is left of the step's budget (rounds, work) for the next DF horizon (0: no limit); 0 when used up */
+/* what is left of the step's budget (rounds, work) for the next DF horizon (0: no limit; left is {0, 0} on entry);
+   0 when used up */
 static int budget_left(const resmpc_budget *b, const int *used, int *left)
 {
-    left[0] = 0;
-    left[1] = 0;
     if (b == 0) {
         return 1;
     }
@@ -302,7 +301,8 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
     double best = 0.0;
     unsigned long solved = 0ul;              /* bit k: horizon k + 1 solved */
     int st, i, k, a, it, kc = -1, fb = resolve_feedback(feedback);
-    int used[2] = {0, 0}, left[2], limited;  /* DF rounds and work of this step so far */
+    int used[2] = {0, 0};                    /* DF rounds and work of this step so far */
+    int limited;                             /* a budget is set */
     if (out == 0) {
         return RESMPC_ERR_NULL;
     }
@@ -331,6 +331,7 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
     limited = budget != 0 && (budget->rounds > 0 || budget->work > 0);
     for (i = 0; i < RESMPC_N; ++i) {
         double bound = HUGE_VAL;
+        int left[2] = {0, 0};                /* the budget this horizon gets (0: no limit) */
         k = i == 0 ? 0 : RESMPC_N - i;
         if (limited && i > 0 && out->status_h[0] != RESMPC_OK) {
             k = i;      /* within a budget and N_t = 1 infeasible: 2, 3, ..., N (the cheapest first: an input
@@ -343,12 +344,7 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
         }
         if (k > 0 && fb == RESMPC_FEEDBACK_FULL && !budget_left(budget, used, left)) {
             out->status_h[k] = RESMPC_BUDGET;    /* the step's budget is used up: not started */
-            fallback(p, x0, uh[k]);
             continue;
-        }
-        if (k == 0 || fb != RESMPC_FEEDBACK_FULL) {
-            left[0] = 0;
-            left[1] = 0;
         }
         out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w && k > 0 ? &w->h[k - 1] : 0, bound, left, uh[k],
                                          &out->cost_h[k], &it);

@@ -28,8 +28,12 @@ __all__ = ["df_files", "emit", "C_FILES", "SETTINGS", "DAQP_VERSION", "DF_CONFIG
 # are dropped when full, runtime/df_cg.py keeps every cut). 48, not 64: the same instructions per warm-started step
 # on the bench's states, and the ECU profile df fits 64 KiB of RAM with the controller's cut pools (docs/ECU.md).
 # warm_cuts: cuts carried per horizon in a caller-owned resmpc_df_warm
+# eps_prox: the proximal weight on M, in cost units (ACC's Hv diagonal is 8-21), until the first round whose point
+# satisfies every robust row, eps_prox_final from then on (docs/DF_SOLVER.md: 1e-3 throughout let the iterates
+# zigzag between sign patterns for tens of rounds near the boundary, 1 throughout made the last proximal steps slow)
 # seed_dist: a cold solve within this box-scaled distance inside a stored facet starts from the facet's cuts
-SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, pool_cap=48, warm_cuts=32, eps_prox=1e-3,
+SETTINGS = dict(viol_tol=1e-9, cuts_per_round=10, max_rounds=200, pool_cap=48, warm_cuts=32,
+                eps_prox=1.0, eps_prox_final=1e-3,
                 seed_dist=1e-6,
                 eps_phase1=1e-8,
                 phase1_steps=16, prox_tol=1e-11,
@@ -164,7 +168,12 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
 #endif
 #define RESMPC_DF_CUTS_PER_ROUND {int(S['cuts_per_round'])}
 #define RESMPC_DF_VIOL_TOL {g(S['viol_tol'])}
-#define RESMPC_DF_EPS_PROX {g(S['eps_prox'])}
+#ifndef RESMPC_DF_EPS_PROX
+#define RESMPC_DF_EPS_PROX {g(S['eps_prox'])}    /* proximal weight on M until a point satisfies every robust row */
+#endif
+#ifndef RESMPC_DF_EPS_PROX_FINAL
+#define RESMPC_DF_EPS_PROX_FINAL {g(S['eps_prox_final'])}    /* ... and from then on */
+#endif
 #define RESMPC_DF_EPS_PHASE1 {g(S["eps_phase1"])}
 #define RESMPC_DF_PHASE1_STEPS {int(S['phase1_steps'])}   /* phase-1 steps when DAQP's ray gives no certificate */
 #define RESMPC_DF_PROX_TOL {g(S['prox_tol'])}

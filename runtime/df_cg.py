@@ -41,7 +41,8 @@ class CGSettings:
     cuts_per_round: int = 10
     max_rounds: int = 200         # bounded work: never reached on the tests (reported as solver_error)
     max_cuts: int = 1024
-    eps_prox: float = 1e-3        # proximal weight on the M entries (zero Hessian)
+    eps_prox: float = 1.0         # proximal weight on the M entries (zero Hessian), cost units: docs/DF_SOLVER.md
+    eps_prox_final: float = 1e-3  # ... from the first round whose point satisfies every robust row on
     eps_phase1: float = 1e-8      # proximal weight on z in the phase-1 problem (certificates)
     phase1_steps: int = 16        # phase-1 steps; none certifies: tolerance level at the boundary, 'solver_error'
     prox_tol: float = 1e-11       # proximal step converged: eps |dM|_inf <= prox_tol (1 + |f|_inf)
@@ -188,7 +189,8 @@ def _solve(rows: DFRows, x0: np.ndarray, pool: CutPool, st: CGSettings, t0: floa
     rhs_row, scale = _scale(rows, x0)
     nv, nz = rows.nv, rows.nz
     H = rows.hessian()
-    H[nv:, nv:] += st.eps_prox * np.eye(nz - nv)
+    eps = st.eps_prox      # the weight that damps the zigzag between sign patterns while cuts are found ...
+    H[nv:, nv:] += eps * np.eye(nz - nv)
     f0 = np.zeros(nz)
     f0[:nv] = rows.F @ x0
     centre = rows.m_centre.copy() if warm else np.zeros(nz - nv)
@@ -202,7 +204,7 @@ def _solve(rows: DFRows, x0: np.ndarray, pool: CutPool, st: CGSettings, t0: floa
         D = np.array(pool.D).reshape(-1, nz)
         rhs = np.array(pool.e) - rows.cx[np.array(pool.r, dtype=np.int64)] @ x0 if len(pool) else np.zeros(0)
         f = f0.copy()
-        f[nv:] = -st.eps_prox * centre
+        f[nv:] = -eps * centre
         z, flag, _ = _daqp(H, f, D, rhs, rows.lo, rows.hi, st)
         if flag == -1:
             ok, mg, steps = _certificate(rows, D, rhs, st)
@@ -220,10 +222,13 @@ def _solve(rows: DFRows, x0: np.ndarray, pool: CutPool, st: CGSettings, t0: floa
         dM = float(np.max(np.abs(z[nv:] - centre))) if nz > nv else 0.0
         centre = z[nv:].copy()
         if worst <= st.viol_tol:
-            if st.eps_prox * dM <= st.prox_tol * fscale:
+            if eps * dM <= st.prox_tol * fscale:
                 v = z[:nv].reshape(rows.n_t, rows.m)
                 cost = float(0.5 * z[:nv] @ rows.Hv @ z[:nv] + f0[:nv] @ z[:nv] + x0 @ rows.Y @ x0)
                 return CGResult("ok", v, z, cost, rounds, len(pool), worst, seconds=time.perf_counter() - t0)
+            if eps > st.eps_prox_final:  # ... and a small one once z is feasible: the proximal steps converge fast
+                H[nv:, nv:] += (st.eps_prox_final - eps) * np.eye(nz - nv)
+                eps = st.eps_prox_final
             continue
         order = np.argsort(-sv, kind="stable")
         added = 0
@@ -233,7 +238,7 @@ def _solve(rows: DFRows, x0: np.ndarray, pool: CutPool, st: CGSettings, t0: floa
             t0r, t1r = int(rows.term_ptr[r]), int(rows.term_ptr[r + 1])
             sigma = np.where(e[t0r:t1r] >= 0.0, 1, -1).astype(np.int8)
             added += pool.add(int(r), sigma)
-        if added == 0 and st.eps_prox * dM <= st.prox_tol * fscale:
+        if added == 0 and eps * dM <= st.prox_tol * fscale:
             return CGResult("solver_error", None, None, float("nan"), rounds, len(pool), worst,
                             seconds=time.perf_counter() - t0, detail="violated cut already in the pool")
         if len(pool) > st.max_cuts:

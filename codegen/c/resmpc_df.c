@@ -2,7 +2,8 @@
  * active-set core (the algorithm of runtime/df_cg.py; formulation in docs/DF_SOLVER.md).
  *
  * Per call: the relaxation (implied simple bounds + cuts) is solved as a DAQP LDP whose Hessian is Hv
- * on v and EPS_PROX on M (a proximal step, M has no cost); the exact separation oracle evaluates every
+ * on v and EPS_PROX on M (a proximal step, M has no cost; EPS_PROX_FINAL from the first point that satisfies
+ * every robust row); the exact separation oracle evaluates every
  * robust row at z and adds the cuts of the most violated rows; stop at a scaled violation <= VIOL_TOL
  * with a converged proximal step. The robust rows are not stored: per round the nominal prediction
  * xbar_k and the closed-loop disturbance responses Phi_kj = dx_k/dw_j (n x n) are formed from z once,
@@ -510,6 +511,32 @@ static void df_primal(int n, double *z)
   for (i = s_nb; i < n; ++i) z[i] = s_rd[i] * (s_u[i] - s_v[i]);
 }
 
+/* the proximal weight on M becomes 1 / rdiag^2: Rinv's diagonal on M, the simple-bound rows and the cut rows
+   (their M part scaled by the ratio, then normalised again); the next DAQP solve is cold */
+static int df_reweight(int n, double rdiag)
+{
+  int c, j;
+  double ratio;
+  if (s_nb >= n) return 1;                            /* no M entries */
+  ratio = rdiag / s_rd[s_nb];
+  for (j = s_nb; j < n; ++j) s_rd[j] = rdiag;
+  df_pack_rinv(n);
+  for (c = 0; c < s_nc; ++c) {
+    double *m = s_M + c * n, nrm = 0.0, unscale = 1.0 / s_scal[n + c];
+    for (j = 0; j < n; ++j) {
+      m[j] *= j < s_nb ? unscale : unscale * ratio;
+      nrm += m[j] * m[j];
+    }
+    if (!(nrm > 0.0) || !df_finite(nrm)) return 0;
+    nrm = 1.0 / sqrt(nrm);
+    for (j = 0; j < n; ++j) m[j] *= nrm;
+    s_scal[n + c] = nrm;
+  }
+  df_spend(s_nc * n + n * n);
+  df_cold(n + s_nc);
+  return 1;
+}
+
 /* ---------------------------------------------------------------- Farkas certificate */
 
 /* Farkas margin of y (multipliers of the cuts (row, mask), c < nc; non-positive or non-finite entries and rows
@@ -769,6 +796,8 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
 {
   int i, j, n, c, rounds, ncut0;
   double fscale = 1.0, f0[MZ], y0[RESMPC_DF_MAX_CUTS];
+  double eps = RESMPC_DF_EPS_PROX;   /* damps the zigzag between sign patterns while cuts are found; EPS_PROX_FINAL
+                                        from the first point that satisfies every robust row (fast last steps) */
   unsigned long long cmask0[RESMPC_DF_MAX_CUTS];
   int crow0[RESMPC_DF_MAX_CUTS], has_y = 0;
   s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0; s_last_pruned = 0;
@@ -814,7 +843,7 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
       }
     }
   }
-  if (!df_rinv(n, s_nv, 1.0 / sqrt(RESMPC_DF_EPS_PROX))) return RESMPC_ERR_SOLVER;
+  if (!df_rinv(n, s_nv, 1.0 / sqrt(eps))) return RESMPC_ERR_SOLVER;
   df_workspace(n);
   for (i = 0; i < n; ++i) df_set_bound(i, s_lo[i], s_hi[i]);
   s_nc = 0;                       /* the warm cuts as LDP rows */
@@ -825,7 +854,7 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
     int flag, added = 0, sel, nsel = 0, bestr[KSEL];
     double worst, dM = 0.0;
     unsigned long long bestm[KSEL];
-    for (i = s_nv; i < n; ++i) s_f[i] = -RESMPC_DF_EPS_PROX * s_c[i];
+    for (i = s_nv; i < n; ++i) s_f[i] = -eps * s_c[i];
     for (i = 0; i < s_nv; ++i) s_f[i] = f0[i];
     df_set_rhs(n, n + s_nc);
     if ((s_cap_rounds > 0 && rounds > s_cap_rounds) || (s_cap_work > 0 && s_used_work >= s_cap_work))
@@ -871,12 +900,16 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
       s_c[i] = s_z[i];
     }
     if (worst <= RESMPC_DF_VIOL_TOL) {
-      if (RESMPC_DF_EPS_PROX * dM <= RESMPC_DF_PROX_TOL * fscale) {
+      if (eps * dM <= RESMPC_DF_PROX_TOL * fscale) {
         double cst = df_cost(f0, x0);
         if (!df_finite(cst)) return RESMPC_ERR_SOLVER;
         for (i = 0; i < NU; ++i) u0[i] = s_z[i];
         *cost = cst;
         return RESMPC_OK;
+      }
+      if (eps > RESMPC_DF_EPS_PROX_FINAL) {
+        eps = RESMPC_DF_EPS_PROX_FINAL;
+        if (!df_reweight(n, 1.0 / sqrt(eps))) return RESMPC_ERR_SOLVER;
       }
       continue;
     }
@@ -886,7 +919,7 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
       if (res < 0) return RESMPC_ERR_SOLVER;
       added += res;
     }
-    if (!added && RESMPC_DF_EPS_PROX * dM <= RESMPC_DF_PROX_TOL * fscale) return RESMPC_ERR_SOLVER;
+    if (!added && eps * dM <= RESMPC_DF_PROX_TOL * fscale) return RESMPC_ERR_SOLVER;
   }
   return RESMPC_ERR_ITER;
 }

@@ -300,9 +300,8 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
     double uh[RESMPC_N][RESMPC_NU];
     double best = 0.0;
     unsigned long solved = 0ul;              /* bit k: horizon k + 1 solved */
-    int st, i, k, a, it, kc = -1, fb = resolve_feedback(feedback);
+    int st, k, a, it, kc = -1, fb = resolve_feedback(feedback);
     int used[2] = {0, 0};                    /* DF rounds and work of this step so far */
-    int limited;                             /* a budget is set */
     if (out == 0) {
         return RESMPC_ERR_NULL;
     }
@@ -322,25 +321,19 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
         out->status = st;
         return st;
     }
-    /* N_t = 1, then N, N - 1, ..., 2 (the longer horizons are the cheaper ones more often: they bound the others
-       sooner). A DF horizon gets a bound and stops (RESMPC_DOMINATED) once its cost is proved above it, where
-       that proves it cannot change the choice of the tie rule among the horizons solved so far (chosen kc,
-       least cost best): a horizon before kc must stay above best + the tie margin (RESMPC_BOUND_TOL covers the
-       solvers' tolerance on the costs compared), one after kc must not undercut cost_h[kc] by the tie margin
-       (half of it: it then cannot push kc out of the tie set). The choice is that of solving every horizon. */
-    limited = budget != 0 && (budget->rounds > 0 || budget->work > 0);
-    for (i = 0; i < RESMPC_N; ++i) {
+    /* N_t = 1, 2, ..., N: the short horizons are the cheap solves, and their costs bound the long ones, which
+       then stop early (measured: the slowest near-boundary steps about 2x faster than in the order 1, N, ..., 2,
+       the closed-loop median 1.3x slower; docs/DF_SOLVER.md); within a budget, the cheapest first also finds a
+       feasible input before the budget runs out. Every horizon comes after the tie-rule choice kc among those
+       solved before it, so it can change the choice only by undercutting cost_h[kc] by the tie margin: it gets
+       the bound cost_h[kc] - half that margin and stops (RESMPC_DOMINATED) once its cost is proved above it
+       (then it cannot push kc out of the tie set). The choice is that of solving every horizon. */
+    for (k = 0; k < RESMPC_N; ++k) {
         double bound = HUGE_VAL;
         int left[2] = {0, 0};                /* the budget this horizon gets (0: no limit) */
-        k = i == 0 ? 0 : RESMPC_N - i;
-        if (limited && i > 0 && out->status_h[0] != RESMPC_OK) {
-            k = i;      /* within a budget and N_t = 1 infeasible: 2, 3, ..., N (the cheapest first: an input
-                           that keeps the state in its robust sets before the budget runs out) */
-        }
         if (kc >= 0) {
             double c = out->cost_h[kc];
-            bound = k < kc ? best + (RESMPC_COST_TIE_REL + RESMPC_BOUND_TOL) * (1.0 + fabs(best))
-                           : c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + fabs(c));
+            bound = c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + fabs(c));
         }
         if (k > 0 && fb == RESMPC_FEEDBACK_FULL && !budget_left(budget, used, left)) {
             out->status_h[k] = RESMPC_BUDGET;    /* the step's budget is used up: not started */

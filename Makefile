@@ -136,6 +136,14 @@ BENCH_FLAGS ?=
 bench: setup
 	$(PY) bench/bench.py --sets $(OUT)/sets.json --lib-dir $(CBUILD) --out build/bench $(BENCH_FLAGS)
 
+# DF solver work per cold step for several proximal weights and horizon orders (deterministic work counts, so a
+# busy machine does not change it; docs/DF_SOLVER.md): build/prox_sweep/df_prox_sweep.json. Needs the states
+# `make bench` saves in build/bench/ (~5 min: one library build per weight).
+.PHONY: bench-prox
+bench-prox: setup
+	$(PY) bench/df_prox_sweep.py --states build/bench/x0.bin build/bench/x0_boundary.bin --build build/prox_sweep \
+	  --out build/prox_sweep/df_prox_sweep.json
+
 # Long C-vs-reference campaign for the DF solvers (every generated (q, N_t), 200 seeded x0 each):
 # build/agreement/agreement.json. Not part of `make test` (~10-20 min).
 .PHONY: agreement

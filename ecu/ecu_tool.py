@@ -127,9 +127,11 @@ def step_fields(nu: int, N: int) -> list:
 
 
 def state_fields(nx: int, nu: int, window: int, N: int) -> list:
-    """The printed controller state; of the DF warm start the cut count of each pool (horizons 2..N)."""
+    """The printed controller state; of the DF warm start the cut count of each pool (horizons 2..N) and the
+    horizon the last step chose."""
     return [("magic", "i", 1), ("started", "i", 1), ("n_flags", "i", 1), ("head", "i", 1), ("x", "d", nx),
-            ("P", "d", nx * nx), ("u_prev", "d", nu), ("alarm", "i", window), ("warm_cuts", "i", max(N - 1, 1))]
+            ("P", "d", nx * nx), ("u_prev", "d", nu), ("alarm", "i", window), ("warm_cuts", "i", max(N - 1, 1)),
+            ("warm_n_t_last", "i", 1)]
 
 
 def output_fields(kind: str, dims: dict) -> list:
@@ -416,7 +418,8 @@ def _step_vals(s) -> dict:
 def _state_vals(lib, st) -> dict:
     return {"magic": [int(st.magic)], "started": [int(st.started)], "n_flags": [int(st.n_flags)],
             "head": [int(st.head)], "x": list(st.x), "P": list(st.P), "u_prev": list(st.u_prev),
-            "alarm": [int(a) for a in st.alarm], "warm_cuts": [int(h.n_cuts) for h in st.warm.h]}
+            "alarm": [int(a) for a in st.alarm], "warm_cuts": [int(h.n_cuts) for h in st.warm.h],
+            "warm_n_t_last": [int(st.warm.n_t_last)]}
 
 
 # ----------------------------------------------------------------------------- 3. cross build, 4. run

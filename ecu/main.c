@@ -241,6 +241,7 @@ static void put_state(const resmpc_controller *c)
     for (i = 0; i < RESMPC_WARM_POOLS; ++i) {
         put_i(c->warm.h[i].n_cuts);
     }
+    put_i(c->warm.n_t_last);
 }
 
 static int replay_control_init(const ecu_record *r)

@@ -251,7 +251,8 @@ class CLibrary:
                         ("y", ctypes.c_double * wc)]
 
         class _Warm(ctypes.Structure):
-            _fields_ = [("h", _DFWarm * max(N - 1, 1))]          # RESMPC_WARM_POOLS: horizons 2..N
+            _fields_ = [("h", _DFWarm * max(N - 1, 1)),          # RESMPC_WARM_POOLS: horizons 2..N
+                        ("n_t_last", ctypes.c_int)]
 
         class _Budget(ctypes.Structure):
             _fields_ = [("rounds", ctypes.c_int), ("work", ctypes.c_int)]

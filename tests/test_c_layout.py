@@ -55,7 +55,9 @@ def test_status_header_is_the_enum(di_gen, tmp_path):
 def test_layout_matches_and_a_planted_mismatch_is_refused(di_gen, tmp_path):
     ok = CLibrary(_shared_lib(di_gen, fixed_c_dir(), tmp_path / "libok.so"))
     lay = ok.layout()
-    assert lay["solution"] > 0 and "control_result.step" in lay and "controller.lag" in lay and "budget.work" in lay and len(lay) == 53
+    assert lay["solution"] > 0 and all(k in lay for k in ("control_result.step", "controller.lag", "budget.work",
+                                                          "warm.n_t_last"))
+    assert len(lay) == 54
     fixed = tmp_path / "c_edited"
     shutil.copytree(fixed_c_dir(), fixed)
     h = fixed / "resmpc.h"

@@ -12,6 +12,7 @@ Artefacts (`make results` collects whichever exist):
   bench.json    build/bench/bench.json     `make bench` (online-step timing, C vs Python / Ipopt / OSQP)
   campaign.json build/campaign/summary.json `make campaign` (Monte-Carlo closed loops on Dask, per cell)
   fine_grid.json build/fine_grid/fine_grid.json `make grid-fine` (finer offline grid: wall, CPU, certified)
+  df_prox_sweep.json build/prox_sweep/df_prox_sweep.json `make bench-prox` (DF work per step: proximal weight, order)
 The page names each artefact's sha256 and says when one is missing; tests/test_results_doc.py re-renders it.
 """
 from __future__ import annotations
@@ -32,6 +33,7 @@ ARTEFACTS = {  # name -> (where the run writes it, the command that makes it)
     "bench.json": (ROOT / "build" / "bench" / "bench.json", "make bench"),
     "campaign.json": (ROOT / "build" / "campaign" / "summary.json", "make campaign"),
     "fine_grid.json": (ROOT / "build" / "fine_grid" / "fine_grid.json", "make grid-fine"),
+    "df_prox_sweep.json": (ROOT / "build" / "prox_sweep" / "df_prox_sweep.json", "make bench-prox"),
 }
 DEFAULT_DIR = ROOT / "docs" / "results"
 DEFAULT_OUT = ROOT / "docs" / "RESULTS.md"
@@ -190,13 +192,30 @@ def _ecu_replay(d: dict) -> list[str]:
                          "calls the budget stopped a horizon in", "resmpc_control calls"], rows)
 
 
+def _df_prox_sweep(d: dict) -> list[str]:
+    states = ", ".join(f"{k}: {v}" for k, v in sorted(d.get("states", {}).items()))
+    out = [f"{d.get('what')}; states {states}. The first weights are the library's. \"choice differs\": steps whose "
+           "chosen horizon differs from the library's weights in the same order; \"no verdict\": horizons ending in "
+           "RESMPC_ERR_ITER / RESMPC_ERR_SOLVER.", ""]
+    rows = []
+    for v in d.get("variants", []):
+        for key, r in v.get("results", {}).items():
+            f, order = key.split(" ", 1)
+            w = r.get("work", {})
+            rows.append([v.get("eps_prox"), v.get("eps_prox_final"), f, order, w.get("median"), w.get("p99"),
+                         w.get("max"), w.get("sum"), r.get("max_rounds"), r.get("no_verdict"), r.get("choice_differs")])
+    return out + _table(["EPS_PROX", "EPS_PROX_FINAL", "states", "order", "work median", "p99", "max", "sum",
+                         "most rounds", "no verdict", "choice differs"], rows)
+
+
 SECTIONS = [("summary.json", "Closed-loop experiment (`make demo`)", _summary),
             ("size.json", "ECU footprint (`make ecu`)", _size),
             ("ecu_replay.json", "ECU replay (`make ecu`)", _ecu_replay),
             ("fuzz.json", "Fuzzing (`make fuzz`)", _fuzz),
             ("bench.json", "Online-step benchmark (`make bench`)", _bench),
             ("campaign.json", "Monte-Carlo campaign (`make campaign`)", _campaign),
-            ("fine_grid.json", "Finer offline grid (`make grid-fine`)", _fine_grid)]
+            ("fine_grid.json", "Finer offline grid (`make grid-fine`)", _fine_grid),
+            ("df_prox_sweep.json", "DF proximal weight and horizon order (`make bench-prox`)", _df_prox_sweep)]
 
 
 def render(art_dir: Path) -> str:

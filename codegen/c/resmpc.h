@@ -61,6 +61,8 @@ int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *
 #define RESMPC_WARM_POOLS (RESMPC_N > 1 ? RESMPC_N - 1 : 1)
 typedef struct {
     resmpc_df_warm h[RESMPC_WARM_POOLS];
+    int n_t_last;          /* the horizon the last step chose (0: none); the next step solves it right after
+                              N_t = 1 (any value gives the same result, only the work differs) */
 } resmpc_warm;
 
 /* Empty every pool. Returns RESMPC_OK or RESMPC_ERR_NULL. */
@@ -77,7 +79,8 @@ int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc
  * rounds and about `work` multiply-adds (resmpc_df_solve_limited in resmpc_df.h: a deterministic count,
  * so host and ECU make the same choices; 0: no limit; N_t = 1 and FIXED horizons are not counted).
  * A horizon the budget stops, or leaves unstarted, gets status_h RESMPC_BUDGET; the step chooses among the
- * horizons it solved (in the order N_t = 1, 2, ..., N), so it
+ * horizons it solved (N_t = 1, the last choice, then N, N - 1, ..., 2, or 2, 3, ..., N when N_t = 1 is
+ * infeasible), so it
  * is the exact choice of resmpc_step_ws whenever no horizon reports RESMPC_BUDGET. A stopped horizon's cuts
  * stay in its pool for the next step. A budget can make a step fall back where the exact one would not
  * (docs/C_API.md). */

@@ -35,6 +35,7 @@ const resmpc_layout_entry resmpc_layout[] = {
     {"budget.work", offsetof(resmpc_budget, work)},
     {"warm", sizeof(resmpc_warm)},
     {"warm.h", offsetof(resmpc_warm, h)},
+    {"warm.n_t_last", offsetof(resmpc_warm, n_t_last)},
     {"df_warm", sizeof(resmpc_df_warm)},
     {"df_warm.q", offsetof(resmpc_df_warm, q)},
     {"df_warm.n_t", offsetof(resmpc_df_warm, n_t)},

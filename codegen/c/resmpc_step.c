@@ -269,6 +269,7 @@ int resmpc_warm_reset(resmpc_warm *w)
         w->h[k].n_t = 0;
         w->h[k].n_cuts = 0;
     }
+    w->n_t_last = 0;
     return RESMPC_OK;
 }
 
@@ -300,7 +301,8 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
     double uh[RESMPC_N][RESMPC_NU];
     double best = 0.0;
     unsigned long solved = 0ul;              /* bit k: horizon k + 1 solved */
-    int st, k, a, it, kc = -1, fb = resolve_feedback(feedback);
+    int st, i, k, a, it, kc = -1, fb = resolve_feedback(feedback);
+    int order[RESMPC_N], hint;               /* the horizons (index n_t - 1) in the order solved */
     int used[2] = {0, 0};                    /* DF rounds and work of this step so far */
     if (out == 0) {
         return RESMPC_ERR_NULL;
@@ -321,19 +323,39 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
         out->status = st;
         return st;
     }
-    /* N_t = 1, 2, ..., N: the short horizons are the cheap solves, and their costs bound the long ones, which
-       then stop early (measured: the slowest near-boundary steps about 2x faster than in the order 1, N, ..., 2,
-       the closed-loop median 1.3x slower; docs/DF_SOLVER.md); within a budget, the cheapest first also finds a
-       feasible input before the budget runs out. Every horizon comes after the tie-rule choice kc among those
-       solved before it, so it can change the choice only by undercutting cost_h[kc] by the tie margin: it gets
-       the bound cost_h[kc] - half that margin and stops (RESMPC_DOMINATED) once its cost is proved above it
-       (then it cannot push kc out of the tie set). The choice is that of solving every horizon. */
-    for (k = 0; k < RESMPC_N; ++k) {
+    /* The order: N_t = 1; then the horizon the last step chose (w->n_t_last: in closed loop usually the choice
+       again, whose cost then bounds the others); then, if N_t = 1 is feasible, N, N - 1, ..., 2 (the long
+       horizons are then the cheap ones more often and bound the others sooner), else 2, 3, ..., N (near the
+       boundary of the feasible region the long horizons are the slow solves, and a short feasible one bounds
+       them; within a budget it also finds a feasible input before the budget runs out). Measured against the
+       fixed order 1, N, ..., 2 in docs/DF_SOLVER.md. A DF horizon gets a bound and stops (RESMPC_DOMINATED) once
+       its cost is proved above it, where that proves it cannot change the choice of the tie rule among the
+       horizons solved so far (chosen kc, least cost best): a horizon before kc must stay above best + the tie
+       margin (RESMPC_BOUND_TOL covers the solvers' tolerance on the costs compared), one after kc must not
+       undercut cost_h[kc] by the tie margin (half of it: it then cannot push kc out of the tie set). The
+       choice is that of solving every horizon, in any order. */
+    hint = w != 0 && w->n_t_last >= 2 && w->n_t_last <= RESMPC_N ? w->n_t_last - 1 : 0;
+    order[0] = 0;
+    for (i = 0; i < RESMPC_N; ++i) {
+        if (i == 1) {                        /* N_t = 1 solved: the order of the others */
+            int j = 1, up = out->status_h[0] != RESMPC_OK;
+            if (hint > 0) {
+                order[j++] = hint;
+            }
+            for (k = 1; k < RESMPC_N; ++k) {
+                int h = up ? k : RESMPC_N - k;
+                if (h != hint) {
+                    order[j++] = h;
+                }
+            }
+        }
         double bound = HUGE_VAL;
         int left[2] = {0, 0};                /* the budget this horizon gets (0: no limit) */
+        k = order[i];
         if (kc >= 0) {
             double c = out->cost_h[kc];
-            bound = c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + fabs(c));
+            bound = k < kc ? best + (RESMPC_COST_TIE_REL + RESMPC_BOUND_TOL) * (1.0 + fabs(best))
+                           : c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + fabs(c));
         }
         if (k > 0 && fb == RESMPC_FEEDBACK_FULL && !budget_left(budget, used, left)) {
             out->status_h[k] = RESMPC_BUDGET;    /* the step's budget is used up: not started */
@@ -353,6 +375,9 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
 #endif
         solved |= 1ul << k;
         kc = choose(out, solved, &best);
+    }
+    if (w != 0) {
+        w->n_t_last = kc + 1;                 /* 0: fell back */
     }
     if (kc < 0) {
         fallback(p, x0, out->u);

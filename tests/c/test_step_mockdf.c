@@ -107,7 +107,7 @@ int main(void)
     mock_u[RESMPC_N] = -0.5;
     CHECK(resmpc_step(q, xi, &r) == RESMPC_OK && r.n_t == RESMPC_N && r.u[0] == -0.5 && r.cost == 123.0, "rescue");
 
-    /* a work budget: the DF horizons run 2, 3, ..., N with what the earlier ones left; a horizon over it is
+    /* a work budget: the DF horizons run N, N - 1, ... with what the earlier ones left; a horizon over it is
        RESMPC_BUDGET, the later ones are not started, and the choice is among the solved horizons */
     {
         resmpc_budget b;
@@ -126,27 +126,62 @@ int main(void)
         for (k = 0; k <= RESMPC_N; ++k) {
             mock_limits[k][0] = -1;                  /* -1: not called */
         }
-        mock_rounds[2] = 5;                          /* 5 > 4: stopped; 3 gets nothing, 4 ... neither */
+        mock_rounds[RESMPC_N] = 5;                   /* 5 > 4: stopped; N - 1 gets nothing, N - 2 ... neither */
         b.rounds = 4;
         CHECK(resmpc_step_budget(0, RESMPC_FEEDBACK_FULL, q, x, &b, &r) == RESMPC_OK && r.n_t == 1 && r.u[0] == u1,
               "budget -> n_t %d", r.n_t);
         for (k = 1; k < RESMPC_N; ++k) {
             CHECK(r.status_h[k] == RESMPC_BUDGET && r.cost_h[k] == 0.0, "status_h[%d] = %d", k, r.status_h[k]);
         }
-        CHECK(mock_limits[2][0] == 4 && mock_limits[3][0] == -1, "limits %d %d", mock_limits[2][0],
-              mock_limits[3][0]);
-        mock_rounds[2] = 3;                          /* 2 takes 3 of 7, 3 gets 4 and takes 3, 4 gets 1 */
-        mock_limits[4][0] = -1;
+        CHECK(mock_limits[RESMPC_N][0] == 4 && mock_limits[RESMPC_N - 1][0] == -1, "limits %d %d",
+              mock_limits[RESMPC_N][0], mock_limits[RESMPC_N - 1][0]);
+        mock_rounds[RESMPC_N] = 3;                   /* N takes 3 of 7, N - 1 gets 4 and takes 3, N - 2 gets 1 */
+        mock_limits[RESMPC_N - 2][0] = -1;
         b.rounds = 7;
         b.work = 25;                                 /* 10 + 10 (the mock's work: its iterations), then 5 left */
-        CHECK(resmpc_step_budget(0, RESMPC_FEEDBACK_FULL, q, x, &b, &r) == RESMPC_OK && r.n_t == 3,
-              "budget, 2 and 3 solved -> n_t %d", r.n_t);
-        CHECK(mock_limits[3][0] == 4 && mock_limits[3][1] == 15, "3 limits %d %d", mock_limits[3][0],
-              mock_limits[3][1]);
-        CHECK(mock_limits[4][0] == 1 && mock_limits[4][1] == 5, "4 limits %d %d", mock_limits[4][0],
-              mock_limits[4][1]);
-        CHECK(r.status_h[1] == RESMPC_OK && r.status_h[2] == RESMPC_OK && r.status_h[3] == RESMPC_BUDGET,
-              "statuses %d %d %d", r.status_h[1], r.status_h[2], r.status_h[3]);
+        CHECK(resmpc_step_budget(0, RESMPC_FEEDBACK_FULL, q, x, &b, &r) == RESMPC_OK && r.n_t == RESMPC_N,
+              "budget, N solved -> n_t %d", r.n_t);
+        CHECK(mock_limits[RESMPC_N - 1][0] == 4 && mock_limits[RESMPC_N - 1][1] == 15, "N - 1 limits %d %d",
+              mock_limits[RESMPC_N - 1][0], mock_limits[RESMPC_N - 1][1]);
+        CHECK(mock_limits[RESMPC_N - 2][0] == 1 && mock_limits[RESMPC_N - 2][1] == 5, "N - 2 limits %d %d",
+              mock_limits[RESMPC_N - 2][0], mock_limits[RESMPC_N - 2][1]);
+        CHECK(r.status_h[RESMPC_N - 1] == RESMPC_OK && r.status_h[RESMPC_N - 2] == RESMPC_OK
+              && r.status_h[RESMPC_N - 3] == RESMPC_BUDGET, "statuses %d %d %d", r.status_h[RESMPC_N - 1],
+              r.status_h[RESMPC_N - 2], r.status_h[RESMPC_N - 3]);
+        /* N_t = 1 infeasible: 2, 3, ..., N (2 takes 3 of 7, 3 gets 4 and takes 3, 4 gets 1, N is not started) */
+        for (k = 0; k <= RESMPC_N; ++k) {
+            mock_limits[k][0] = -1;
+        }
+        b.rounds = 7;
+        b.work = 0;
+        CHECK(resmpc_step_budget(0, RESMPC_FEEDBACK_FULL, q, xi, &b, &r) == RESMPC_OK && r.n_t == 3,
+              "clip infeasible, budget -> n_t %d", r.n_t);
+        CHECK(mock_limits[2][0] == 7 && mock_limits[3][0] == 4 && mock_limits[4][0] == 1
+              && (RESMPC_N == 4 || mock_limits[RESMPC_N][0] == -1), "ascending limits %d %d %d %d",
+              mock_limits[2][0], mock_limits[3][0], mock_limits[4][0], mock_limits[RESMPC_N][0]);
+        /* the horizon the last step chose comes first (after N_t = 1), then N, N - 1, ...; the step records its
+           choice in the warm state */
+        {
+            static resmpc_warm w;
+            CHECK(resmpc_warm_reset(&w) == RESMPC_OK && w.n_t_last == 0, "reset n_t_last");
+            w.n_t_last = 2;
+            for (k = 0; k <= RESMPC_N; ++k) {
+                mock_limits[k][0] = -1;
+            }
+            CHECK(resmpc_step_budget(&w, RESMPC_FEEDBACK_FULL, q, x, &b, &r) == RESMPC_OK && r.n_t == RESMPC_N,
+                  "hint, budget -> n_t %d", r.n_t);
+            CHECK(mock_limits[2][0] == 7 && mock_limits[RESMPC_N][0] == 4 && mock_limits[RESMPC_N - 1][0] == 1
+                  && (RESMPC_N == 4 || mock_limits[RESMPC_N - 2][0] == -1), "hint limits %d %d %d %d",
+                  mock_limits[2][0], mock_limits[RESMPC_N][0], mock_limits[RESMPC_N - 1][0],
+                  mock_limits[RESMPC_N - 2][0]);
+            CHECK(w.n_t_last == RESMPC_N, "n_t_last %d", w.n_t_last);
+            w.n_t_last = 1000;                       /* out of range: no hint, the same choice */
+            CHECK(resmpc_step_budget(&w, RESMPC_FEEDBACK_FULL, q, x, &b, &r) == RESMPC_OK && r.n_t == RESMPC_N
+                  && w.n_t_last == RESMPC_N, "bad hint -> n_t %d", r.n_t);
+            mock_reset(RESMPC_INFEASIBLE);
+            CHECK(resmpc_step_ws(&w, RESMPC_FEEDBACK_FULL, q, xi, &r) == RESMPC_FALLBACK && w.n_t_last == 0,
+                  "fallback -> n_t_last %d", w.n_t_last);
+        }
         b.rounds = -1;
         CHECK(resmpc_step_budget(0, RESMPC_FEEDBACK_FULL, q, x, &b, &r) == RESMPC_ERR_ARG && r.n_t == 0,
               "negative budget");

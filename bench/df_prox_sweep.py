@@ -1,0 +1,132 @@
+"""DF solver work per step for several proximal weights and horizon orders (docs/DF_SOLVER.md, "The
+proximal weight and the order of the horizons").
+
+Builds the controller library once per (RESMPC_DF_EPS_PROX, RESMPC_DF_EPS_PROX_FINAL) with -D overrides of the
+generated defaults and runs, on the states `make bench` saved (build/bench/x0.bin: closed-loop states,
+x0_boundary.bin: bisected near-boundary states), the DF horizons of one cold step in three orders, each horizon
+with the step's cost bound: the library's (N_t = 1, then N, ..., 2 when N_t = 1 is feasible, else 2, ..., N), the
+fixed order 1, N, ..., 2 it used before, and 1, 2, ..., N. It reports the
+solver's own deterministic work count (resmpc_df_last_work), not time, so the comparison does not depend on
+the load of the machine.
+
+    python bench/df_prox_sweep.py [--states build/bench/x0.bin build/bench/x0_boundary.bin]
+                                  [--out build/prox_sweep/df_prox_sweep.json]   (`make bench-prox`)
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from resmpc.runtime.cbinding import CLibrary
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TIE = 1e-9            # RESMPC_COST_TIE_REL
+BOUND_TOL = 1e-7      # RESMPC_BOUND_TOL: the margin of a horizon shorter than the chosen one
+OK, ERR_ITER, ERR_SOLVER = 0, 7, 8
+# (EPS_PROX, EPS_PROX_FINAL): the library's (first), the constant weights before and around it
+VARIANTS = ((1.0, 1e-3), (1e-3, 1e-3), (0.1, 1e-3), (10.0, 1e-3), (1.0, 1e-2), (1.0, 1.0))
+# the DF horizons of a cold step, given N and whether N_t = 1 is feasible
+ORDERS = {"library": lambda N, clip_ok: list(range(N, 1, -1)) if clip_ok else list(range(2, N + 1)),
+          "1,N,...,2": lambda N, clip_ok: list(range(N, 1, -1)),
+          "1,2,...,N": lambda N, clip_ok: list(range(2, N + 1))}
+
+
+def build(eps: float, final: float, out: Path) -> Path:
+    """libresmpc.so with the two weights overridden (the committed generated_c/, Release)."""
+    flags = f"-DRESMPC_DF_EPS_PROX={eps!r} -DRESMPC_DF_EPS_PROX_FINAL={final!r}"
+    subprocess.run(["cmake", "-S", str(ROOT), "-B", str(out), "-DCMAKE_BUILD_TYPE=Release",
+                    "-DRESMPC_BUILD_TESTS=OFF", f"-DCMAKE_C_FLAGS={flags}"], check=True, capture_output=True)
+    subprocess.run(["cmake", "--build", str(out), "-j", "2", "--target", "resmpc_shared"], check=True,
+                   capture_output=True)
+    return out / "libresmpc.so"
+
+
+def choose(cost: dict[int, float]) -> int | None:
+    """The step's tie rule: the smallest horizon within TIE (1 + |best|) of the least cost."""
+    if not cost:
+        return None
+    best = min(cost.values())
+    return min(h for h, c in cost.items() if c <= best + TIE * (1.0 + abs(best)))
+
+
+def step_work(lib: CLibrary, q: int, x0: np.ndarray, order: str) -> tuple[int, int, int | None, int]:
+    """(work, largest rounds of one horizon, chosen horizon, horizons without a verdict: RESMPC_ERR_ITER or
+    RESMPC_ERR_SOLVER) of the DF horizons of one cold step in `order` (a key of ORDERS)."""
+    D, I = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+    raw = lib._lib
+    x = np.ascontiguousarray(x0, float)
+    cost: dict[int, float] = {}
+    s1 = lib.solve(q, 1, x, raise_errors=False)
+    if s1.status == OK:
+        cost[1] = s1.cost
+    work = rmax = errors = 0
+    for h in ORDERS[order](lib.N, 1 in cost):
+        kc = choose(cost)
+        bound = float("inf")
+        if kc is not None:
+            c = cost[kc]
+            best = min(cost.values())
+            bound = best + (TIE + BOUND_TOL) * (1 + abs(best)) if h < kc else c - 0.5 * TIE * (1 + abs(c))
+        u = (ctypes.c_double * lib.m)()
+        c, it, w, r, k, f = ctypes.c_double(), ctypes.c_int(), ctypes.c_int(), ctypes.c_int(), ctypes.c_int(), \
+            ctypes.c_double()
+        st = raw.resmpc_df_solve_limited(None, q, h, x.ctypes.data_as(D), ctypes.c_double(bound), 0, 0, u,
+                                         ctypes.byref(c), ctypes.byref(it))
+        raw.resmpc_df_last_work(ctypes.byref(w))
+        raw.resmpc_df_last_info(ctypes.byref(r), ctypes.byref(k), ctypes.byref(f))
+        work += w.value
+        rmax = max(rmax, r.value)
+        errors += st in (ERR_ITER, ERR_SOLVER)
+        if st == OK:
+            cost[h] = c.value
+    return work, rmax, choose(cost), errors
+
+
+def summary(work: list[int]) -> dict:
+    w = np.array(work, float)
+    return {"sum": int(w.sum()), "median": int(np.median(w)), "p99": int(np.percentile(w, 99)), "max": int(w.max())}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--states", nargs="+", default=["build/bench/x0.bin", "build/bench/x0_boundary.bin"])
+    ap.add_argument("--build", default="build/prox_sweep")
+    ap.add_argument("--out", default="build/prox_sweep/df_prox_sweep.json")
+    a = ap.parse_args()
+    files = [Path(s) for s in a.states]
+    for f in files:
+        if not f.exists():
+            raise SystemExit(f"{f}: missing; `make bench` saves the bench's states there")
+    res: dict = {"what": "DF work per cold step (resmpc_df_last_work summed over the horizons 2..N)",
+                 "states": {}, "variants": []}
+    ref_choice: dict[str, list] = {}
+    for eps, final in VARIANTS:
+        tag = f"e{eps:g}_f{final:g}"
+        lib = CLibrary(build(eps, final, Path(a.build) / tag))
+        v = {"eps_prox": eps, "eps_prox_final": final, "results": {}}
+        for f in files:
+            recs = np.fromfile(f).reshape(-1, 1 + lib.n)
+            res["states"][f.name] = len(recs)
+            for name in ORDERS:
+                out = [step_work(lib, int(r[0]), r[1:], name) for r in recs]
+                ch = [o[2] for o in out]
+                key = f"{f.name} {name}"
+                ref_choice.setdefault(key, ch)
+                v["results"][key] = {"work": summary([o[0] for o in out]), "max_rounds": max(o[1] for o in out),
+                                     "no_verdict": sum(o[3] for o in out),
+                                     "choice_differs": sum(x != y for x, y in zip(ch, ref_choice[key]))}
+                print(tag, key, v["results"][key], flush=True)
+        res["variants"].append(v)
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
+    print("wrote", a.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
+from resmpc.codegen.status import Status
 from resmpc.runtime.cbinding import CLibrary
+from resmpc.runtime.reference import COST_TIE_REL, tie_choice
 
 ROOT = Path(__file__).resolve().parents[1]
 
-TIE = 1e-9            # RESMPC_COST_TIE_REL
 BOUND_TOL = 1e-7      # RESMPC_BOUND_TOL: the margin of a horizon shorter than the chosen one
-OK, ERR_ITER, ERR_SOLVER = 0, 7, 8
 # (EPS_PROX, EPS_PROX_FINAL): the library's (first), the constant weights before and around it
 VARIANTS = ((1.0, 1e-3), (1e-3, 1e-3), (0.1, 1e-3), (10.0, 1e-3), (1.0, 1e-2), (1.0, 1.0))
 # the DF horizons of a cold step, given N and whether N_t = 1 is feasible
@@ -47,45 +47,54 @@ def build(eps: float, final: float, out: Path) -> Path:
     return out / "libresmpc.so"
 
 
-def choose(cost: dict[int, float]) -> int | None:
-    """The step's tie rule: the smallest horizon within TIE (1 + |best|) of the least cost."""
-    if not cost:
-        return None
-    best = min(cost.values())
-    return min(h for h, c in cost.items() if c <= best + TIE * (1.0 + abs(best)))
+class DFCalls:
+    """resmpc_df_solve_limited (no budget) with its work and rounds, on a loaded CLibrary (the binding has no
+    call for a single DF horizon with a cost bound)."""
+
+    def __init__(self, lib: CLibrary):
+        D, I = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+        self.lib, raw = lib, lib._lib
+        raw.resmpc_df_solve_limited.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, D, ctypes.c_double,
+                                                ctypes.c_int, ctypes.c_int, D, D, I]
+        raw.resmpc_df_last_work.argtypes = [I]
+        raw.resmpc_df_last_info.argtypes = [I, I, D]
+        self.raw, self.D = raw, D
+        self.u, self.c, self.it = (ctypes.c_double * lib.m)(), ctypes.c_double(), ctypes.c_int()
+        self.w, self.r, self.k, self.f = ctypes.c_int(), ctypes.c_int(), ctypes.c_int(), ctypes.c_double()
+
+    def solve(self, q: int, n_t: int, x: np.ndarray, bound: float) -> tuple[int, float, int, int]:
+        """(status, cost, work, rounds) of one cold solve stopped at `bound`."""
+        st = self.raw.resmpc_df_solve_limited(None, q, n_t, x.ctypes.data_as(self.D), bound, 0, 0, self.u,
+                                              ctypes.byref(self.c), ctypes.byref(self.it))
+        self.raw.resmpc_df_last_work(ctypes.byref(self.w))
+        self.raw.resmpc_df_last_info(ctypes.byref(self.r), ctypes.byref(self.k), ctypes.byref(self.f))
+        return st, self.c.value, self.w.value, self.r.value
 
 
-def step_work(lib: CLibrary, q: int, x0: np.ndarray, order: str) -> tuple[int, int, int | None, int]:
+def step_work(df: DFCalls, q: int, x0: np.ndarray, order: str) -> tuple[int, int, int | None, int]:
     """(work, largest rounds of one horizon, chosen horizon, horizons without a verdict: RESMPC_ERR_ITER or
-    RESMPC_ERR_SOLVER) of the DF horizons of one cold step in `order` (a key of ORDERS)."""
-    D, I = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
-    raw = lib._lib
+    RESMPC_ERR_SOLVER) of the DF horizons of one cold step in `order` (a key of ORDERS), each with the bound
+    resmpc_step gives it."""
     x = np.ascontiguousarray(x0, float)
     cost: dict[int, float] = {}
-    s1 = lib.solve(q, 1, x, raise_errors=False)
-    if s1.status == OK:
+    s1 = df.lib.solve(q, 1, x, raise_errors=False)
+    if s1.status == Status.OK:
         cost[1] = s1.cost
     work = rmax = errors = 0
-    for h in ORDERS[order](lib.N, 1 in cost):
-        kc = choose(cost)
+    for h in ORDERS[order](df.lib.N, 1 in cost):
         bound = float("inf")
-        if kc is not None:
+        if cost:
+            kc, best = tie_choice(cost), min(cost.values())
             c = cost[kc]
-            best = min(cost.values())
-            bound = best + (TIE + BOUND_TOL) * (1 + abs(best)) if h < kc else c - 0.5 * TIE * (1 + abs(c))
-        u = (ctypes.c_double * lib.m)()
-        c, it, w, r, k, f = ctypes.c_double(), ctypes.c_int(), ctypes.c_int(), ctypes.c_int(), ctypes.c_int(), \
-            ctypes.c_double()
-        st = raw.resmpc_df_solve_limited(None, q, h, x.ctypes.data_as(D), ctypes.c_double(bound), 0, 0, u,
-                                         ctypes.byref(c), ctypes.byref(it))
-        raw.resmpc_df_last_work(ctypes.byref(w))
-        raw.resmpc_df_last_info(ctypes.byref(r), ctypes.byref(k), ctypes.byref(f))
-        work += w.value
-        rmax = max(rmax, r.value)
-        errors += st in (ERR_ITER, ERR_SOLVER)
-        if st == OK:
-            cost[h] = c.value
-    return work, rmax, choose(cost), errors
+            bound = (best + (COST_TIE_REL + BOUND_TOL) * (1 + abs(best)) if h < kc
+                     else c - 0.5 * COST_TIE_REL * (1 + abs(c)))
+        st, c, w, r = df.solve(q, h, x, bound)
+        work += w
+        rmax = max(rmax, r)
+        errors += st in (Status.ERR_ITER, Status.ERR_SOLVER)
+        if st == Status.OK:
+            cost[h] = c
+    return work, rmax, tie_choice(cost) if cost else None, errors
 
 
 def summary(work: list[int]) -> dict:
@@ -109,12 +118,13 @@ def main() -> None:
     for eps, final in VARIANTS:
         tag = f"e{eps:g}_f{final:g}"
         lib = CLibrary(build(eps, final, Path(a.build) / tag))
+        df = DFCalls(lib)
         v = {"eps_prox": eps, "eps_prox_final": final, "results": {}}
         for f in files:
             recs = np.fromfile(f).reshape(-1, 1 + lib.n)
             res["states"][f.name] = len(recs)
             for name in ORDERS:
-                out = [step_work(lib, int(r[0]), r[1:], name) for r in recs]
+                out = [step_work(df, int(r[0]), r[1:], name) for r in recs]
                 ch = [o[2] for o in out]
                 key = f"{f.name} {name}"
                 ref_choice.setdefault(key, ch)

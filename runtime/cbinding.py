@@ -38,7 +38,7 @@ from resmpc.codegen.emit import sets_fingerprint
 from resmpc.codegen.status import FLAG_WORDS, ControlFlag, Feedback, Status
 from resmpc.codegen.symbols import DEFAULT_PREFIX, check_prefix
 
-from .reference import COST_TIE_REL, AdaptiveResult, QPSolution, StateOutsideX, fallback_input
+from .reference import AdaptiveResult, QPSolution, StateOutsideX, fallback_input, tie_choice
 from .resilient import ResilientController
 from .simulator import StepResult
 
@@ -509,8 +509,7 @@ class CSolver:
         if not ok:
             u = fallback_input(self.sets, self.sets.points[q], np.asarray(x0, float))
             return AdaptiveResult(u, "fallback", 0, float("nan"), q, sols, dt)
-        best = min(c for c, _ in ok)
-        h = min(h for c, h in ok if c <= best + COST_TIE_REL * (1.0 + abs(best)))
+        h = tie_choice({h: c for c, h in ok})
         return AdaptiveResult(np.array(sols[h].v[0], float), "ok", h, sols[h].cost, q, sols, dt)
 
     def feasible(self, q: int, x0) -> bool:

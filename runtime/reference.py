@@ -29,7 +29,7 @@ from resmpc.offline import qp as qpmod
 from resmpc.offline.qp import StandardQP, VertexClip
 
 __all__ = ["QPSolution", "AdaptiveResult", "StateOutsideX", "check_state", "ClarabelQP",
-           "solve_clip", "ReferenceSolver", "fallback_input", "OUTSIDE_TOL", "CLARABEL_SETTINGS"]
+           "solve_clip", "ReferenceSolver", "fallback_input", "tie_choice", "OUTSIDE_TOL", "CLARABEL_SETTINGS"]
 
 OUTSIDE_TOL = 1e-9
 COST_TIE_REL = 1e-9
@@ -187,6 +187,13 @@ def solve_clip(vc: VertexClip, x0: np.ndarray) -> QPSolution:
     return QPSolution(1, "ok", r.cost, np.array([[r.v]]), np.zeros((1, 1, 1, n)), None, dt, "clip")
 
 
+def tie_choice(costs: dict[int, float]) -> int:
+    """The step's choice among the feasible horizons {N_t: cost}: the smallest N_t whose cost is within
+    COST_TIE_REL (1 + |least|) of the least cost (costs must not be empty)."""
+    best = min(costs.values())
+    return min(h for h, c in costs.items() if c <= best + COST_TIE_REL * (1.0 + abs(best)))
+
+
 def fallback_input(sets, point, x0: np.ndarray) -> np.ndarray:
     """K_q x0 saturated to U (docs/FORMULATION.md §4 fallback)."""
     return np.clip(np.asarray(point.K, float) @ np.asarray(x0, float), sets.u_min, sets.u_max)
@@ -262,8 +269,7 @@ class ReferenceSolver:
         dt = time.perf_counter() - t0
         if not ok:
             return AdaptiveResult(fallback_input(self.sets, p, x), "fallback", 0, float("nan"), q, sols, dt)
-        best = min(c for c, _ in ok)      # ties (within 1e-9 relative) -> the smaller N_t
-        h = min(h for c, h in ok if c <= best + COST_TIE_REL * (1.0 + abs(best)))
+        h = tie_choice({h: c for c, h in ok})
         cost = sols[h].cost
         return AdaptiveResult(np.array(sols[h].v[0], float), "ok", h, cost, q, sols, dt)
 

@@ -294,6 +294,22 @@ static int budget_left(const resmpc_budget *b, const int *used, int *left)
     return (b->rounds <= 0 || left[0] > 0) && (b->work <= 0 || left[1] > 0);
 }
 
+/* order[1..N-1]: the horizons N_t >= 2 (as indices N_t - 1) in the order the step solves them (see below): the
+   last step's choice w->n_t_last first (ignored out of 2..N), then N, ..., 2 if N_t = 1 is feasible, else 2, ..., N */
+static void df_order(const resmpc_warm *w, int clip_ok, int *order)
+{
+    int j = 1, k, hint = w != 0 && w->n_t_last >= 2 && w->n_t_last <= RESMPC_N ? w->n_t_last - 1 : 0;
+    if (hint > 0) {
+        order[j++] = hint;
+    }
+    for (k = 1; k < RESMPC_N; ++k) {
+        int h = clip_ok ? RESMPC_N - k : k;
+        if (h != hint) {
+            order[j++] = h;
+        }
+    }
+}
+
 int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, const resmpc_budget *budget,
                        resmpc_step_result *out)
 {
@@ -302,7 +318,7 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
     double best = 0.0;
     unsigned long solved = 0ul;              /* bit k: horizon k + 1 solved */
     int st, i, k, a, it, kc = -1, fb = resolve_feedback(feedback);
-    int order[RESMPC_N], hint;               /* the horizons (index n_t - 1) in the order solved */
+    int order[RESMPC_N];                     /* the horizons (index n_t - 1) in the order solved */
     int used[2] = {0, 0};                    /* DF rounds and work of this step so far */
     if (out == 0) {
         return RESMPC_ERR_NULL;
@@ -334,23 +350,13 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
        margin (RESMPC_BOUND_TOL covers the solvers' tolerance on the costs compared), one after kc must not
        undercut cost_h[kc] by the tie margin (half of it: it then cannot push kc out of the tie set). The
        choice is that of solving every horizon, in any order. */
-    hint = w != 0 && w->n_t_last >= 2 && w->n_t_last <= RESMPC_N ? w->n_t_last - 1 : 0;
     order[0] = 0;
     for (i = 0; i < RESMPC_N; ++i) {
-        if (i == 1) {                        /* N_t = 1 solved: the order of the others */
-            int j = 1, up = out->status_h[0] != RESMPC_OK;
-            if (hint > 0) {
-                order[j++] = hint;
-            }
-            for (k = 1; k < RESMPC_N; ++k) {
-                int h = up ? k : RESMPC_N - k;
-                if (h != hint) {
-                    order[j++] = h;
-                }
-            }
-        }
         double bound = HUGE_VAL;
         int left[2] = {0, 0};                /* the budget this horizon gets (0: no limit) */
+        if (i == 1) {                        /* N_t = 1 solved: the order of the others */
+            df_order(w, out->status_h[0] == RESMPC_OK, order);
+        }
         k = order[i];
         if (kc >= 0) {
             double c = out->cost_h[kc];

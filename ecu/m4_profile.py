@@ -52,6 +52,8 @@ def sample(elf: Path, work: Path, interval: float, timeout: float = 900.0) -> li
     sock.unlink(missing_ok=True)
     cmd = E.qemu_command(elf, work / "firmware_output.txt")
     cmd[cmd.index("-monitor") + 1] = f"unix:{sock},server,nowait"
+    cmd.append("-S")                  # start stopped: the monitor is connected before the firmware runs, so even a
+                                      # run shorter than the sampler's start-up gets its samples
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
     while not sock.exists() and proc.poll() is None and time.monotonic() - t0 < 10:
@@ -73,6 +75,7 @@ def sample(elf: Path, work: Path, interval: float, timeout: float = 900.0) -> li
             return buf.decode(errors="replace")
 
         ask("")
+        ask("cont")
         while proc.poll() is None and time.monotonic() - t0 < timeout:
             regs = re.search(r"R13=([0-9a-f]{8}) R14=([0-9a-f]{8}) R15=([0-9a-f]{8})", ask("info registers"))
             if regs:

@@ -86,8 +86,8 @@ demo: setup codegen
 	@cat out/DEMO.md
 	@echo "demo outputs: out/<plant>/ (REPORT.md, table.md, summary.json, *.png, worstcase/, paper_claim/, regime/), out/DEMO.md; offline report: $(OUT)/report.txt"
 
-# Worst case inside the certified budget (runtime/worstcase.py): every controller against the adversary of
-# runtime/adversary.py on the same seeds -> out/<config>/worstcase/ (WORSTCASE.md, table.md, summary.json, *.png)
+# Worst case inside the certified budget (runtime/studies/worstcase.py): every controller against the adversary of
+# runtime/sim/adversary.py on the same seeds -> out/<config>/worstcase/ (WORSTCASE.md, table.md, summary.json, *.png)
 # (the full study: 100 runs, all three adversaries; 1164 s for ACC on the loaded machine. The demo: 20 runs, greedy)
 WC_RUNS  ?= 100
 WC_FLAGS ?= --t-final 6
@@ -95,7 +95,7 @@ worstcase: setup
 	@tools/timed.sh $(DEMO_LOG) "$(basename $(notdir $(CONFIG))) worstcase ($(WC_RUNS) runs, $(WC_FLAGS))" $(PY) -m resmpc.runtime.cli worstcase --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
 	  --runs $(WC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/worstcase $(WC_FLAGS)
 
-# The paper's 38 % (runtime/paper_claim.py): labelled baseline variants x protocols -> out/<config>/paper_claim/
+# The paper's 38 % (runtime/studies/paper_claim.py): labelled baseline variants x protocols -> out/<config>/paper_claim/
 # (the full table: 10 runs per cell, 476 s for ACC on the loaded machine; the demo: 3 runs)
 PC_RUNS ?= 10
 PC_FLAGS ?=
@@ -103,7 +103,7 @@ paperclaim: setup
 	@tools/timed.sh $(DEMO_LOG) "$(basename $(notdir $(CONFIG))) paperclaim ($(PC_RUNS) runs per cell $(PC_FLAGS))" $(PY) -m resmpc.runtime.cli paperclaim --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
 	  --runs $(PC_RUNS) --out out/$(basename $(notdir $(CONFIG)))/paper_claim $(PC_FLAGS)
 
-# Regime map (runtime/regime.py): improvement and violation rate vs attack start x x0 scale x omega
+# Regime map (runtime/studies/regime.py): improvement and violation rate vs attack start x x0 scale x omega
 # -> out/<config>/regime/ (regime.png, regime.json, REGIME.md). Default 3 x 3 x 2 cells, 3 runs of 4 s each.
 RG_FLAGS ?=
 regime: setup
@@ -186,7 +186,7 @@ ecu: setup $(OUT)/sets.json
 ecu-profile: setup
 	$(PY) ecu/m4_profile.py --profile $(ECU_PROFILE) --out $(ECU_OUT) --gen $(GEN) --daqp-dir $(DAQP_DIR)
 
-# Monte-Carlo campaign on Dask (runtime/campaign.py, docs/CAMPAIGNS.md): CAMPAIGN_RUNS seeded 20 s runs per cell
+# Monte-Carlo campaign on Dask (runtime/studies/campaign.py, docs/CAMPAIGNS.md): CAMPAIGN_RUNS seeded 20 s runs per cell
 # (nominal, stress) x (oracle, detector) on the ECU-profile library -- build it first with `make codegen WITH_DF=0`.
 # -> $(CAMPAIGN_OUT)/records.parquet, summary.json, summary.txt. RESUME=1 finishes an interrupted campaign.
 CAMPAIGN_RUNS  ?= 10000

@@ -3,7 +3,7 @@
 Every generated (q, N_t >= 2) pair of the sets: SAMPLES seeded x0 (tests/test_c_df.py `samples`: uniform
 in X shrunk towards the origin, so inside and outside the feasible regions), the C constraint-generation
 solver (library built like tests/test_c_df.py from codegen/c/resmpc_df.c + the df_tables data) against
-Clarabel on the full standard form at 1e-14 and the Python CG solver (runtime/df_cg.py). Per pair:
+Clarabel on the full standard form at 1e-14 and the Python CG solver (runtime/control/df_reference.py). Per pair:
 verdict mismatches (each with the LP margin of the full problem at that x0), solver failures
 (ERR_ITER / ERR_SOLVER, each with its LP margin), max |du|/(1+|u|), max cost rel error, C time
 median / max, rounds / cuts max.
@@ -36,8 +36,8 @@ def main(argv=None) -> int:
     from resmpc.codegen import df_tables
     from resmpc.offline import df_rows as dr
     from resmpc.offline.artifact import load_sets
-    from resmpc.runtime import df_cg
-    from resmpc.runtime.reference import ReferenceSolver
+    from resmpc.runtime.control import df_reference as df_ref
+    from resmpc.runtime.control.reference import ReferenceSolver
     sets = load_sets(a.sets)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -65,7 +65,7 @@ def main(argv=None) -> int:
             r_, k_, _ = lib.info()
             rounds.append(r_); cuts.append(k_)
             r = tight.solve_one(q, h, x)
-            py = df_cg.solve(rows, x)
+            py = df_ref.solve(rows, x)
             if st not in (0, 1):
                 fails.append(dict(x0=x.tolist(), status=st, ref=r.status, py=py.status,
                                   lp_margin=dr.min_violation(qp, x)))

@@ -13,7 +13,7 @@ Methods (per call = one N_t = 1 solve or one whole step over the horizons):
                 around each call; `reps` passes over the states: "single" = the pass-1 time of a state,
                 "min" = its minimum over the passes (min-of-k, removes preemption on the shared machine).
                 clip: resmpc_solve(q, 1, x0); ff: resmpc_step_with(FIXED, q, x0); df: resmpc_step_with(FULL, ..).
-  C ctypes      runtime/cbinding.py CLibrary.solve(q, 1, x0) / .step(q, x0, feedback=..): min over
+  C ctypes      runtime/control/cbinding.py CLibrary.solve(q, 1, x0) / .step(q, x0, feedback=..): min over
                 `--ctypes-reps` calls for clip / ff; df: the single call made while generating the trajectory.
   Python ref    ReferenceSolver(sets, feedback="fixed"|"full") (Clarabel, 1e-10): solve_one(q, 1, x0) for
                 N_t = 1 (the Python interval clip, min of 3), solve(q, x0) for a step (every horizon 1..N,
@@ -374,10 +374,10 @@ def main(argv=None) -> int:
     t_start = time.time()
     phase: dict = {}
 
-    from resmpc.codegen.emit import sets_fingerprint
+    from resmpc.offline.fingerprint import sets_fingerprint
     from resmpc.offline.artifact import load_sets
-    from resmpc.runtime.cbinding import CLibrary
-    from resmpc.runtime.reference import CLARABEL_SETTINGS, ReferenceSolver
+    from resmpc.runtime.control.cbinding import CLibrary
+    from resmpc.runtime.control.reference import CLARABEL_SETTINGS, ReferenceSolver
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

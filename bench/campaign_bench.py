@@ -3,7 +3,7 @@
     python bench/campaign_bench.py --sets build/acc/sets.json --lib build/c/libresmpc.so --out build/campaign_bench
 
 Detector mode, nominal scenario, 20 s ACC runs. "loop": simulator.simulate with CController per run
-(what `resmpc simulate --backend c --mode detector` does per run); "batch": runtime/batch_sim.py.
+(what `resmpc simulate --backend c --mode detector` does per run); "batch": runtime/sim/batch.py.
 Single-process numbers time run_chunk in this process (no Dask, one core, records checked error-free);
 the worker numbers time a whole run_campaign (embedded LocalCluster start-up and shutdown included)
 with 1 and 2 workers.
@@ -30,8 +30,8 @@ def main(argv=None) -> int:
     ap.add_argument("--batch-runs", type=int, default=400)
     ap.add_argument("--worker-runs", type=int, default=2000)
     a = ap.parse_args(argv)
-    from resmpc.runtime.campaign import run_campaign, run_chunk
-    from resmpc.runtime.campaign_spec import CampaignSpec
+    from resmpc.runtime.studies.campaign import run_campaign, run_chunk
+    from resmpc.runtime.studies.campaign_spec import CampaignSpec
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     res = {}

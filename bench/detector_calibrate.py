@@ -9,18 +9,18 @@ SeedSequence(s).spawn(3) -> initial condition, plant, run), the resilient contro
 Python reference with horizons [1] and the exact clip (N_t = 1), the config's Q_f, R_f, P_0, window, margin.
 `resmpc experiment` evaluates on seeds < B (it refuses others), so its detection figures are on unseen seeds.
 
-Per kind (chi2, glr, and lag once per --lags entry L; lag is NOT IN THE PAPER, runtime/detector.py):
+Per kind (chi2, glr, and lag once per --lags entry L; lag is NOT IN THE PAPER, runtime/control/detector.py):
 1. closed loops at the kind's default threshold T_0 (chi-square / normal quantile of the config's false_alarm;
    lag: LAG_T0 = 1, a log-likelihood ratio has no closed-form null quantile here);
 2. the detector replayed open loop on those traces (filter started at y[0], sub-steps of periods 0..K-2 with the
-   input commanded in their period, as runtime/experiment.py scores them) over T: chi2 reads the threshold off
+   input commanded in their period, as runtime/studies/experiment.py scores them) over T: chi2 reads the threshold off
    the recorded statistic, glr is replayed per T (its decision feedback makes the statistic depend on T) and
    bisected; T* = the smallest T with per-sub-step FPR <= --fpr-design, rounded UP to 2 significant digits;
 3. closed loops at T* on the same tuning seeds: FPR, TPR, conditioned TPR, the omega > omega_q share (periods
    and weighted by the blocked |u|) -> what the config comment may quote as tuning-seed figures.
-Definitions as runtime/detector.py detection_quality: FPR = alarms on unblocked sub-steps / unblocked sub-steps,
+Definitions as runtime/control/detector.py detection_quality: FPR = alarms on unblocked sub-steps / unblocked sub-steps,
 TPR = alarms on blocked / blocked, conditioned TPR = the same over blocked sub-steps with |u_commanded| >= the
-visibility level (config visibility_level, else runtime/experiment.py visibility_level of the filter).
+visibility level (config visibility_level, else runtime/studies/experiment.py visibility_level of the filter).
 Outputs OUT/calibration.json, OUT/calibration.md; prints the [detector] lines to use.
 """
 from __future__ import annotations
@@ -43,9 +43,9 @@ from detector_tuning import Context, _round_up  # noqa: E402
 
 def closed_loop(ctx: Context, params, seed: int, margin: float):
     """One seeded nominal closed loop with the detector params in the loop (Trace)."""
-    from resmpc.runtime.resilient import ResilientController
-    from resmpc.runtime.simulate_cmd import scenario_attack
-    from resmpc.runtime.simulator import simulate
+    from resmpc.runtime.control.resilient import ResilientController
+    from resmpc.runtime.sim.closed_loop import scenario_attack
+    from resmpc.runtime.sim.simulator import simulate
     x0, plant, ss_run = ctx.seed_data(seed)
     rng = np.random.default_rng(ss_run)
     attack = scenario_attack(ctx.cfg, "nominal", ctx.K, rng)
@@ -54,9 +54,9 @@ def closed_loop(ctx: Context, params, seed: int, margin: float):
 
 
 def replay(params, traces, S: int) -> list[np.ndarray]:
-    """Per-trace alarms of the detector replayed open loop (as runtime/experiment.py scores sub-steps), aligned to
+    """Per-trace alarms of the detector replayed open loop (as runtime/studies/experiment.py scores sub-steps), aligned to
     the sub-step each decision is about (kind "lag": the last `lag` sub-steps stay undecided)."""
-    from resmpc.runtime.detector import replay as det_replay
+    from resmpc.runtime.control.detector import replay as det_replay
     out = []
     for tr in traces:
         J = (len(tr.omega) - 1) * S
@@ -66,7 +66,7 @@ def replay(params, traces, S: int) -> list[np.ndarray]:
 
 def rates(flags: list[np.ndarray], traces, S: int, level: float) -> dict:
     """FPR, TPR, conditioned TPR over the scored sub-steps of the traces."""
-    from resmpc.runtime.detector import detection_quality
+    from resmpc.runtime.control.detector import detection_quality
     blk = np.concatenate([np.asarray(tr.blocked, bool)[:len(f)] for f, tr in zip(flags, traces)])
     u = np.concatenate([np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[:len(f)]
                         for f, tr in zip(flags, traces)])
@@ -95,7 +95,7 @@ LAG_T0 = 1.0    # kind "lag": stage-1 threshold (log-likelihood ratio 1: no clos
 
 
 def calibrate(ctx: Context, kind: str, seeds: list[int], fpr_design: float, level: float, say, lag: int = 0) -> dict:
-    from resmpc.runtime.detector import detector_params
+    from resmpc.runtime.control.detector import detector_params
     base = dataclasses.replace(detector_params(ctx.cfg, ctx.model), kind=kind, lag=lag if kind == "lag" else 0)
     from resmpc.offline.detection import chi2_threshold, glr_threshold
     fa = float(ctx.cfg.detector.false_alarm)
@@ -112,7 +112,7 @@ def calibrate(ctx: Context, kind: str, seeds: list[int], fpr_design: float, leve
         return rates(replay(dataclasses.replace(base, threshold=T), traces, S), traces, S, level)
 
     if kind == "chi2":
-        from resmpc.runtime.detector import ResidualDetector
+        from resmpc.runtime.control.detector import ResidualDetector
         stat, free = [], []
         for tr in traces:
             K = len(tr.omega)
@@ -142,7 +142,7 @@ def calibrate(ctx: Context, kind: str, seeds: list[int], fpr_design: float, leve
     say(f"[{kind_name}] stage 3: closed loop at T* FPR {cl['fpr']:.4f} TPR {cl['tpr']:.3f} TPR_c {cl['tpr_conditioned']:.3f} "
         f"({cl['n_blocked_visible']}) omega>omega_q {b['fraction_above']:.3f} weighted {b['weighted_fraction_above']:.3f}"
         f" ({time.perf_counter() - t0:.0f} s)")
-    from resmpc.runtime.detector import np_bound
+    from resmpc.runtime.control.detector import np_bound
     J = lambda tr: (len(tr.omega) - 1) * S  # noqa: E731
     u_runs = [np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[:J(tr)] for tr in traces2]
     b_runs = [np.asarray(tr.blocked, bool)[:J(tr)] for tr in traces2]
@@ -152,8 +152,8 @@ def calibrate(ctx: Context, kind: str, seeds: list[int], fpr_design: float, leve
 
 
 def main(argv=None) -> int:
-    from resmpc.runtime.detector import TUNING_SEED_BASE, detector_params
-    from resmpc.runtime.experiment import visibility_level
+    from resmpc.runtime.control.detector import TUNING_SEED_BASE, detector_params
+    from resmpc.runtime.studies.experiment import visibility_level
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", required=True)
     ap.add_argument("--sets", required=True)

@@ -25,10 +25,10 @@ Protocol
   only the trajectory does, through q.
 - Attack-free counterpart of each seed: the same random stream (the nominal schedule is drawn and
   discarded, so chi, eps, d are identical), nothing blocked -> the statistic's null distribution.
-- Rates per sub-step as runtime/experiment.py: the detector processes period k-1 at step k, so sub-steps of
+- Rates per sub-step as runtime/studies/experiment.py: the detector processes period k-1 at step k, so sub-steps of
   periods 0..K-2 are scored. FPR = flags on unblocked sub-steps / unblocked sub-steps; TPR = flags on
   blocked / blocked; TPR_cond = the same over blocked sub-steps with |u_commanded| >= level.
-  The level is FIXED across settings (default 10.2, the value runtime/experiment.py's visibility_level()
+  The level is FIXED across settings (default 10.2, the value runtime/studies/experiment.py's visibility_level()
   gives for the formulation's Q_f = R_f = 0.01 I), because visibility_level() depends on the detector's own Q_f, R_f
   and would move the denominator with the setting; its per-setting value is reported too.
 - omega MAE: |omega_hat(after period k-1) - omega[k-1]| (the estimate of the period just seen);
@@ -68,8 +68,8 @@ class Context:
         from resmpc.offline.artifact import load_sets
         from resmpc.offline.config import load_config
         from resmpc.offline.model import discretize
-        from resmpc.runtime.attack import n_periods_for
-        from resmpc.runtime.resilient import ResilientController
+        from resmpc.runtime.sim.attack import n_periods_for
+        from resmpc.runtime.control.resilient import ResilientController
         self.cfg = load_config(config)
         self.sets = load_sets(sets_path)
         self.model = discretize(self.cfg)
@@ -83,9 +83,9 @@ class Context:
     def seed_data(self, seed: int):
         """(x0, plant, SeedSequence of the run) of seed s, as `resmpc simulate --runs 1 --seed s`."""
         if seed not in self._seed_cache:
-            from resmpc.runtime.plant import make_plant
-            from resmpc.runtime.simulate_cmd import IC_SCALE, feasible_at_start
-            from resmpc.runtime.simulator import initial_conditions
+            from resmpc.runtime.sim.plant import make_plant
+            from resmpc.runtime.sim.closed_loop import IC_SCALE, feasible_at_start
+            from resmpc.runtime.sim.simulator import initial_conditions
             ss_ic, ss_plant, ss_run = np.random.SeedSequence(int(seed)).spawn(3)
             x0 = initial_conditions(self.cfg, 1, np.random.default_rng(ss_ic),
                                     feasible=feasible_at_start(self.base), scale=IC_SCALE)[0]
@@ -96,7 +96,7 @@ class Context:
     def params(self, st: dict):
         """DetectorParams of a setting dict (Qf, Rf, P0 diagonals; threshold or false_alarm; window)."""
         from resmpc.offline.detection import glr_threshold
-        from resmpc.runtime.detector import DetectorParams, chi2_threshold
+        from resmpc.runtime.control.detector import DetectorParams, chi2_threshold
         n = self.cfg.n
         kind = st.get("kind", "chi2")
         T = st.get("threshold")
@@ -109,7 +109,7 @@ class Context:
 
 
 def visibility_level(params) -> float:
-    from resmpc.runtime.experiment import visibility_level as vl
+    from resmpc.runtime.studies.experiment import visibility_level as vl
     return vl(params)
 
 
@@ -117,10 +117,10 @@ def visibility_level(params) -> float:
 
 def run_one(ctx: Context, st: dict, seed: int, scenario: str) -> dict:
     """One seeded closed loop (scenario nominal | stress | free) with the detector setting st."""
-    from resmpc.runtime.resilient import ResilientController
-    from resmpc.runtime.simulate_cmd import scenario_attack
-    from resmpc.runtime.attack import no_attack
-    from resmpc.runtime.simulator import simulate
+    from resmpc.runtime.control.resilient import ResilientController
+    from resmpc.runtime.sim.closed_loop import scenario_attack
+    from resmpc.runtime.sim.attack import no_attack
+    from resmpc.runtime.sim.simulator import simulate
     cfg, S, K = ctx.cfg, ctx.S, ctx.K
     x0, plant, ss_run = ctx.seed_data(seed)
     rng = np.random.default_rng(ss_run)
@@ -461,7 +461,7 @@ def main(argv=None) -> int:
     ctx = Context(a.config, a.sets)
     levels = levels_for(ctx, a.level)
     key = f"{a.level:g}"
-    from resmpc.runtime.detector import TUNING_SEED_BASE
+    from resmpc.runtime.control.detector import TUNING_SEED_BASE
     base = TUNING_SEED_BASE          # every seed this study looks at; experiments evaluate below it
     tune, confirm = list(range(base, base + a.runs)), list(range(base + 100, base + 100 + a.confirm_runs))
     out = Path(a.out)
@@ -553,7 +553,7 @@ def main(argv=None) -> int:
     replay = replay_recorded(ctx, final, Path(a.replay), levels) if a.replay else []
 
     wall = time.perf_counter() - t_start
-    from resmpc.runtime.detector import chi2_threshold
+    from resmpc.runtime.control.detector import chi2_threshold
     doc = {
         "command": "bench/detector_tuning.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         "config": str(a.config), "sets": str(a.sets), "tuning_seeds": tune, "confirm_seeds": confirm,
@@ -593,11 +593,11 @@ def main(argv=None) -> int:
 def replay_recorded(ctx: Context, settings: list[dict], run_dir: Path, levels: dict) -> list[dict]:
     """Detectors replayed open loop on recorded closed-loop traces (e.g. `make demo`'s C-backend runs).
 
-    As runtime/experiment.py's variant replay: filter started at y[0], sub-steps of periods 0..K-2 with
+    As runtime/studies/experiment.py's variant replay: filter started at y[0], sub-steps of periods 0..K-2 with
     the input commanded in their period. Detection only (the recorded loop used the config's detector).
     """
-    from resmpc.runtime.detector import ResidualDetector
-    from resmpc.runtime.simulator import load_trace_npz
+    from resmpc.runtime.control.detector import ResidualDetector
+    from resmpc.runtime.sim.simulator import load_trace_npz
     files = sorted(run_dir.glob("run_*.npz"))
     traces = [load_trace_npz(f) for f in files]
     out = []
@@ -641,7 +641,7 @@ def replay_md(rows: list[dict], where: str) -> str:
         out.append("| " + " | ".join([r["setting"]["name"], f"{r['threshold']:.3g}", f"{r['fpr']:.4f}", f"{r['tpr']:.3f}"]
                                      + [f"{r['tpr_conditioned'][k]:.3f} ({r['n_blocked_visible'][k]})" for k in lk]) + " |")
     own = ", ".join(f"{r['setting']['name']}: {r['levels']['own']:.3g}" for r in rows)
-    return "\n".join(out) + f"\n\n'own' = runtime/experiment.py visibility_level() of that setting ({own}).\n"
+    return "\n".join(out) + f"\n\n'own' = runtime/studies/experiment.py visibility_level() of that setting ({own}).\n"
 
 
 def _json_default(o):

@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from resmpc.codegen.status import Status
-from resmpc.runtime.cbinding import CLibrary
-from resmpc.runtime.reference import COST_TIE_REL, tie_choice
+from resmpc.capi.status import Status
+from resmpc.runtime.control.cbinding import CLibrary
+from resmpc.runtime.control.reference import COST_TIE_REL, tie_choice
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     from resmpc.offline.artifact import load_sets
-    from resmpc.runtime.cbinding import CLibrary
+    from resmpc.runtime.control.cbinding import CLibrary
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

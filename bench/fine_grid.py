@@ -22,9 +22,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", default="1,2", help="comma-separated worker counts of the embedded cluster")
     ap.add_argument("--out", default="build/fine_grid")
     a = ap.parse_args(argv)
-    from resmpc.offline.artifact import write_sets
+    from resmpc.offline.compute import compute_sets
     from resmpc.offline.config import parse_config
-    from resmpc.offline.grid import run_grid
     from resmpc.offline.cluster import dask_client
     data = tomllib.loads(Path(a.config).read_text())
     data["grid"]["n_omega"], data["grid"]["n_y"] = a.n_omega, a.n_y
@@ -38,10 +37,10 @@ def main(argv=None) -> int:
             # alone says little about 1 -> 2 worker scaling, the CPU time does not depend on the load
             cpu0 = client.run(time.process_time)
             t0 = time.perf_counter()
-            model, results = run_grid(cfg, progress=sys.stderr, client=client)
+            run = compute_sets(cfg, out / f"workers{w}", progress=sys.stderr, client=client)
             dt = time.perf_counter() - t0
             cpu = sum(client.run(time.process_time).values()) - sum(cpu0.values())
-        p = write_sets(out / f"workers{w}", cfg, model, results)
+        p, results = run.path, run.results
         h = hashlib.sha256(p.read_bytes()).hexdigest()
         digests.add(h)
         n_cert = sum(r.certified for r in results)

@@ -1,5 +1,5 @@
 # Fixed-feedback horizons N_t >= 2 (NOT IN THE PAPER, docs/FORMULATION.md §4 option) on DAQP -- owned by
-# resmpc.codegen.ff_daqp.
+# resmpc.codegen.ff_tables.
 #
 # Included by the top-level CMakeLists.txt unless RESMPC_WITH_FF is OFF (RESMPC_GENERATED_DIR set,
 # before the library targets). DAQP's C sources are third-party and never committed: `make daqp`

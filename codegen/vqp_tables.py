@@ -11,13 +11,13 @@ over the dA vertices, exactly as the single-input clip does (codegen/clip_tables
 of one facet are kept once; a facet with some G_jr == 0 (exactly) is flagged: it is feasible iff
 c_r(x0) >= 0. The c_r are piecewise linear in x0 (the max), so they are formed online (y_i = Av[i] x0,
 as the clip), and only the x0-independent parts of DAQP's LDP are tabulated, as DAQP's own setup would
-compute them (the fixed-feedback module does the same, codegen/ff_daqp.py):
+compute them (the fixed-feedback module does the same, codegen/offline/ldp.py.py):
 
     Hessian 2 (R + B'QN B) = Rc'Rc (Rc upper), Rinv = Rc^-1 (packed upper, DAQP's layout),
     LDP rows M_k = scaling_k a_k' Rinv (normalised), a_k = e_a for the U box (rows 0..m-1), G_jr after,
     v_ldp = V x0 with V = Rinv' 2 B'QN A,  d_k = scaling_k bound_k(x0) + M_k v_ldp.
 
-Every product is correctly rounded (math.fsum, the helpers of ff_daqp), so the tables do not depend on
+Every product is correctly rounded (math.fsum, the helpers of offline/ldp.py), so the tables do not depend on
 the BLAS. m = 1 keeps the interval clip (bit-identical, faster); these tables exist only for m > 1.
 """
 from __future__ import annotations
@@ -27,7 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ff_daqp import DAQP_SETTINGS, _chol_upper, _inv_upper, _mm
+from resmpc.offline.daqp_settings import DAQP_SETTINGS
+from resmpc.offline.ldp import chol_upper, inv_upper, mm
 
 __all__ = ["VQPTables", "vqp_tables", "VQP_SETTINGS"]
 
@@ -88,7 +89,7 @@ def vqp_tables(sets, point) -> VQPTables:
     for k in range(r):
         seen = set()
         for dB in point.dB:
-            g = _mm(H[k:k + 1], B + dB)[0]
+            g = mm(H[k:k + 1], B + dB)[0]
             if not np.any(g):
                 gzero[k] = 1
                 continue
@@ -100,14 +101,14 @@ def vqp_tables(sets, point) -> VQPTables:
             G.append(g)
     G = np.array(G).reshape(-1, m)
     R, QN = np.asarray(sets.R, float), np.asarray(point.QN, float)
-    Hq = 2.0 * (R + _mm(_mm(B.T, QN), B))
+    Hq = 2.0 * (R + mm(mm(B.T, QN), B))
     Hq = 0.5 * (Hq + Hq.T)
-    F = 2.0 * _mm(_mm(B.T, QN), A)
-    Rc = _chol_upper(Hq)
-    Rinv = _inv_upper(Rc)
+    F = 2.0 * mm(mm(B.T, QN), A)
+    Rc = chol_upper(Hq)
+    Rinv = inv_upper(Rc)
     rows = np.vstack([np.eye(m), G])
-    Mraw = _mm(rows, Rinv)
+    Mraw = mm(rows, Rinv)
     scaling = np.array([1.0 / math.sqrt(math.fsum(float(x) * float(x) for x in row)) for row in Mraw])
     M = Mraw * scaling[:, None]
-    V = _mm(Rinv.T, F)
+    V = mm(Rinv.T, F)
     return VQPTables(int(point.q), hc, gzero, Av, np.array(grow, np.int64), G, M, scaling, Rinv, V)

@@ -19,7 +19,7 @@ Steps per profile (each writes into OUT/P):
  1. host reference: the same generated sources built by CMake with the profile's switches
     (RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON|OFF) into HOST/P (HOST/P/libresmpc.so, the profile on the host).
  2. record: seeded closed loops of the resilient controller on that library (`resmpc simulate
-    --backend c`, runtime.simulate_cmd.run_simulation): oracle mode, nominal and stress scenarios,
+    --backend c`, resmpc.runtime.sim.closed_loop.run_simulation): oracle mode, nominal and stress scenarios,
     gives the (q, x0) of every resmpc_step call; detector mode (when the library has resmpc_control)
     gives the (y, y_sub) of every resmpc_control call. The calls are rebuilt from the traces and
     checked against them (the host replay must reproduce every commanded input bit for bit).
@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from resmpc.codegen.status import ControlFlag, Status
+from resmpc.capi.status import ControlFlag, Status
 
 REPO = Path(__file__).resolve().parents[1]
 ECU_DIR = REPO / "ecu"
@@ -92,7 +92,7 @@ DEFAULT_PROFILE = "df"      # the paper's method; ff and n1 run as its companion
 def profile_budget(profile: str) -> tuple[int, int]:
     """The step budget (DF rounds, work; 0 = no limit) the profile's controllers get at init: the
     profile's "budget", overridden by the environment variable RESMPC_ECU_BUDGET="ROUNDS,WORK"."""
-    from resmpc.runtime.cbinding import parse_step_budget
+    from resmpc.runtime.control.cbinding import parse_step_budget
     env = os.environ.get("RESMPC_ECU_BUDGET")
     if env:
         try:
@@ -249,7 +249,7 @@ def record_closed_loop(cfg, sets, so: Path, runs: int, seed: int, work: Path, co
 
     Returns (records, checks, meta): checks = [(record index, commanded u, trace status)] for the
     loop-consistency test, meta = one summary per (mode, scenario)."""
-    from resmpc.runtime.simulate_cmd import run_simulation
+    from resmpc.runtime.sim.closed_loop import run_simulation
     records, checks, meta = [], [], []
     plan = [("oracle", "nominal"), ("oracle", "stress")]
     if control:
@@ -777,7 +777,7 @@ def size_report(profiles: dict, ecu_profile: str, df: dict | None) -> dict:
 def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, runs: int, seed: int,
                 jobs: int, daqp: Path | None, log=sys.stderr) -> tuple[dict, dict]:
     """Steps 1-6 for one profile in out (OUT/P) with the host build in host (HOST/P): (report, sizes)."""
-    from resmpc.runtime.cbinding import CLibrary
+    from resmpc.runtime.control.cbinding import CLibrary
     ff, df = PROFILES[profile]["with_ff"], PROFILES[profile]["with_df"]
     fb = "fixed" if ff else ("full" if df else None)
     budget = profile_budget(profile)

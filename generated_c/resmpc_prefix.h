@@ -3,7 +3,7 @@
 #ifndef RESMPC_PREFIX_H
 #define RESMPC_PREFIX_H
 
-/* symbol prefix of this controller: resmpc (resmpc.codegen.symbols) */
+/* symbol prefix of this controller: resmpc (resmpc.capi.symbols) */
 #define RESMPC_PREFIX_NAME "resmpc"
 
 #endif /* RESMPC_PREFIX_H */

@@ -5,7 +5,7 @@
 
 #include "resmpc_prefix.h"
 
-/* Status codes (docs/C_API.md), rendered from resmpc.codegen.status.Status. */
+/* Status codes (docs/C_API.md), rendered from resmpc.capi.status.Status. */
 #define RESMPC_OK                0   /* solved */
 #define RESMPC_INFEASIBLE        1   /* the problem has no solution at x0 */
 #define RESMPC_FALLBACK          2   /* resmpc_step: no N_t feasible, fallback K_q x0 saturated to U */
@@ -21,7 +21,7 @@
 #define RESMPC_DOMINATED        12   /* resmpc_step: a horizon stopped early because a lower bound on its cost shows a cheaper horizon wins (status_h only; cost_h holds the bound) */
 #define RESMPC_BUDGET           13   /* resmpc_step: a horizon not solved within the step's work budget (resmpc_budget; status_h only) */
 
-/* resmpc_control_result.flags bits (resmpc.codegen.status.ControlFlag). */
+/* resmpc_control_result.flags bits (resmpc.capi.status.ControlFlag). */
 #define RESMPC_SEL_OMEGA_ABOVE   1   /* omega above the largest certified omega_q of the ||y|| level */
 #define RESMPC_SEL_YNORM_ABOVE   2   /* ||y|| above the largest level (or y not finite) */
 #define RESMPC_SEL_NO_POINT      4   /* no certified point at the level: fallback of the most robust point */
@@ -33,7 +33,7 @@
 #define RESMPC_DET_NO_DATA     256   /* no sub-step measurements after the first step: omega_hat not updated */
 #define RESMPC_SEL_BUDGET      512   /* the step's work budget stopped a horizon (status_h RESMPC_BUDGET): the choice is among the others */
 
-/* feedback kinds of resmpc_solve_with / resmpc_step_with (resmpc.codegen.status.Feedback):
+/* feedback kinds of resmpc_solve_with / resmpc_step_with (resmpc.capi.status.Feedback):
  * FULL = disturbance feedback (the paper), FIXED = feedback fixed from K_q (NOT IN THE PAPER),
  * DEFAULT = FULL when compiled in, else FIXED when compiled in, else N_t = 1 only. */
 #define RESMPC_FEEDBACK_DEFAULT 0

@@ -14,17 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ProblemConfig, config_to_dict
-from .grid import GridPointResult, run_grid
-from .model import DiscreteModel
-from .uncertainty import d_bar, ynorm_sup
+from resmpc.errors import ArtifactError
 
 SCHEMA = "resmpc.sets"
 SCHEMA_VERSION = 1
 
 
-class ArtifactError(ValueError):
-    """A sets.json file is missing, of another schema version, or incomplete."""
 
 
 def _clean(v):
@@ -45,52 +40,6 @@ def _clean(v):
     return v
 
 
-def point_record(r: GridPointResult) -> dict:
-    u, g, t = r.unc, r.gain, r.terminal
-    rec = {
-        "q": u.q, "i_omega": u.i_omega, "i_y": u.i_y, "omega": u.omega, "ynorm": u.ynorm,
-        "certified": r.certified, "reason": r.reason,
-        "gain_design": g.design, "rho_max": g.rho_max,
-        "K": g.K, "QN": g.QN, "delta": u.delta, "wbar": u.wbar,
-        "dA_vertices": u.dA, "dB_vertices": u.dB,
-        "terminal": None if t is None else {
-            "H": t.H, "h": t.h, "facets": int(len(t.h)), "vertices": t.vertices,
-            "volume": t.volume, "chebyshev_radius": t.chebyshev_radius,
-            "converged": t.converged, "tol": None},
-        "iterations": 0 if t is None else t.iterations,
-        "seconds": None,
-    }
-    return rec
-
-
-def sets_document(cfg: ProblemConfig, model: DiscreteModel, results: list[GridPointResult]) -> dict:
-    """The whole artefact as a plain dict (see docs/SETS_SCHEMA.md)."""
-    pts = [point_record(r) for r in results]
-    for p in pts:
-        if p["terminal"] is not None:
-            p["terminal"]["tol"] = cfg.terminal.tol
-    dos = cfg.uncertainty.form == "dos"
-    doc = {
-        "schema": SCHEMA,
-        "schema_version": SCHEMA_VERSION,
-        "name": cfg.name,
-        "config": config_to_dict(cfg),
-        "model": {"A": model.A, "B": model.B, "As": model.As, "Bs": model.Bs,
-                  "A_true": model.A_true, "B_true": model.B_true,
-                  "tau": model.tau, "substeps": model.substeps, "mismatch": model.mismatch,
-                  "d_bar": d_bar(cfg, model) if dos else None},
-        "constraints": {"x_min": cfg.constraints.x_min, "x_max": cfg.constraints.x_max,
-                        "u_min": cfg.constraints.u_min, "u_max": cfg.constraints.u_max},
-        "cost": {"Q": cfg.cost.Q, "R": cfg.cost.R, "N": cfg.cost.N},
-        "levels": {"omega": sorted({p["omega"] for p in pts}), "ynorm": sorted({p["ynorm"] for p in pts}),
-                   "ynorm_sup": ynorm_sup(cfg) if dos else None},
-        "grid": [{"q": p["q"], "omega": p["omega"], "ynorm": p["ynorm"]} for p in pts],
-        "certified": [p["q"] for p in pts if p["certified"]],
-        "points": pts,
-    }
-    return _clean(doc)
-
-
 def dumps(doc: dict) -> str:
     return json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n"
 
@@ -102,17 +51,6 @@ def write_atomic(path: Path, text: str) -> None:
     with os.fdopen(fd, "w") as f:
         f.write(text)
     os.replace(tmp, path)
-
-
-def write_sets(out_dir: str | Path, cfg, model, results) -> Path:
-    """Write sets.json and timing.json into out_dir; return the sets.json path."""
-    out = Path(out_dir)
-    doc = sets_document(cfg, model, results)
-    write_atomic(out / "sets.json", dumps(doc))
-    timing = {"points": [{"q": r.unc.q, "seconds": None if r.terminal is None else r.terminal.seconds}
-                         for r in results]}
-    write_atomic(out / "timing.json", dumps(_clean(timing)))
-    return out / "sets.json"
 
 
 # ------------------------------------------------------------------ loading
@@ -238,12 +176,3 @@ def load_sets(path: str | Path) -> OfflineSets:
     except json.JSONDecodeError as e:
         raise ArtifactError(f"{path}: not valid JSON ({e})") from None
     return parse_sets(doc, str(path))
-
-
-def sets_for(cfg: ProblemConfig, sets_path: str | Path | None, out_dir: str | Path, *, jobs: int = 2,
-             progress=None) -> OfflineSets:
-    """The given sets.json, or a fresh offline run for cfg written into out_dir/sets."""
-    if sets_path:
-        return load_sets(sets_path)
-    model, results = run_grid(cfg, jobs=jobs, progress=progress)
-    return load_sets(write_sets(Path(out_dir) / "sets", cfg, model, results))

@@ -13,8 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from resmpc.errors import Error
 
-class ConfigError(ValueError):
+
+class ConfigError(Error, ValueError):
     """A problem file is malformed; the message names file, field and expectation."""
 
     def __init__(self, source: str, fieldname: str, expected: str, got: Any = None):

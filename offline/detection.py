@@ -2,7 +2,7 @@
 
 One place that turns the [detector] table (as a DetectorConfig or as the resolved
 config dict inside sets.json) into the numbers the online detector uses, so the
-Python detector (runtime/detector.py) and the generated C (codegen/) cannot drift:
+Python detector (runtime/control/detector.py) and the generated C (codegen/) cannot drift:
 Q_f, R_f, P_0, the test kind, the threshold T (unless given: for 'chi2' the chi-square
 quantile with n degrees of freedom, for 'glr' the one-sided standard normal quantile, of the
 configured false-alarm rate; for 'lag' explicit only), the window, the margin and the lag.
@@ -16,7 +16,7 @@ from scipy.stats import chi2, norm
 
 __all__ = ["DetectorDesign", "KINDS", "chi2_threshold", "glr_threshold", "detector_design"]
 
-KINDS = ("chi2", "glr", "lag")   # the tests (runtime/detector.py, codegen/c/resmpc_control.c); "lag": fixed-lag
+KINDS = ("chi2", "glr", "lag")   # the tests (runtime/control/detector.py, codegen/c/resmpc_control.c); "lag": fixed-lag
 
 
 def chi2_threshold(false_alarm: float, n: int) -> float:

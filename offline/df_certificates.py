@@ -61,7 +61,7 @@ class Certificate:
         return float(self.c0 + self.c @ np.asarray(x0, float))
 
     def distance(self, x0) -> float:
-        """h0 + h'x0 summed in C's order (runtime/df_cg.py and resmpc_df.c choose the same facet)."""
+        """h0 + h'x0 summed in C's order (runtime/control/df_reference.py and resmpc_df.c choose the same facet)."""
         v = float(self.h[0])
         for hi, xi in zip(self.h[1:], np.asarray(x0, float)):
             v += float(hi) * float(xi)

@@ -17,8 +17,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from resmpc.errors import ArtifactError, BuildError, CodegenError, Error, LibraryError, UsageError
+
 __version__ = "0.1.0"
-__all__ = ["load_config", "compute_sets", "load_sets", "generate_c", "build_c", "load_controller", "simulate",
+__all__ = ["Error", "ConfigError", "ArtifactError", "CodegenError", "BuildError", "LibraryError", "UsageError",
+           "load_config", "compute_sets", "load_sets", "generate_c", "build_c", "load_controller", "simulate",
            "__version__"]
 
 
@@ -28,18 +31,16 @@ def load_config(path):
     return _load(path)
 
 
-def compute_sets(config, out_dir, *, jobs: int = 2, progress=None):
+def compute_sets(config, out_dir, *, jobs: int = 1, progress=None):
     """Algorithm 1: robust sets of every grid point of `config` (a ProblemConfig or a TOML path),
-    written to out_dir/sets.json (+ report.txt); returns the loaded OfflineSets."""
+    written to out_dir/sets.json (+ report.txt); returns the loaded OfflineSets.
+
+    jobs: 1 (default) runs in this process; more starts an embedded Dask cluster of that many workers
+    (a script that asks for workers needs the usual `if __name__ == "__main__":` guard)."""
     from resmpc.offline.artifact import load_sets as _load_sets
-    from resmpc.offline.artifact import write_sets
-    from resmpc.offline.grid import run_grid
-    from resmpc.offline.report import report_table
+    from resmpc.offline.compute import compute_sets as _compute
     cfg = load_config(config) if isinstance(config, (str, Path)) else config
-    model, results = run_grid(cfg, jobs=jobs, progress=progress)
-    path = write_sets(out_dir, cfg, model, results)
-    (Path(out_dir) / "report.txt").write_text(report_table(cfg.name, results, 0.0) + "\n")
-    return _load_sets(path)
+    return _load_sets(_compute(cfg, out_dir, jobs=jobs, progress=progress).path)
 
 
 def load_sets(path):
@@ -81,7 +82,7 @@ def load_controller(sets, lib_path, *, mode: str = "oracle", prefix: str = "resm
     """The compiled controller as a Python object (runtime.cbinding.CController): step(y, y_sub,
     u_prev, omega_next) runs Algorithm 2 in the C library (mode "detector": detector, selection and
     step all in C). Refuses a library generated from other sets or with another struct layout."""
-    from resmpc.runtime.cbinding import CController, load_library
+    from resmpc.runtime.control.cbinding import CController, load_library
     return CController(sets, mode=mode, lib=load_library(lib_path, prefix=prefix), **kw)
 
 
@@ -92,8 +93,16 @@ def simulate(config, sets, out_dir, *, scenario: str = "nominal", runs: int = 5,
     attack of `scenario` ("nominal" | "stress"); writes out_dir/summary.json + run_XXX.npz and returns
     the summary (mean cost, violations, fallback steps, ...). backend "c" runs the compiled library lib.
     horizons: the N_t to solve (None: 1..N for the Python reference, every horizon the library has for C)."""
-    from resmpc.runtime.simulate_cmd import run_simulation
+    from resmpc.runtime.sim.closed_loop import run_simulation
     cfg = load_config(config) if isinstance(config, (str, Path)) else config
     return run_simulation(cfg, sets, controller="resilient", scenario=scenario, runs=runs, seed=seed,
                           out=Path(out_dir), t_final=t_final, backend=backend, lib_path=lib, mode=mode,
                           progress=None, horizons=horizons, feedback=feedback)
+
+
+def __getattr__(name):
+    # ConfigError lives with the config parser (it names the field); imported on first use
+    if name == "ConfigError":
+        from resmpc.offline.config import ConfigError
+        return ConfigError
+    raise AttributeError(f"module 'resmpc' has no attribute {name!r}")

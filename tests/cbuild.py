@@ -41,7 +41,7 @@ def run(cmd, cwd=None, timeout=300) -> subprocess.CompletedProcess:
 
 
 def build(sets_path: Path, work: Path, *, with_df: str = "OFF", with_ff: str = "OFF", feedback=()) -> CBuild:
-    """codegen(sets_path, feedback) into work/generated_c, cmake build into work/build (cached).
+    """generate_c(sets_path, feedback) into work/generated_c, cmake build into work/build (cached).
 
     Default: the N_t = 1 library (no DF, no FF horizons), which the Python reference with
     horizons [1] reproduces exactly. feedback ("full", "fixed"): also emit those horizons' data."""
@@ -49,9 +49,9 @@ def build(sets_path: Path, work: Path, *, with_df: str = "OFF", with_ff: str = "
     if key in _CACHE:
         return _CACHE[key]
     need_toolchain()
-    from resmpc.codegen.cli import codegen
+    from resmpc.codegen.generate import generate_c
     gen, bdir = work / "generated_c", work / "build"
-    info = codegen(sets_path, gen, feedback=tuple(feedback))
+    info = generate_c(sets_path, gen, feedback=tuple(feedback))
     run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}",
          f"-DRESMPC_WITH_DF={with_df}", f"-DRESMPC_WITH_FF={with_ff}"])
     run(["cmake", "--build", bdir, "-j", "2"])
@@ -63,7 +63,7 @@ def build(sets_path: Path, work: Path, *, with_df: str = "OFF", with_ff: str = "
 def assert_same_traces(dir_a, dir_b, runs: int, atol: float = 1e-6) -> None:
     """Closed-loop traces run_XXX.npz of two `resmpc simulate` outputs agree (x, u within atol, same q)."""
     import numpy as np
-    from resmpc.runtime.simulator import load_trace_npz
+    from resmpc.runtime.sim.simulator import load_trace_npz
     for i in range(runs):
         a, b = load_trace_npz(Path(dir_a) / f"run_{i:03d}.npz"), load_trace_npz(Path(dir_b) / f"run_{i:03d}.npz")
         np.testing.assert_allclose(b.x, a.x, rtol=0, atol=atol)

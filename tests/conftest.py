@@ -1,7 +1,7 @@
 """Shared session fixtures: offline artefacts built once per test run.
 
-Each `*_sets_path` fixture runs the offline grid (resmpc.offline.grid.run_grid)
-for one shipped config and writes sets.json (resmpc.offline.artifact.write_sets)
+Each `*_sets_path` fixture runs the offline grid for one shipped config and writes sets.json
+(resmpc.offline.compute.compute_sets)
 into a session tmp dir; the fixture value is the path of that sets.json. Built
 lazily: a test session that uses none of them pays nothing. ACC takes ~50-60 s
 with 2 workers (much longer on a loaded machine); the small configs take about a second.
@@ -24,13 +24,10 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 def build_sets(name: str, out_dir: Path, jobs: int = 2) -> Path:
     """Offline grid for configs/<name>.toml into out_dir; returns out_dir/sets.json."""
-    from resmpc.offline.artifact import write_sets
+    from resmpc.offline.compute import compute_sets
     from resmpc.offline.config import load_config
-    from resmpc.offline.grid import run_grid
 
-    cfg = load_config(CONFIGS / f"{name}.toml")
-    model, results = run_grid(cfg, jobs=jobs, progress=None)
-    return write_sets(out_dir, cfg, model, results)
+    return compute_sets(load_config(CONFIGS / f"{name}.toml"), out_dir, jobs=jobs).path
 
 
 @pytest.fixture(scope="session")
@@ -90,7 +87,7 @@ def cacc(acc_sets_path, tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def clib(cacc):
-    from resmpc.runtime.cbinding import CLibrary
+    from resmpc.runtime.control.cbinding import CLibrary
     return CLibrary(cacc.so)
 
 

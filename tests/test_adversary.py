@@ -1,4 +1,4 @@
-"""The worst-case adversary (runtime/adversary.py) and the worst-case study (runtime/worstcase.py)."""
+"""The worst-case adversary (runtime/sim/adversary.py) and the worst-case study (runtime/studies/worstcase.py)."""
 from __future__ import annotations
 
 import itertools
@@ -10,8 +10,8 @@ import pytest
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
 from resmpc.offline.uncertainty import blocked_count
-from resmpc.runtime.adversary import Adversary, AdversaryChoice, adversarial_period, choose, excess
-from resmpc.runtime.plant import make_plant
+from resmpc.runtime.sim.adversary import Adversary, AdversaryChoice, adversarial_period, choose, excess
+from resmpc.runtime.sim.plant import make_plant
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +121,7 @@ def test_paper_claim_quick(pend, tmp_path):
     """Baseline variants x protocols (C library of the pendulum sets): every cell has a labelled improvement."""
     import cbuild
 
-    from resmpc.runtime.paper_claim import VARIANTS, run_paper_claim
+    from resmpc.runtime.studies.paper_claim import VARIANTS, run_paper_claim
     cfg, sets, path = pend
     lib = cbuild.build(path, tmp_path / "c")
     s = run_paper_claim(cfg, sets, tmp_path / "pc", runs=2, t_final=1.0, lib_path=lib.so,
@@ -139,7 +139,7 @@ def test_paper_claim_quick(pend, tmp_path):
 @pytest.mark.parametrize("name", ["acc", "unstable_pendulum"])
 def test_baseline_terminal_none_variant(configs_dir, name):
     """terminal='none' (labelled variant for the paper-claim table) drops P only; a bad value is rejected."""
-    from resmpc.runtime.baseline_mpc import BaselineMPC
+    from resmpc.runtime.sim.baseline_mpc import BaselineMPC
     cfg = load_config(configs_dir / f"{name}.toml")
     model = discretize(cfg)
     m0, m1 = BaselineMPC(cfg, model), BaselineMPC(cfg, model, terminal="none")

@@ -1,8 +1,8 @@
-"""Attack schedules (runtime/attack.py): omega = blocked fraction, ranges, conventions."""
+"""Attack schedules (runtime/sim/attack.py): omega = blocked fraction, ranges, conventions."""
 import numpy as np
 import pytest
 
-from resmpc.runtime.attack import (AttackSchedule, n_periods_for, no_attack, nominal_attack,
+from resmpc.runtime.sim.attack import (AttackSchedule, n_periods_for, no_attack, nominal_attack,
                                    stress_attack)
 
 

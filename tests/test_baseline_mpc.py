@@ -1,4 +1,4 @@
-"""Standard MPC baseline (runtime/baseline_mpc.py): LQR reproduction, constraints, determinism."""
+"""Standard MPC baseline (runtime/sim/baseline_mpc.py): LQR reproduction, constraints, determinism."""
 from pathlib import Path
 
 import numpy as np
@@ -8,7 +8,7 @@ import scipy.linalg as sla
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
 from resmpc.offline.gains import lqr
-from resmpc.runtime.baseline_mpc import BaselineMPC
+from resmpc.runtime.sim.baseline_mpc import BaselineMPC
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

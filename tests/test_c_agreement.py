@@ -17,7 +17,7 @@ import pytest
 
 import cbuild
 from resmpc.offline import qp as qpmod
-from resmpc.runtime.reference import ReferenceSolver, StateOutsideX
+from resmpc.runtime.control.reference import ReferenceSolver, StateOutsideX
 
 pytestmark = [pytest.mark.c, pytest.mark.slow]
 
@@ -84,7 +84,7 @@ def test_step_equals_reference_n1(acc, clib):
 
 
 def test_input_errors_match_reference(acc, clib):
-    from resmpc.runtime.cbinding import ResmpcError
+    from resmpc.runtime.control.cbinding import ResmpcError
     ref = ReferenceSolver(acc, horizons=[1])
     q = acc.certified[-1].q
     x_out = acc.x_max + np.array([1.0, 0.0, 0.0])
@@ -120,7 +120,7 @@ def test_input_errors_match_reference(acc, clib):
 
 
 def test_controller_rejects_missing_horizons(acc, cacc):
-    from resmpc.runtime.cbinding import CController
+    from resmpc.runtime.control.cbinding import CController
     with pytest.raises(ValueError, match="RESMPC_WITH_DF"):
         CController(acc, horizons=[1, 2], lib_path=cacc.so)
     assert CController(acc, lib_path=cacc.so).horizons == [1]
@@ -128,8 +128,8 @@ def test_controller_rejects_missing_horizons(acc, cacc):
 
 def test_closed_loop_c_equals_python(acc, cacc, configs_dir, tmp_path):
     from resmpc.offline.config import load_config
-    from resmpc.runtime.simulate_cmd import run_simulation
-    from resmpc.runtime.simulator import load_trace_npz
+    from resmpc.runtime.sim.closed_loop import run_simulation
+    from resmpc.runtime.sim.simulator import load_trace_npz
     cfg = load_config(configs_dir / "acc.toml")
     out = {}
     for backend in ("python", "c"):

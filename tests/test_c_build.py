@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import cbuild
-from resmpc.codegen.emit import CORE_FILES, CodegenError, core_files
+from resmpc.codegen.core_tables import CORE_FILES, CodegenError, core_files
 from resmpc.codegen.generate import FIXED_SOURCES, banner_for, fixed_c_dir
 from resmpc.codegen.tables import TableError, c_double
 from resmpc.codegen.writer import MANIFEST_NAME, check_manifest, read_manifest
@@ -105,12 +105,12 @@ def test_codegen_no_certified_point_exit_2(di_sets_path, tmp_path):
 
 
 def test_codegen_keeps_foreign_files_and_mtimes(di_sets_path, tmp_path):
-    from resmpc.codegen.cli import codegen
+    from resmpc.codegen.generate import generate_c
     out = tmp_path / "gen"
-    codegen(di_sets_path, out)
+    generate_c(di_sets_path, out, feedback=())
     (out / "resmpc_df.h").write_text("/* the DF solver's */\n")
     m0 = {n: (out / n).stat().st_mtime_ns for n in GENERATED_FILES}
-    codegen(di_sets_path, out)
+    generate_c(di_sets_path, out, feedback=())
     assert (out / "resmpc_df.h").read_text() == "/* the DF solver's */\n"
     assert {n: (out / n).stat().st_mtime_ns for n in GENERATED_FILES} == m0
     # files a previous run wrote and this one does not are removed (here: an old name planted in the manifest)
@@ -118,7 +118,7 @@ def test_codegen_keeps_foreign_files_and_mtimes(di_sets_path, tmp_path):
     man["files"]["resmpc_old_table.c"] = "0" * 64
     (out / MANIFEST_NAME).write_text(json.dumps(man))
     (out / "resmpc_old_table.c").write_text("/* stale */\n")
-    codegen(di_sets_path, out)
+    generate_c(di_sets_path, out, feedback=())
     assert not (out / "resmpc_old_table.c").exists() and (out / "resmpc_df.h").exists()
     assert check_manifest(out) == []
 
@@ -136,10 +136,10 @@ def test_codegen_cli_options(di_sets_path, tmp_path):
 def test_other_configs_compile_strict(di_sets_path, bj_sets_path, tmp_path):
     """The generator is generic: the small configs give C that compiles with the strict flags."""
     cbuild.need_toolchain()
-    from resmpc.codegen.cli import codegen
+    from resmpc.codegen.generate import generate_c
     for k, sp in enumerate((di_sets_path, bj_sets_path)):
         gen = tmp_path / f"g{k}"
-        codegen(sp, gen)
+        generate_c(sp, gen, feedback=())
         for src in (gen / "resmpc_data.c", *(fixed_c_dir() / f for f in FIXED_SOURCES)):
             cbuild.run(["cc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-I", gen,
                         "-I", fixed_c_dir(), "-c", src, "-o", tmp_path / f"{k}_{src.name}.o"])

@@ -2,7 +2,7 @@
 
 (a) Lock-step replay of a seeded closed-loop measurement record (with injected sensor
     spikes so that alarms occur): the C Kalman filter's residuals, statistics and alarms
-    equal filterpy's (runtime/detector.py) within 1e-9, omega_hat equal, the grid point
+    equal filterpy's (runtime/control/detector.py) within 1e-9, omega_hat equal, the grid point
     equal select_point, the input equal the Python reference (N_t = 1 library).
 (b) Closed loop in detector mode, `--backend c` (resmpc_control) vs `--backend python`:
     the same trajectories.
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 import cbuild
-from resmpc.runtime.detector import ResidualDetector, detector_params_from_sets
-from resmpc.runtime.reference import ReferenceSolver
-from resmpc.runtime.resilient import select_point
+from resmpc.runtime.control.detector import ResidualDetector, detector_params_from_sets
+from resmpc.runtime.control.reference import ReferenceSolver
+from resmpc.runtime.control.resilient import select_point
 
 pytestmark = [pytest.mark.c, pytest.mark.slow]
 
@@ -28,10 +28,10 @@ def record(acc, configs_dir):
     """Measurements of a seeded stress-scenario closed loop (Python detector-mode controller, N_t = 1)."""
     from resmpc.offline.config import load_config
     from resmpc.offline.model import discretize
-    from resmpc.runtime.plant import make_plant
-    from resmpc.runtime.resilient import ResilientController
-    from resmpc.runtime.simulate_cmd import scenario_attack
-    from resmpc.runtime.simulator import simulate
+    from resmpc.runtime.sim.plant import make_plant
+    from resmpc.runtime.control.resilient import ResilientController
+    from resmpc.runtime.sim.closed_loop import scenario_attack
+    from resmpc.runtime.sim.simulator import simulate
     cfg = load_config(configs_dir / "acc.toml")
     model = discretize(cfg)
     rng = np.random.default_rng(5)
@@ -95,7 +95,7 @@ def test_c_detector_equals_filterpy(acc, clib, record):
 
 def test_closed_loop_detector_c_equals_python(acc, cacc, configs_dir, tmp_path):
     from resmpc.offline.config import load_config
-    from resmpc.runtime.simulate_cmd import run_simulation
+    from resmpc.runtime.sim.closed_loop import run_simulation
     cfg = load_config(configs_dir / "acc.toml")
     out = {}
     for backend in ("python", "c"):
@@ -104,7 +104,7 @@ def test_closed_loop_detector_c_equals_python(acc, cacc, configs_dir, tmp_path):
                                       lib_path=cacc.so, progress=None, mode="detector")
     assert out["c"]["status_counts"] == out["python"]["status_counts"]
     cbuild.assert_same_traces(tmp_path / "python", tmp_path / "c", 2)
-    from resmpc.runtime.simulator import load_trace_npz
+    from resmpc.runtime.sim.simulator import load_trace_npz
     for i in range(2):
         a = load_trace_npz(tmp_path / "python" / f"run_{i:03d}.npz")
         b = load_trace_npz(tmp_path / "c" / f"run_{i:03d}.npz")

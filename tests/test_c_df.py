@@ -1,5 +1,5 @@
 """Generated C DF solver (codegen/c/resmpc_df.c on resmpc.codegen.df_tables data, N_t >= 2) against the
-Python constraint-generation solver (runtime/df_cg.py) and Clarabel on the full standard form.
+Python constraint-generation solver (runtime/control/df_reference.py) and Clarabel on the full standard form.
 
 A session fixture emits the DF tables of the ACC fixture sets for PAIRS, compiles the solver (strict
 flags) with DAQP's core (its own flags) into a shared library and calls it through ctypes. Checked:
@@ -19,11 +19,12 @@ import numpy as np
 import pytest
 
 from resmpc.codegen import df_tables
+from resmpc.codegen.generate import generate_c
 from resmpc.offline import df_certificates as dcert
 from resmpc.offline import df_rows as dr
 from resmpc.offline.qp import df_qp
-from resmpc.runtime import df_cg
-from resmpc.runtime.reference import ReferenceSolver
+from resmpc.runtime.control import df_reference as df_ref
+from resmpc.runtime.control.reference import ReferenceSolver
 
 ROOT = Path(__file__).resolve().parents[1]
 UTOL = 1e-8
@@ -49,7 +50,7 @@ def build_df_library(sets, out: Path, pairs=None) -> tuple[Path, dict]:
     """Emit the tables for `pairs` (None: all) into out/gen and link out/libresmpc_df_test.so."""
     gen, obj = out / "gen", out / "obj"
     obj.mkdir(parents=True, exist_ok=True)
-    man = df_tables.emit(sets, gen, only=None if pairs is None else set(pairs))
+    man = generate_c(sets, gen, feedback="full", only=pairs)["df_manifest"]
     d = daqp_dir()
     objs = []
     for name in DAQP_OBJS:
@@ -152,13 +153,6 @@ def test_library_has_no_malloc(df_lib):
     assert not bad, out
 
 
-def test_settings_match_python():
-    s = df_cg.DEFAULTS
-    for k, v in df_tables.SETTINGS.items():
-        if hasattr(s, k):
-            assert getattr(s, k) == v, k
-
-
 def test_bad_arguments(acc, df_lib):
     lib = df_lib[0]
     z = np.zeros(acc.n)
@@ -173,8 +167,8 @@ def test_bad_arguments(acc, df_lib):
 
 
 def test_emit_is_deterministic(acc, tmp_path):
-    a = df_tables.emit(acc, tmp_path / "a", only={(0, 2), (10, 5)})
-    b = df_tables.emit(acc, tmp_path / "b", only={(0, 2), (10, 5)})
+    a = generate_c(acc, tmp_path / "a", feedback="full", only={(0, 2), (10, 5)})["df_manifest"]
+    b = generate_c(acc, tmp_path / "b", feedback="full", only={(0, 2), (10, 5)})["df_manifest"]
     assert a == b
     for f in sorted((tmp_path / "a").iterdir()):
         assert f.read_bytes() == (tmp_path / "b" / f.name).read_bytes(), f.name
@@ -194,7 +188,7 @@ def test_agreement(acc, df_lib, tight, q, n_t):
         assert np.all(np.isfinite(u)) and np.isfinite(c)
         again = lib.solve(q, n_t, x0)                       # bit-identical repeated call
         assert again[0] == st and again[1].tobytes() == u.tobytes() and again[2] == c and again[3] == it
-        py = df_cg.solve(rows, x0)
+        py = df_ref.solve(rows, x0)
         ref = tight.solve_one(q, n_t, x0)
         assert (st == OK) == (py.status == "ok"), (x0.tolist(), st, py.status)
         if (st == OK) != (ref.status == "ok"):

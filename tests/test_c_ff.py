@@ -1,7 +1,7 @@
 """Generated C fixed-feedback solver (resmpc_ff_solve on DAQP, N_t >= 2; NOT IN THE PAPER) against the
 Python reference ReferenceSolver(feedback="fixed").
 
-A session fixture emits the FF data (resmpc.codegen.ff_daqp.emit) from the ACC fixture sets into a tmp dir,
+A session fixture emits the FF data (resmpc.codegen.ff_tables.emit) from the ACC fixture sets into a tmp dir,
 compiles the fixed glue codegen/c/resmpc_ff.c and the generated resmpc_ff_data.c with the strict flags and DAQP's csrc/ (from its PyPI sdist, `make daqp`; DAQP's
 own flags) into a static archive, links a shared library and calls resmpc_ff_solve through a test-only
 ctypes binding. Every certified q and every N_t = 2..N, 200 seeded x0 each (uniform in X shrunk towards
@@ -31,12 +31,12 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from resmpc.codegen import ff_daqp
+from resmpc.offline import daqp_settings, ldp
 from resmpc.codegen.generate import fixed_c_dir, generate_c
-from resmpc.codegen.status import Status
+from resmpc.capi.status import Status
 from resmpc.offline.df_rows import min_violation
 from resmpc.offline import qp as qpmod
-from resmpc.runtime.reference import ReferenceSolver
+from resmpc.runtime.control.reference import ReferenceSolver
 
 pytestmark = [pytest.mark.c, pytest.mark.slow]
 
@@ -54,9 +54,9 @@ FORBIDDEN = ("malloc", "calloc", "realloc", "free", "printf", "fprintf", "sprint
 
 
 def daqp_dir() -> Path:
-    d = Path(os.environ.get("RESMPC_DAQP_DIR", REPO / "build" / "daqp_sdist" / f"daqp-{ff_daqp.DAQP_VERSION}"))
+    d = Path(os.environ.get("RESMPC_DAQP_DIR", REPO / "build" / "daqp_sdist" / f"daqp-{daqp_settings.DAQP_VERSION}"))
     if not (d / "csrc" / "src" / "daqp.c").is_file() or not (d / "csrc" / "include" / "daqp.h").is_file():
-        pytest.fail(f"DAQP {ff_daqp.DAQP_VERSION}'s C sources are not in {d}: run `make daqp` "
+        pytest.fail(f"DAQP {daqp_settings.DAQP_VERSION}'s C sources are not in {d}: run `make daqp` "
                     "(pip download daqp --no-binary :all: into build/daqp_sdist) or set RESMPC_DAQP_DIR")
     return d
 
@@ -142,7 +142,7 @@ def ff_build(acc, ff_sets_path, tmp_path_factory):
     daqp = daqp_dir()
     work = tmp_path_factory.mktemp("ff_c")
     gen = work / "gen"
-    items = ff_daqp.plan(acc)
+    items = ldp.plan(acc)
     generate_c(ff_sets_path, gen, feedback="fixed", ff_items=items)       # the one entry point (make codegen)
     man = json.loads((gen / "resmpc_ff_manifest.json").read_text())
     lib = build_library(gen, work, daqp)
@@ -233,7 +233,7 @@ def test_condensed_qp_is_the_standard_form(acc):
     rng = np.random.default_rng(7)
     for q, h in [(0, 2), (0, 5), (7, 4), (12, 2), (18, 3)]:
         qp = qpmod.df_qp(acc, acc.points[q], h, "fixed")
-        cq = ff_daqp.condense(qp)
+        cq = ldp.condense(qp)
         for _ in range(5):
             v = rng.normal(size=cq.nv) * 5
             x0 = np.asarray(acc.x_min) + (np.asarray(acc.x_max) - np.asarray(acc.x_min)) * rng.random(acc.n)
@@ -258,8 +258,8 @@ def test_removed_rows_are_redundant(acc, ff_build, q, n_t):
     point, on the final kept set, not the sequential one) maximises its left-hand side minus bound."""
     it = next(i for i in ff_build["items"] if (i["q"], i["n_t"]) == (q, n_t))
     cq = it["cq"]
-    A_all, b_all, tags = ff_daqp.lifted_sides(cq)
-    Akeep, bkeep, _ = ff_daqp.lifted_sides(cq, keep_lo=it["keep_lo"], keep_up=it["keep_up"])
+    A_all, b_all, tags = ldp.lifted_sides(cq)
+    Akeep, bkeep, _ = ldp.lifted_sides(cq, keep_lo=it["keep_lo"], keep_up=it["keep_up"])
     kept = {(i, s) for i, s in tags if (it["keep_up"] if s > 0 else it["keep_lo"])[i]}
     bnds = [(None, None)] * cq.nv + list(zip(map(float, acc.x_min), map(float, acc.x_max)))
     removed = 0
@@ -284,7 +284,7 @@ def test_never_feasible_pairs(acc, ff_build):
     assert len(never) + len(man["solvable"]) == 72
     lib = ff_build["lib"]
     for q, h in never:
-        assert man["tmin"][f"{q},{h}"] > ff_daqp.FEAS_MARGIN
+        assert man["tmin"][f"{q},{h}"] > ldp.FEAS_MARGIN
         assert lib.so.resmpc_ff_available(q, h) == 2
         st, u, c, it = lib.solve(q, h, np.zeros(acc.n))
         assert (st, u.tolist(), c, it) == (INFEASIBLE, [0.0] * acc.m, 0.0, 0)
@@ -339,7 +339,7 @@ def test_iteration_cap(acc, ff_build):
         else:
             assert st2 in (INFEASIBLE, ERR_ITER) and u2.tolist() == [0.0] and c2 == 0.0
     assert n_cap > 0 and n_ok > 0
-    assert max(lib.solve(0, 5, x0)[3] for x0 in _samples(acc, 0, 5, 100)) < ff_daqp.DAQP_SETTINGS["max_iter"]
+    assert max(lib.solve(0, 5, x0)[3] for x0 in _samples(acc, 0, 5, 100)) < daqp_settings.DAQP_SETTINGS["max_iter"]
 
 
 def test_library_has_no_heap_or_stdio(ff_build):
@@ -355,11 +355,11 @@ def test_library_has_no_heap_or_stdio(ff_build):
 
 def test_emit_is_deterministic(acc, tmp_path):
     only = {(0, 2), (0, 5), (12, 2), (18, 3)}
-    a = ff_daqp.emit(acc, tmp_path / "a", only=only)
-    b = ff_daqp.emit(acc, tmp_path / "b", only=only)
+    a = generate_c(acc, tmp_path / "a", feedback="fixed", only=only)["ff_manifest"]
+    b = generate_c(acc, tmp_path / "b", feedback="fixed", only=only)["ff_manifest"]
     assert a == b
     names = sorted(f.name for f in (tmp_path / "a").iterdir())
-    assert names == sorted([*FF_FILES, "resmpc_prefix.h", "resmpc_status.h"])
+    assert set(FF_FILES) | {"resmpc_prefix.h", "resmpc_status.h"} <= set(names)
     for n in names:
         assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes(), n
 
@@ -375,9 +375,9 @@ def test_committed_files_match(ff_build):
 def test_cmake_module(ff_sets_path, ff_build, tmp_path):
     """cmake/daqp_ff.cmake: ON builds resmpc_daqp + resmpc_ff_solve into libresmpc (strict flags) and the
     timing loop; ON without the DAQP sources fails with a message naming `make daqp`; AUTO then is OFF."""
-    from resmpc.codegen.cli import codegen
+    from resmpc.codegen.generate import generate_c
     gen = tmp_path / "generated_c"
-    codegen(ff_sets_path, gen)
+    generate_c(ff_sets_path, gen, feedback=())
     for n in FF_FILES:
         shutil.copy(ff_build["gen"] / n, gen / n)
     base = ["cmake", "-S", REPO, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}", "-DRESMPC_WITH_DF=OFF"]

@@ -3,7 +3,7 @@
 The double-integrator sets with the detector switched to kind "glr" (tighter Q_f, R_f so that a blocked
 sub-step is visible) are generated and compiled (RESMPC_DET_GLR); a closed loop with the C controller
 (resmpc_control) commanding a simulated plant whose input is blocked on random sub-steps is replayed
-through runtime/detector.py in lock step: residuals (of the decided hypothesis), statistics and alarms
+through runtime/control/detector.py in lock step: residuals (of the decided hypothesis), statistics and alarms
 equal within 1e-9, omega_hat equal, both kinds of alarm outcome present, and the fingerprint differs
 from the chi-square library of the same sets.
 """
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import cbuild
-from resmpc.runtime.detector import ResidualDetector, detector_params_from_sets
+from resmpc.runtime.control.detector import ResidualDetector, detector_params_from_sets
 
 pytestmark = [pytest.mark.c]
 
@@ -27,7 +27,7 @@ def glr_build(di_sets_path, tmp_path_factory):
 
 
 def test_glr_library_is_marked_and_fingerprinted(glr_build, di_sets_path):
-    from resmpc.codegen.emit import sets_fingerprint
+    from resmpc.offline.fingerprint import sets_fingerprint
     from resmpc.offline.artifact import load_sets
     sets, b = glr_build
     assert "#define RESMPC_DET_GLR 1" in (b.gen / "resmpc_config.h").read_text()
@@ -35,7 +35,7 @@ def test_glr_library_is_marked_and_fingerprinted(glr_build, di_sets_path):
 
 
 def test_c_glr_detector_equals_python(glr_build):
-    from resmpc.runtime.cbinding import CLibrary
+    from resmpc.runtime.control.cbinding import CLibrary
     sets, b = glr_build
     clib = CLibrary(b.so)
     params = detector_params_from_sets(sets)

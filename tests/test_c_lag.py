@@ -1,10 +1,10 @@
 """The fixed-lag likelihood-ratio detector ([detector] kind = "lag", NOT IN THE PAPER) in the generated C equals
-the Python one (runtime/detector.py).
+the Python one (runtime/control/detector.py).
 
 The double-integrator sets with the detector switched to kind "lag" (lag 3; tighter Q_f, R_f so that a blocked
 sub-step is visible) are generated and compiled (RESMPC_DET_LAG 3); a closed loop with the C controller
 (resmpc_control) commanding a simulated plant whose input is blocked on random sub-steps, with a few non-finite
-sub-step measurements, is replayed through runtime/detector.py in lock step: residuals, statistics (of the sub-step
+sub-step measurements, is replayed through runtime/control/detector.py in lock step: residuals, statistics (of the sub-step
 decided, 3 sub-steps late) within 1e-9, alarms equal, omega_hat equal (and finite), both alarm outcomes present,
 and the fingerprint differs from the chi-square library of the same sets.
 """
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import cbuild
-from resmpc.runtime.detector import ResidualDetector, detector_params_from_sets
+from resmpc.runtime.control.detector import ResidualDetector, detector_params_from_sets
 
 pytestmark = [pytest.mark.c]
 
@@ -30,7 +30,7 @@ def lag_build(di_sets_path, tmp_path_factory):
 
 
 def test_lag_library_is_marked_and_fingerprinted(lag_build, di_sets_path):
-    from resmpc.codegen.emit import sets_fingerprint
+    from resmpc.offline.fingerprint import sets_fingerprint
     from resmpc.offline.artifact import load_sets
     sets, b = lag_build
     assert f"#define RESMPC_DET_LAG {LAG}" in (b.gen / "resmpc_config.h").read_text()
@@ -38,7 +38,7 @@ def test_lag_library_is_marked_and_fingerprinted(lag_build, di_sets_path):
 
 
 def test_c_lag_detector_equals_python(lag_build):
-    from resmpc.runtime.cbinding import CLibrary
+    from resmpc.runtime.control.cbinding import CLibrary
     sets, b = lag_build
     clib = CLibrary(b.so)
     assert clib.lag == LAG
@@ -85,7 +85,7 @@ def test_c_lag_detector_equals_python(lag_build):
 
 def test_lag_nan_measurements_never_give_nan_omega(lag_build):
     """A run of non-finite measurements (whole periods): no alarm on them, omega_hat finite in C and Python."""
-    from resmpc.runtime.cbinding import CLibrary
+    from resmpc.runtime.control.cbinding import CLibrary
     sets, b = lag_build
     clib = CLibrary(b.so)
     params = detector_params_from_sets(sets)

@@ -1,6 +1,6 @@
 """One source of status codes and flags; the binding's struct layout check.
 
-(a) resmpc_status.h is rendered from resmpc.codegen.status and the compiled resmpc_status_name (fixed
+(a) resmpc_status.h is rendered from resmpc.capi.status and the compiled resmpc_status_name (fixed
 C, a switch over the macros) names every Status as the enum does; (b) the ctypes binding compares
 its structs with the sizeof/offsetof table the library exports and refuses a library built from an
 edited header (a planted extra field) with a LayoutError naming the struct.
@@ -14,8 +14,8 @@ import pytest
 
 import cbuild
 from resmpc.codegen.generate import FIXED_SOURCES, fixed_c_dir, generate_c
-from resmpc.codegen.status import ControlFlag, Feedback, Status
-from resmpc.runtime.cbinding import CONTROL_FLAGS, STATUS_NAMES, CLibrary, LayoutError
+from resmpc.capi.status import ControlFlag, Feedback, Status
+from resmpc.runtime.control.cbinding import CONTROL_FLAGS, STATUS_NAMES, CLibrary, LayoutError
 
 pytestmark = [pytest.mark.c]
 

@@ -4,7 +4,7 @@
 against each directory (strict flags) and linked with tests/c/two_ctl_main.c into one executable; both
 controllers run and their resmpc_step inputs equal the Python reference's (horizon N_t = 1).
 (b) every global symbol a prefixed library defines starts with the prefix (nm), so the map of
-resmpc.codegen.symbols misses nothing; (c) the ctypes binding loads a prefixed library by its prefix.
+resmpc.capi.symbols misses nothing; (c) the ctypes binding loads a prefixed library by its prefix.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import pytest
 
 import cbuild
 from resmpc.codegen.generate import FIXED_SOURCES, fixed_c_dir, generate_c
-from resmpc.runtime.reference import ReferenceSolver
+from resmpc.runtime.control.reference import ReferenceSolver
 
 pytestmark = [pytest.mark.c]
 REPO = cbuild.REPO
@@ -82,7 +82,7 @@ def test_prefixed_library_through_the_binding(di, di_sets_path, tmp_path):
     assert so.is_file() and not (bdir / "libresmpc.so").exists()
     syms = _defined_globals([bdir / "libdi.a"])
     assert syms and all(s.startswith("di_") for s in syms), sorted(s for s in syms if not s.startswith("di_"))
-    from resmpc.runtime.cbinding import CLibrary
+    from resmpc.runtime.control.cbinding import CLibrary
     lib = CLibrary(so, prefix="di")
     lib.check_sets(di)
     x0 = 0.05 * np.asarray(di.x_max, float)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import cbuild
-from resmpc.runtime.reference import ReferenceSolver
+from resmpc.runtime.control.reference import ReferenceSolver
 
 pytestmark = [pytest.mark.c, pytest.mark.slow]
 
@@ -31,7 +31,7 @@ def cff(acc, acc_sets_path, tmp_path_factory):
     cbuild.run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}",
                 "-DRESMPC_WITH_DF=OFF", "-DRESMPC_WITH_FF=ON", "-DRESMPC_BUILD_TESTS=OFF"])
     cbuild.run(["cmake", "--build", bdir, "-j", "2"])
-    from resmpc.runtime.cbinding import CLibrary
+    from resmpc.runtime.control.cbinding import CLibrary
     lib = CLibrary(bdir / "libresmpc.so")
     assert lib.has_ff and not lib.has_df and lib.default_feedback == "fixed"
     return lib
@@ -66,7 +66,7 @@ def test_step_fixed_equals_reference(acc, cff):
 @pytest.mark.parametrize("mode", ["oracle", "detector"])
 def test_closed_loop_fixed_c_equals_python(mode, acc, cff, configs_dir, tmp_path):
     from resmpc.offline.config import load_config
-    from resmpc.runtime.simulate_cmd import run_simulation
+    from resmpc.runtime.sim.closed_loop import run_simulation
     cfg = load_config(configs_dir / "acc.toml")
     out = {}
     for backend in ("python", "c"):

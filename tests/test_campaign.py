@@ -1,4 +1,4 @@
-"""Campaign engine (runtime/campaign.py) on Dask: determinism, worker loss, interruption, raising runs."""
+"""Campaign engine (runtime/studies/campaign.py) on Dask: determinism, worker loss, interruption, raising runs."""
 import json
 import os
 import signal
@@ -11,9 +11,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from resmpc.runtime.campaign import _part_path, run_campaign, run_chunk
-from resmpc.runtime.campaign_records import SCHEMA
-from resmpc.runtime.campaign_spec import CampaignError, CampaignSpec
+from resmpc.runtime.studies.campaign import _part_path, run_campaign, run_chunk
+from resmpc.runtime.studies.campaign_records import SCHEMA
+from resmpc.runtime.studies.campaign_spec import CampaignError, CampaignSpec
 
 REPO = Path(__file__).resolve().parents[1]
 

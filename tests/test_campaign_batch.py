@@ -1,13 +1,13 @@
-"""Batched closed loop (runtime/batch_sim.py) against the per-run simulator and its own invariances."""
+"""Batched closed loop (runtime/sim/batch.py) against the per-run simulator and its own invariances."""
 import numpy as np
 import pytest
 
-from resmpc.runtime.batch_sim import CBatchController, _uniform, noise_stream, simulate_batch, stream_length
-from resmpc.runtime.campaign import _Context, draw_run
-from resmpc.runtime.campaign_spec import CampaignSpec
-from resmpc.runtime.cbinding import CController
-from resmpc.runtime.plant import measure, plant_period
-from resmpc.runtime.simulator import simulate
+from resmpc.runtime.sim.batch import CBatchController, _uniform, noise_stream, simulate_batch, stream_length
+from resmpc.runtime.studies.campaign import _Context, draw_run
+from resmpc.runtime.studies.campaign_spec import CampaignSpec
+from resmpc.runtime.control.cbinding import CController
+from resmpc.runtime.sim.plant import measure, plant_period
+from resmpc.runtime.sim.simulator import simulate
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,7 @@ def test_noise_stream_is_the_generators_uniform_draws(ctx_for):
 def test_draw_run_plant_is_make_plants(ctx_for):
     """draw_run's plant (template + Delta directions) equals plant.make_plant on the plant stream."""
     from dataclasses import fields
-    from resmpc.runtime.plant import make_plant
+    from resmpc.runtime.sim.plant import make_plant
     ctx = ctx_for(seed=9)
     _, plant, _, _ = draw_run(ctx, "stress", 4)
     ss_plant = np.random.SeedSequence(9, spawn_key=(4,)).spawn(3)[1]
@@ -88,7 +88,7 @@ def test_batch_equals_per_run_simulator(ctx_for, mode, scenario):
 @pytest.mark.parametrize("fault", ["long_attack", "blind_detector"])
 def test_fault_families_batch_equals_loop(ctx_for, fault):
     """The fault families give the same records in the batch engine and the per-run simulator."""
-    from resmpc.runtime.campaign import run_chunk
+    from resmpc.runtime.studies.campaign import run_chunk
     ctx = ctx_for(seed=8, t_final=12.0, faults=(fault,), runs=3, chunk=3)
     spec = ctx.spec
     batch = run_chunk(spec, 0, 0, 3)

@@ -1,4 +1,4 @@
-"""Campaign records and summary (runtime/campaign_records.py) and argument errors (campaign_spec.py)."""
+"""Campaign records and summary (runtime/studies/campaign_records.py) and argument errors (campaign_spec.py)."""
 from pathlib import Path
 
 import numpy as np
@@ -6,9 +6,9 @@ import pytest
 from scipy.stats import binom
 
 from resmpc.offline.config import load_config
-from resmpc.runtime.campaign_records import clopper_pearson_upper, record_from_loop, error_record
-from resmpc.runtime.campaign_spec import CampaignError, CampaignSpec, spec_from_file
-from resmpc.runtime.simulator import count_violations
+from resmpc.runtime.studies.campaign_records import clopper_pearson_upper, record_from_loop, error_record
+from resmpc.runtime.studies.campaign_spec import CampaignError, CampaignSpec, spec_from_file
+from resmpc.runtime.sim.simulator import count_violations
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

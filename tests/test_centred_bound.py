@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from resmpc.offline.qp import centred_model, df_qp
-from resmpc.runtime.reference import ReferenceSolver
+from resmpc.runtime.control.reference import ReferenceSolver
 
 TOL = 1e-7
 

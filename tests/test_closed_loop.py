@@ -1,4 +1,4 @@
-"""Closed loop of the resilient controller (runtime/resilient.py) through runtime/simulator.py.
+"""Closed loop of the resilient controller (runtime/control/resilient.py) through runtime/sim/simulator.py.
 
 Budget choice: ACC, nominal scenario (periodic DoS from t = 2 s, omega in [0, 0.4]),
 oracle omega, 20 seeded runs with t_final = 6 s (30 control steps each, all horizons
@@ -13,8 +13,8 @@ import pytest
 
 from resmpc.offline.artifact import load_sets
 from resmpc.offline.config import load_config
-from resmpc.runtime.simulate_cmd import run_simulation
-from resmpc.runtime.simulator import load_trace_npz
+from resmpc.runtime.sim.closed_loop import run_simulation
+from resmpc.runtime.sim.simulator import load_trace_npz
 
 RUNS, T_FINAL = 20, 6.0
 

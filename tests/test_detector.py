@@ -6,7 +6,7 @@ import pytest
 
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
-from resmpc.runtime.detector import ResidualDetector, chi2_threshold, detection_quality, detector_params
+from resmpc.runtime.control.detector import ResidualDetector, chi2_threshold, detection_quality, detector_params
 
 
 def _setup():
@@ -173,7 +173,7 @@ def test_glr_decision_feedback_updates_from_the_blocked_prediction():
 
 def test_detector_kind_and_tuning_seeds_are_validated(tmp_path):
     from resmpc.offline.config import ConfigError
-    from resmpc.runtime.detector import TUNING_SEED_BASE, check_evaluation_seed
+    from resmpc.runtime.control.detector import TUNING_SEED_BASE, check_evaluation_seed
     src = open("configs/double_integrator.toml").read()
     for bad in ('kind = "cusum"', "tuning_seeds = [5, 5]", "tuning_seeds = [1, 2, 3]", 'tuning_seeds = "0..9"'):
         f = tmp_path / "c.toml"
@@ -223,7 +223,7 @@ def test_lag_detects_a_block_the_single_substep_test_misses():
     applied ones at -D/2, no alarm). The applied sub-step just before it also leans to "blocked" (its signature
     overlaps): the threshold must sit between the two, the weakness of a sequential fixed-lag decision."""
     p, m = _lag_params(lag=5, threshold=2.0)
-    from resmpc.runtime.detector import replay
+    from resmpc.runtime.control.detector import replay
     J = 80
     u = np.tile([8.0], (J, 1))
     x, ys = np.zeros(3), []

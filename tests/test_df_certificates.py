@@ -1,7 +1,7 @@
 """Offline infeasibility certificates of the DF problems (offline/df_certificates.py), checked independently.
 
 For every certificate: its affine margin c0 + c'x0 equals the exact Farkas margin recomputed from its cuts
-(offline/df_rows.cut + the box minimum of runtime/df_cg.farkas_margin); where it is positive the full standard-form
+(offline/df_rows.cut + the box minimum of runtime/df_ref.farkas_margin); where it is positive the full standard-form
 problem has no solution (LP margin of offline/df_rows.min_violation > 0, an LP on the auxiliary-variable form
 that shares no code with the certificates); on every sampled feasible x0 it is <= 0 (the facet is a valid outer
 bound); the stored float distance h0 + h'x0 has its sign. The set is complete: every sampled x0 that the LP
@@ -17,8 +17,8 @@ from resmpc.codegen import df_tables
 from resmpc.offline import df_certificates as dcert
 from resmpc.offline import df_rows as dr
 from resmpc.offline.qp import df_qp
-from resmpc.runtime import df_cg
-from resmpc.runtime.df_cg import farkas_margin
+from resmpc.runtime.control import df_reference as df_ref
+from resmpc.runtime.control.df_reference import farkas_margin
 
 PAIRS = [(0, 2), (0, 5), (10, 4), (16, 2), (16, 4)]
 SAMPLES = 60
@@ -26,12 +26,12 @@ pytestmark = pytest.mark.slow
 
 
 def _exact(rows, cert, x0):
-    """Unscaled exact margin of the certificate's cuts at x0 (runtime/df_cg.stored_margin x (1 + |y'rhs|))."""
+    """Unscaled exact margin of the certificate's cuts at x0 (runtime/df_ref.stored_margin x (1 + |y'rhs|))."""
     D, e = cert.cuts(rows)
     rhs = e - rows.cx[cert.rows] @ x0
     yr = float(cert.y @ rhs)
     scaled = farkas_margin(D, rhs, cert.y, rows.lo, rows.hi)
-    assert scaled == df_cg.stored_margin(rows, cert, x0)
+    assert scaled == df_ref.stored_margin(rows, cert, x0)
     return scaled * (1.0 + abs(yr))
 
 
@@ -89,7 +89,7 @@ def test_certificates_are_valid(acc, certs, q, n_t):
 
 @pytest.mark.parametrize("q,n_t", [(0, 5), (16, 2)])
 def test_python_solver_uses_certificates(acc, certs, q, n_t):
-    """runtime/df_cg.solve(certificates=...) mirrors the C: beyond a stored facet the first relaxation (its
+    """runtime/df_ref.solve(certificates=...) mirrors the C: beyond a stored facet the first relaxation (its
     cuts) is infeasible, with a checked Farkas margin; the verdict is the one without certificates (or that one
     is at tolerance level: solver_error), and so is u0."""
     rows, cs = certs[(q, n_t)]
@@ -97,11 +97,11 @@ def test_python_solver_uses_certificates(acc, certs, q, n_t):
     lo, hi = np.asarray(acc.x_min, float), np.asarray(acc.x_max, float)
     n_beyond = 0
     for x0 in lo + (hi - lo) * rng.random((15, lo.size)):
-        a = df_cg.solve(rows, x0, certificates=cs)
-        b = df_cg.solve(rows, x0)
+        a = df_ref.solve(rows, x0, certificates=cs)
+        b = df_ref.solve(rows, x0)
         if max(c.distance(x0) for c in cs) > 1e-6:
             n_beyond += 1
-            assert a.status == "infeasible" and a.rounds == 1 and a.farkas > df_cg.DEFAULTS.farkas_tol
+            assert a.status == "infeasible" and a.rounds == 1 and a.farkas > df_ref.DEFAULTS.farkas_tol
             assert b.status in ("infeasible", "solver_error"), b.status
         else:
             assert a.status == b.status

@@ -1,5 +1,5 @@
-"""Constraint-generation DF solver (runtime/df_cg.py on offline/df_rows.py) against Clarabel on the full
-standard form (runtime/reference.py, tight tolerances): verdicts, u_0, cost; Farkas certificates of the
+"""Constraint-generation DF solver (runtime/control/df_reference.py on offline/df_rows.py) against Clarabel on the full
+standard form (runtime/control/reference.py, tight tolerances): verdicts, u_0, cost; Farkas certificates of the
 infeasible verdicts; the standard-form point built from (v, M) satisfies every row of offline/qp.df_qp;
 warm cut pools; the proximal weight does not move u_0; near-boundary x0 (bisection) behave as defined:
 a verdict different from the reference only where the LP margin of the problem is within BOUNDARY of 0.
@@ -11,8 +11,8 @@ import pytest
 
 from resmpc.offline import df_rows as dr
 from resmpc.offline import qp as qpmod
-from resmpc.runtime import df_cg
-from resmpc.runtime.reference import ReferenceSolver
+from resmpc.runtime.control import df_reference as df_ref
+from resmpc.runtime.control.reference import ReferenceSolver
 
 TIGHT = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-13, tol_ktratio=1e-12, max_iter=400)
 UTOL = 1e-8            # |du| <= UTOL (1 + |u|)
@@ -34,7 +34,7 @@ def closed_loop_samples(sets, rows, seed, k, steps=6):
     out = []
     for x in uniform_samples(sets, seed + 7, k):
         for _ in range(steps):
-            r = df_cg.solve(rows, x)
+            r = df_ref.solve(rows, x)
             if r.status != "ok":
                 break
             x = A @ x + B @ r.v[0]
@@ -58,7 +58,7 @@ def _check_agree(sets, ref, q, n_t, rows, xs, pool=None):
     stats = dict(ok=0, inf=0, boundary=0, rounds=[], cuts=0)
     A, B = np.asarray(sets.A, float), np.asarray(sets.B, float)
     for x0 in xs:
-        r = df_cg.solve(rows, x0, pool)
+        r = df_ref.solve(rows, x0, pool)
         s = ref.solve_one(q, n_t, x0)
         if r.status == "solver_error" and r.detail == "infeasible relaxation without certificate":
             # defined behaviour at tolerance level: an infeasible relaxation whose Farkas margin stays below
@@ -87,7 +87,7 @@ def _check_agree(sets, ref, q, n_t, rows, xs, pool=None):
             assert abs(qpmod.objective(qp, zs, x0) - r.cost) <= 1e-9 * (1 + abs(r.cost))
         else:
             stats["inf"] += 1
-            assert r.farkas > df_cg.DEFAULTS.farkas_tol
+            assert r.farkas > df_ref.DEFAULTS.farkas_tol
     return stats
 
 
@@ -99,20 +99,20 @@ def test_agrees_with_clarabel(acc, tight, q, n_t):
     print(f"(q={q}, N_t={n_t}) nz={rows.nz} rows={rows.nr}: {st['ok']} ok, {st['inf']} infeasible, "
           f"{st['boundary']} boundary, rounds median {np.median(st['rounds'])} max {max(st['rounds'])}")
     assert st["ok"] >= 10
-    assert max(st["rounds"]) < df_cg.DEFAULTS.max_rounds
+    assert max(st["rounds"]) < df_ref.DEFAULTS.max_rounds
 
 
 def test_warm_pool_same_answers(acc):
     rows = _pair(acc, 8, 4)
-    pool = df_cg.CutPool(rows)
+    pool = df_ref.CutPool(rows)
     for x0 in uniform_samples(acc, 5, 30):
-        warm = df_cg.solve(rows, x0, pool)
-        cold = df_cg.solve(rows, x0)
+        warm = df_ref.solve(rows, x0, pool)
+        cold = df_ref.solve(rows, x0)
         assert warm.status == cold.status
         if warm.status == "ok":
             assert abs(warm.v[0, 0] - cold.v[0, 0]) <= UTOL * (1 + abs(cold.v[0, 0]))
             assert warm.rounds <= cold.rounds + 2
-    assert len(pool) <= df_cg.DEFAULTS.max_cuts
+    assert len(pool) <= df_ref.DEFAULTS.max_cuts
 
 
 def test_warm_centre_is_the_fixed_feedback_response(acc):
@@ -140,10 +140,10 @@ def test_warm_centre_is_the_fixed_feedback_response(acc):
 
 def test_proximal_weight_does_not_move_u0(acc):
     rows = _pair(acc, 4, 5)
-    other = df_cg.CGSettings(eps_prox=1e-1)
+    other = df_ref.CGSettings(eps_prox=1e-1)
     n = 0
     for x0 in uniform_samples(acc, 11, 20):
-        a, b = df_cg.solve(rows, x0), df_cg.solve(rows, x0, settings=other)
+        a, b = df_ref.solve(rows, x0), df_ref.solve(rows, x0, settings=other)
         assert a.status == b.status
         if a.status == "ok":
             n += 1
@@ -158,7 +158,7 @@ def test_infeasible_have_checked_certificate(acc, tight):
     qp = tight.problem(10, 5)
     n = 0
     for x0 in uniform_samples(acc, 3, 40):
-        r = df_cg.solve(rows, x0)
+        r = df_ref.solve(rows, x0)
         if r.status != "infeasible":
             continue
         n += 1
@@ -174,14 +174,14 @@ def test_near_boundary_bisection(acc, tight):
     q, n_t = 4, 4
     rows = _pair(acc, q, n_t)
     xs = uniform_samples(acc, 21, 60)
-    ok = [x for x in xs if df_cg.solve(rows, x).status == "ok"]
-    bad = [x for x in xs if df_cg.solve(rows, x).status == "infeasible"]
+    ok = [x for x in xs if df_ref.solve(rows, x).status == "ok"]
+    bad = [x for x in xs if df_ref.solve(rows, x).status == "infeasible"]
     pts = []
     for a, b in zip(ok[:8], bad[:8]):
         lo, hi = 0.0, 1.0
         for _ in range(34):
             mid = 0.5 * (lo + hi)
-            if df_cg.solve(rows, a + mid * (b - a)).status == "ok":
+            if df_ref.solve(rows, a + mid * (b - a)).status == "ok":
                 lo = mid
             else:
                 hi = mid

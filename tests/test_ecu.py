@@ -57,7 +57,7 @@ def _committed_fingerprint() -> str:
 @pytest.fixture(scope="module")
 def ecu_sets(request) -> Path:
     """build/acc/sets.json when generated_c/ was generated from it, else the session's ACC sets."""
-    from resmpc.codegen.emit import sets_fingerprint
+    from resmpc.offline.fingerprint import sets_fingerprint
     from resmpc.offline.artifact import load_sets
     p = REPO / "build" / "acc" / "sets.json"
     if p.exists():

@@ -1,4 +1,4 @@
-"""`resmpc experiment` (runtime/experiment.py) and the detector-in-the-loop controller (docs/FORMULATION.md §5, §6)."""
+"""`resmpc experiment` (runtime/studies/experiment.py) and the detector-in-the-loop controller (docs/FORMULATION.md §5, §6)."""
 from __future__ import annotations
 
 import json
@@ -59,7 +59,7 @@ def test_detector_mode_closed_loop_acc_no_violations(acc, tmp_path):
     docs/FORMULATION.md §5 settings) runs on every sub-step. Fallback and infeasible-step counts are reported.
     """
     from resmpc.offline.config import load_config
-    from resmpc.runtime.simulate_cmd import run_simulation
+    from resmpc.runtime.sim.closed_loop import run_simulation
     from pathlib import Path
 
     cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "acc.toml")
@@ -86,7 +86,7 @@ def test_detector_mode_closed_loop_acc_no_violations(acc, tmp_path):
 @pytest.mark.slow
 def test_report_is_computed_from_its_summary(di_quick, tmp_path):
     """REPORT.md = render(summary.json); a planted contradiction or a stale number in a copy is caught."""
-    from resmpc.runtime.report import check_report, comparison_errors, render_experiment
+    from resmpc.runtime.studies.report import check_report, comparison_errors, render_experiment
     s = json.loads((di_quick / "summary.json").read_text())
     text = (di_quick / "REPORT.md").read_text()
     assert check_report(text, s, render_experiment) == []
@@ -124,7 +124,10 @@ def test_report_is_computed_from_its_summary(di_quick, tmp_path):
     r3 = render_experiment(s3)
     assert "FPR 0.0200 is above 0.01" in r3 and not comparison_errors(r3)
     # the CLI check exits 1 on the planted copy, 0 on the original
-    from resmpc.runtime.report import main as report_main
+    from resmpc.runtime.cli import main as cli_main
+
+    def report_main(argv):
+        return cli_main(["report", *argv])
     bad = tmp_path / "REPORT.md"
     bad.write_text(flipped)
     assert report_main(["check", "--summary", str(di_quick / "summary.json"), "--report", str(bad)]) == 1

@@ -1,4 +1,4 @@
-"""Fault injection in closed loop on the generated C controller (runtime/faults.py, issue #6).
+"""Fault injection in closed loop on the generated C controller (runtime/studies/faults.py, issue #6).
 
 Every fault: the input is finite and in U at every step; the fault is reported by a C status or
 flag; violations of X on the true state are counted (expected 0 on these runs: the printed
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from resmpc.runtime.faults import FAULTS, run_fault
+from resmpc.runtime.studies.faults import FAULTS, run_fault
 
 # what each fault must make the controller report (C status names / flag words)
 EXPECTED = {

@@ -50,7 +50,7 @@ def ctt(tt_sets_path, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def ttlib(ctt):
-    from resmpc.runtime.cbinding import CLibrary
+    from resmpc.runtime.control.cbinding import CLibrary
     return CLibrary(ctt.so)
 
 
@@ -160,7 +160,7 @@ def test_c_vertex_qp_matches_clarabel(tt, ttlib):
     """N_t = 1 in C (DAQP) vs Clarabel at 1e-14 on the unreduced standard form: every certified q,
     seeded x0 (uniform in X, nearer the origin, and just inside the feasibility boundary); verdicts, u, cost;
     repeated calls bit-identical."""
-    from resmpc.runtime.reference import ReferenceSolver
+    from resmpc.runtime.control.reference import ReferenceSolver
     ref = ReferenceSolver(tt, horizons=[1], exact_clip=False, settings=TIGHT)
     ref_std = ReferenceSolver(tt, horizons=[1], exact_clip=False)     # when 1e-14 stalls (next to the boundary)
     rng = np.random.default_rng(11)
@@ -230,8 +230,8 @@ def test_c_vertex_qp_at_the_boundary(tt, ttlib):
 def test_c_df_horizons_match_clarabel(tt, ttlib):
     """DF horizons N_t = 2..N in C vs Clarabel at 1e-14 and the Python constraint-generation solver."""
     from resmpc.offline import df_rows as dr
-    from resmpc.runtime import df_cg
-    from resmpc.runtime.reference import ReferenceSolver
+    from resmpc.runtime.control import df_reference as df_ref
+    from resmpc.runtime.control.reference import ReferenceSolver
     assert ttlib.has_df
     ref = ReferenceSolver(tt, exact_clip=False, settings=TIGHT)
     rng = np.random.default_rng(5)
@@ -243,7 +243,7 @@ def test_c_df_horizons_match_clarabel(tt, ttlib):
                 x0 = rng.uniform(tt.x_min, tt.x_max) * (1.0 if k % 2 == 0 else 0.5)
                 c = ttlib.solve(q, h, x0, raise_errors=False, feedback="full")
                 r = ref.solve_one(q, h, x0)
-                py = df_cg.solve(rows, x0)
+                py = df_ref.solve(rows, x0)
                 assert c.status in (OK, INFEASIBLE), (q, h, x0, c.status)
                 assert c.status == (OK if r.status == "ok" else INFEASIBLE), (q, h, x0, c.status, r.status)
                 assert (py.status == "ok") == (c.status == OK)
@@ -360,7 +360,7 @@ def test_step_budget_chooses_among_finished_horizons(tt, ttlib):
 
 def test_step_budget_rejects_negative_fields(tt, ttlib):
     """A negative budget field is a bad argument: RESMPC_ERR_ARG with the fallback input (in U), no horizon run."""
-    from resmpc.runtime.cbinding import parse_step_budget
+    from resmpc.runtime.control.cbinding import parse_step_budget
     q = tt.certified[-1].q
     x0 = 0.3 * np.asarray(tt.x_max, float)
     for budget in ((-1, 0), (0, -5)):
@@ -382,8 +382,8 @@ def test_closed_loop_within_a_step_budget(tt_sets_path, ctt, tmp_path, configs_d
     the budgeted controller inside X in every run."""
     from resmpc.offline.artifact import load_sets
     from resmpc.offline.config import load_config
-    from resmpc.runtime.simulate_cmd import run_simulation
-    from resmpc.runtime.worstcase import run_worstcase
+    from resmpc.runtime.sim.closed_loop import run_simulation
+    from resmpc.runtime.studies.worstcase import run_worstcase
     cfg = load_config(configs_dir / "two_tank.toml")
     sets = load_sets(tt_sets_path)
     s = run_simulation(cfg, sets, controller="resilient", scenario="stress", runs=3, seed=4, out=tmp_path / "sim",
@@ -410,8 +410,8 @@ def test_closed_loop_with_attack_satisfies_constraints(tt_sets_path, ctt, tmp_pa
     state in X and every applied input in U; in the nominal scenario no step falls back."""
     from resmpc.offline.artifact import load_sets
     from resmpc.offline.config import load_config
-    from resmpc.runtime.simulate_cmd import run_simulation
-    from resmpc.runtime.simulator import load_trace_npz
+    from resmpc.runtime.sim.closed_loop import run_simulation
+    from resmpc.runtime.sim.simulator import load_trace_npz
     cfg = load_config(configs_dir / "two_tank.toml")
     sets = load_sets(tt_sets_path)
     s = run_simulation(cfg, sets, controller="resilient", scenario=scenario, runs=3, seed=2, out=tmp_path,
@@ -435,8 +435,8 @@ def test_visibility_level_covers_every_input_direction(configs_dir):
     import scipy.linalg as sla
     from resmpc.offline.config import load_config
     from resmpc.offline.model import discretize
-    from resmpc.runtime.detector import detector_params
-    from resmpc.runtime.experiment import visibility_level
+    from resmpc.runtime.control.detector import detector_params
+    from resmpc.runtime.studies.experiment import visibility_level
     cfg = load_config(configs_dir / "two_tank.toml")
     params = detector_params(cfg, discretize(cfg))
     L = visibility_level(params)
@@ -472,7 +472,7 @@ def test_closed_loop_python_and_c_agree(tt_sets_path, ctt, tmp_path, configs_dir
     import cbuild
     from resmpc.offline.artifact import load_sets
     from resmpc.offline.config import load_config
-    from resmpc.runtime.simulate_cmd import run_simulation
+    from resmpc.runtime.sim.closed_loop import run_simulation
     cfg = load_config(configs_dir / "two_tank.toml")
     sets = load_sets(tt_sets_path)
     for backend in ("python", "c"):

@@ -1,4 +1,4 @@
-"""Truth plant (runtime/plant.py): period-level map, Delta's Lipschitz bound, noise bounds, ZOH."""
+"""Truth plant (runtime/sim/plant.py): period-level map, Delta's Lipschitz bound, noise bounds, ZOH."""
 import dataclasses
 from pathlib import Path
 
@@ -7,7 +7,7 @@ import pytest
 
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize, zoh
-from resmpc.runtime.plant import (effective_input_matrix, make_plant, measure, plant_period,
+from resmpc.runtime.sim.plant import (effective_input_matrix, make_plant, measure, plant_period,
                                   unmodeled)
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"

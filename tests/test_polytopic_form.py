@@ -10,11 +10,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from resmpc.offline.artifact import parse_sets, sets_document
+from resmpc.offline.artifact import parse_sets
+from resmpc.offline.compute import sets_document
 from resmpc.offline.config import PolytopicUncertaintyConfig, load_config
 from resmpc.offline.grid import run_grid
 from resmpc.offline.qp import df_qp
-from resmpc.runtime.reference import ReferenceSolver
+from resmpc.runtime.control.reference import ReferenceSolver
 
 
 @pytest.mark.slow

@@ -1,4 +1,4 @@
-"""Online problems (offline/qp.py) solved by the reference (runtime/reference.py).
+"""Online problems (offline/qp.py) solved by the reference (runtime/control/reference.py).
 
 - the single-input N_t = 1 interval clip equals the general standard-form QP (Clarabel)
   on the same problem: same verdict, u and cost within 1e-6 relative (ACC, every
@@ -17,7 +17,7 @@ import pytest
 
 from resmpc.offline import qp as Q
 from resmpc.offline.artifact import load_sets
-from resmpc.runtime.reference import ReferenceSolver
+from resmpc.runtime.control.reference import ReferenceSolver
 
 TOL = 1e-7
 
@@ -189,7 +189,7 @@ def test_checker_detects_non_robust_solution(di):
         nom = dataclasses.replace(p, wbar=0 * p.wbar)
         for T in (2, di.N):
             qp = Q.df_qp(di, nom, T)
-            from resmpc.runtime.reference import ClarabelQP
+            from resmpc.runtime.control.reference import ClarabelQP
             cq = ClarabelQP(qp)
             for x0 in sample_states(di, 6, rng, scales=(0.5, 1.0)):
                 sol = cq.solve(x0)

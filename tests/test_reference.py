@@ -1,4 +1,4 @@
-"""Reference solver (runtime/reference.py) and resilient controller (runtime/resilient.py):
+"""Reference solver (runtime/control/reference.py) and resilient controller (runtime/control/resilient.py):
 adaptive horizon choice, fallback, q selection, clear errors for bad input."""
 import json
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from resmpc.offline.artifact import ArtifactError, load_sets, parse_sets
-from resmpc.runtime.reference import ReferenceSolver, StateOutsideX, check_state
-from resmpc.runtime.resilient import ResilientController, select_point
+from resmpc.runtime.control.reference import ReferenceSolver, StateOutsideX, check_state
+from resmpc.runtime.control.resilient import ResilientController, select_point
 
 
 def test_adaptive_picks_least_cost(acc):

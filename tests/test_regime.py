@@ -1,4 +1,4 @@
-"""The regime map (runtime/regime.py): shape, finite values, REGIME.md rendered from regime.json, bad arguments."""
+"""The regime map (runtime/studies/regime.py): shape, finite values, REGIME.md rendered from regime.json, bad arguments."""
 from __future__ import annotations
 
 import json
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from resmpc.offline.config import load_config
-from resmpc.runtime.regime import METRICS, default_axes, parse_floats, run_regime
-from resmpc.runtime.report import check_report, render_regime
+from resmpc.runtime.studies.regime import METRICS, default_axes, parse_floats, run_regime
+from resmpc.runtime.studies.report import check_report, render_regime
 
 
 @pytest.fixture(scope="module")

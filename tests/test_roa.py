@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from resmpc.runtime.cli import main
-from resmpc.runtime.reference import ReferenceSolver
-from resmpc.runtime.roa import estimate_roa
+from resmpc.runtime.control.reference import ReferenceSolver
+from resmpc.runtime.studies.roa import estimate_roa
 
 SAMPLES = 120
 TOL = 1e-7

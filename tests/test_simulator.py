@@ -1,4 +1,4 @@
-"""Closed loop (runtime/simulator.py): runs, timing convention, violation counting, npz, summary."""
+"""Closed loop (runtime/sim/simulator.py): runs, timing convention, violation counting, npz, summary."""
 import dataclasses
 import json
 from pathlib import Path
@@ -8,11 +8,11 @@ import pytest
 
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
-from resmpc.runtime.attack import AttackSchedule, n_periods_for, no_attack, nominal_attack
+from resmpc.runtime.sim.attack import AttackSchedule, n_periods_for, no_attack, nominal_attack
 from resmpc.offline.gains import lqr
-from resmpc.runtime.baseline_mpc import BaselineMPC
-from resmpc.runtime.plant import make_plant
-from resmpc.runtime.simulator import (BaselineController, StepResult, initial_conditions,
+from resmpc.runtime.sim.baseline_mpc import BaselineMPC
+from resmpc.runtime.sim.plant import make_plant
+from resmpc.runtime.sim.simulator import (BaselineController, StepResult, initial_conditions,
                                       load_trace_npz, save_trace_npz, simulate, summarize_runs)
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -175,7 +175,7 @@ def test_baseline_controller_in_loop(setup):
 
 def test_trace_npz_has_the_simulate_contract_names(tmp_path):
     """t, x, y, u_commanded, u_applied, omega, q, N_t are in every per-run trace file."""
-    from resmpc.runtime.simulator import Trace, save_trace_npz
+    from resmpc.runtime.sim.simulator import Trace, save_trace_npz
     import dataclasses
     K, S, n, m = 2, 3, 2, 1
     z = lambda *sh: np.zeros(sh)  # noqa: E731

@@ -6,7 +6,7 @@
  * measurements with the input commanded at the previous step and push one alarm per sub-step
  * (r' S^-1 r > T; with RESMPC_DET_GLR the likelihood-ratio test of glr_substep; with RESMPC_DET_LAG >= 1 the
  * fixed-lag test of lag_substep, whose alarms come RESMPC_DET_LAG sub-steps late) into a moving window; omega = mean(alarms) + margin; q = resmpc_select(omega, ||y||);
- * resmpc_step_ws(q, y) with the DF cut pools of the state (warm start). The filter is filterpy's KalmanFilter with H = I (runtime/detector.py):
+ * resmpc_step_ws(q, y) with the DF cut pools of the state (warm start). The filter is filterpy's KalmanFilter with H = I (runtime/control/detector.py):
  *   predict  x = As x + Bs u,  P = As P As' + Qf
  *   update   r = y - x,  S = P + Rf,  K = P S^-1,  x = x + K r,
  *            P = (I - K) P (I - K)' + K Rf K'   (Joseph form, as filterpy)
@@ -240,7 +240,7 @@ static int settle(resmpc_controller *c)
 }
 
 #if RESMPC_DET_GLR
-/* [detector] kind = "glr" (runtime/detector.py): b = Bs u_prev (the input a DoS removes), w = S^-1 b,
+/* [detector] kind = "glr" (runtime/control/detector.py): b = Bs u_prev (the input a DoS removes), w = S^-1 b,
  * statistic z = -w'r / sqrt(b'w) (0 when b'w is not positive), alarm z > T; on an alarm the prediction
  * and the residual move to the blocked hypothesis (xp -= b, r += b) before the update.
  * Returns 0, or 1 on an overflow (the caller reports RESMPC_DET_NUMERIC). */
@@ -280,7 +280,7 @@ static int glr_substep(const resmpc_controller *c, double Si[NX][NX], double *xp
 #endif
 
 #if RESMPC_DET_LAG > 0
-/* [detector] kind = "lag" (NOT IN THE PAPER; runtime/detector.py _lag_step), after this sub-step's update (or
+/* [detector] kind = "lag" (NOT IN THE PAPER; runtime/control/detector.py _lag_step), after this sub-step's update (or
  * prediction only, ok = 0): store it (residual r, S^-1, I - K, b = Bs u_prev), and once RESMPC_DET_LAG + 1 are
  * pending decide the oldest: signature mu_0 = -b_0, mu_{e+1} = As (I - K_e) mu_e; statistic N - D/2 with
  * N = sum mu_e' W_e r_e, D = sum mu_e' W_e mu_e (0 when not finite or ok_0 = 0); alarm when > T; on an alarm the

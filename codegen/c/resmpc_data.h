@@ -6,8 +6,8 @@
 #include "resmpc.h"
 
 #define RESMPC_ROW_STRIDE (RESMPC_NX + 5)  /* clip row: H_r, c0, gp_max, gp_min, gn_max, gn_min */
-#define RESMPC_OUTSIDE_TOL 1e-9            /* x0 in X up to this (as runtime/reference.py) */
-#define RESMPC_COST_TIE_REL 1e-9           /* tie rule of runtime/reference.py */
+#define RESMPC_OUTSIDE_TOL 1e-9            /* x0 in X up to this (as runtime/control/reference.py) */
+#define RESMPC_COST_TIE_REL 1e-9           /* tie rule of runtime/control/reference.py */
 #define RESMPC_BOUND_TOL 1e-7              /* resmpc_step: a horizon shorter than the chosen one stops once its cost
                                               bound exceeds the best cost by the tie margin + this (1 + |best|) */
 

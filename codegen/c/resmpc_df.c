@@ -1,5 +1,5 @@
 /* Disturbance-feedback horizons N_t >= 2: exact constraint generation on z = (v, M) with DAQP's dual
- * active-set core (the algorithm of runtime/df_cg.py; formulation in docs/DF_SOLVER.md).
+ * active-set core (the algorithm of runtime/control/df_reference.py; formulation in docs/DF_SOLVER.md).
  *
  * Per call: the relaxation (implied simple bounds + cuts) is solved as a DAQP LDP whose Hessian is Hv
  * on v and EPS_PROX on M (a proximal step, M has no cost; EPS_PROX_FINAL from the first point that satisfies

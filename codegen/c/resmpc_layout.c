@@ -1,5 +1,5 @@
 /* resmpc_layout.c -- sizeof / offsetof of the public result and state structs (fixed source:
- * codegen/c/). A binding (runtime/cbinding.py) compares its own struct layouts with these and refuses
+ * codegen/c/). A binding (runtime/control/cbinding.py) compares its own struct layouts with these and refuses
  * a library whose layout differs (other dimensions, compiler packing, an edited header). */
 #include <stddef.h>
 #include "resmpc.h"

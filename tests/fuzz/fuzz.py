@@ -10,7 +10,7 @@ Targets (the harness tests/fuzz/fuzz_resmpc.c built three ways, plus tests/fuzz/
            between steps, never initialised, NaN/Inf/spike/frozen/dropout sub-step data), resmpc_select
   df       the host library's configuration (RESMPC_WITH_DF=1, RESMPC_WITH_FF=1): also the DF
            constraint-generation solver codegen/c/resmpc_df.c on generated_c/resmpc_df_data.c (as
-           cmake/df_cg.cmake), on the same DAQP core
+           cmake/df_ref.cmake), on the same DAQP core
   control_df  fuzz_control.c in the df configuration: resmpc_control with the DF horizons and their warm
            cut pools (the state corrupted between periods as for control)
 Our sources, the harness and DAQP are compiled with clang -O2 -g -fsanitize=fuzzer-no-link,address,undefined

@@ -1,0 +1,72 @@
+"""`resmpc simulate`: parse the options, call resmpc.runtime.sim.closed_loop, print."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from resmpc.offline.compute import sets_for
+from resmpc.offline.config import load_config
+from resmpc.runtime.sim.closed_loop import run_simulation
+
+
+def cmd_simulate(args) -> int:
+    cfg = load_config(args.config)
+    out = Path(args.out)
+    sets = sets_for(cfg, args.sets, out, jobs=args.jobs, progress=None if args.quiet else sys.stderr)
+    if sets.name and sets.name != cfg.name:
+        print(f"resmpc: warning: sets are for '{sets.name}', config is '{cfg.name}'", file=sys.stderr)
+    s = run_simulation(cfg, sets, controller=args.controller, scenario=args.scenario, runs=args.runs,
+                       seed=args.seed, out=out, t_final=args.t_final, feedback=args.feedback,
+                       progress=None if args.quiet else sys.stderr, backend=args.backend,
+                       lib_path=args.lib, horizons=_horizons(args.horizons), bound=args.bound, mode=args.mode,
+                       ic_horizons=_horizons(args.ic_horizons), step_budget=args.step_budget)
+    print(f"{args.controller} / {args.scenario}: mean cost {s['mean_cost']:.6g} over {args.runs} runs, "
+          f"violations {s['violations']}, non-ok steps {s['infeasible_steps']}, "
+          f"fallback steps {s['fallback_steps']}"
+          + (f", N_t histogram {s['n_t_histogram']}" if s["n_t_histogram"] else ""))
+    print(f"wrote {out / 'summary.json'}")
+    return 0
+
+
+def _horizons(text):
+    """'1,2,3' -> [1, 2, 3]; None -> None (all)."""
+    if text is None:
+        return None
+    try:
+        return [int(t) for t in str(text).split(",") if t.strip()]
+    except ValueError:
+        raise SystemExit(f"resmpc simulate: --horizons must be comma-separated integers, got {text!r}") from None
+
+
+def add_parser(sub) -> None:
+    """Register `simulate` on the CLI's subparsers."""
+    p = sub.add_parser("simulate", help="closed-loop runs (resilient or MPC baseline) -> DIR/summary.json")
+    p.add_argument("--config", required=True)
+    p.add_argument("--controller", choices=("resilient", "mpc"), required=True)
+    p.add_argument("--scenario", choices=("nominal", "stress"), default="nominal")
+    p.add_argument("--runs", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    p.add_argument("--sets", default=None, help="sets.json (default: compute into OUT/sets)")
+    p.add_argument("--t-final", type=float, default=None, dest="t_final")
+    p.add_argument("--feedback", choices=("full", "fixed"), default="full",
+                   help="disturbance feedback: full (paper) or fixed from K_q (NOT IN THE PAPER)")
+    p.add_argument("--bound", choices=("paper", "centred"), default="paper",
+                   help="N_t > 1 net-additive bound: paper (over X x U) or centred input over the "
+                        "terminal set's bounding box (NOT IN THE PAPER; python backend)")
+    p.add_argument("--backend", choices=("python", "c"), default="python",
+                   help="per-step solve: python reference (default) or the generated C library")
+    p.add_argument("--lib", default=None, help="C library for --backend c (default build/c/libresmpc.so)")
+    p.add_argument("--horizons", default=None,
+                   help="comma-separated N_t set (default 1..N; with --backend c: what the library has)")
+    p.add_argument("--ic-horizons", default=None, dest="ic_horizons",
+                   help="horizon set of the initial-condition filter (default: --horizons); e.g. 1 to run "
+                        "libraries with and without the DF horizons on the same x0 list")
+    p.add_argument("--mode", choices=("oracle", "detector"), default="oracle",
+                   help="resilient controller's omega: oracle (true omega of the coming period) or detector "
+                        "(residual detector's omega_hat + margin; with --backend c the whole step is resmpc_control)")
+    p.add_argument("--step-budget", default=None, dest="step_budget", metavar="ROUNDS,WORK",
+                   help="--backend c --mode detector: the work budget of each resmpc_control step (DF rounds, "
+                        "work; 0 = no limit), as an ECU build with RESMPC_BUDGET_ROUNDS/_WORK")
+    p.add_argument("--jobs", type=int, default=2, help="offline grid workers when --sets is not given")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_simulate)

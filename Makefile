@@ -164,7 +164,7 @@ fuzz: setup
 # valgrind memcheck (no errors, no leaks) on the C unit tests of the ECU profile + the mock-DF test
 .PHONY: valgrind
 valgrind: setup
-	$(PY) -m pytest -q tests/test_valgrind.py
+	$(PY) -m pytest -q tests/fuzz/test_valgrind.py
 
 # ECU build and emulated run (ecu/ecu_tool.py, ~4 min): cross-compile the ECU profiles (ECU_PROFILE df = clip +
 # DF horizons, the paper's method, the default; ff = clip + fixed-feedback horizons on DAQP; n1 = N_t = 1 only;
@@ -209,15 +209,15 @@ grid-fine: setup
 	$(PY) bench/fine_grid.py --config $(CONFIG) --n-omega 40 --n-y 6 --out build/fine_grid
 
 # docs/RESULTS.md generated from the artefacts of make demo / ecu / fuzz / bench (tools/results.py): the ones
-# that exist are copied into docs/results/, the page names each one's sha256 (tests/test_results_doc.py checks it)
+# that exist are copied into docs/results/, the page names each one's sha256 (tests/project/test_results_doc.py checks it)
 .PHONY: results
 results: | .venv/.stamp
 	$(PY) tools/results.py --collect
 
 # static analysis and line coverage of the fixed C (codegen/c): cppcheck with the checks of
-# tests/test_static_analysis.py (also run by `make test`); gcov -> build/coverage/coverage.{json,md}
+# tests/c/test_static_analysis.py (also run by `make test`); gcov -> build/coverage/coverage.{json,md}
 .PHONY: lint coverage
 lint: | .venv/.stamp
-	$(PY) -m pytest -q tests/test_static_analysis.py
+	$(PY) -m pytest -q tests/c/test_static_analysis.py
 coverage: $(OUT)/sets.json | .venv/.stamp
 	$(PY) tools/coverage.py --sets $(OUT)/sets.json --gen $(GEN)

@@ -1,8 +1,8 @@
 """Long agreement campaign (`make agreement` -> build/agreement/agreement.json). Not part of `make test`.
 
-Every generated (q, N_t >= 2) pair of the sets: SAMPLES seeded x0 (tests/test_c_df.py `samples`: uniform
+Every generated (q, N_t >= 2) pair of the sets: SAMPLES seeded x0 (tests/c/test_c_df.py `samples`: uniform
 in X shrunk towards the origin, so inside and outside the feasible regions), the C constraint-generation
-solver (library built like tests/test_c_df.py from codegen/c/resmpc_df.c + the df_tables data) against
+solver (library built like tests/c/test_c_df.py from codegen/c/resmpc_df.c + the df_tables data) against
 Clarabel on the full standard form at 1e-14 and the Python CG solver (runtime/control/df_reference.py). Per pair:
 verdict mismatches (each with the LP margin of the full problem at that x0), solver failures
 (ERR_ITER / ERR_SOLVER, each with its LP margin), max |du|/(1+|u|), max cost rel error, C time

@@ -19,6 +19,7 @@ from resmpc.offline import df_rows as dr
 
 from resmpc.offline.daqp_settings import DAQP_VERSION
 from resmpc.offline.df_settings import DF_SETTINGS, df_settings_dict
+from resmpc.progress import progress_bar
 from .tables import c_double, c_float, double_array, int_array, table_body
 
 __all__ = ["df_files", "C_FILES", "SETTINGS", "DAQP_VERSION", "DF_CONFIG_MACROS"]
@@ -65,9 +66,10 @@ def _cert_tables(nm: str, certs) -> tuple[list[str], str]:
                  f"{nm}_cert_h")
 
 
-def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
+def df_files(sets, only=None, progress=None) -> tuple[dict[str, str], dict]:
     """({file name: text}, manifest): resmpc_df_config.h, resmpc_df_data.c, resmpc_df_manifest.json.
-    only: a set of (q, N_t) pairs to emit (None: every certified pair)."""
+    only: a set of (q, N_t) pairs to emit (None: every certified pair). progress: a stream for the bar over
+    the pairs (their certificates take minutes for ACC), or None."""
     n, m, N = int(sets.n), int(sets.m), int(sets.N)
     nq = len(sets.points)
     if N * n > 64:
@@ -82,6 +84,8 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
         parts.append(double_array(f"const double resmpc_df_{nm}[{len(getattr(sets, nm))}]",
                                   np.asarray(getattr(sets, nm), float)))
     point_init, pair_init = [], []
+    todo = sum(1 for p in sets.points if p.certified for T in range(2, N + 1) if only is None or (int(p.q), T) in only)
+    bar = progress_bar(todo, "  DF tables (q, N_t)", progress, unit="pair")
     for p in sets.points:
         q = int(p.q)
         if not p.certified:
@@ -115,6 +119,9 @@ def df_files(sets, only=None) -> tuple[dict[str, str], dict]:
             parts.append(f"static const resmpc_df_pair {nm} = {{{q}, {T}, {nm}_Hv, {nm}_F, {nm}_Y, {nm}_Mc, {members}}};\n")
             pair_init.append(f"  &{nm}")
             pairs.append((q, T))
+            bar.set_postfix_str(f"q = {q}, N_t = {T}")
+            bar.update(1)
+    bar.close()
     parts.append(f"const resmpc_df_point resmpc_df_points[{nq}] = {{\n" + ",\n".join(point_init) + "\n};\n")
     parts.append(f"const resmpc_df_pair *const resmpc_df_pairs[{nq * N}] = {{\n" + ",\n".join(pair_init) + "\n};\n")
     body = '#include "resmpc_df_config.h"\n\n' + "\n".join(parts)

@@ -89,10 +89,10 @@ def _config_h(sets, banner: str, maxd: dict) -> str:
     return "\n".join(out)
 
 
-def ff_files(sets, banner, only=None, items=None) -> tuple[dict[str, str], dict]:
+def ff_files(sets, banner, only=None, items=None, progress=None) -> tuple[dict[str, str], dict]:
     """({name: text}, manifest) of the fixed-feedback data: resmpc_ff_config.h, resmpc_ff_data.c and
     resmpc_ff_manifest.json. banner(name) gives each C file's first line."""
-    items = plan(sets, only) if items is None else items
+    items = plan(sets, only, progress=progress) if items is None else items
     nq, N = len(sets.points), int(sets.N)
     solvable, never, probs, sizes = [], [], [], {}
     maxd = dict(nv=1, nr=1)

@@ -49,6 +49,7 @@ class EmitContext:
     prefix: str                  # symbol prefix (symbols.py)
     ff_items: list | None = None  # precomputed resmpc.offline.ldp.plan(sets) (tests reuse one plan)
     only: frozenset | None = None  # the (q, N_t >= 2) pairs to emit (None: all; tests build partial data)
+    progress: object = None        # stream of the progress bars (None: silent)
 
     def banner(self, name: str) -> str:
         return banner_for(self.sets, self.sets_sha256)(name)
@@ -60,7 +61,7 @@ def _emit_core(ctx: EmitContext):
 
 def _emit_fixed(ctx: EmitContext):
     from .ff_tables import ff_files
-    files, manifest = ff_files(ctx.sets, ctx.banner, only=ctx.only, items=ctx.ff_items)
+    files, manifest = ff_files(ctx.sets, ctx.banner, only=ctx.only, items=ctx.ff_items, progress=ctx.progress)
     return files, {"ff": {"solvable": len(manifest["solvable"]), "never": len(manifest["never"]),
                           "table_bytes": manifest["table_bytes_total"]}, "ff_manifest": manifest,
                    "config_macros": [f"RESMPC_FF_{k}" for k in ("NQ", "N", "NX", "NU", "MAX_ITER")]}
@@ -69,7 +70,7 @@ def _emit_fixed(ctx: EmitContext):
 def _emit_full(ctx: EmitContext):
     """Disturbance-feedback horizons: the tables of the constraint-generation solver (codegen/c/resmpc_df.c)."""
     from .df_tables import DF_CONFIG_MACROS, df_files
-    files, manifest = df_files(ctx.sets, only=ctx.only)
+    files, manifest = df_files(ctx.sets, only=ctx.only, progress=ctx.progress)
     return files, {"df": {"solvable": len(manifest["pairs"]), "data_bytes": manifest["data_bytes"]},
                    "df_manifest": manifest,
                    "config_macros": list(DF_CONFIG_MACROS)}
@@ -92,12 +93,13 @@ def _parse_feedback(feedback) -> tuple[str, ...]:
 
 
 def generate_c(sets, out_dir, *, feedback=FEEDBACK_KINDS, prefix: str = DEFAULT_PREFIX,
-               ff_items=None, only=None) -> dict:
+               ff_items=None, only=None, progress=None) -> dict:
     """Generate the data of one C controller into out_dir (see the module docstring); returns info.
 
     sets: an OfflineSets or the path of a sets.json (or of its directory). feedback: which N_t >= 2
     solvers to emit ("full", "fixed", a comma string, or () for N_t = 1 only). prefix: the C symbol
     prefix (default "resmpc"). only: the (q, N_t) pairs whose N_t >= 2 data to emit (None: every pair).
+    progress: a stream (stderr) for the bars of the slow emitters, or None.
     CodegenError (out_dir untouched) when nothing can be generated."""
     sha = None
     if not hasattr(sets, "points"):
@@ -111,7 +113,7 @@ def generate_c(sets, out_dir, *, feedback=FEEDBACK_KINDS, prefix: str = DEFAULT_
     except ValueError as e:
         raise CodegenError(str(e)) from None
     kinds = _parse_feedback(feedback)
-    ctx = EmitContext(sets, sha, prefix, ff_items, None if only is None else frozenset(only))
+    ctx = EmitContext(sets, sha, prefix, ff_items, None if only is None else frozenset(only), progress)
     files: dict[str, str] = {}
     info: dict = {"prefix": prefix, "feedback": list(kinds)}
     macros: list[str] = []

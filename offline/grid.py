@@ -51,10 +51,9 @@ def solve_point(cfg: ProblemConfig, model: DiscreteModel, unc: GridPointUncertai
 
 
 def _bar(total: int, stream):
-    """tqdm progress bar over grid points on `stream` (None: no bar)."""
-    from tqdm import tqdm
-    return tqdm(total=total, desc="  grid points", unit="pt", file=stream, disable=stream is None,
-                dynamic_ncols=True, leave=True)
+    """Progress bar over grid points on `stream` (None: no bar)."""
+    from resmpc.progress import progress_bar
+    return progress_bar(total, "  grid points", stream, unit="pt")
 
 
 def run_grid(cfg: ProblemConfig, jobs: int = 1, progress=sys.stderr, *, scheduler: str | None = None,

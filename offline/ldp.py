@@ -19,7 +19,7 @@ runtime/control/reference.py), and the rows are reduced offline:
   proposes a maximal set whose removal leaves that polytope -- hence the feasible set at every x0 in X
   and the optimum -- unchanged; then every proposed side is proved by its own HiGHS LP over the kept
   sides and X (max of its left-hand side minus its bound <= REDUNDANCY_TOL (1 + |bound|), tolerances
-  1e-10) and kept if the proof fails. ACC: 59-207 rows -> 16-45 (tests/test_c_ff.py re-checks removed
+  1e-10) and kept if the proof fails. ACC: 59-207 rows -> 16-45 (tests/c/test_c_ff.py re-checks removed
   sides with an independent interior-point LP).
 
 The dense QP is then turned offline into DAQP's LDP (what DAQP's own setup would compute, done here
@@ -40,6 +40,7 @@ from scipy.optimize import linprog
 
 from resmpc.offline import qp as qpmod
 from resmpc.offline.daqp_settings import INF
+from resmpc.progress import progress_bar
 
 __all__ = ["FEAS_MARGIN", "REDUNDANCY_TOL", "CondensedQP", "condense", "lifted_sides", "never_feasible",
            "reduce_rows", "chol_upper", "inv_upper", "ldp_tables", "plan", "dot", "mm", "mv"]
@@ -310,26 +311,32 @@ def ldp_tables(cq: CondensedQP, rows, keep_lo, keep_up) -> dict:
 # ----------------------------------------------------------------------------- plan
 
 
-def plan(sets, only=None, verify: bool = True) -> list[dict]:
-    """Every (q, N_t >= 2) of the certified grid points: condensed problem, verdict, reduced rows, LDP."""
+def plan(sets, only=None, verify: bool = True, progress=None) -> list[dict]:
+    """Every (q, N_t >= 2) of the certified grid points (or those in `only`): condensed problem, verdict,
+    reduced rows, LDP. progress: a stream for the bar over the pairs, or None."""
+    todo = [(p, h) for p in sets.points if p.certified for h in range(2, int(sets.N) + 1)
+            if only is None or (p.q, h) in only]
     out = []
-    for p in sets.points:
-        if not p.certified:
-            continue
-        for h in range(2, int(sets.N) + 1):
-            if only is not None and (p.q, h) not in only:
-                continue
-            cq = condense(qpmod.df_qp(sets, p, h, "fixed"))
-            nf, tmin = never_feasible(cq, sets.x_min, sets.x_max)
-            it = dict(q=int(p.q), n_t=h, cq=cq, never=nf, tmin=tmin, rows0=cq.nr)
-            if not nf:
-                zero = [i for i in range(cq.nr) if not np.any(cq.G[i])]
-                if zero:
-                    raise ValueError(f"(q={p.q}, N_t={h}): rows {zero} do not depend on v (x0-only rows are "
-                                     "not supported by the generated fixed-feedback solver)")
-                keep_lo, keep_up, st = reduce_rows(cq, sets.x_min, sets.x_max, verify)
-                rows = [i for i in range(cq.nr) if keep_lo[i] or keep_up[i]]
-                it.update(keep_lo=keep_lo, keep_up=keep_up, rows=rows, stats=st,
-                          ldp=ldp_tables(cq, rows, keep_lo, keep_up))
-            out.append(it)
+    with progress_bar(len(todo), "  FF tables (q, N_t)", progress, unit="pair") as bar:
+        for p, h in todo:
+            bar.set_postfix_str(f"q = {p.q}, N_t = {h}")
+            out.append(_plan_pair(sets, p, h, verify))
+            bar.update(1)
     return out
+
+
+def _plan_pair(sets, p, h: int, verify: bool) -> dict:
+    """One (q, N_t): condensed problem, verdict, reduced rows and LDP tables."""
+    cq = condense(qpmod.df_qp(sets, p, h, "fixed"))
+    nf, tmin = never_feasible(cq, sets.x_min, sets.x_max)
+    it = dict(q=int(p.q), n_t=h, cq=cq, never=nf, tmin=tmin, rows0=cq.nr)
+    if not nf:
+        zero = [i for i in range(cq.nr) if not np.any(cq.G[i])]
+        if zero:
+            raise ValueError(f"(q={p.q}, N_t={h}): rows {zero} do not depend on v (x0-only rows are "
+                             "not supported by the generated fixed-feedback solver)")
+        keep_lo, keep_up, st = reduce_rows(cq, sets.x_min, sets.x_max, verify)
+        rows = [i for i in range(cq.nr) if keep_lo[i] or keep_up[i]]
+        it.update(keep_lo=keep_lo, keep_up=keep_up, rows=rows, stats=st,
+                  ldp=ldp_tables(cq, rows, keep_lo, keep_up))
+    return it

@@ -1,6 +1,6 @@
 """Build helper for the C tests: `resmpc codegen` into a directory + CMake build, cached per process.
 
-Used by tests/test_c_build.py and tests/test_c_agreement.py through their session fixtures;
+Used by tests/c/test_c_build.py and tests/c/test_c_agreement.py through their session fixtures;
 the cache makes both files share one build (a fixture imported into two modules would
 otherwise be two fixtures).
 """

@@ -13,7 +13,7 @@ Artefacts (`make results` collects whichever exist):
   campaign.json build/campaign/summary.json `make campaign` (Monte-Carlo closed loops on Dask, per cell)
   fine_grid.json build/fine_grid/fine_grid.json `make grid-fine` (finer offline grid: wall, CPU, certified)
   df_prox_sweep.json build/prox_sweep/df_prox_sweep.json `make bench-prox` (DF work per step: proximal weight, order)
-The page names each artefact's sha256 and says when one is missing; tests/test_results_doc.py re-renders it.
+The page names each artefact's sha256 and says when one is missing; tests/project/test_results_doc.py re-renders it.
 """
 from __future__ import annotations
 

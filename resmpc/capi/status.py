@@ -2,7 +2,7 @@
 
 `Status`, `ControlFlag` and `Feedback` are what the ctypes binding (runtime/control/cbinding.py) compares
 against, and `render_status_header(prefix)` writes them as the C header resmpc_status.h, so the C
-macros and the Python values cannot drift apart (tests/test_c_layout.py checks the compiled library).
+macros and the Python values cannot drift apart (tests/c/test_c_layout.py checks the compiled library).
 """
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ renders resmpc_prefix.h (included first by every fixed source, through resmpc_st
 so the objects of one controller define and reference only NAME_* link symbols, and two controllers
 generated from different configs link into one image. Adding a module's symbols (e.g. the
 disturbance-feedback solver's) is one tuple here: append it to MODULE_SYMBOLS; the nm test of
-tests/test_c_prefix.py fails for any defined global symbol the map misses.
+tests/c/test_c_prefix.py fails for any defined global symbol the map misses.
 """
 from __future__ import annotations
 

@@ -65,7 +65,7 @@ def cmd_campaign(args) -> int:
 
 def _replay(spec: CampaignSpec, args) -> int:
     """One run (seed, cell, j) with simulator.simulate; its trace (npz) and record (json) into --out."""
-    from resmpc.runtime.studies.campaign import _Context, run_one
+    from resmpc.runtime.studies.campaign import CampaignContext, run_one
     if len(spec.cells) != 1:
         raise CampaignError("campaign: --replay needs exactly one cell (one --scenarios, --modes and --faults value)")
     j = int(args.replay)
@@ -73,7 +73,7 @@ def _replay(spec: CampaignSpec, args) -> int:
         raise CampaignError(f"campaign: --replay must be a replicate index >= 0, got {j}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    rec = run_one(_Context(spec.with_(engine="loop", runs=max(spec.runs, j + 1))), 0, j, trace_out=out / "trace.npz")
+    rec = run_one(CampaignContext(spec.with_(engine="loop", runs=max(spec.runs, j + 1))), 0, j, trace_out=out / "trace.npz")
     (out / "record.json").write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
     print(json.dumps(rec, indent=1, sort_keys=True))
     print(f"wrote {out / 'trace.npz'}, {out / 'record.json'}", file=sys.stderr)

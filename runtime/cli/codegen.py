@@ -1,12 +1,15 @@
 """`resmpc codegen`: parse the options, call resmpc.codegen.generate, print."""
 from __future__ import annotations
 
+import sys
+
 from resmpc.codegen.generate import FEEDBACK_KINDS, generate_c
 from resmpc.capi.symbols import DEFAULT_PREFIX
 
 
 def cmd_codegen(args) -> int:
-    info = generate_c(args.sets, args.out, feedback=args.feedback, prefix=args.prefix)
+    info = generate_c(args.sets, args.out, feedback=args.feedback, prefix=args.prefix,
+                      progress=None if args.quiet else sys.stderr)
     tb = info["table_bytes"]
     if not args.quiet:
         print(f"generated {len(info['files'])} files into {args.out}: n = {info['n']}, m = {info['m']}, "

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from resmpc.runtime.studies.experiment import (QUICK, SCENARIOS, _c_usable, run_experiment)
+from resmpc.runtime.control.cbinding import library_usable
+from resmpc.runtime.studies.experiment import QUICK, SCENARIOS, run_experiment
 
 
 def cmd_experiment(args) -> int:
@@ -30,7 +31,7 @@ def cmd_experiment(args) -> int:
     t_final = args.t_final if args.t_final is not None else (QUICK["t_final"] if args.quick else None)
     horizons = QUICK["horizons"] if args.quick else None
     backend = args.backend
-    ok, why = _c_usable(sets, args.lib)
+    ok, why = library_usable(sets, args.lib)
     if backend is None:
         backend = "c" if ok else "python"
         if not ok:

@@ -14,8 +14,8 @@ def cmd_worstcase(args) -> int:
     T = args.t_final if args.t_final is not None else (2.0 if args.quick else None)
     backend = args.backend
     if backend is None:
-        from resmpc.runtime.studies.experiment import _c_usable
-        backend = "c" if _c_usable(sets, args.lib)[0] else "python"
+        from resmpc.runtime.control.cbinding import library_usable
+        backend = "c" if library_usable(sets, args.lib)[0] else "python"
     advs = None
     if args.adversaries:
         W = default_budget(sets) if args.omega_budget is None else float(args.omega_budget)

@@ -43,7 +43,7 @@ from resmpc.runtime.control.resilient import ResilientController
 from resmpc.runtime.control.results import StepResult
 
 __all__ = ["ResmpcError", "LayoutError", "CLibrary", "CSolution", "CStep", "CControl", "CSolver", "CController", "STATUS_NAMES",
-           "CONTROL_FLAGS", "default_library_path", "load_library", "parse_step_budget"]
+           "CONTROL_FLAGS", "default_library_path", "load_library", "parse_step_budget", "library_usable"]
 
 STATUS_NAMES = {int(s): s.c_name for s in Status}
 # resmpc_control_result.flags bits (resmpc_status.h) -> the words of runtime/control/resilient.py's info['flags']
@@ -607,3 +607,16 @@ def _same_detector(a, b) -> bool:
             and abs(a.threshold - b.threshold) <= 1e-12 * (1 + abs(b.threshold))
             and all(np.allclose(getattr(a, k), getattr(b, k), rtol=1e-12, atol=1e-15)
                     for k in ("As", "Bs", "Qf", "Rf", "P0")))
+
+
+def library_usable(sets, lib_path) -> tuple[bool, str]:
+    """(True, path) when the library at lib_path (None: the default) loads and belongs to sets, else
+    (False, why): the studies run the Python reference instead and say so."""
+    path = Path(lib_path) if lib_path else default_library_path()
+    if not path.exists():
+        return False, f"{path} not found (build the controller first: `resmpc build`)"
+    try:
+        load_library(path).check_sets(sets)
+    except (OSError, ValueError, RuntimeError) as err:
+        return False, str(err)
+    return True, str(path)

@@ -12,7 +12,7 @@ order, same cost and violation definitions), for a batch of B runs at once:
   summation order per row), so a run's arithmetic never depends on which other runs share
   its batch or on the batch size (what makes campaign records independent of the chunking and
   the worker count). Against simulate() (whose As @ x goes through BLAS) states agree to
-  rounding (checked in tests/test_campaign_batch.py);
+  rounding (checked in tests/sim/test_campaign_batch.py);
 - the controller is the generated C library, called through ctypes once per run and period
   with raw pointers into preallocated buffers (`CBatchController`): `resmpc_control` in
   detector mode (filter, alarms, omega_hat, selection, all horizons, fallback: the ECU's

@@ -54,7 +54,7 @@ class CampaignInterrupted(KeyboardInterrupt):
     """SIGINT / SIGTERM during a campaign: the parts written so far are complete; resume to finish."""
 
 
-class _Context:
+class CampaignContext:
     """What every run of a task needs, loaded once per task (config, model, sets, controller pieces)."""
 
     def __init__(self, spec: CampaignSpec):
@@ -85,7 +85,7 @@ class _Feas:
         self.sets, self.solver = sets, solver
 
 
-def draw_run(ctx: _Context, scenario: str, j: int, fault: str = "none"):
+def draw_run(ctx: CampaignContext, scenario: str, j: int, fault: str = "none"):
     """(x0, plant, attack, rng) of replicate j (module docstring); rng is left at simulate()'s first draw."""
     ss_ic, ss_plant, ss_run = np.random.SeedSequence(ctx.spec.seed, spawn_key=(int(j),)).spawn(3)
     x0 = initial_conditions(ctx.cfg, 1, np.random.default_rng(ss_ic), feasible=ctx.feasible,
@@ -98,7 +98,7 @@ def draw_run(ctx: _Context, scenario: str, j: int, fault: str = "none"):
     return x0, plant, attack, rng
 
 
-def fault_periods(ctx: _Context) -> tuple[int, int]:
+def fault_periods(ctx: CampaignContext) -> tuple[int, int]:
     """Control periods [k0, k1) of the fault window."""
     tau = ctx.cfg.model.tau
     return tuple(min(ctx.K, int(round(t / tau))) for t in FAULT_WINDOW)
@@ -135,7 +135,7 @@ class _Blind:
 
 def _with_directions(template, rng: np.random.Generator):
     """make_plant(cfg, model, rng) without redoing its rng-free part: the same draw of the unit
-    vectors v_i (its only use of rng) on a plant made once (tests/test_campaign_batch.py checks
+    vectors v_i (its only use of rng) on a plant made once (tests/sim/test_campaign_batch.py checks
     that this equals make_plant)."""
     V = rng.standard_normal((template.n, template.n))
     V /= np.linalg.norm(V, axis=1, keepdims=True)
@@ -149,7 +149,7 @@ def _ident(spec: CampaignSpec, c: int, j: int) -> dict:
             "fault": cell.fault}
 
 
-def _controller(ctx: _Context, mode: str):
+def _controller(ctx: CampaignContext, mode: str):
     """The per-run controller of the loop engine (simulator's Controller protocol)."""
     spec = ctx.spec
     if spec.controller == "mpc":
@@ -166,7 +166,7 @@ def _controller(ctx: _Context, mode: str):
     return ResilientController(ctx.sets, mode=mode, **kw)
 
 
-def run_one(ctx: _Context, c: int, j: int, trace_out: Path | None = None) -> dict:
+def run_one(ctx: CampaignContext, c: int, j: int, trace_out: Path | None = None) -> dict:
     """Run (seed, cell c, j) alone with simulator.simulate (the loop engine); its record."""
     cell = ctx.spec.cells[c]
     ident = _ident(ctx.spec, c, j)
@@ -188,7 +188,7 @@ def run_one(ctx: _Context, c: int, j: int, trace_out: Path | None = None) -> dic
         return error_record(ident, e, x0)
 
 
-def _run_batch(ctx: _Context, c: int, js: range) -> list[dict]:
+def _run_batch(ctx: CampaignContext, c: int, js: range) -> list[dict]:
     from resmpc.runtime.sim.batch import CBatchController, noise_stream, simulate_batch
     spec, cell = ctx.spec, ctx.spec.cells[c]
     out: dict[int, dict] = {}
@@ -222,7 +222,7 @@ def run_chunk(spec: CampaignSpec, c: int, j0: int, j1: int) -> list[dict]:
     """The Dask task: records of runs j0..j1-1 of cell c (never raises for a run's own failure)."""
     js = range(int(j0), int(j1))
     try:
-        ctx = _Context(spec)
+        ctx = CampaignContext(spec)
     except Exception as e:  # noqa: BLE001 - e.g. a library missing on this worker: every run says so
         return [error_record(_ident(spec, c, j), e) for j in js]
     if spec.engine == "batch":
@@ -373,7 +373,7 @@ def _submit_all(client, spec, todo, parts, total, progress, on_part) -> tuple[in
 
     Returns (workers at the start, summed task CPU seconds, summed task wall seconds)."""
     from distributed import as_completed
-    from tqdm import tqdm
+    from resmpc.progress import progress_bar
     n_workers = len(client.scheduler_info().get("workers", {}))
     spec_f = client.scatter(spec, broadcast=True)
     tag = uuid4().hex[:8]
@@ -382,8 +382,7 @@ def _submit_all(client, spec, todo, parts, total, progress, on_part) -> tuple[in
     done0 = total - sum(j1 - j0 for _, j0, j1 in todo)
     cpu = task_wall = 0.0
     try:
-        with tqdm(total=total, initial=done0, desc="  runs", unit="run", file=progress, disable=progress is None,
-                  dynamic_ncols=True, smoothing=0.1) as bar:
+        with progress_bar(total, "  runs", progress, unit="run", initial=done0) as bar:
             for fut in as_completed(futs):
                 c, j0, j1 = futs[fut]
                 path = _part_path(parts, c, j0)

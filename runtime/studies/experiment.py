@@ -38,6 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
+from resmpc.progress import progress_bar
+
 from resmpc.runtime.studies.report import render_experiment
 
 __all__ = ["run_experiment", "PAPER", "visibility_level", "roc_points"]
@@ -45,29 +47,6 @@ __all__ = ["run_experiment", "PAPER", "visibility_level", "roc_points"]
 PAPER = {"mpc_mean_cost": 9.2163e5, "resilient_mean_cost": 5.7300e5, "improvement_pct": 38.0}
 SCENARIOS = ("nominal", "stress")
 QUICK = {"runs": 2, "t_final": 3.0, "horizons": [1, 2]}
-
-
-class ProgressBar:
-    """A one-line text progress bar on a stream (stderr); silent when stream is None."""
-
-    def __init__(self, total: int, stream=sys.stderr, width: int = 30):
-        self.total, self.n, self.stream, self.width = max(1, int(total)), 0, stream, width
-        self.t0 = time.perf_counter()
-
-    def update(self, k: int = 1, note: str = "") -> None:
-        self.n = min(self.total, self.n + k)
-        if self.stream is None:
-            return
-        f = self.n / self.total
-        bar = "#" * int(round(f * self.width))
-        self.stream.write(f"\r  experiment [{bar:<{self.width}}] {self.n}/{self.total} "
-                          f"{time.perf_counter() - self.t0:6.0f} s  {note:<40.40}")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.stream is not None:
-            self.stream.write("\n")
-            self.stream.flush()
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -321,18 +300,6 @@ def _time_n1(sets, visited, backend: str, lib_path) -> list[float]:
     return out
 
 
-def _c_usable(sets, lib_path) -> tuple[bool, str]:
-    from resmpc.runtime.control.cbinding import default_library_path, load_library
-    path = Path(lib_path) if lib_path else default_library_path()
-    if not path.exists():
-        return False, f"{path} not found (run `make codegen`)"
-    try:
-        load_library(path).check_sets(sets)
-    except (OSError, ValueError) as e:
-        return False, str(e)
-    return True, str(path)
-
-
 # ----------------------------------------------------------------------------- figures
 
 def _labels(cfg):
@@ -572,23 +539,24 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
     ctls = [("mpc", "mpc", "detector"), ("resilient", "resilient", "detector")]
     if oracle_reference:
         ctls.append(("resilient_oracle", "resilient", "oracle"))
-    bar = ProgressBar(len(SCENARIOS) * len(ctls) * int(runs) + 1, progress)
+    bar = progress_bar(len(SCENARIOS) * len(ctls) * int(runs) + 1, f"experiment {cfg.name}", progress, unit="run")
     results: dict = {}
     summaries: dict = {}
     for scen in SCENARIOS:
         results[scen], summaries[scen] = {}, {}
         for name, ctl, mode in ctls:
             col = _Collector(S)
-            col.callback = lambda scen=scen, name=name: bar.update(1, f"{scen} / {name}")
+            col.callback = lambda scen=scen, name=name: (bar.set_postfix_str(f"{scen} / {name}"), bar.update(1))
             summaries[scen][name] = run_simulation(
                 cfg, sets, controller=ctl, scenario=scen, runs=int(runs), seed=int(seed),
                 out=out / "runs" / f"{scen}_{name}", t_final=T, horizons=hs, progress=None,
                 backend=backend, lib_path=lib_path, mode=mode, margin=margin, on_run=col,
                 feedback=feedback or "full")
             results[scen][name] = col
-    bar.update(0, "runtime N = 1")
+    bar.set_postfix_str("runtime N = 1")
     n1 = _time_n1(sets, [v for scen in SCENARIOS for v in results[scen]["resilient"].visited], backend, lib_path)
-    bar.update(1, "figures")
+    bar.set_postfix_str("figures")
+    bar.update(1)
     bar.close()
 
     det = _detection(results["nominal"]["resilient"], sets, params, margin, level)

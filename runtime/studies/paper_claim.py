@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from resmpc.progress import progress_bar
+
 from resmpc.offline.model import discretize
 
 from resmpc.runtime.sim.simulator import BaselineController, StepResult, initial_conditions, simulate
@@ -74,7 +76,6 @@ def _baseline(cfg, spec: dict):
 def run_paper_claim(cfg, sets, out, *, runs: int = 10, t_final: float | None = None, seed: int = 0,
                     lib_path=None, variants=None, protocols=None, progress=True) -> dict:
     """Every (variant, protocol) against the resilient controller on the same seeds -> summary.json, table.md."""
-    from tqdm import tqdm
 
     from resmpc.offline.artifact import write_atomic
 
@@ -94,8 +95,7 @@ def run_paper_claim(cfg, sets, out, *, runs: int = 10, t_final: float | None = N
     det = CController(sets, mode="detector", lib_path=lib_path)
     orc = CController(sets, mode="oracle", lib_path=lib_path)
     base = {name: _baseline(cfg, spec) for name, spec in vs.items()}
-    bar = tqdm(total=len(ps) * (len(vs) + 2) * int(runs), desc=f"paper claim {cfg.name}", disable=not progress,
-               file=sys.stderr, mininterval=2.0)
+    bar = progress_bar(len(ps) * (len(vs) + 2) * int(runs), f"paper claim {cfg.name}", sys.stderr if progress else None, unit="run")
     res: dict = {}
     for pname, prot in ps.items():
         c = cfg

@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from resmpc.progress import progress_bar
+
 from resmpc.offline.model import discretize
 
 from resmpc.runtime.studies.report import render_regime
@@ -83,7 +85,6 @@ def _check_axes(cfg, t_final: float, starts, ic_scales, intensities) -> None:
 def run_regime(cfg, sets, out, *, starts=None, ic_scales=None, intensities=None, runs: int = 3,
                t_final: float = 4.0, seed: int = 0, lib_path=None, command: str = "", progress=True) -> dict:
     """Every (start, scale, intensity) cell: resilient (detector, C) vs MPC -> regime.json, REGIME.md, regime.png."""
-    from tqdm import tqdm
 
     from resmpc.offline.artifact import write_atomic
 
@@ -113,8 +114,7 @@ def run_regime(cfg, sets, out, *, starts=None, ic_scales=None, intensities=None,
     shape = (len(starts), len(ic_scales), len(intensities))
     maps = {k: np.zeros(shape) for k in METRICS + ("mean_cost_mpc", "mean_cost_resilient",
                                                    "mean_cost_resilient_oracle")}
-    bar = tqdm(total=int(np.prod(shape)) * 3 * int(runs), desc=f"regime {cfg.name}", disable=not progress,
-               file=sys.stderr, mininterval=2.0)
+    bar = progress_bar(int(np.prod(shape)) * 3 * int(runs), f"regime {cfg.name}", sys.stderr if progress else None, unit="run")
     _, ss_plant, *ss_runs = np.random.SeedSequence(int(seed)).spawn(2 + int(runs))
     # x0 of a scale from (seed, scale) only: the same initial states whatever the other scales of the grid
     ss_scales = [np.random.SeedSequence((int(seed), int(round(c * 1e6)))) for c in ic_scales]

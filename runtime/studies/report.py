@@ -11,12 +11,8 @@ hand (or a stale report next to a newer summary) is caught.
 """
 from __future__ import annotations
 
-import argparse
 import difflib
-import json
 import re
-import sys
-from pathlib import Path
 
 __all__ = ["render_experiment", "render_worstcase", "render_regime", "check_report", "comparison_errors", "compare_word",
            "RENDERERS"]

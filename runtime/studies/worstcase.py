@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from resmpc.progress import progress_bar
+
 from resmpc.offline.uncertainty import blocked_count
 
 from resmpc.runtime.sim.adversary import Adversary, excess, simulate_adversarial
@@ -148,14 +150,12 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
                   ic_scale: float = 1.0, adversaries=None, horizons=None, progress=True, step_budget=None) -> dict:
     """All controllers x adversaries on the same seeds; writes summary.json, table.md, figures into out.
     budget: the adversary's omega bound; step_budget: the C controller's work budget per step (detector)."""
-    from tqdm import tqdm
 
     from resmpc.offline.artifact import write_atomic
     from resmpc.offline.model import discretize
 
     from resmpc.runtime.sim.attack import n_periods_for
     from resmpc.runtime.sim.plant import make_plant
-    from resmpc.runtime.sim.closed_loop import feasible_at_start  # noqa: F401  (same feasibility notion, at omega = budget)
     from resmpc.runtime.control.resilient import select_point
 
     t0 = time.perf_counter()
@@ -187,8 +187,7 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
     omega_of_q = lambda q: sets.points[q].omega  # noqa: E731
     res: dict = {}
     example: dict = {}
-    bar = tqdm(total=len(advs) * len(ctls) * int(runs), desc=f"worst case {cfg.name}", disable=not progress,
-               file=sys.stderr, mininterval=2.0)
+    bar = progress_bar(len(advs) * len(ctls) * int(runs), f"worst case {cfg.name}", sys.stderr if progress else None, unit="run")
     for adv in advs:
         res[adv.name] = {}
         for name in CONTROLLERS:

@@ -1,5 +1,5 @@
 /* Two controllers generated from different configs (prefixes acc and di) in one binary
- * (tests/test_c_prefix.py): each one's tables and entry points under its own names. */
+ * (tests/c/test_c_prefix.py): each one's tables and entry points under its own names. */
 #include <stdio.h>
 
 int run_acc(double x0_scale, double *u_step, int *q, int *status, double *u_ctl);

@@ -1,4 +1,4 @@
-/* One controller's part of the two-controller test (tests/test_c_prefix.py): compiled once per
+/* One controller's part of the two-controller test (tests/c/test_c_prefix.py): compiled once per
  * generated directory (-I GEN -I codegen/c -DRUN_NAME=...), so the same text calls acc_* in one object
  * and di_* in the other through each directory's resmpc_prefix.h.
  * RUN_NAME(x0_scale, u, status): resmpc_step at x0 = x0_scale * x_max for the first certified q, then

@@ -1,4 +1,4 @@
-/* Negative control of the fuzz harness (tests/test_fuzz.py), test code (C99): resmpc_solve /
+/* Negative control of the fuzz harness (tests/fuzz/test_fuzz.py), test code (C99): resmpc_solve /
  * resmpc_step with ONE planted defect, linked instead of generated_c/resmpc_step.c. They validate
  * like the real ones and answer every valid call with the fallback (RESMPC_INFEASIBLE /
  * RESMPC_FALLBACK), but on RESMPC_ERR_NONFINITE the input is the offending measurement itself

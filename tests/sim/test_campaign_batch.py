@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from resmpc.runtime.sim.batch import CBatchController, _uniform, noise_stream, simulate_batch, stream_length
-from resmpc.runtime.studies.campaign import _Context, draw_run
+from resmpc.runtime.studies.campaign import CampaignContext, draw_run
 from resmpc.runtime.studies.campaign_spec import CampaignSpec
 from resmpc.runtime.control.cbinding import CController
 from resmpc.runtime.sim.plant import measure, plant_period
@@ -15,7 +15,7 @@ def ctx_for(acc_sets_path, cacc, configs_dir):
     def make(**kw):
         spec = CampaignSpec(config=str(configs_dir / "acc.toml"), sets=str(acc_sets_path), lib=str(cacc.so),
                             **kw)
-        return _Context(spec)
+        return CampaignContext(spec)
     return make
 
 

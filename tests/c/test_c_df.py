@@ -26,7 +26,7 @@ from resmpc.offline.qp import df_qp
 from resmpc.runtime.control import df_reference as df_ref
 from resmpc.runtime.control.reference import ReferenceSolver
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 UTOL = 1e-8
 BOUNDARY = 1e-6
 TIGHT = dict(tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-13, tol_ktratio=1e-12, max_iter=400)

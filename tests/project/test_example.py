@@ -12,7 +12,7 @@ import pytest
 
 import resmpc
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "examples" / "bring_your_own_plant.py"
 pytestmark = [pytest.mark.c, pytest.mark.slow]
 

@@ -10,7 +10,7 @@ from resmpc.offline.model import discretize, zoh
 from resmpc.runtime.sim.plant import (effective_input_matrix, make_plant, measure, plant_period,
                                   unmodeled)
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
 @pytest.fixture(scope="module", params=["acc", "double_integrator"])

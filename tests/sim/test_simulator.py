@@ -15,7 +15,7 @@ from resmpc.runtime.sim.plant import make_plant
 from resmpc.runtime.sim.simulator import (BaselineController, StepResult, initial_conditions,
                                       load_trace_npz, save_trace_npz, simulate, summarize_runs)
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
 class SatLQR:

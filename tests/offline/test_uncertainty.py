@@ -18,7 +18,7 @@ from resmpc.offline import uncertainty as unc
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 # ACC data of docs/FORMULATION.md §1, typed in again (not read from the config)
 T_HW, T_ENG, K_ENG = 1.6, 0.46, 0.732
@@ -222,7 +222,7 @@ def test_exact_pi_B_is_the_box_hull_of_all_patterns(cfgname, S_):
 
 
 def test_acc_artefact_carries_the_method_uncertainty(acc_sets_path):
-    """The sets.json the controller (and tests/invariance_check.py) uses carries the hand
+    """The sets.json the controller (and tests/offline/invariance_check.py) uses carries the hand
     values: A_tau, B_tau, Pi_A, the brute-force Pi_B(q) and delta_q (no extra offline run)."""
     import json
     doc = json.loads(Path(acc_sets_path).read_text())

@@ -15,7 +15,7 @@ from resmpc.runtime.studies.campaign import _part_path, run_campaign, run_chunk
 from resmpc.runtime.studies.campaign_records import SCHEMA
 from resmpc.runtime.studies.campaign_spec import CampaignError, CampaignSpec
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -451,7 +451,7 @@ def test_visibility_level_covers_every_input_direction(configs_dir):
 
 @pytest.mark.c
 def test_cppcheck_two_tank(tt_sets_path, tmp_path):
-    """cppcheck (the checks of tests/test_static_analysis.py) over the fixed C for the m = 2 data: the vertex QP
+    """cppcheck (the checks of tests/c/test_static_analysis.py) over the fixed C for the m = 2 data: the vertex QP
     (resmpc_vqp.c) and the DF solver included."""
     from test_static_analysis import REPO, _cppcheck
     from resmpc.codegen.generate import generate_c

@@ -11,7 +11,7 @@ import pytest
 from resmpc.offline.config import ConfigError, load_config
 from resmpc.runtime import cli
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 TEMPLATE = (CONFIGS / "acc.toml").read_text()
 BJ_TEMPLATE = (CONFIGS / "bujarbaruah2021.toml").read_text()
 

@@ -22,7 +22,7 @@ import pytest
 
 pytestmark = [pytest.mark.ecu, pytest.mark.slow]
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _load_tool():

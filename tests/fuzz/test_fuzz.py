@@ -19,7 +19,7 @@ import pytest
 
 pytestmark = [pytest.mark.fuzz, pytest.mark.c, pytest.mark.slow]
 
-_SPEC = importlib.util.spec_from_file_location("resmpc_fuzz_driver", Path(__file__).parent / "fuzz" / "fuzz.py")
+_SPEC = importlib.util.spec_from_file_location("resmpc_fuzz_driver", Path(__file__).parent / "fuzz.py")
 fz = importlib.util.module_from_spec(_SPEC)
 _SPEC.loader.exec_module(fz)
 

@@ -10,7 +10,7 @@ from resmpc.offline.model import discretize
 from resmpc.offline.gains import lqr
 from resmpc.runtime.sim.baseline_mpc import BaselineMPC
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
 @pytest.fixture(scope="module", params=["acc", "double_integrator"])

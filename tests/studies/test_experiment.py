@@ -62,7 +62,7 @@ def test_detector_mode_closed_loop_acc_no_violations(acc, tmp_path):
     from resmpc.runtime.sim.closed_loop import run_simulation
     from pathlib import Path
 
-    cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "acc.toml")
+    cfg = load_config(Path(__file__).resolve().parents[2] / "configs" / "acc.toml")
     infos_seen = []
 
     def on_run(i, x0, tr, ctl, secs):

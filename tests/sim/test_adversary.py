@@ -90,7 +90,7 @@ def test_bad_adversary_rejected():
 
 
 def test_excess():
-    cfg = load_config(__import__("pathlib").Path(__file__).resolve().parents[1] / "configs" / "unstable_pendulum.toml")
+    cfg = load_config(__import__("pathlib").Path(__file__).resolve().parents[2] / "configs" / "unstable_pendulum.toml")
     assert excess(cfg, np.array([[0.0, 0.0], [0.6, 0.0], [0.0, -2.5]])).tolist() == pytest.approx([0.0, 0.1, 0.5])
 
 

@@ -16,7 +16,7 @@ import pytest
 from resmpc.codegen.generate import fixed_c_dir, generate_c
 
 pytestmark = [pytest.mark.c]
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CHECKS = ["--enable=warning,style,performance,portability", "--std=c99", "--error-exitcode=1", "--quiet",
           "--suppress=missingIncludeSystem"]
 

@@ -40,7 +40,7 @@ from resmpc.runtime.control.reference import ReferenceSolver
 
 pytestmark = [pytest.mark.c, pytest.mark.slow]
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 RTOL = 1e-6
 SAMPLES = 200
 BOUNDARY_MARGIN = 1e-7          # a different verdict is allowed only this close to the feasibility boundary

@@ -1,6 +1,6 @@
 """Independent verification of every certified terminal set X_N^q in sets.json.
 
-The checker (tests/invariance_check.py) does not use the builder's polytope,
+The checker (tests/offline/invariance_check.py) does not use the builder's polytope,
 terminal-set or gain code: it rebuilds the vertex closed loops from the
 artefact's A, B, K, dA_vertices, dB_vertices, enumerates vertices with
 pycddlib (the builder uses Qhull) and, separately, solves one HiGHS LP per

@@ -10,7 +10,7 @@ from resmpc.runtime.studies.campaign_records import clopper_pearson_upper, recor
 from resmpc.runtime.studies.campaign_spec import CampaignError, CampaignSpec, spec_from_file
 from resmpc.runtime.sim.simulator import count_violations
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
 def test_clopper_pearson_known_values():

@@ -9,12 +9,9 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 # spelled in pieces so that this file does not match itself
 FORBIDDEN = ("../" + "shared", "shared" + "/", "METHOD" + ".md", "resilient-mpc-dos-acc" + ".tex")
-# owned by the disturbance-feedback solver that replaces them (its OSQP emitter and its output): to be
-# dropped from this list together with those files
-LEGACY = ()
 
 
 def _tracked() -> list[Path]:
@@ -26,7 +23,7 @@ def test_no_reference_outside_the_repository():
     hits = []
     for p in _tracked():
         rel = p.relative_to(REPO).as_posix()
-        if rel.startswith(LEGACY) or not p.is_file():
+        if not p.is_file():
             continue
         try:
             text = p.read_text(encoding="utf-8")

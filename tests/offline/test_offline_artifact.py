@@ -12,7 +12,7 @@ import pytest
 
 from resmpc.offline.artifact import ArtifactError, load_sets, parse_sets
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"
 
 POINT_KEYS = {"q", "omega", "ynorm", "certified", "reason", "K", "QN", "delta", "wbar",

@@ -1,0 +1,150 @@
+"""The package's layers and their one import direction, checked over every module (issue: the house in layers).
+
+Imports are read from the source (module level and inside functions alike), so a lazy import against the
+flow fails here as a top-level one would. Layers, lowest first: the shared base (resmpc.errors,
+resmpc.progress, resmpc.capi) <- offline <- codegen <- runtime.control <- runtime.sim <- runtime.studies <- the facade
+(resmpc/__init__.py) <- runtime.cli. A module may import its own layer and lower ones only, and nothing
+imports the command line.
+"""
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+PACKAGES = {"resmpc": "resmpc", "resmpc.offline": "offline", "resmpc.codegen": "codegen", "resmpc.runtime": "runtime"}
+LAYERS = ("resmpc.errors", "resmpc.progress", "resmpc.capi", "resmpc.offline", "resmpc.codegen", "resmpc.runtime.control",
+          "resmpc.runtime.sim", "resmpc.runtime.studies", "resmpc", "resmpc.runtime.cli")
+
+
+def _modules() -> dict[str, Path]:
+    mods = {}
+    for pkg, folder in PACKAGES.items():
+        for f in sorted((REPO / folder).rglob("*.py")):
+            parts = [p for p in f.relative_to(REPO / folder).with_suffix("").parts if p != "__init__"]
+            name = ".".join([pkg, *parts])
+            if pkg == "resmpc" and parts and parts[0] in ("offline", "codegen", "runtime"):
+                continue
+            mods[name] = f
+    return mods
+
+
+MODULES = _modules()
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """The package modules `name` imports anywhere in its source (relative imports resolved)."""
+    tree = ast.parse(path.read_text(), str(path))
+    base = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name.startswith("resmpc"))
+        elif isinstance(node, ast.ImportFrom):
+            mod = ".".join(base[: len(base) - node.level + 1] + ([node.module] if node.module else [])) \
+                if node.level else (node.module or "")
+            if mod.startswith("resmpc"):
+                for a in node.names:
+                    out.add(f"{mod}.{a.name}" if f"{mod}.{a.name}" in MODULES else mod)
+    return {m for m in out if m in MODULES and m != name}
+
+
+GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
+
+
+def layer(name: str) -> int:
+    """Index in LAYERS of the most specific layer that contains the module."""
+    best, idx = -1, -1
+    for i, lay in enumerate(LAYERS):
+        if (name == lay or name.startswith(lay + ".")) and len(lay) > best:
+            best, idx = len(lay), i
+    assert idx >= 0, name
+    return idx
+
+
+def test_every_module_is_in_a_layer():
+    assert len(MODULES) > 60
+    for name in MODULES:
+        layer(name)
+
+
+def test_imports_follow_the_layers():
+    bad = [f"{a} ({LAYERS[layer(a)]}) imports {b} ({LAYERS[layer(b)]})"
+           for a, deps in GRAPH.items() for b in sorted(deps) if layer(b) > layer(a)]
+    assert not bad, "\n".join(bad)
+
+
+def test_nothing_outside_the_command_line_imports_it():
+    bad = [f"{a} imports {b}" for a, deps in GRAPH.items() for b in deps
+           if layer(b) == LAYERS.index("resmpc.runtime.cli") and layer(a) != layer(b)]
+    assert not bad, "\n".join(bad)
+
+
+def test_no_import_cycle():
+    # the package itself (resmpc/__init__.py) is the facade: every import of a submodule runs it, but
+    # that is Python's loading order, not an edge, so only explicit imports count
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(n: str) -> None:
+        state[n] = 1
+        stack.append(n)
+        for d in sorted(GRAPH[n]):
+            if state.get(d) == 1:
+                raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(d):] + [d]))
+            if d not in state:
+                visit(d)
+        stack.pop()
+        state[n] = 2
+
+    for n in sorted(GRAPH):
+        if n not in state:
+            visit(n)
+
+
+def test_no_private_cross_imports():
+    bad = []
+    for name, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("resmpc") and node.level == 0:
+                bad += [f"{name}: from {node.module} import {a.name}" for a in node.names
+                        if a.name.startswith("_") and not a.name.startswith("__")]
+    assert not bad, "\n".join(bad)
+
+
+@pytest.fixture(scope="module")
+def di_lib(di_sets_path, tmp_path_factory):
+    import cbuild
+    return di_sets_path, cbuild.build(di_sets_path, tmp_path_factory.mktemp("c_di_layers")).so
+
+
+@pytest.mark.c
+def test_the_controller_layer_loads_and_steps_without_casadi_or_the_simulator(di_lib):
+    """A compiled controller stepped with casadi, the simulation layer and codegen blocked from import."""
+    sets_path, lib = di_lib
+    code = f"""
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name == "casadi" or name.startswith(("resmpc.runtime.sim", "resmpc.runtime.studies", "resmpc.codegen",
+                                                 "resmpc.runtime.cli")):
+            raise ImportError("blocked: " + name)
+sys.meta_path.insert(0, Block())
+import numpy as np
+import resmpc
+sets = resmpc.load_sets({str(sets_path)!r})
+ctl = resmpc.load_controller(sets, {str(lib)!r}, mode="detector")
+ctl.reset()
+y = np.zeros(sets.n)
+r = ctl.step(y, None, np.zeros(sets.m), None)
+assert np.all(np.isfinite(r.u)), r
+bad = [m for m in sys.modules if m == "casadi" or m.startswith(("resmpc.runtime.sim", "resmpc.codegen"))]
+assert not bad, bad
+print("OK", r.status)
+"""
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.startswith("OK"), p.stdout + p.stderr

@@ -14,7 +14,7 @@ from .artifact import OfflineSets, SCHEMA, SCHEMA_VERSION, _clean, dumps, load_s
 from .config import ProblemConfig, config_to_dict
 from .grid import GridPointResult, run_grid
 from .model import DiscreteModel
-from .report import report_table
+from .grid_report import report_table
 from .uncertainty import d_bar, ynorm_sup
 
 __all__ = ["ComputedSets", "compute_sets", "sets_for", "sets_document", "write_sets", "point_record"]

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import sys
-from resmpc.runtime.studies.report import render_regime
+from resmpc.runtime.studies.report_md import render_regime
 from resmpc.runtime.studies.regime import (QUICK, parse_floats, run_regime)
 
 

@@ -5,7 +5,7 @@ import json
 import sys
 from pathlib import Path
 
-from resmpc.runtime.studies.report import RENDERERS, check_report
+from resmpc.runtime.studies.report_md import RENDERERS, check_report
 
 
 def cmd_report(args) -> int:

@@ -1,4 +1,4 @@
-"""`resmpc simulate`: closed-loop runs of the resilient controller or the MPC baseline.
+"""The closed-loop runner: seeded runs of the resilient controller or the MPC baseline (`resmpc simulate`).
 
     resmpc simulate --config configs/acc.toml --controller resilient|mpc \
         --scenario nominal|stress --runs K --seed S --out DIR [--sets build/acc/sets.json] [--t-final T]

@@ -40,7 +40,7 @@ import numpy as np
 
 from resmpc.progress import progress_bar
 
-from resmpc.runtime.studies.report import render_experiment
+from resmpc.runtime.studies.report_md import render_experiment
 
 __all__ = ["run_experiment", "PAPER", "visibility_level", "roc_points"]
 
@@ -667,6 +667,6 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
     summary["table_md"] = table_md
     summary["wall_seconds"] = time.perf_counter() - t_start
     write_atomic(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True, allow_nan=False) + "\n")
-    # REPORT.md from the summary alone (runtime/studies/report.py; `resmpc report check` re-checks it)
+    # REPORT.md from the summary alone (runtime/studies/report_md.py; `resmpc report check` re-checks it)
     write_atomic(out / "REPORT.md", render_experiment(json.loads((out / "summary.json").read_text())))
     return summary

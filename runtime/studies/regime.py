@@ -32,7 +32,7 @@ from resmpc.progress import progress_bar
 
 from resmpc.offline.model import discretize
 
-from resmpc.runtime.studies.report import render_regime
+from resmpc.runtime.studies.report_md import render_regime
 from resmpc.runtime.sim.simulator import BaselineController, initial_conditions, simulate
 
 __all__ = ["run_regime", "default_axes", "parse_floats", "METRICS", "QUICK"]

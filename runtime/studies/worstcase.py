@@ -30,7 +30,7 @@ from resmpc.progress import progress_bar
 from resmpc.offline.uncertainty import blocked_count
 
 from resmpc.runtime.sim.adversary import Adversary, excess, simulate_adversarial
-from resmpc.runtime.studies.report import render_worstcase
+from resmpc.runtime.studies.report_md import render_worstcase
 from resmpc.runtime.sim.simulator import BaselineController, StepResult, initial_conditions
 
 __all__ = ["MostRobust", "SaturatedGain", "default_budget", "default_adversaries", "run_worstcase",
@@ -223,7 +223,7 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
     summary["wall_seconds"] = time.perf_counter() - t0
     write_atomic(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True, allow_nan=False) + "\n")
     write_atomic(out / "table.md", summary["table_md"])
-    # WORSTCASE.md from the summary alone (runtime/studies/report.py)
+    # WORSTCASE.md from the summary alone (runtime/studies/report_md.py)
     write_atomic(out / "WORSTCASE.md", render_worstcase(json.loads((out / "summary.json").read_text())))
     return summary
 

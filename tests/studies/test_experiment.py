@@ -86,7 +86,7 @@ def test_detector_mode_closed_loop_acc_no_violations(acc, tmp_path):
 @pytest.mark.slow
 def test_report_is_computed_from_its_summary(di_quick, tmp_path):
     """REPORT.md = render(summary.json); a planted contradiction or a stale number in a copy is caught."""
-    from resmpc.runtime.studies.report import check_report, comparison_errors, render_experiment
+    from resmpc.runtime.studies.report_md import check_report, comparison_errors, render_experiment
     s = json.loads((di_quick / "summary.json").read_text())
     text = (di_quick / "REPORT.md").read_text()
     assert check_report(text, s, render_experiment) == []

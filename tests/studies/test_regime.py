@@ -8,7 +8,7 @@ import pytest
 
 from resmpc.offline.config import load_config
 from resmpc.runtime.studies.regime import METRICS, default_axes, parse_floats, run_regime
-from resmpc.runtime.studies.report import check_report, render_regime
+from resmpc.runtime.studies.report_md import check_report, render_regime
 
 
 @pytest.fixture(scope="module")

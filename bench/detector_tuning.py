@@ -109,7 +109,7 @@ class Context:
 
 
 def visibility_level(params) -> float:
-    from resmpc.runtime.studies.experiment import visibility_level as vl
+    from resmpc.runtime.control.detector import visibility_level as vl
     return vl(params)
 
 

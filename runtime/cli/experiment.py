@@ -56,7 +56,9 @@ def cmd_experiment(args) -> int:
           f"{d['periods_omega_above_omega_q']}/{d['periods']} periods")
     r = s["runtime_us"]
     print(f"runtime median [us]: MPC {r['mpc']:.1f}, resilient N=1 {r['resilient_N1']:.1f}, "
-          f"N=5 {r['resilient_N5']:.1f} ({backend})")
+          f"N={max(s['horizons'])} {r['resilient_N5']:.1f} ({backend})")
+    for w in s["warnings"]:
+        print(f"resmpc: warning: {w}", file=sys.stderr)
     print(f"wrote {out}/: detection.png closed_loop.png mpc_vs_resilient.png cost.png runtime.png roc.png "
           f"table.md table.csv summary.json REPORT.md  ({s['wall_seconds']:.0f} s)")
     return 0

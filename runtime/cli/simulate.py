@@ -23,6 +23,8 @@ def cmd_simulate(args) -> int:
           f"violations {s['violations']}, non-ok steps {s['infeasible_steps']}, "
           f"fallback steps {s['fallback_steps']}"
           + (f", N_t histogram {s['n_t_histogram']}" if s["n_t_histogram"] else ""))
+    for w in s["warnings"]:
+        print(f"resmpc: warning: {w}", file=sys.stderr)
     print(f"wrote {out / 'summary.json'}")
     return 0
 

@@ -31,7 +31,7 @@ from filterpy.kalman import KalmanFilter
 
 from resmpc.offline.detection import chi2_threshold, detector_design
 
-__all__ = ["chi2_threshold", "TUNING_SEED_BASE", "check_evaluation_seed", "DetectorParams", "detector_params", "detector_params_from_sets", "DetectorStep",
+__all__ = ["chi2_threshold", "visibility_level", "TUNING_SEED_BASE", "check_evaluation_seed", "DetectorParams", "detector_params", "detector_params_from_sets", "DetectorStep",
            "ResidualDetector", "replay", "detection_quality", "np_bound"]
 
 
@@ -252,3 +252,24 @@ def np_bound(params: DetectorParams, u_runs: list, blocked_runs: list, level: fl
     return {"bound": float(np.mean(norm.cdf(d - z))) if d.size else 0.0, "n": int(d.size),      # n = 0: no such
             "d_min": float(d.min()) if d.size else 0.0, "d_max": float(d.max()) if d.size else 0.0,   # sub-step
             "fpr": float(fpr), "lag": int(lag)}
+
+
+def visibility_level(params) -> float:
+    """|u| whose one-sub-step effect B_s u has unit Mahalanobis norm in the steady innovation covariance.
+
+    S_ss = P_pred + R_f with P_pred the steady-state prior covariance of the detector's Kalman
+    filter (DARE of (A_s', I, Q_f, R_f)). A blocked sub-step with |u| below this level moves the
+    measurement by less than one innovation standard deviation: it is invisible by construction.
+    With m > 1 inputs |u| is max_a |u_a| (as the conditioned TPR uses it) and the level is the worst case over
+    that box: 1 / max over the sign vertices s of sqrt(s' B' S^-1 B s) (for m = 1: 1 / sqrt(b' S^-1 b)).
+    """
+    import math
+
+    import scipy.linalg as sla
+    A, B = np.asarray(params.As, float), np.asarray(params.Bs, float)
+    n = A.shape[0]
+    P = sla.solve_discrete_are(A.T, np.eye(n), np.asarray(params.Qf, float), np.asarray(params.Rf, float))
+    S = P + np.asarray(params.Rf, float)
+    W = B.T @ np.linalg.solve(S, B)
+    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * B.shape[1])).reshape(B.shape[1], -1).T
+    return float(1.0 / math.sqrt(max(float(s @ W @ s) for s in signs)))

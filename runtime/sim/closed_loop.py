@@ -37,6 +37,7 @@ import numpy as np
 from resmpc.offline.artifact import write_atomic
 from resmpc.offline.model import discretize
 
+from resmpc.runtime.sim.diagnostics import detector_blind_warning, initial_draw_warning
 from resmpc.runtime.sim.attack import n_periods_for, nominal_attack, stress_attack
 from resmpc.runtime.sim.plant import make_plant
 from resmpc.runtime.sim.simulator import BaselineController, initial_conditions, save_trace_npz, simulate, summarize_runs
@@ -130,8 +131,14 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     # library without the DF horizons with one that has them on the same x0 list)
     ic_res = res if ic_horizons is None else ResilientController(sets, feedback=feedback, horizons=ic_horizons,
                                                                  bound=bound)
-    x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_ic), feasible=feasible_at_start(ic_res),
-                             scale=IC_SCALE)
+    ok_at_start, draws = feasible_at_start(ic_res), [0, 0]
+
+    def counted(x0):                      # how many candidates were drawn and kept (initial_draw_warning)
+        good = ok_at_start(x0)
+        draws[0] += 1
+        draws[1] += bool(good)
+        return good
+    x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_ic), feasible=counted, scale=IC_SCALE)
     plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
     if det_kw and cctl is None:
         # reuse the IC filter's solver: its problems are already built
@@ -184,6 +191,14 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
                          "p95": float(np.percentile(times, 95)), "max": float(times.max())},
         "wall_seconds": time.perf_counter() - t0,
         "initial_condition_scale": IC_SCALE,
+        "initial_draws": {"drawn": draws[0], "kept": draws[1]},
     })
+    warns = [initial_draw_warning(*draws)]
+    if controller == "resilient" and mode == "detector":
+        from resmpc.runtime.control.detector import visibility_level
+        level = float(cfg.detector.visibility_level if cfg.detector.visibility_level is not None
+                      else visibility_level(det_kw["detector"]))
+        warns.append(detector_blind_warning([tr for _, tr in traces], level))
+    summary["warnings"] = [w for w in warns if w]
     write_atomic(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")
     return summary

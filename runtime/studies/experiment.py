@@ -39,12 +39,16 @@ from pathlib import Path
 import numpy as np
 
 from resmpc.progress import progress_bar
+from resmpc.runtime.sim.diagnostics import constraints_idle_warning
 
 from resmpc.runtime.studies.report_md import render_experiment
 
-__all__ = ["run_experiment", "PAPER", "visibility_level", "roc_points"]
+__all__ = ["run_experiment", "PAPER", "roc_points"]
 
 PAPER = {"mpc_mean_cost": 9.2163e5, "resilient_mean_cost": 5.7300e5, "improvement_pct": 38.0}
+# the paper's numbers are about its ACC case only: shown beside a config named "acc" (configs/acc.toml), never beside
+# another plant's
+PAPER_CONFIG = "acc"
 SCENARIOS = ("nominal", "stress")
 QUICK = {"runs": 2, "t_final": 3.0, "horizons": [1, 2]}
 
@@ -54,25 +58,6 @@ QUICK = {"runs": 2, "t_final": 3.0, "horizons": [1, 2]}
 def _finite(v, default=0.0) -> float:
     v = float(v)
     return v if math.isfinite(v) else float(default)
-
-
-def visibility_level(params) -> float:
-    """|u| whose one-sub-step effect B_s u has unit Mahalanobis norm in the steady innovation covariance.
-
-    S_ss = P_pred + R_f with P_pred the steady-state prior covariance of the detector's Kalman
-    filter (DARE of (A_s', I, Q_f, R_f)). A blocked sub-step with |u| below this level moves the
-    measurement by less than one innovation standard deviation: it is invisible by construction.
-    With m > 1 inputs |u| is max_a |u_a| (as the conditioned TPR uses it) and the level is the worst case over
-    that box: 1 / max over the sign vertices s of sqrt(s' B' S^-1 B s) (for m = 1: 1 / sqrt(b' S^-1 b)).
-    """
-    import scipy.linalg as sla
-    A, B = np.asarray(params.As, float), np.asarray(params.Bs, float)
-    n = A.shape[0]
-    P = sla.solve_discrete_are(A.T, np.eye(n), np.asarray(params.Qf, float), np.asarray(params.Rf, float))
-    S = P + np.asarray(params.Rf, float)
-    W = B.T @ np.linalg.solve(S, B)
-    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * B.shape[1])).reshape(B.shape[1], -1).T
-    return float(1.0 / math.sqrt(max(float(s @ W @ s) for s in signs)))
 
 
 def roc_points(stat: np.ndarray, blocked: np.ndarray, visible: np.ndarray, n_points: int = 60) -> list[dict]:
@@ -474,12 +459,13 @@ def _table(summary: dict) -> tuple[str, str]:
                 continue
             r = s[ctl]
             imp = {"resilient": s["improvement_pct"], "resilient_oracle": s.get("improvement_pct_oracle")}.get(ctl)
-            paper = {"mpc": f"{PAPER['mpc_mean_cost']:.5g}", "resilient": f"{PAPER['resilient_mean_cost']:.5g}"}
+            P = summary.get("paper") or {}
+            paper = {"mpc": f"{P['mpc_mean_cost']:.5g}", "resilient": f"{P['resilient_mean_cost']:.5g}"} if P else {}
             label = {"mpc": "MPC (Ipopt)", "resilient": "resilient (detector)",
                      "resilient_oracle": "resilient, oracle omega (reference, not the method)"}[ctl]
             rows.append([scen, label, f"{r['mean_cost']:.5g}", "" if imp is None else f"{imp:.1f}",
                          r["violations"], r["infeasible_steps"], r["fallback_steps"], paper.get(ctl, ""),
-                         f"{PAPER['improvement_pct']:.0f}" if ctl == "resilient" else ""])
+                         f"{P['improvement_pct']:.0f}" if P and ctl == "resilient" else ""])
     head = ["scenario", "controller", "mean_cost", "improvement_pct", "violations", "infeasible_steps",
             "fallback_steps", "paper_mean_cost", "paper_improvement_pct"]
     buf = io.StringIO()
@@ -507,7 +493,7 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
     from resmpc.offline.artifact import write_atomic
     from resmpc.offline.model import discretize
 
-    from resmpc.runtime.control.detector import detector_params
+    from resmpc.runtime.control.detector import detector_params, visibility_level
     from resmpc.runtime.sim.closed_loop import IC_SCALE, run_simulation
 
     from resmpc.runtime.control.detector import check_evaluation_seed
@@ -639,7 +625,7 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
         "runtime_us_p95": {k: _finite(np.percentile(v, 95) * 1e6 if len(v) else 0.0) for k, v in rt.items()},
         "runtime_samples": {k: len(v) for k, v in rt.items()},
         "runtime_labels": {k: v.replace("\n", " ") for k, v in rt_labels.items()},
-        "paper": PAPER, "protocol": protocol, "horizons": hs, "backend": backend, "seed": int(seed),
+        "paper": PAPER if cfg.name == PAPER_CONFIG else None, "protocol": protocol, "horizons": hs, "backend": backend, "seed": int(seed),
         "runs": int(runs), "t_final": T, "initial_conditions": x0s.tolist(),
     }
     if variant is not None:
@@ -651,6 +637,10 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
         "method_defaults": bool(np.allclose(params.Qf, 0.01 * np.eye(cfg.n)) and np.allclose(params.Rf, 0.01 * np.eye(cfg.n))
                                 and cfg.detector.threshold is None)}
     summary["attack_start"] = float(sim.attack_start)
+    warns = [w for scen in SCENARIOS for ctl in summaries[scen] for w in summaries[scen][ctl].get("warnings", [])]
+    warns += [constraints_idle_warning(scen_out[scen]["resilient"]["mean_cost"], scen_out[scen]["mpc"]["mean_cost"])
+              for scen in SCENARIOS]
+    summary["warnings"] = list(dict.fromkeys(w for w in warns if w))
 
     tr0 = results["nominal"]["resilient"].traces[0]
     _fig_detection(out / "detection.png", tr0, results["nominal"]["resilient"].stat[0], params.threshold, margin, sets)

@@ -86,8 +86,11 @@ def render_experiment(s: dict) -> str:
         "",
         "Cost = sum over the run of y_k' Q y_k + u_k' R u_k (u the commanded input), averaged over the initial",
         "conditions. Improvement = (MPC - resilient) / MPC. Violations: control instants whose true state is outside",
-        "X plus commanded inputs outside U. The paper's numbers (MPC 9.2163e5, resilient 5.73e5, 38 %) come from a",
-        "protocol it does not fully specify; nothing here was tuned toward them.",
+        "X plus commanded inputs outside U."
+        + (f" The paper's numbers (MPC {s['paper']['mpc_mean_cost']:.5g}, resilient {s['paper']['resilient_mean_cost']:.4g}, "
+           f"{s['paper']['improvement_pct']:.0f} %) come from a" if s.get("paper") else ""),
+        *(["protocol it does not fully specify; nothing here was tuned toward them."] if s.get("paper") else []),
+        *[f"Warning: {w}" for w in s.get("warnings", [])],
         "",
     ]
     for scen in sc:

@@ -436,7 +436,7 @@ def test_visibility_level_covers_every_input_direction(configs_dir):
     from resmpc.offline.config import load_config
     from resmpc.offline.model import discretize
     from resmpc.runtime.control.detector import detector_params
-    from resmpc.runtime.studies.experiment import visibility_level
+    from resmpc.runtime.control.detector import visibility_level
     cfg = load_config(configs_dir / "two_tank.toml")
     params = detector_params(cfg, discretize(cfg))
     L = visibility_level(params)

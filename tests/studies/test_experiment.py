@@ -48,7 +48,8 @@ def test_experiment_smoke_double_integrator(di_quick):
     assert s["horizons"] == [1, 2] and s["runs"] == 2
     table = (out / "table.csv").read_text().splitlines()
     assert table[0].startswith("scenario,controller,mean_cost") and len(table) >= 5
-    assert "9.2163e+05" in (out / "table.md").read_text()
+    assert "9.2163e+05" not in (out / "table.md").read_text()      # the paper's ACC numbers only beside acc
+    assert s["paper"] is None and isinstance(s["warnings"], list)
 
 
 def test_detector_mode_closed_loop_acc_no_violations(acc, tmp_path):

@@ -32,6 +32,34 @@ endif()
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
+# The same project builds from three places; their layouts (the defaults below; resmpc.codegen.build passes
+# every folder explicitly):
+#   the repository        codegen/c/, generated_c/, build/daqp_sdist/daqp-<version>/ (`make daqp`), tests/c/
+#   an installed package  <site-packages>/resmpc/codegen/cmake_project/ (this file), ../c/, ../daqp/
+#   an exported folder    (resmpc.codegen.build.export_project) c/, generated_c/, daqp/ + resmpc_export.cmake,
+#                         which presets the cache variables of this folder (read first; -D still wins)
+if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/resmpc_export.cmake")
+  include("${CMAKE_CURRENT_SOURCE_DIR}/resmpc_export.cmake")
+endif()
+set(_fixed_default "${CMAKE_CURRENT_SOURCE_DIR}/codegen/c")
+foreach(_d "${CMAKE_CURRENT_SOURCE_DIR}/codegen/c" "${CMAKE_CURRENT_SOURCE_DIR}/c" "${CMAKE_CURRENT_SOURCE_DIR}/../c")
+  if(EXISTS "${_d}/resmpc.h")
+    get_filename_component(_fixed_default "${_d}" ABSOLUTE)
+    break()
+  endif()
+endforeach()
+# DAQP's C sources (the folder holding csrc/): the pinned PyPI sdist of `make daqp`, the installed package's
+# copy (fetched and hash-checked by the install) or the exported folder's daqp/
+set(_daqp_default "${CMAKE_CURRENT_SOURCE_DIR}/build/daqp_sdist/daqp-0.11.0")
+foreach(_d "${CMAKE_CURRENT_SOURCE_DIR}/build/daqp_sdist/daqp-0.11.0" "${CMAKE_CURRENT_SOURCE_DIR}/../daqp"
+        "${CMAKE_CURRENT_SOURCE_DIR}/daqp")
+  if(EXISTS "${_d}/csrc/src/daqp.c")
+    get_filename_component(_daqp_default "${_d}" ABSOLUTE)
+    break()
+  endif()
+endforeach()
+set(RESMPC_DAQP_DIR "${_daqp_default}" CACHE PATH "DAQP's unpacked sources (the folder holding csrc/)")
+
 set(RESMPC_GENERATED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/generated_c" CACHE PATH
     "directory of the generated C sources (resmpc codegen --out DIR)")
 # AUTO (default): ON exactly when the DF solver's sources exist, re-evaluated at every configure
@@ -48,7 +76,16 @@ elseif(RESMPC_WITH_DF)
 else()
   set(RESMPC_WITH_DF_ON OFF)
 endif()
-option(RESMPC_BUILD_TESTS "build the C unit tests (ctest)" ON)
+# the C unit tests exist in the repository only (default OFF elsewhere; ON there is an error)
+if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/tests/c/test_resmpc.c")
+  option(RESMPC_BUILD_TESTS "build the C unit tests (ctest)" ON)
+else()
+  option(RESMPC_BUILD_TESTS "build the C unit tests (ctest)" OFF)
+  if(RESMPC_BUILD_TESTS)
+    message(FATAL_ERROR "resmpc: RESMPC_BUILD_TESTS=ON but ${CMAKE_CURRENT_SOURCE_DIR}/tests/c does not exist "
+            "(the C unit tests are in the repository only); configure with -DRESMPC_BUILD_TESTS=OFF")
+  endif()
+endif()
 set(RESMPC_BUDGET_ROUNDS 0 CACHE STRING "resmpc_controller_init's budget: DF rounds per step (0: no limit)")
 set(RESMPC_BUDGET_WORK 0 CACHE STRING "resmpc_controller_init's budget: work (multiply-adds) per step (0: no limit)")
 foreach(_b RESMPC_BUDGET_ROUNDS RESMPC_BUDGET_WORK)
@@ -60,7 +97,7 @@ endforeach()
 # The fixed C (codegen/c/: API header, status/flag logic, clip, step, control, layout) is compiled
 # directly from the source tree (or an installed resmpc package's codegen/c) against the generated
 # data of one controller in RESMPC_GENERATED_DIR (configuration headers and const tables only).
-set(RESMPC_FIXED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/codegen/c" CACHE PATH
+set(RESMPC_FIXED_DIR "${_fixed_default}" CACHE PATH
     "directory of the fixed C sources (codegen/c of the repository or of the installed resmpc package)")
 set(RESMPC_GEN_FILES resmpc_config.h resmpc_status.h resmpc_prefix.h resmpc_data.c)
 foreach(_f IN LISTS RESMPC_GEN_FILES)
@@ -115,8 +152,10 @@ endif()
 message(STATUS "resmpc: generated sources ${RESMPC_GENERATED_DIR}, RESMPC_WITH_DF=${RESMPC_WITH_DF_VALUE}")
 
 # Fixed-feedback horizons N_t >= 2 on DAQP (NOT IN THE PAPER; cmake/daqp_ff.cmake, owned by the FF solver):
-# RESMPC_WITH_FF = AUTO (default: ON when resmpc_ff.c is generated and DAQP's sources are in
-# build/daqp_sdist, `make daqp`) | ON | OFF. Compiles resmpc_ff_solve into the libraries and defines
+# RESMPC_WITH_FF = AUTO (default: ON when resmpc_ff_data.c is generated and DAQP's sources are in
+# RESMPC_DAQP_DIR; generated data without DAQP: OFF with a WARNING naming what is dropped) | ON (error when
+# either is missing) | OFF. resmpc.codegen.build never uses AUTO: it passes ON/OFF and fails when a
+# requested kind cannot be built. Compiles resmpc_ff_solve into the libraries and defines
 # RESMPC_WITH_FF=0/1 for our sources; the module sets RESMPC_FF_SOURCES, RESMPC_FF_INCLUDE_DIRS,
 # RESMPC_FF_LINK_LIBRARIES, RESMPC_FF_HEADERS.
 set(RESMPC_WITH_FF AUTO CACHE STRING "compile the fixed-feedback horizons (DAQP): AUTO, ON or OFF")

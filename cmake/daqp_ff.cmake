@@ -9,8 +9,10 @@
 # glue was written for (resmpc_ff_manifest.json "daqp_version").
 #
 #   RESMPC_WITH_FF   AUTO: ON exactly when ${RESMPC_GENERATED_DIR}/resmpc_ff_data.c exists and the DAQP
-#                    sources are found (re-evaluated at each configure); ON: error if either is missing
-#   RESMPC_DAQP_DIR  the unpacked sdist (default build/daqp_sdist/daqp-<version>)
+#                    sources are found (re-evaluated at each configure); the data without DAQP: OFF with a
+#                    WARNING that names the dropped horizons; ON: error if either is missing
+#   RESMPC_DAQP_DIR  the unpacked sdist (cache variable of CMakeLists.txt: build/daqp_sdist/daqp-<version> in
+#                    the repository, ../daqp in an installed package, daqp/ in an exported folder)
 #
 # Sets: RESMPC_WITH_FF_ON, RESMPC_WITH_FF_VALUE (0/1), and when ON
 #   RESMPC_FF_SOURCES        codegen/c/resmpc_ff.c (fixed glue) + resmpc_ff_data.c (generated tables): strict flags
@@ -43,6 +45,12 @@ set(RESMPC_WITH_FF_ON OFF)
 if(RESMPC_WITH_FF STREQUAL "AUTO")
   if(EXISTS "${_ff_c}" AND _daqp_found)
     set(RESMPC_WITH_FF_ON ON)
+  elseif(EXISTS "${_ff_c}")
+    # never a silent drop: the generated folder has fixed-feedback data that this build will not compile
+    message(WARNING "resmpc: RESMPC_WITH_FF=AUTO: ${_ff_c} is generated but DAQP ${_daqp_version}'s C sources "
+            "are not in ${_daqp_dir}, so the fixed-feedback horizons are NOT compiled (resmpc_has_ff() = 0). "
+            "Run `make daqp` or set -DRESMPC_DAQP_DIR=DIR to compile them; -DRESMPC_WITH_FF=ON makes this an "
+            "error, -DRESMPC_WITH_FF=OFF drops them on purpose.")
   endif()
 elseif(RESMPC_WITH_FF)
   if(NOT EXISTS "${_ff_c}")

@@ -59,22 +59,24 @@ def generate_c(sets, out_dir, *, feedback=(), prefix: str = "resmpc") -> dict:
     return _gen(sets, out_dir, feedback=feedback, prefix=prefix)
 
 
-def build_c(gen_dir, build_dir, *, with_ff: bool = False, jobs: int = 2) -> Path:
+def build_c(gen_dir, build_dir, *, feedback="auto", with_ff=None, jobs: int = 2) -> Path:
     """CMake build of the generated controller in gen_dir into build_dir; returns the shared library.
 
-    with_ff: compile the fixed-feedback horizons (needs DAQP's sources: `make daqp`)."""
-    import subprocess
-    root = Path(__file__).resolve().parents[1]
-    gen, bdir = Path(gen_dir).resolve(), Path(build_dir).resolve()
-    for cmd in (["cmake", "-S", str(root), "-B", str(bdir), "-DCMAKE_BUILD_TYPE=Release",
-                 f"-DRESMPC_GENERATED_DIR={gen}", "-DRESMPC_WITH_DF=OFF",
-                 f"-DRESMPC_WITH_FF={'ON' if with_ff else 'OFF'}", "-DRESMPC_BUILD_TESTS=OFF"],
-                ["cmake", "--build", str(bdir), "-j", str(jobs)]):
-        p = subprocess.run(cmd, capture_output=True, text=True)
-        if p.returncode != 0:
-            raise RuntimeError(f"{' '.join(cmd)} failed:\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}")
-    prefix = (gen / "resmpc_prefix.h").read_text().split('RESMPC_PREFIX_NAME "')[1].split('"')[0]
-    return bdir / f"lib{prefix}.so"
+    feedback: "auto" (default) compiles every N_t >= 2 kind the folder has data for -- the disturbance-feedback
+    horizons of the paper ("full", `resmpc codegen --feedback full`) and the fixed-feedback ones ("fixed");
+    or a list of kinds, exactly those. with_ff: True also requires "fixed", False leaves it out.
+    A kind that is requested (or present under "auto") but cannot be built raises
+    resmpc.errors.BuildError naming what is missing (its data, DAQP's sources, CMake); nothing is dropped
+    silently. The work is resmpc.codegen.build.build (the one place CMake is invoked)."""
+    from resmpc.codegen import build as _build
+    gen = Path(gen_dir)
+    kinds = list(_build.generated_feedback(gen) if feedback in (None, "auto") else
+                 ([k for k in feedback.split(",") if k] if isinstance(feedback, str) else feedback))
+    if with_ff is True and "fixed" not in kinds:
+        kinds.append("fixed")
+    elif with_ff is False:
+        kinds = [k for k in kinds if k != "fixed"]
+    return _build.build(gen, build_dir, feedback=tuple(kinds), jobs=jobs).shared
 
 
 def load_controller(sets, lib_path, *, mode: str = "oracle", prefix: str = "resmpc", **kw):

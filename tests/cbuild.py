@@ -49,13 +49,16 @@ def build(sets_path: Path, work: Path, *, with_df: str = "OFF", with_ff: str = "
     if key in _CACHE:
         return _CACHE[key]
     need_toolchain()
+    from resmpc.codegen import build as cb
     from resmpc.codegen.cli import codegen
     gen, bdir = work / "generated_c", work / "build"
     info = codegen(sets_path, gen, feedback=tuple(feedback))
-    run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}",
-         f"-DRESMPC_WITH_DF={with_df}", f"-DRESMPC_WITH_FF={with_ff}"])
-    run(["cmake", "--build", bdir, "-j", "2"])
-    b = CBuild(gen, bdir, bdir / "libresmpc.so", bdir / "libresmpc.a", info)
+    # with_df / with_ff as CMake's options: ON = required, AUTO = when the folder has the data, OFF = not
+    have = cb.generated_feedback(gen)
+    kinds = tuple(k for k, opt in (("full", with_df), ("fixed", with_ff))
+                  if opt.upper() == "ON" or (opt.upper() == "AUTO" and k in have))
+    r = cb.build(gen, bdir, feedback=kinds, jobs=2, tests=True)
+    b = CBuild(gen, bdir, r.shared, r.static, info)
     _CACHE[key] = b
     return b
 

@@ -43,20 +43,20 @@ $(OUT)/sets.json: $(CONFIG) $(OFFLINE_SRC) | .venv/.stamp
 	$(PY) -m resmpc.runtime.cli offline --config $(CONFIG) --out $(OUT) --jobs $(JOBS)
 
 # `make codegen` = one `resmpc codegen` call (data only: configuration headers + tables; the C code is
-# codegen/c/, compiled directly) + the CMake build. WITH_DF=1 (default): also the disturbance-feedback
-# horizons (--feedback full; RESMPC_WITH_DF=AUTO compiles them); WITH_DF=0: not (faster). WITH_FF=1
-# (default): the fixed-feedback horizons on DAQP (--feedback fixed, NOT IN THE PAPER; compiled when
-# DAQP's sources are in build/daqp_sdist, `make daqp`). PREFIX: the C symbol prefix (libPREFIX).
+# codegen/c/, compiled directly) + the CMake build by the build module (python -m resmpc.codegen.build, the
+# one place CMake is invoked; with the C unit tests for `make ctest`). WITH_DF=1 (default): also the
+# disturbance-feedback horizons (--feedback full, the paper's method); WITH_DF=0: not (faster). WITH_FF=1
+# (default): the fixed-feedback horizons on DAQP (--feedback fixed, NOT IN THE PAPER). Every kind generated
+# is compiled (DAQP's sources from `make daqp`, a prerequisite), or the build fails naming what is missing.
+# PREFIX: the C symbol prefix (libPREFIX).
 WITH_DF ?= 1
 WITH_FF ?= 1
 PREFIX  ?= resmpc
 comma   := ,
 FEEDBACK = $(subst $() $(),$(comma),$(strip $(if $(filter 1,$(WITH_DF)),full) $(if $(filter 1,$(WITH_FF)),fixed)))
-codegen: $(OUT)/sets.json | .venv/.stamp
+codegen: $(OUT)/sets.json | .venv/.stamp daqp
 	$(PY) -m resmpc.runtime.cli codegen --sets $(OUT)/sets.json --out $(GEN) --feedback '$(FEEDBACK)' --prefix $(PREFIX)
-	cmake -S . -B $(CBUILD) -DCMAKE_BUILD_TYPE=Release -DRESMPC_GENERATED_DIR=$(abspath $(GEN)) \
-	  -DRESMPC_WITH_DF=$(if $(filter 1,$(WITH_DF)),AUTO,OFF) -DRESMPC_WITH_FF=$(if $(filter 1,$(WITH_FF)),AUTO,OFF)
-	cmake --build $(CBUILD) -j $(JOBS)
+	$(PY) -m resmpc.codegen.build $(GEN) $(CBUILD) --feedback '$(FEEDBACK)' --tests --jobs $(JOBS)
 
 ctest: codegen
 	cd $(CBUILD) && ctest --output-on-failure

@@ -81,6 +81,7 @@ set(RESMPC_SOURCES
     "${RESMPC_FIXED_DIR}/resmpc_clip.c"
     "${RESMPC_FIXED_DIR}/resmpc_step.c"
     "${RESMPC_FIXED_DIR}/resmpc_control.c"
+    "${RESMPC_FIXED_DIR}/resmpc_detector.c"
     "${RESMPC_FIXED_DIR}/resmpc_layout.c")
 set(RESMPC_INCLUDE_DIRS "${RESMPC_GENERATED_DIR}" "${RESMPC_FIXED_DIR}")
 # m > 1: the N_t = 1 vertex QP on DAQP (appends resmpc_vqp.c, sets RESMPC_CORE_LINK_LIBRARIES)
@@ -157,7 +158,7 @@ foreach(_kind shared static)
     target_link_libraries(${_t} PRIVATE ${RESMPC_DF_LINK_LIBRARIES})
   endif()
   if(UNIX)
-    target_link_libraries(${_t} PUBLIC m)     # sqrt (detector, resmpc_control.c)
+    target_link_libraries(${_t} PUBLIC m)     # sqrt (resmpc_detector.c, resmpc_control.c)
   endif()
 endforeach()
 set_target_properties(resmpc_shared PROPERTIES POSITION_INDEPENDENT_CODE ON)   # the static one: plain (ECU)

@@ -30,7 +30,7 @@ __all__ = ["EmitContext", "EMITTERS", "FEEDBACK_KINDS", "generate_c", "banner_fo
 
 FEEDBACK_KINDS = ("full", "fixed")
 # the fixed C of the core library and of the fixed-feedback module (codegen/c/, package data)
-FIXED_SOURCES = ("resmpc_clip.c", "resmpc_step.c", "resmpc_control.c", "resmpc_layout.c")
+FIXED_SOURCES = ("resmpc_clip.c", "resmpc_step.c", "resmpc_control.c", "resmpc_detector.c", "resmpc_layout.c")
 FF_FIXED_SOURCES = ("resmpc_ff.c",)
 # the N_t = 1 vertex QP of controllers with m > 1 inputs (on DAQP; cmake/vqp.cmake)
 VQP_FIXED_SOURCES = ("resmpc_vqp.c",)

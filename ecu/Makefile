@@ -7,8 +7,8 @@
 #
 # PROFILE (one BUILD directory per profile; a changed PROFILE rebuilds the library objects):
 #   ff  (default) N_t = 1 by the exact interval clip + the fixed-feedback horizons N_t = 2..N on DAQP:
-#       the fixed C of FIXED (codegen/c: resmpc_clip.c, resmpc_step.c, resmpc_control.c, resmpc_layout.c,
-#       resmpc_ff.c) and the generated data of GEN (resmpc_data.c, resmpc_ff_data.c)
+#       the fixed C of FIXED (codegen/c: resmpc_clip.c, resmpc_step.c, resmpc_control.c, resmpc_detector.c,
+#       resmpc_layout.c, resmpc_ff.c) and the generated data of GEN (resmpc_data.c, resmpc_ff_data.c)
 #       with RESMPC_WITH_DF=0 RESMPC_WITH_FF=1 (our strict flags), plus DAQP's daqp.c, auxiliary.c,
 #       factorization.c from its sdist (DAQP=..., `make daqp`; third-party: -w, not our flags)
 #   df  the paper's method: N_t = 1 by the clip + the disturbance-feedback horizons N_t = 2..N
@@ -36,13 +36,13 @@ OPT    ?= -Os
 STRICT  = $(OPT) -std=c99 -pedantic -Wall -Wextra -Werror
 CFLAGS  = $(ARCH) $(STRICT) -ffunction-sections -fdata-sections -fstack-usage \
           -DRESMPC_BUDGET_ROUNDS=$(BUDGET_ROUNDS) -DRESMPC_BUDGET_WORK=$(BUDGET_WORK)
-# libm: sqrt (resmpc_control.c); libc (newlib-nano): the memcpy/memset GCC emits, errno for sqrt;
+# libm: sqrt (resmpc_detector.c, resmpc_control.c); libc (newlib-nano): the memcpy/memset GCC emits, errno for sqrt;
 # libgcc: the software double
 LDLIBS  = -lm -lc -lgcc
 LDFLAGS = $(ARCH) --specs=nano.specs -T ecu.ld -nostartfiles -Wl,--gc-sections -Wl,--defsym=ECU_STACK_SIZE=$(STACK) \
           -Wl,-Map=$(BUILD)/resmpc_ecu.map -Wl,--print-memory-usage
 
-LIB_SRC = resmpc_data.c resmpc_clip.c resmpc_step.c resmpc_control.c resmpc_layout.c
+LIB_SRC = resmpc_data.c resmpc_clip.c resmpc_step.c resmpc_control.c resmpc_detector.c resmpc_layout.c
 WITH_DF   = 0
 ifeq ($(PROFILE),ff)
 WITH_FF   = 1

@@ -161,7 +161,7 @@ FORBIDDEN = ("malloc", "calloc", "realloc", "free", "printf", "fprintf", "sprint
 def test_objects_reference_no_heap_or_stdio(cacc):
     objs = sorted((cacc.build / "CMakeFiles" / "resmpc_static.dir").rglob("*.o"))
     assert {o.name.split(".")[0] for o in objs} == {"resmpc_data", "resmpc_clip", "resmpc_step", "resmpc_control",
-                                                    "resmpc_layout"}
+                                                    "resmpc_detector", "resmpc_layout"}
     defined, undefined = set(), set()
     for o in objs:
         out = subprocess.run(["nm", "-P", str(o)], capture_output=True, text=True, check=True).stdout

@@ -94,7 +94,7 @@ def header_int(name: str) -> int:
 
 def library_sources() -> list[Path]:
     """The sources of the library without the optional solver modules: the list RESMPC_SOURCES of
-    CMakeLists.txt (generated resmpc_data.c; fixed resmpc_clip.c, resmpc_step.c, resmpc_control.c, ...)."""
+    CMakeLists.txt (generated resmpc_data.c; fixed resmpc_clip.c, resmpc_step.c, resmpc_control.c, resmpc_detector.c, ...)."""
     m = re.search(r"set\(RESMPC_SOURCES(.*?)\)", (ROOT / "CMakeLists.txt").read_text(), re.S)
     dirs = {"RESMPC_GENERATED_DIR": GEN, "RESMPC_FIXED_DIR": FIXED}
     found = re.findall(r"\$\{(RESMPC_GENERATED_DIR|RESMPC_FIXED_DIR)\}/([\w.]+\.c)", m.group(1)) if m else []

@@ -791,18 +791,15 @@ static double df_lower_bound(int n, const double *f0, const double *x0)
 
 /* ---------------------------------------------------------------- main loop */
 
-static int df_run_once(int q, int n_t, const double *x0, double bound, double *u0, double *cost,
-                       int *iterations, int facets, int *beyond)
+#define DF_NEXT_ROUND (-1)        /* df_round, df_feasible_point: no verdict yet (not a status) */
+
+/* The linear term at x0: s_f = f0 = F x0 on v, 0 on M; the proximal centre s_c of M: 0 cold; with a warm pool the
+   fixed-feedback policy u = K x (the pair's Mc): measured fewer rounds in closed loop, while a cold solve from it
+   proves a horizon dominated later (docs/DF_SOLVER.md). Returns the scale of the proximal stop, 1 + max |F x0|. */
+static double df_linear_term(int n, const double *x0, double *f0)
 {
-  int i, j, n, c, rounds, ncut0;
-  double fscale = 1.0, f0[MZ], y0[RESMPC_DF_MAX_CUTS];
-  double eps = RESMPC_DF_EPS_PROX;   /* damps the zigzag between sign patterns while cuts are found; EPS_PROX_FINAL
-                                        from the first point that satisfies every robust row (fast last steps) */
-  unsigned long long cmask0[RESMPC_DF_MAX_CUTS];
-  int crow0[RESMPC_DF_MAX_CUTS], has_y = 0;
-  s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0; s_last_pruned = 0;
-  if (!df_build(q, n_t, x0)) return RESMPC_ERR_SOLVER;
-  n = s_nz;
+  double fscale = 1.0;
+  int i, j;
   for (i = 0; i < n; ++i) s_f[i] = 0.0;
   for (i = 0; i < s_nv; ++i) {
     double acc = 0.0;
@@ -810,116 +807,179 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
     s_f[i] = acc;
     if (fabs(acc) + 1.0 > fscale) fscale = fabs(acc) + 1.0;
   }
-  /* proximal centre of M: 0 cold; with a warm pool the fixed-feedback policy u = K x (the pair's Mc): measured
-     fewer rounds in closed loop, while a cold solve from it proves a horizon dominated later (docs/DF_SOLVER.md) */
   for (i = 0; i < n; ++i) { f0[i] = s_f[i]; s_c[i] = i >= s_nv && s_nc > 0 ? s_pair->Mc[i - s_nv] : 0.0; }
-  /* the warm pool (resmpc_df_solve_ws: cuts of (q, n_t) from the caller's state) */
-  ncut0 = s_nc;
+  return fscale;
+}
+
+/* The starting cuts into crow0/cmask0: the warm pool (resmpc_df_solve_ws: cuts of (q, n_t) from the caller's
+   state). Beyond a stored facet its cuts replace the pool, so the first relaxation is infeasible and its Farkas
+   vector is checked like any other; just inside one with no warm pool its cuts seed the pool (the facet only
+   chooses cuts, a verdict never rests on it); *beyond = 1 when x0 is more than SEED_DIST beyond it (facets = 0: no
+   facet). Returns the number of cuts, or -1 when the pool's carried certificate, re-checked at this x0, proves the
+   horizon infeasible without a QP (s_last_farkas and s_last_cuts set). */
+static int df_start_cuts(const double *x0, int facets, int *crow0, unsigned long long *cmask0, int *beyond)
+{
+  double y0[RESMPC_DF_MAX_CUTS], dist = 0.0;
+  int c, k, ncut0 = s_nc, has_y = 0;
   for (c = 0; c < ncut0; ++c) {
     crow0[c] = s_crow[c]; cmask0[c] = s_cmask[c]; y0[c] = s_y[c];
     has_y |= s_y[c] > 0.0;
   }
-  if (has_y) {                    /* the previous certificate, re-checked at this x0: infeasible without a QP */
+  if (has_y) {
     double mg = df_margin_of(crow0, cmask0, y0, ncut0);
     if (mg > RESMPC_DF_FARKAS_TOL) {
       s_last_farkas = mg; s_last_cuts = ncut0;
-      return RESMPC_INFEASIBLE;   /* 0 rounds: the caller's pool stays as it was */
+      return -1;
     }
   }
-  {
-    /* beyond a stored facet: its cuts replace the pool, so the first relaxation is infeasible and its Farkas
-       vector is checked like any other; just inside one with no warm pool: its cuts seed the pool (the
-       facet only chooses cuts, a verdict never rests on it) */
-    double dist = 0.0;
-    int k = facets ? df_facet(x0, &dist) : -1;
-    if (k >= 0 && (dist > 0.0 || (ncut0 == 0 && dist > -RESMPC_DF_SEED_DIST))) {
-      int a = s_pair->cert_ptr[k], b = s_pair->cert_ptr[k + 1];
-      *beyond = dist > RESMPC_DF_SEED_DIST;
-      ncut0 = 0;
-      for (c = a; c < b && ncut0 < RESMPC_DF_WARM_CUTS; ++c) {
-        int id = s_pair->cert_cut[c];
-        if (id >= s_pair->n_cut) continue;
-        crow0[ncut0] = s_pair->cut_row[id]; cmask0[ncut0] = s_pair->cut_mask[id]; ++ncut0;
-      }
+  k = facets ? df_facet(x0, &dist) : -1;
+  if (k >= 0 && (dist > 0.0 || (ncut0 == 0 && dist > -RESMPC_DF_SEED_DIST))) {
+    int a = s_pair->cert_ptr[k], b = s_pair->cert_ptr[k + 1];
+    *beyond = dist > RESMPC_DF_SEED_DIST;
+    ncut0 = 0;
+    for (c = a; c < b && ncut0 < RESMPC_DF_WARM_CUTS; ++c) {
+      int id = s_pair->cert_cut[c];
+      if (id >= s_pair->n_cut) continue;
+      crow0[ncut0] = s_pair->cut_row[id]; cmask0[ncut0] = s_pair->cut_mask[id]; ++ncut0;
     }
   }
-  if (!df_rinv(n, s_nv, 1.0 / sqrt(eps))) return RESMPC_ERR_SOLVER;
+  return ncut0;
+}
+
+/* The first LDP: Hessian Hv on v and eps on M, the simple bounds, the starting cuts as rows, no Farkas vector.
+   Returns 1, or 0 on a solver error. */
+static int df_first_ldp(int n, double eps, const int *crow0, const unsigned long long *cmask0, int ncut0)
+{
+  int i, c;
+  if (!df_rinv(n, s_nv, 1.0 / sqrt(eps))) return 0;
   df_workspace(n);
   for (i = 0; i < n; ++i) df_set_bound(i, s_lo[i], s_hi[i]);
-  s_nc = 0;                       /* the warm cuts as LDP rows */
+  s_nc = 0;
   for (c = 0; c < RESMPC_DF_MAX_CUTS; ++c) s_y[c] = 0.0;
   for (c = 0; c < ncut0; ++c)
-    if (crow0[c] >= 0 && crow0[c] < s_nr && df_push_cut(n, crow0[c], cmask0[c]) < 0) return RESMPC_ERR_SOLVER;
-  for (rounds = 1; rounds <= RESMPC_DF_MAX_ROUNDS; ++rounds) {
-    int flag, added = 0, sel, nsel = 0, bestr[KSEL];
-    double worst, dM = 0.0;
-    unsigned long long bestm[KSEL];
-    for (i = s_nv; i < n; ++i) s_f[i] = -eps * s_c[i];
-    for (i = 0; i < s_nv; ++i) s_f[i] = f0[i];
-    df_set_rhs(n, n + s_nc);
-    if ((s_cap_rounds > 0 && rounds > s_cap_rounds) || (s_cap_work > 0 && s_used_work >= s_cap_work))
-      return RESMPC_BUDGET;
-    /* a hot start gets HOT_ITER iterations: on a degenerate working set DAQP can take > 1000 before it leaves
-       it, where a cold start from the same relaxation takes tens */
-    flag = df_daqp(s_work.n_active > 0 ? RESMPC_DF_HOT_ITER : RESMPC_DF_DAQP_ITER, n + s_nc, n, iterations);
-    if (flag == DAQP_EXIT_ITERLIMIT || flag == DAQP_EXIT_CYCLE) {   /* hot start stalled: once cold */
-      df_cold(n + s_nc);
-      flag = df_daqp(RESMPC_DF_DAQP_ITER, n + s_nc, n, iterations);
+    if (crow0[c] >= 0 && crow0[c] < s_nr && df_push_cut(n, crow0[c], cmask0[c]) < 0) return 0;
+  return 1;
+}
+
+/* The relaxation of round `rounds` at the proximal centre s_c (weight eps on M). A hot start gets HOT_ITER
+   iterations: on a degenerate working set DAQP can take > 1000 before it leaves it, where a cold start from the
+   same relaxation takes tens; so a stalled hot start is solved once more cold. Returns DAQP's exit flag, or
+   DF_OUT_OF_BUDGET when the caller's budget is spent (before the round or during its solve). */
+static int df_solve_relaxation(int n, int rounds, double eps, const double *f0, int *iterations)
+{
+  int i, flag;
+  for (i = s_nv; i < n; ++i) s_f[i] = -eps * s_c[i];
+  for (i = 0; i < s_nv; ++i) s_f[i] = f0[i];
+  df_set_rhs(n, n + s_nc);
+  if ((s_cap_rounds > 0 && rounds > s_cap_rounds) || (s_cap_work > 0 && s_used_work >= s_cap_work))
+    return DF_OUT_OF_BUDGET;
+  flag = df_daqp(s_work.n_active > 0 ? RESMPC_DF_HOT_ITER : RESMPC_DF_DAQP_ITER, n + s_nc, n, iterations);
+  if (flag == DAQP_EXIT_ITERLIMIT || flag == DAQP_EXIT_CYCLE) {   /* hot start stalled: once cold */
+    df_cold(n + s_nc);
+    flag = df_daqp(RESMPC_DF_DAQP_ITER, n + s_nc, n, iterations);
+  }
+  return flag;
+}
+
+/* An infeasible relaxation: DAQP's ray as the Farkas vector when its margin holds, else phase 1 (df_certify).
+   Returns RESMPC_INFEASIBLE (s_last_farkas its margin), RESMPC_BUDGET or RESMPC_ERR_SOLVER. */
+static int df_infeasible(int n, int *iterations)
+{
+  double mg = df_ray_margin(n);
+  int cf;
+  if (mg > RESMPC_DF_FARKAS_TOL) {
+    s_last_farkas = mg;
+    return RESMPC_INFEASIBLE;
+  }
+  cf = df_certify(iterations, &mg);
+  s_last_farkas = mg;
+  return cf == 1 ? RESMPC_INFEASIBLE : cf == -2 ? RESMPC_BUDGET : RESMPC_ERR_SOLVER;
+}
+
+/* s_z satisfies every robust row: the optimum once the proximal step has converged (eps dM <= PROX_TOL fscale,
+   dM the step on M), else EPS_PROX_FINAL from now on (fast last steps). Returns RESMPC_OK (u0, cost written),
+   RESMPC_ERR_SOLVER or DF_NEXT_ROUND. */
+static int df_feasible_point(int n, double *eps, double dM, double fscale, const double *f0, const double *x0,
+                             double *u0, double *cost)
+{
+  if (*eps * dM <= RESMPC_DF_PROX_TOL * fscale) {
+    double cst = df_cost(f0, x0);
+    int i;
+    if (!df_finite(cst)) return RESMPC_ERR_SOLVER;
+    for (i = 0; i < NU; ++i) u0[i] = s_z[i];
+    *cost = cst;
+    return RESMPC_OK;
+  }
+  if (*eps > RESMPC_DF_EPS_PROX_FINAL) {
+    *eps = RESMPC_DF_EPS_PROX_FINAL;
+    if (!df_reweight(n, 1.0 / sqrt(*eps))) return RESMPC_ERR_SOLVER;
+  }
+  return DF_NEXT_ROUND;
+}
+
+/* The rest of a round whose relaxation was solved: its point s_z; RESMPC_DOMINATED once this horizon cannot win
+   (the caller has a cheaper one: the relaxation's own point bounds its minimum from above, so the dual bound is
+   formed only when that point costs more than `bound`); exact separation of every robust row (screened), the KSEL
+   most violated kept; none violated: df_feasible_point; else their cuts join the LDP, the proximal centre moves
+   to s_z. Returns a status, or DF_NEXT_ROUND. */
+static int df_round(int n, int rounds, double *eps, double fscale, const double *f0, const double *x0, double bound,
+                    double *u0, double *cost)
+{
+  int i, sel, added = 0, nsel = 0, bestr[KSEL];
+  double worst, dM = 0.0;
+  unsigned long long bestm[KSEL];
+  df_primal(n, s_z);
+  for (i = 0; i < n; ++i) if (!df_finite(s_z[i])) return RESMPC_ERR_SOLVER;
+  if (bound < DF_INF && df_cost(f0, x0) > bound) {
+    double lb = df_lower_bound(n, f0, x0);
+    if (lb > bound) {
+      *cost = lb;
+      return RESMPC_DOMINATED;
     }
+  }
+  df_predict(s_z);
+  worst = df_separate(s_z, rounds == 1, &nsel, bestr, bestm);
+  for (i = s_nv; i < n; ++i) {
+    double d = fabs(s_z[i] - s_c[i]);
+    if (d > dM) dM = d;
+    s_c[i] = s_z[i];
+  }
+  if (worst <= RESMPC_DF_VIOL_TOL) return df_feasible_point(n, eps, dM, fscale, f0, x0, u0, cost);
+  s_last_pruned += df_prune(n, nsel);
+  for (sel = 0; sel < nsel; ++sel) {
+    int res = df_push_cut(n, bestr[sel], bestm[sel]);
+    if (res < 0) return RESMPC_ERR_SOLVER;
+    added += res;
+  }
+  if (!added && *eps * dM <= RESMPC_DF_PROX_TOL * fscale) return RESMPC_ERR_SOLVER;
+  return DF_NEXT_ROUND;
+}
+
+/* One solve: the problem data at x0, the starting cuts, then rounds of constraint generation until a verdict
+   (at most RESMPC_DF_MAX_ROUNDS). facets = 0: without the stored facets (df_run's retry). */
+static int df_run_once(int q, int n_t, const double *x0, double bound, double *u0, double *cost,
+                       int *iterations, int facets, int *beyond)
+{
+  int n, rounds, ncut0, crow0[RESMPC_DF_MAX_CUTS];
+  double fscale, f0[MZ];
+  double eps = RESMPC_DF_EPS_PROX;   /* damps the zigzag between sign patterns while cuts are found; EPS_PROX_FINAL
+                                        from the first point that satisfies every robust row (fast last steps) */
+  unsigned long long cmask0[RESMPC_DF_MAX_CUTS];
+  s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0; s_last_pruned = 0;
+  if (!df_build(q, n_t, x0)) return RESMPC_ERR_SOLVER;
+  n = s_nz;
+  fscale = df_linear_term(n, x0, f0);
+  ncut0 = df_start_cuts(x0, facets, crow0, cmask0, beyond);
+  if (ncut0 < 0) return RESMPC_INFEASIBLE;   /* 0 rounds: the caller's pool stays as it was */
+  if (!df_first_ldp(n, eps, crow0, cmask0, ncut0)) return RESMPC_ERR_SOLVER;
+  for (rounds = 1; rounds <= RESMPC_DF_MAX_ROUNDS; ++rounds) {
+    int st, flag = df_solve_relaxation(n, rounds, eps, f0, iterations);
     if (flag == DF_OUT_OF_BUDGET) return RESMPC_BUDGET;
     s_last_rounds = rounds; s_last_cuts = s_nc;
-    if (flag == DAQP_EXIT_INFEASIBLE) {
-      double mg = df_ray_margin(n);
-      int cf;
-      if (mg > RESMPC_DF_FARKAS_TOL) {
-        s_last_farkas = mg;
-        return RESMPC_INFEASIBLE;
-      }
-      cf = df_certify(iterations, &mg);
-      s_last_farkas = mg;
-      return cf == 1 ? RESMPC_INFEASIBLE : cf == -2 ? RESMPC_BUDGET : RESMPC_ERR_SOLVER;
-    }
+    if (flag == DAQP_EXIT_INFEASIBLE) return df_infeasible(n, iterations);
     if (flag != DAQP_EXIT_OPTIMAL) return RESMPC_ERR_SOLVER;   /* DAQP failed cold too (tolerance level) */
-    df_primal(n, s_z);
-    for (i = 0; i < n; ++i) if (!df_finite(s_z[i])) return RESMPC_ERR_SOLVER;
-    /* the caller has a cheaper horizon already: stop once this one cannot win. The relaxation's own point
-       bounds its minimum from above, so the dual bound is formed only when that point costs more than `bound` */
-    if (bound < DF_INF && df_cost(f0, x0) > bound) {
-      double lb = df_lower_bound(n, f0, x0);
-      if (lb > bound) {
-        *cost = lb;
-        return RESMPC_DOMINATED;
-      }
-    }
-    /* exact separation: every robust row (screened); the KSEL most violated kept */
-    df_predict(s_z);
-    worst = df_separate(s_z, rounds == 1, &nsel, bestr, bestm);
-    for (i = s_nv; i < n; ++i) {
-      double d = fabs(s_z[i] - s_c[i]);
-      if (d > dM) dM = d;
-      s_c[i] = s_z[i];
-    }
-    if (worst <= RESMPC_DF_VIOL_TOL) {
-      if (eps * dM <= RESMPC_DF_PROX_TOL * fscale) {
-        double cst = df_cost(f0, x0);
-        if (!df_finite(cst)) return RESMPC_ERR_SOLVER;
-        for (i = 0; i < NU; ++i) u0[i] = s_z[i];
-        *cost = cst;
-        return RESMPC_OK;
-      }
-      if (eps > RESMPC_DF_EPS_PROX_FINAL) {
-        eps = RESMPC_DF_EPS_PROX_FINAL;
-        if (!df_reweight(n, 1.0 / sqrt(eps))) return RESMPC_ERR_SOLVER;
-      }
-      continue;
-    }
-    s_last_pruned += df_prune(n, nsel);
-    for (sel = 0; sel < nsel; ++sel) {
-      int res = df_push_cut(n, bestr[sel], bestm[sel]);
-      if (res < 0) return RESMPC_ERR_SOLVER;
-      added += res;
-    }
-    if (!added && eps * dM <= RESMPC_DF_PROX_TOL * fscale) return RESMPC_ERR_SOLVER;
+    st = df_round(n, rounds, &eps, fscale, f0, x0, bound, u0, cost);
+    if (st != DF_NEXT_ROUND) return st;
   }
   return RESMPC_ERR_ITER;
 }

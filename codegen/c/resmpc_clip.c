@@ -12,23 +12,16 @@
 #include <math.h>
 #include "resmpc_data.h"
 
-int resmpc_clip_solve(const resmpc_point *p, const double *x0, double *v, double *cost)
-{
 #if RESMPC_HAVE_CLIP
+/* The interval [*lo, *hi] of the feasible v at x0 (starting from U): y_i = (A + dA_i) x0 per vertex, then per facet
+ * row c_r = c0_r - max_i H_r y_i and the bounds c_r / g_jr. Returns RESMPC_OK, or RESMPC_INFEASIBLE as soon as a
+ * row with some g_jr == 0 needs c_r >= 0 or the interval is empty. */
+static int clip_interval(const resmpc_point *p, const double *x0, double *lo, double *hi)
+{
     double y[RESMPC_NA_MAX][RESMPC_NX];
-    double x1[RESMPC_NX];
-    double lo = resmpc_u_min[0];
-    double hi = resmpc_u_max[0];
-    double vs = 0.0;
     double acc;
     const double *row = p->rows;
     int i, r, s, t;
-
-    *v = 0.0;
-    *cost = 0.0;
-    if (p->n_a < 1 || p->n_a > RESMPC_NA_MAX || p->rows == 0 || p->Av == 0) {
-        return RESMPC_ERR_SOLVER;
-    }
     for (i = 0; i < p->n_a; ++i) {
         const double *M = p->Av + i * (RESMPC_NX * RESMPC_NX);
         for (s = 0; s < RESMPC_NX; ++s) {
@@ -58,40 +51,40 @@ int resmpc_clip_solve(const resmpc_point *p, const double *x0, double *v, double
         c = row[RESMPC_NX] - mx;
         if (gp_max > 0.0) {                       /* v <= min_j c / g_jr over g_jr > 0 */
             b = c / (c >= 0.0 ? gp_max : gp_min);
-            if (b < hi) {
-                hi = b;
+            if (b < *hi) {
+                *hi = b;
             }
         }
         if (gn_min < 0.0) {                       /* v >= max_j c / g_jr over g_jr < 0 */
             b = c / (c >= 0.0 ? gn_min : gn_max);
-            if (b > lo) {
-                lo = b;
+            if (b > *lo) {
+                *lo = b;
             }
         }
         if (p->gzero != 0 && p->gzero[r] != 0 && !(c >= 0.0)) {
             return RESMPC_INFEASIBLE;
         }
-        if (!(lo <= hi)) {                        /* lo only grows, hi only shrinks */
+        if (!(*lo <= *hi)) {                      /* lo only grows, hi only shrinks */
             return RESMPC_INFEASIBLE;
         }
     }
-    for (s = 0; s < RESMPC_NX; ++s) {
-        vs += p->kv[s] * x0[s];
-    }
-    if (vs < lo) {
-        vs = lo;
-    }
-    if (vs > hi) {
-        vs = hi;
-    }
+    return RESMPC_OK;
+}
+
+/* The cost R v^2 + x1' QN x1 + x0' Q x0 at v, x1 = A x0 + B v. */
+static double clip_cost(const resmpc_point *p, const double *x0, double v)
+{
+    double x1[RESMPC_NX];
+    double acc;
+    int s, t;
     for (s = 0; s < RESMPC_NX; ++s) {
         acc = 0.0;
         for (t = 0; t < RESMPC_NX; ++t) {
             acc += resmpc_A[s][t] * x0[t];
         }
-        x1[s] = acc + resmpc_B[s][0] * vs;
+        x1[s] = acc + resmpc_B[s][0] * v;
     }
-    acc = resmpc_R[0][0] * vs * vs;
+    acc = resmpc_R[0][0] * v * v;
     for (t = 0; t < RESMPC_NX; ++t) {
         double w1 = 0.0, w0 = 0.0;
         for (s = 0; s < RESMPC_NX; ++s) {
@@ -100,8 +93,38 @@ int resmpc_clip_solve(const resmpc_point *p, const double *x0, double *v, double
         }
         acc += w1 * x1[t] + w0 * x0[t];
     }
+    return acc;
+}
+#endif
+
+int resmpc_clip_solve(const resmpc_point *p, const double *x0, double *v, double *cost)
+{
+#if RESMPC_HAVE_CLIP
+    double lo = resmpc_u_min[0];
+    double hi = resmpc_u_max[0];
+    double vs = 0.0;
+    int s, st;
+
+    *v = 0.0;
+    *cost = 0.0;
+    if (p->n_a < 1 || p->n_a > RESMPC_NA_MAX || p->rows == 0 || p->Av == 0) {
+        return RESMPC_ERR_SOLVER;
+    }
+    st = clip_interval(p, x0, &lo, &hi);
+    if (st != RESMPC_OK) {
+        return st;
+    }
+    for (s = 0; s < RESMPC_NX; ++s) {             /* the minimiser kv x0, clipped into [lo, hi] */
+        vs += p->kv[s] * x0[s];
+    }
+    if (vs < lo) {
+        vs = lo;
+    }
+    if (vs > hi) {
+        vs = hi;
+    }
     *v = vs;
-    *cost = acc;
+    *cost = clip_cost(p, x0, vs);
     return RESMPC_OK;
 #else
     /* more than one input: the N_t = 1 vertex QP is not an interval clip; not generated */

@@ -122,11 +122,101 @@ static double vqp_ray_margin(const resmpc_vqp *p)
     return (bm - yc) / (1.0 + vqp_abs(yc));
 }
 
+/* The LDP's data at x0: v_ldp = V x0 (s_v), the bounds d = scaling bound + M v_ldp of the U box rows and of the
+ * reduced rows (s_du, s_dl), every row inactive, s_u = 0. */
+static void vqp_ldp_bounds(const resmpc_vqp *p, const double *x0, int nr)
+{
+    int i, j, k;
+    for (i = 0; i < NU; ++i) {                     /* v_ldp = V x0 */
+        double a = 0.0;
+        for (j = 0; j < NX; ++j) {
+            a += p->V[i][j] * x0[j];
+        }
+        s_v[i] = a;
+        s_u[i] = 0.0;
+    }
+    for (k = 0; k < nr; ++k) {                     /* d = scaling bound + M v_ldp */
+        const double *mk = p->M + k * NU;
+        double mv = 0.0;
+        for (j = 0; j < NU; ++j) {
+            mv += mk[j] * s_v[j];
+        }
+        if (k < NU) {
+            s_du[k] = p->scaling[k] * resmpc_u_max[k] + mv;
+            s_dl[k] = p->scaling[k] * resmpc_u_min[k] + mv;
+        } else {
+            s_du[k] = p->scaling[k] * s_c[p->grow[k - NU]] + mv;
+            s_dl[k] = -RESMPC_VQP_INF;
+        }
+        s_sense[k] = 0;
+    }
+}
+
+/* Acceptance of DAQP's point s_u in QP units: finite, in U and within every reduced row, up to
+ * RESMPC_VQP_CHECK_TOL (1 + |bound|). Returns 1 when accepted, else 0. */
+static int vqp_accept(const resmpc_vqp *p)
+{
+    int i, j, k;
+    for (i = 0; i < NU; ++i) {
+        if (!vqp_finite(s_u[i])) {
+            return 0;
+        }
+    }
+    for (i = 0; i < NU; ++i) {
+        if (s_u[i] - resmpc_u_max[i] > RESMPC_VQP_CHECK_TOL * (1.0 + vqp_abs(resmpc_u_max[i]))
+            || resmpc_u_min[i] - s_u[i] > RESMPC_VQP_CHECK_TOL * (1.0 + vqp_abs(resmpc_u_min[i]))) {
+            return 0;
+        }
+    }
+    for (k = 0; k < p->n_g; ++k) {
+        const double *gk = p->G + k * NU;
+        double a = 0.0, b = s_c[p->grow[k]];
+        for (j = 0; j < NU; ++j) {
+            a += gk[j] * s_u[j];
+        }
+        if (a - b > RESMPC_VQP_CHECK_TOL * (1.0 + vqp_abs(b))) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* The cost v'Rv + x1'QN x1 + x0'Q x0 at v = s_u, x1 = A x0 + B v (as the clip). */
+static double vqp_cost(int q, const double *x0)
+{
+    double x1[NX], c = 0.0;
+    int i, j, s, t;
+    for (s = 0; s < NX; ++s) {
+        double acc = 0.0;
+        for (t = 0; t < NX; ++t) {
+            acc += resmpc_A[s][t] * x0[t];
+        }
+        for (i = 0; i < NU; ++i) {
+            acc += resmpc_B[s][i] * s_u[i];
+        }
+        x1[s] = acc;
+    }
+    for (i = 0; i < NU; ++i) {
+        for (j = 0; j < NU; ++j) {
+            c += s_u[i] * resmpc_R[i][j] * s_u[j];
+        }
+    }
+    for (t = 0; t < NX; ++t) {
+        double w1 = 0.0, w0 = 0.0;
+        for (s = 0; s < NX; ++s) {
+            w1 += x1[s] * resmpc_points[q].QN[s][t];
+            w0 += x0[s] * resmpc_Q[s][t];
+        }
+        c += w1 * x1[t] + w0 * x0[t];
+    }
+    return c;
+}
+
 int resmpc_vqp_solve(int q, const double *x0, double *v, double *cost, int *iterations)
 {
     const resmpc_vqp *p;
     DAQPWorkspace *w = &s_work;
-    int i, j, k, flag, nr;
+    int i, flag, nr;
     double c;
     for (i = 0; i < NU; ++i) {
         v[i] = 0.0;
@@ -153,29 +243,7 @@ int resmpc_vqp_solve(int q, const double *x0, double *v, double *cost, int *iter
     }
     vqp_settings(&s_settings);
     vqp_workspace(w, p);
-    for (i = 0; i < NU; ++i) {                     /* v_ldp = V x0 */
-        double a = 0.0;
-        for (j = 0; j < NX; ++j) {
-            a += p->V[i][j] * x0[j];
-        }
-        s_v[i] = a;
-        s_u[i] = 0.0;
-    }
-    for (k = 0; k < nr; ++k) {                     /* d = scaling bound + M v_ldp */
-        const double *mk = p->M + k * NU;
-        double mv = 0.0;
-        for (j = 0; j < NU; ++j) {
-            mv += mk[j] * s_v[j];
-        }
-        if (k < NU) {
-            s_du[k] = p->scaling[k] * resmpc_u_max[k] + mv;
-            s_dl[k] = p->scaling[k] * resmpc_u_min[k] + mv;
-        } else {
-            s_du[k] = p->scaling[k] * s_c[p->grow[k - NU]] + mv;
-            s_dl[k] = -RESMPC_VQP_INF;
-        }
-        s_sense[k] = 0;
-    }
+    vqp_ldp_bounds(p, x0, nr);
     flag = daqp_ldp(w);
     *iterations = w->iterations > RESMPC_VQP_MAX_ITER ? RESMPC_VQP_MAX_ITER : w->iterations;
     if (flag == DAQP_EXIT_INFEASIBLE) {           /* only with a verified Farkas vector */
@@ -188,56 +256,10 @@ int resmpc_vqp_solve(int q, const double *x0, double *v, double *cost, int *iter
         return RESMPC_ERR_SOLVER;
     }
     ldp2qp_solution(w);                            /* s_u <- v = Rinv (u - v_ldp) */
-    for (i = 0; i < NU; ++i) {
-        if (!vqp_finite(s_u[i])) {
-            return RESMPC_ERR_SOLVER;
-        }
+    if (!vqp_accept(p)) {
+        return RESMPC_ERR_SOLVER;
     }
-    /* acceptance in QP units: v in U and every reduced row, within RESMPC_VQP_CHECK_TOL (1 + |bound|) */
-    for (i = 0; i < NU; ++i) {
-        if (s_u[i] - resmpc_u_max[i] > RESMPC_VQP_CHECK_TOL * (1.0 + vqp_abs(resmpc_u_max[i]))
-            || resmpc_u_min[i] - s_u[i] > RESMPC_VQP_CHECK_TOL * (1.0 + vqp_abs(resmpc_u_min[i]))) {
-            return RESMPC_ERR_SOLVER;
-        }
-    }
-    for (k = 0; k < p->n_g; ++k) {
-        const double *gk = p->G + k * NU;
-        double a = 0.0, b = s_c[p->grow[k]];
-        for (j = 0; j < NU; ++j) {
-            a += gk[j] * s_u[j];
-        }
-        if (a - b > RESMPC_VQP_CHECK_TOL * (1.0 + vqp_abs(b))) {
-            return RESMPC_ERR_SOLVER;
-        }
-    }
-    {                                              /* cost v'Rv + x1'QN x1 + x0'Q x0 (as the clip) */
-        double x1[NX];
-        int s, t;
-        for (s = 0; s < NX; ++s) {
-            double acc = 0.0;
-            for (t = 0; t < NX; ++t) {
-                acc += resmpc_A[s][t] * x0[t];
-            }
-            for (i = 0; i < NU; ++i) {
-                acc += resmpc_B[s][i] * s_u[i];
-            }
-            x1[s] = acc;
-        }
-        c = 0.0;
-        for (i = 0; i < NU; ++i) {
-            for (j = 0; j < NU; ++j) {
-                c += s_u[i] * resmpc_R[i][j] * s_u[j];
-            }
-        }
-        for (t = 0; t < NX; ++t) {
-            double w1 = 0.0, w0 = 0.0;
-            for (s = 0; s < NX; ++s) {
-                w1 += x1[s] * resmpc_points[q].QN[s][t];
-                w0 += x0[s] * resmpc_Q[s][t];
-            }
-            c += w1 * x1[t] + w0 * x0[t];
-        }
-    }
+    c = vqp_cost(q, x0);
     if (!vqp_finite(c)) {
         return RESMPC_ERR_SOLVER;
     }

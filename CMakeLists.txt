@@ -20,7 +20,7 @@
 #   RESMPC_DF_INCLUDE_DIRS   private include directories of those sources
 #   RESMPC_DF_DEFINITIONS    private compile definitions
 #   RESMPC_DF_LINK_LIBRARIES libraries to link (targets must be installable/exportable)
-#   RESMPC_DF_HEADERS        headers to install next to resmpc.h (default: resmpc_df.h)
+# Its headers (resmpc_df.h, resmpc_df_config.h) are internal: not installed (RESMPC_PUBLIC_HEADERS below).
 # (DAQP comes as the library resmpc_daqp, shared with cmake/daqp_ff.cmake.)
 cmake_minimum_required(VERSION 3.16)
 project(resmpc VERSION 0.1.0 LANGUAGES C)
@@ -86,6 +86,13 @@ set(RESMPC_SOURCES
 set(RESMPC_INCLUDE_DIRS "${RESMPC_GENERATED_DIR}" "${RESMPC_FIXED_DIR}")
 # m > 1: the N_t = 1 vertex QP on DAQP (appends resmpc_vqp.c, sets RESMPC_CORE_LINK_LIBRARIES)
 include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/vqp.cmake")
+# The headers `cmake --install` puts in include/resmpc/: what a firmware caller needs to declare, own and run a
+# controller (resmpc.h and the headers it includes: the generated resmpc_config.h, resmpc_status.h, resmpc_prefix.h
+# and resmpc_df_warm.h, the cut pool inside resmpc_controller), plus resmpc_data.h, the declarations of the
+# generated tables (resmpc_certified, resmpc_dimensions, resmpc_sets_fingerprint, ...: which q a caller of
+# resmpc_solve / resmpc_step may pass). Every other header is internal and not installed: the detector
+# (resmpc_detector.h), the solvers (resmpc_df.h, resmpc_ff.h, resmpc_ff_tables.h, resmpc_daqp_ws.h) and their
+# generated configurations (resmpc_df_config.h, resmpc_ff_config.h); docs/C_API.md.
 set(RESMPC_PUBLIC_HEADERS "${RESMPC_FIXED_DIR}/resmpc.h" "${RESMPC_FIXED_DIR}/resmpc_data.h" "${RESMPC_FIXED_DIR}/resmpc_df_warm.h"
     "${RESMPC_GENERATED_DIR}/resmpc_config.h" "${RESMPC_GENERATED_DIR}/resmpc_status.h"
     "${RESMPC_GENERATED_DIR}/resmpc_prefix.h")
@@ -101,7 +108,6 @@ set(RESMPC_DF_EXTRA_SOURCES "")
 set(RESMPC_DF_INCLUDE_DIRS "")
 set(RESMPC_DF_DEFINITIONS "")
 set(RESMPC_DF_LINK_LIBRARIES "")
-set(RESMPC_DF_HEADERS "")
 if(RESMPC_WITH_DF_ON)
   include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/df_cg.cmake")
   set(RESMPC_WITH_DF_VALUE 1)
@@ -119,14 +125,13 @@ message(STATUS "resmpc: generated sources ${RESMPC_GENERATED_DIR}, RESMPC_WITH_D
 # RESMPC_WITH_FF = AUTO (default: ON when resmpc_ff.c is generated and DAQP's sources are in
 # build/daqp_sdist, `make daqp`) | ON | OFF. Compiles resmpc_ff_solve into the libraries and defines
 # RESMPC_WITH_FF=0/1 for our sources; the module sets RESMPC_FF_SOURCES, RESMPC_FF_INCLUDE_DIRS,
-# RESMPC_FF_LINK_LIBRARIES, RESMPC_FF_HEADERS.
+# RESMPC_FF_LINK_LIBRARIES (its headers are internal, not installed).
 set(RESMPC_WITH_FF AUTO CACHE STRING "compile the fixed-feedback horizons (DAQP): AUTO, ON or OFF")
 set_property(CACHE RESMPC_WITH_FF PROPERTY STRINGS AUTO ON OFF)
 set(RESMPC_WITH_FF_VALUE 0)
 set(RESMPC_FF_SOURCES "")
 set(RESMPC_FF_INCLUDE_DIRS "")
 set(RESMPC_FF_LINK_LIBRARIES "")
-set(RESMPC_FF_HEADERS "")
 if((RESMPC_WITH_FF STREQUAL "AUTO" OR RESMPC_WITH_FF) AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cmake/daqp_ff.cmake")
   include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/daqp_ff.cmake")
 endif()
@@ -199,7 +204,7 @@ install(TARGETS resmpc_shared resmpc_static EXPORT resmpcTargets
         ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}"
         RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}"
         INCLUDES DESTINATION "${RESMPC_INSTALL_INCLUDEDIR}")
-install(FILES ${RESMPC_PUBLIC_HEADERS} ${RESMPC_DF_HEADERS} ${RESMPC_FF_HEADERS} DESTINATION "${RESMPC_INSTALL_INCLUDEDIR}")
+install(FILES ${RESMPC_PUBLIC_HEADERS} DESTINATION "${RESMPC_INSTALL_INCLUDEDIR}")
 set(_cfgdir "${CMAKE_INSTALL_LIBDIR}/cmake/resmpc")
 install(EXPORT resmpcTargets NAMESPACE resmpc:: DESTINATION "${_cfgdir}" FILE resmpcTargets.cmake)
 configure_package_config_file(cmake/resmpcConfig.cmake.in "${CMAKE_CURRENT_BINARY_DIR}/resmpcConfig.cmake"

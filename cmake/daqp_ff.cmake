@@ -16,7 +16,7 @@
 #   RESMPC_FF_SOURCES        codegen/c/resmpc_ff.c (fixed glue) + resmpc_ff_data.c (generated tables): strict flags
 #   RESMPC_FF_INCLUDE_DIRS   the generated dir and codegen/c
 #   RESMPC_FF_LINK_LIBRARIES resmpc_daqp (its include dir comes with it, as a system include)
-#   RESMPC_FF_HEADERS        resmpc_ff.h, resmpc_ff_tables.h, resmpc_ff_config.h
+# Its headers (resmpc_ff.h, resmpc_ff_tables.h, resmpc_ff_config.h) are internal: not installed.
 # and, with RESMPC_BUILD_TESTS, the timing loop resmpc_ff_time (tests/c/time_ff.c; not a test).
 
 set(_ff_c "${RESMPC_GENERATED_DIR}/resmpc_ff_data.c")
@@ -62,7 +62,6 @@ endif()
 set(RESMPC_FF_SOURCES "")
 set(RESMPC_FF_INCLUDE_DIRS "")
 set(RESMPC_FF_LINK_LIBRARIES "")
-set(RESMPC_FF_HEADERS "")
 if(RESMPC_WITH_FF_ON)
   set(RESMPC_WITH_FF_VALUE 1)
   include("${CMAKE_CURRENT_LIST_DIR}/daqp.cmake")
@@ -70,8 +69,6 @@ if(RESMPC_WITH_FF_ON)
   set(RESMPC_FF_SOURCES "${RESMPC_FIXED_DIR}/resmpc_ff.c" "${_ff_c}")
   set(RESMPC_FF_INCLUDE_DIRS "${RESMPC_GENERATED_DIR}" "${RESMPC_FIXED_DIR}")
   set(RESMPC_FF_LINK_LIBRARIES resmpc_daqp)
-  set(RESMPC_FF_HEADERS "${RESMPC_FIXED_DIR}/resmpc_ff.h" "${RESMPC_FIXED_DIR}/resmpc_ff_tables.h"
-      "${RESMPC_GENERATED_DIR}/resmpc_ff_config.h")
   if(RESMPC_BUILD_TESTS)
     add_executable(resmpc_ff_time tests/c/time_ff.c)
     target_link_libraries(resmpc_ff_time PRIVATE resmpc_static)

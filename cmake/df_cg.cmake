@@ -6,8 +6,8 @@
 # the library targets). DAQP's C sources: the same PyPI source distribution as cmake/daqp_ff.cmake
 # (`make daqp`, build/daqp_sdist/daqp-<version>, or -DRESMPC_DAQP_DIR=DIR); the static library
 # resmpc_daqp is shared with the fixed-feedback module (created by whichever module comes first).
-# Sets, per the top-level contract: RESMPC_DF_SOURCES, RESMPC_DF_INCLUDE_DIRS, RESMPC_DF_LINK_LIBRARIES,
-# RESMPC_DF_HEADERS.
+# Sets, per the top-level contract: RESMPC_DF_SOURCES, RESMPC_DF_INCLUDE_DIRS, RESMPC_DF_LINK_LIBRARIES.
+# Its headers (resmpc_df.h, resmpc_df_config.h) are internal: not installed.
 
 set(_df_data "${RESMPC_GENERATED_DIR}/resmpc_df_data.c")
 set(_df_src "${RESMPC_FIXED_DIR}/resmpc_df.c")
@@ -22,4 +22,3 @@ resmpc_daqp_library("${_df_daqp_dir}")
 set(RESMPC_DF_SOURCES "${_df_src}" "${_df_data}")
 set(RESMPC_DF_INCLUDE_DIRS "${RESMPC_FIXED_DIR}" "${RESMPC_GENERATED_DIR}")
 set(RESMPC_DF_LINK_LIBRARIES resmpc_daqp)
-set(RESMPC_DF_HEADERS "${RESMPC_FIXED_DIR}/resmpc_df.h" "${RESMPC_GENERATED_DIR}/resmpc_df_config.h")

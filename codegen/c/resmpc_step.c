@@ -103,6 +103,95 @@ static int check(int q, const double *x0, double *u, const resmpc_point **pp)
    warm: the cut pool of this horizon (DF only), NULL for a cold start. bound: a DF horizon stops with
    RESMPC_DOMINATED (cost = its lower bound) once its cost is proved above it; HUGE_VAL for none.
    limit: {rounds, work} left of the step's budget (DF only; 0 = no limit). */
+/* N_t = 1 at a certified point for a validated x0: the interval clip (m = 1) or the vertex QP on DAQP (m > 1).
+   RESMPC_OK: u (in U) and *cost written; else the solver's status (u not written). */
+static int solve_one(const resmpc_point *p, int q, const double *x0, double *u, double *cost, int *iterations)
+{
+#if RESMPC_HAVE_CLIP
+    double v = 0.0, c = 0.0;
+    int st = resmpc_clip_solve(p, x0, &v, &c);
+    (void)q;
+    (void)iterations;
+    if (st == RESMPC_OK) {
+        u[0] = sat(v, 0);                     /* v is in U already; sat() is a no-op */
+        *cost = c;
+    }
+    return st;
+#else
+    double v[RESMPC_NU], c = 0.0;            /* m > 1: the exact vertex QP on DAQP (resmpc_vqp.c) */
+    int it = 0, st;
+    (void)p;
+    st = resmpc_vqp_solve(q, x0, v, &c, &it);
+    *iterations = it > 0 ? it : 0;
+    if (st == RESMPC_OK) {
+        int a;
+        for (a = 0; a < RESMPC_NU; ++a) {
+            u[a] = sat(v[a], a);              /* in U up to the acceptance tolerance: clip the excess */
+        }
+        *cost = c;
+    }
+    return st;
+#endif
+}
+
+#if RESMPC_WITH_DF || RESMPC_WITH_FF
+/* N_t >= 2 by the solver of the requested kind (warm, bound, limit: as for solve_checked). RESMPC_OK: u (clipped
+   into U) and *cost written; RESMPC_DOMINATED: *cost = the lower bound that stopped it; else the solver's status,
+   RESMPC_ERR_SOLVER for non-finite outputs or an unexpected status, RESMPC_ERR_BAD_HORIZON for a kind that is not
+   compiled in. */
+static int solve_long(int q, int n_t, int feedback, const double *x0, resmpc_df_warm *warm, double bound,
+                      const int *limit, double *u, double *cost, int *iterations)
+{
+    double u0[RESMPC_NU];
+    double c = 0.0;
+    int st, it = 0, a, ok = 1;
+    for (a = 0; a < RESMPC_NU; ++a) {
+        u0[a] = 0.0;
+    }
+    st = RESMPC_ERR_BAD_HORIZON;              /* the requested kind is not compiled in */
+#if RESMPC_WITH_DF
+    if (feedback == RESMPC_FEEDBACK_FULL) {
+        st = resmpc_df_solve_limited(warm, q, n_t, x0, bound, limit[0], limit[1], u0, &c, &it);
+    }
+#endif
+#if RESMPC_WITH_FF
+    if (feedback == RESMPC_FEEDBACK_FIXED) {
+        st = resmpc_ff_solve(q, n_t, x0, u0, &c, &it);
+    }
+#endif
+    (void)q;
+    (void)feedback;
+    (void)warm;
+    (void)bound;
+    (void)limit;
+    *iterations = it > 0 ? it : 0;
+    if (st == RESMPC_OK) {
+        for (a = 0; a < RESMPC_NU; ++a) {
+            ok = ok && isfinite(u0[a]);
+        }
+        if (!ok || !isfinite(c)) {
+            return RESMPC_ERR_SOLVER;         /* "solved" with non-finite outputs */
+        }
+        for (a = 0; a < RESMPC_NU; ++a) {
+            u[a] = sat(u0[a], a);             /* clip a solver's tolerance-size excess */
+        }
+        *cost = c;
+        return RESMPC_OK;
+    }
+    if (st == RESMPC_DOMINATED) {
+        *cost = c;                            /* the lower bound that stopped it */
+    } else if (st != RESMPC_INFEASIBLE && st != RESMPC_ERR_ITER && st != RESMPC_ERR_SOLVER
+               && st != RESMPC_ERR_BAD_HORIZON && st != RESMPC_BUDGET) {
+        st = RESMPC_ERR_SOLVER;               /* unexpected status */
+    }
+    return st;
+}
+#endif
+
+/* One horizon at a certified point for a validated x0; u, cost, iterations always written (u: the fallback
+   unless RESMPC_OK). warm: the cut pool of this horizon (DF only), NULL for a cold start. bound: a DF horizon
+   stops with RESMPC_DOMINATED (cost = its lower bound) once its cost is proved above it; HUGE_VAL for none.
+   limit: {rounds, work} left of the step's budget (DF only; 0 = no limit). */
 static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, const double *x0,
                          resmpc_df_warm *warm, double bound, const int *limit, double *u, double *cost,
                          int *iterations)
@@ -113,79 +202,20 @@ static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, co
     if (n_t < 1 || n_t > RESMPC_N) {
         st = RESMPC_ERR_BAD_HORIZON;
     } else if (n_t == 1) {
-#if RESMPC_HAVE_CLIP
-        double v = 0.0, c = 0.0;
-        st = resmpc_clip_solve(p, x0, &v, &c);
-        if (st == RESMPC_OK) {
-            u[0] = sat(v, 0);                 /* v is in U already; sat() is a no-op */
-            *cost = c;
-            return RESMPC_OK;
-        }
-#else
-        double v[RESMPC_NU], c = 0.0;        /* m > 1: the exact vertex QP on DAQP (resmpc_vqp.c) */
-        int it = 0;
-        st = resmpc_vqp_solve(q, x0, v, &c, &it);
-        *iterations = it > 0 ? it : 0;
-        if (st == RESMPC_OK) {
-            int a;
-            for (a = 0; a < RESMPC_NU; ++a) {
-                u[a] = sat(v[a], a);          /* in U up to the acceptance tolerance: clip the excess */
-            }
-            *cost = c;
-            return RESMPC_OK;
-        }
-#endif
+        st = solve_one(p, q, x0, u, cost, iterations);
     } else {
 #if RESMPC_WITH_DF || RESMPC_WITH_FF
-        double u0[RESMPC_NU];
-        double c = 0.0;
-        int it = 0, a, ok = 1;
-        for (a = 0; a < RESMPC_NU; ++a) {
-            u0[a] = 0.0;
-        }
-        st = RESMPC_ERR_BAD_HORIZON;          /* the requested kind is not compiled in */
-#if RESMPC_WITH_DF
-        if (feedback == RESMPC_FEEDBACK_FULL) {
-            st = resmpc_df_solve_limited(warm, q, n_t, x0, bound, limit[0], limit[1], u0, &c, &it);
-        }
-#endif
-#if RESMPC_WITH_FF
-        if (feedback == RESMPC_FEEDBACK_FIXED) {
-            st = resmpc_ff_solve(q, n_t, x0, u0, &c, &it);
-        }
-#endif
-        (void)q;
-        (void)feedback;
-        (void)warm;
-        (void)bound;
-        (void)limit;
-        *iterations = it > 0 ? it : 0;
-        if (st == RESMPC_OK) {
-            for (a = 0; a < RESMPC_NU; ++a) {
-                ok = ok && isfinite(u0[a]);
-            }
-            if (ok && isfinite(c)) {
-                for (a = 0; a < RESMPC_NU; ++a) {
-                    u[a] = sat(u0[a], a);     /* clip a solver's tolerance-size excess */
-                }
-                *cost = c;
-                return RESMPC_OK;
-            }
-            st = RESMPC_ERR_SOLVER;           /* "solved" with non-finite outputs */
-        } else if (st == RESMPC_DOMINATED) {
-            *cost = c;                        /* the lower bound that stopped it */
-        } else if (st != RESMPC_INFEASIBLE && st != RESMPC_ERR_ITER && st != RESMPC_ERR_SOLVER
-                   && st != RESMPC_ERR_BAD_HORIZON && st != RESMPC_BUDGET) {
-            st = RESMPC_ERR_SOLVER;           /* unexpected status */
-        }
+        st = solve_long(q, n_t, feedback, x0, warm, bound, limit, u, cost, iterations);
 #else
-        (void)q;
         (void)feedback;
         (void)warm;
         (void)bound;
         (void)limit;
         st = RESMPC_ERR_BAD_HORIZON;          /* no N_t >= 2 solver compiled in */
 #endif
+    }
+    if (st == RESMPC_OK) {
+        return RESMPC_OK;
     }
     fallback(p, x0, u);
     return st;
@@ -310,6 +340,35 @@ static void df_order(const resmpc_warm *w, int clip_ok, int *order)
     }
 }
 
+/* The bound a DF horizon k (index n_t - 1) gets from the choice so far (kc, least cost best; see
+   resmpc_step_budget): before kc it must stay above best + the tie margin (+ RESMPC_BOUND_TOL for the solvers'
+   tolerance), after kc it must not undercut cost_h[kc] by half the tie margin. HUGE_VAL: none chosen yet. */
+static double horizon_bound(const resmpc_step_result *out, int kc, int k, double best)
+{
+    double c;
+    if (kc < 0) {
+        return HUGE_VAL;
+    }
+    c = out->cost_h[kc];
+    return k < kc ? best + (RESMPC_COST_TIE_REL + RESMPC_BOUND_TOL) * (1.0 + fabs(best))
+                  : c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + fabs(c));
+}
+
+/* used += the rounds and work of the DF solve just made (the work saturates at INT_MAX). */
+static void add_df_work(int *used)
+{
+#if RESMPC_WITH_DF
+    int rounds = 0, cuts = 0, work = 0;
+    double farkas = 0.0;
+    (void)resmpc_df_last_info(&rounds, &cuts, &farkas);
+    (void)resmpc_df_last_work(&work);
+    used[0] += rounds;
+    used[1] = used[1] > 2147483647 - work ? 2147483647 : used[1] + work;
+#else
+    (void)used;
+#endif
+}
+
 int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, const resmpc_budget *budget,
                        resmpc_step_result *out)
 {
@@ -352,33 +411,20 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
        choice is that of solving every horizon, in any order. */
     order[0] = 0;
     for (i = 0; i < RESMPC_N; ++i) {
-        double bound = HUGE_VAL;
         int left[2] = {0, 0};                /* the budget this horizon gets (0: no limit) */
         if (i == 1) {                        /* N_t = 1 solved: the order of the others */
             df_order(w, out->status_h[0] == RESMPC_OK, order);
         }
         k = order[i];
-        if (kc >= 0) {
-            double c = out->cost_h[kc];
-            bound = k < kc ? best + (RESMPC_COST_TIE_REL + RESMPC_BOUND_TOL) * (1.0 + fabs(best))
-                           : c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + fabs(c));
-        }
         if (k > 0 && fb == RESMPC_FEEDBACK_FULL && !budget_left(budget, used, left)) {
             out->status_h[k] = RESMPC_BUDGET;    /* the step's budget is used up: not started */
             continue;
         }
-        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w && k > 0 ? &w->h[k - 1] : 0, bound, left, uh[k],
-                                         &out->cost_h[k], &it);
-#if RESMPC_WITH_DF
+        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w && k > 0 ? &w->h[k - 1] : 0,
+                                         horizon_bound(out, kc, k, best), left, uh[k], &out->cost_h[k], &it);
         if (k > 0 && fb == RESMPC_FEEDBACK_FULL) {
-            int rounds = 0, cuts = 0, work = 0;
-            double farkas = 0.0;
-            (void)resmpc_df_last_info(&rounds, &cuts, &farkas);
-            (void)resmpc_df_last_work(&work);
-            used[0] += rounds;
-            used[1] = used[1] > 2147483647 - work ? 2147483647 : used[1] + work;
+            add_df_work(used);
         }
-#endif
         solved |= 1ul << k;
         kc = choose(out, solved, &best);
     }

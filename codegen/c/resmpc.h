@@ -12,7 +12,7 @@ extern "C" {
  * RESMPC_NX (state), RESMPC_NU (input), RESMPC_NQ (grid points), RESMPC_N (longest horizon),
  * RESMPC_SUBSTEPS (detector sub-steps per control period), RESMPC_DET_WINDOW (alarm window). */
 #include "resmpc_config.h"
-/* Status codes, resmpc_control flags, feedback kinds (generated from resmpc.codegen.status). */
+/* Status codes, resmpc_control flags, feedback kinds (generated from resmpc.capi.status). */
 #include "resmpc_status.h"
 /* resmpc_df_warm: the cut pool of one DF horizon (RESMPC_DF_WARM_CUTS from resmpc_config.h). */
 #include "resmpc_df_warm.h"

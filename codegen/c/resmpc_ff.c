@@ -1,7 +1,7 @@
 /* resmpc_ff.c -- fixed-feedback horizons N_t >= 2 (NOT IN THE PAPER) on DAQP's dual active-set core
  * (fixed source: codegen/c/resmpc_ff.c). The tables come from `resmpc codegen --feedback fixed`
  * (resmpc_ff_data.c, resmpc_ff_config.h; offline: condensing, row reduction, LDP transform, see
- * resmpc.codegen.ff_daqp). Online: d = d0 + D x0, v = V x0 + v0, daqp_ldp on a static workspace (cold
+ * resmpc.codegen.ff_tables, resmpc.offline.ldp). Online: d = d0 + D x0, v = V x0 + v0, daqp_ldp on a static workspace (cold
  * start: deterministic, history independent), acceptance check of every row, x = Rinv (u - v),
  * formulation cost. No malloc, no recursion, no VLAs, no stdio. */
 #include "resmpc_ff_tables.h"

@@ -6,7 +6,7 @@
 #include "resmpc_ff.h"
 
 /* One solvable (q, N_t): the LDP that DAQP's setup would compute, condensed offline
- * (resmpc.codegen.ff_daqp). */
+ * (resmpc.codegen.ff_tables, maths in resmpc.offline.ldp). */
 typedef struct {
   int nv, nr;                        /* variables (N_t m), constraint rows */
   double c;                          /* constant cost term */

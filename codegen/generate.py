@@ -17,7 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from resmpc.offline.artifact import load_sets
+from resmpc.checks import out_dir as check_out_dir
+from resmpc.errors import UsageError
+from resmpc.offline.artifact import load_sets, validate_sets
 
 from .core_tables import CodegenError, core_files
 from resmpc.capi.symbols import DEFAULT_PREFIX, check_prefix
@@ -104,8 +106,14 @@ def generate_c(sets, out_dir, *, feedback=FEEDBACK_KINDS, prefix: str = DEFAULT_
         p = Path(sets)
         if p.is_dir():
             p = p / "sets.json"
+        sets = load_sets(p)                 # ArtifactError naming the file (missing, edited, broken certificates)
         sha = hashlib.sha256(p.read_bytes()).hexdigest()
-        sets = load_sets(p)
+    else:
+        validate_sets(sets)                 # an OfflineSets built in memory gets the checks load_sets makes
+    try:
+        check_out_dir(out_dir)
+    except UsageError as e:
+        raise CodegenError(str(e)) from None
     try:
         prefix = check_prefix(prefix)
     except ValueError as e:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import os
+import warnings
 from contextlib import contextmanager
 
 __all__ = ["dask_client", "default_workers"]
@@ -45,7 +46,11 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
     # worker processes inherit the environment: keep BLAS single-threaded there too
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    with warnings.catch_warnings():
+        # another cluster on this machine holds the default HTTP port: distributed warns on stderr and picks another
+        warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    with cluster, Client(cluster) as client:
         client.wait_for_workers(n)        # all of them up before the first task (worker counts are reported)
         yield client

@@ -10,7 +10,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .artifact import OfflineSets, SCHEMA, SCHEMA_VERSION, _clean, dumps, load_sets, write_atomic
+from .artifact import OfflineSets, SCHEMA, SCHEMA_VERSION, _clean, check_matches, dumps, load_sets, seal, write_atomic
+from resmpc.errors import ArtifactError
+
 from .config import ProblemConfig, config_to_dict
 from .grid import GridPointResult, run_grid
 from .model import DiscreteModel
@@ -63,7 +65,7 @@ def sets_document(cfg: ProblemConfig, model: DiscreteModel, results: list[GridPo
         "certified": [p["q"] for p in pts if p["certified"]],
         "points": pts,
     }
-    return _clean(doc)
+    return seal(_clean(doc))
 
 
 def write_sets(out_dir: str | Path, cfg, model, results) -> Path:
@@ -92,7 +94,9 @@ def compute_sets(cfg: ProblemConfig, out_dir: str | Path, *, jobs: int = 1, prog
 
     The outputs of an earlier run in out_dir are removed first, so a run that fails leaves no stale
     sets.json behind to be mistaken for its result."""
-    out = Path(out_dir)
+    from resmpc.checks import integer_at_least, out_dir as check_out_dir
+    integer_at_least("jobs", jobs, 1)
+    out = check_out_dir(out_dir)
     for name in ("sets.json", "timing.json", "report.txt"):
         (out / name).unlink(missing_ok=True)
     t0 = time.perf_counter()
@@ -101,12 +105,20 @@ def compute_sets(cfg: ProblemConfig, out_dir: str | Path, *, jobs: int = 1, prog
     path = write_sets(out, cfg, model, results)
     text = report_table(cfg.name, results, wall)
     write_atomic(out / "report.txt", text + "\n")
+    if not any(r.certified for r in results):
+        # the artefact and its report are written (they say why), but a run without a certified point is a failure
+        raise ArtifactError(f"{path}: no grid point is certified (0 of {len(results)}; reasons in "
+                            f"{out / 'report.txt'}): the constraints, bounds or grid of {cfg.source} admit no "
+                            "robust terminal set")
     return ComputedSets(path, results, wall, text)
 
 
 def sets_for(cfg: ProblemConfig, sets_path: str | Path | None, out_dir: str | Path, *, jobs: int = 2,
              progress=None) -> OfflineSets:
-    """The given sets.json, or a fresh offline run for cfg written into out_dir/sets."""
+    """The given sets.json (refused unless computed from cfg: check_matches), or a fresh offline run for cfg
+    written into out_dir/sets."""
     if sets_path:
-        return load_sets(sets_path)
+        sets = load_sets(sets_path)
+        check_matches(cfg, sets)
+        return sets
     return load_sets(compute_sets(cfg, Path(out_dir) / "sets", jobs=jobs, progress=progress).path)

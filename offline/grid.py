@@ -50,6 +50,25 @@ def solve_point(cfg: ProblemConfig, model: DiscreteModel, unc: GridPointUncertai
     return GridPointResult(unc, gain, ts)
 
 
+def solve_point_checked(cfg: ProblemConfig, model: DiscreteModel, unc: GridPointUncertainty):
+    """solve_point, or the text of the numerical failure of this point (a Dask task: the error travels as a
+    value, so no worker logs a traceback and run_grid raises one ConfigError for the lowest failing q)."""
+    try:
+        return solve_point(cfg, model, unc)
+    except (np.linalg.LinAlgError, ValueError) as e:
+        return f"{type(e).__name__}: {e}"
+
+
+def _raise_failed(cfg: ProblemConfig, uncs, results) -> None:
+    bad = [(u, r) for u, r in zip(uncs, results) if isinstance(r, str)]
+    if bad:
+        from .config import ConfigError
+        u, why = bad[0]
+        raise ConfigError(cfg.source, "model.A, model.B", f"a stabilisable (A, B): grid point q={u.q} "
+                          f"(omega {u.omega:g}) has no {cfg.gain.design} gain ({why}; {len(bad)} of {len(uncs)} "
+                          "points fail)")
+
+
 def _bar(total: int, stream):
     """tqdm progress bar over grid points on `stream` (None: no bar)."""
     from tqdm import tqdm
@@ -73,14 +92,18 @@ def run_grid(cfg: ProblemConfig, jobs: int = 1, progress=sys.stderr, *, schedule
         with _bar(len(uncs), progress) as bar:
             results = []
             for u in uncs:
-                results.append(solve_point(cfg, model, u))
+                results.append(solve_point_checked(cfg, model, u))
                 bar.update(1)
+        _raise_failed(cfg, uncs, results)
         return model, results
     if client is not None:
-        return model, _on_dask(client, cfg, model, uncs, progress)
-    from .cluster import dask_client
-    with dask_client(workers=jobs, scheduler=scheduler) as c:
-        return model, _on_dask(c, cfg, model, uncs, progress)
+        results = _on_dask(client, cfg, model, uncs, progress)
+    else:
+        from .cluster import dask_client
+        with dask_client(workers=jobs, scheduler=scheduler) as c:
+            results = _on_dask(c, cfg, model, uncs, progress)
+    _raise_failed(cfg, uncs, results)
+    return model, results
 
 
 def _on_dask(client, cfg, model, uncs, progress) -> list[GridPointResult]:
@@ -90,7 +113,7 @@ def _on_dask(client, cfg, model, uncs, progress) -> list[GridPointResult]:
     cfg_f, model_f = client.scatter([cfg, model], broadcast=True)
     futs = {}
     for rank, i in enumerate(order):
-        futs[client.submit(solve_point, cfg_f, model_f, uncs[i], key=f"grid-point-{i}-{uuid4().hex}",
+        futs[client.submit(solve_point_checked, cfg_f, model_f, uncs[i], key=f"grid-point-{i}-{uuid4().hex}",
                            priority=len(order) - rank, pure=False)] = i
     results: list[GridPointResult | None] = [None] * len(uncs)
     with _bar(len(uncs), progress) as bar:

@@ -92,9 +92,13 @@ def simulate(config, sets, out_dir, *, scenario: str = "nominal", runs: int = 5,
     """Closed-loop runs of the resilient controller against the sub-step truth plant under the DoS
     attack of `scenario` ("nominal" | "stress"); writes out_dir/summary.json + run_XXX.npz and returns
     the summary (mean cost, violations, fallback steps, ...). backend "c" runs the compiled library lib.
+    sets: OfflineSets or a sets.json path; refused (ArtifactError) unless computed from `config`.
     horizons: the N_t to solve (None: 1..N for the Python reference, every horizon the library has for C)."""
+    from resmpc.offline.artifact import check_matches
     from resmpc.runtime.sim.closed_loop import run_simulation
     cfg = load_config(config) if isinstance(config, (str, Path)) else config
+    sets = load_sets(sets) if isinstance(sets, (str, Path)) else sets
+    check_matches(cfg, sets)              # ArtifactError naming the differing fields
     return run_simulation(cfg, sets, controller="resilient", scenario=scenario, runs=runs, seed=seed,
                           out=Path(out_dir), t_final=t_final, backend=backend, lib_path=lib, mode=mode,
                           progress=None, horizons=horizons, feedback=feedback)

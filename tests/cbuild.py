@@ -74,11 +74,12 @@ def assert_same_traces(dir_a, dir_b, runs: int, atol: float = 1e-6) -> None:
 def build_with_detector(sets_path: Path, work: Path, **detector):
     """(sets, CBuild) of sets_path with its config's [detector] updated by `detector` (other tests' variants)."""
     import json
+    from resmpc.offline.artifact import seal
     from resmpc.offline.artifact import load_sets
     doc = json.loads(Path(sets_path).read_text())
     doc["config"]["detector"].update(detector)
     path = Path(work) / "sets.json"
-    path.write_text(json.dumps(doc))
+    path.write_text(json.dumps(seal(doc)))
     return load_sets(path), build(path, work)
 
 

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import cbuild
+from resmpc.offline.artifact import seal
 from resmpc.codegen.core_tables import CORE_FILES, CodegenError, core_files
 from resmpc.codegen.generate import FIXED_SOURCES, banner_for, fixed_c_dir
 from resmpc.codegen.tables import TableError, c_double
@@ -81,7 +82,7 @@ def _no_certified_sets(di_sets_path: Path, out: Path) -> Path:
     for p in doc["points"]:
         p["certified"], p["reason"] = False, "empty set"
     doc["certified"] = []
-    out.write_text(json.dumps(doc))
+    out.write_text(json.dumps(seal(doc)))
     return out
 
 

@@ -23,9 +23,17 @@ SUBCOMMANDS = ("offline", "codegen", "simulate", "experiment", "worstcase", "pap
                "faults", "roa", "report")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the one-line error convention: `resmpc: error: <command>: <message>`, exit 2."""
+
+    def error(self, message):
+        where = self.prog.removeprefix("resmpc").strip()
+        self.exit(2, f"resmpc: error: {where + ': ' if where else ''}{message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from resmpc import __version__
-    p = argparse.ArgumentParser(prog="resmpc", description="Resilient robust MPC against actuator DoS.")
+    p = _Parser(prog="resmpc", description="Resilient robust MPC against actuator DoS.")
     p.add_argument("--version", action="version", version=f"resmpc {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     for name in SUBCOMMANDS:
@@ -39,4 +47,8 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except Error as e:
         print(f"resmpc: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:           # a file the command reads or writes (permissions, full disk, ...): one line
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"resmpc: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2

@@ -10,6 +10,8 @@ See docs/CAMPAIGNS.md.
 """
 from __future__ import annotations
 
+from resmpc.runtime.cli.args import nonneg_int, positive_float, positive_int
+
 import json
 import sys
 from pathlib import Path
@@ -87,8 +89,8 @@ def add_parser(sub) -> None:
     p.add_argument("--campaign-file", default=None, dest="campaign_file",
                    help="TOML file with a [campaign] table (keys as these flags, with _ for -)")
     p.add_argument("--out", required=True)
-    p.add_argument("--runs", type=int, default=None, help="replicates per cell (default 100)")
-    p.add_argument("--seed", type=int, default=None, help="campaign seed (default 0)")
+    p.add_argument("--runs", type=positive_int, default=None, help="replicates per cell (default 100)")
+    p.add_argument("--seed", type=nonneg_int, default=None, help="campaign seed (default 0)")
     p.add_argument("--scenarios", default=None, help="comma-separated: nominal,stress,none (default nominal)")
     p.add_argument("--modes", default=None, help="comma-separated: oracle,detector (default detector)")
     p.add_argument("--faults", default=None, help="comma-separated fault families from 4 s to 10 s: none, "
@@ -97,18 +99,18 @@ def add_parser(sub) -> None:
     p.add_argument("--backend", default=None, help="c (default) or python")
     p.add_argument("--engine", default=None, help="batch (default: runs stepped together) or loop (simulate per run)")
     p.add_argument("--lib", default=None, help="C library (default build/c/libresmpc.so)")
-    p.add_argument("--t-final", type=float, default=None, dest="t_final")
-    p.add_argument("--ic-scale", type=float, default=None, dest="ic_scale",
+    p.add_argument("--t-final", type=positive_float, default=None, dest="t_final")
+    p.add_argument("--ic-scale", type=positive_float, default=None, dest="ic_scale",
                    help="initial states uniform in this fraction of the state box (default 0.5)")
-    p.add_argument("--ic-max-tries", type=int, default=None, dest="ic_max_tries",
+    p.add_argument("--ic-max-tries", type=positive_int, default=None, dest="ic_max_tries",
                    help="initial-state candidates per run before the run fails (default 1000)")
     p.add_argument("--no-ic-filter", action="store_true", dest="no_ic_filter",
                    help="keep every drawn initial state (default: only those feasible at t = 0)")
-    p.add_argument("--chunk", type=int, default=None, help="runs per Dask task (default 100)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes of the embedded cluster "
+    p.add_argument("--chunk", type=positive_int, default=None, help="runs per Dask task (default 100)")
+    p.add_argument("--workers", type=positive_int, default=None, help="worker processes of the embedded cluster "
                    "(default: one per core)")
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://host:8786)")
     p.add_argument("--resume", action="store_true", help="finish an interrupted campaign in --out")
-    p.add_argument("--replay", type=int, default=None, help="run replicate J of the (single) cell alone")
+    p.add_argument("--replay", type=nonneg_int, default=None, help="run replicate J of the (single) cell alone")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_campaign)

@@ -1,6 +1,8 @@
 """`resmpc experiment`: parse the options, call resmpc.runtime.studies.experiment, print."""
 from __future__ import annotations
 
+from resmpc.runtime.cli.args import nonneg_int, positive_float, positive_int
+
 import sys
 from pathlib import Path
 from resmpc.runtime.studies.experiment import (QUICK, SCENARIOS, _c_usable, run_experiment)
@@ -70,17 +72,17 @@ def add_parser(sub) -> None:
     p.add_argument("--sets", default=None,
                    help="sets.json (default: build/<config stem>/sets.json if it is for this config, "
                         "else computed into OUT/sets)")
-    p.add_argument("--runs", type=int, default=None, help="initial conditions per scenario (default 10; quick 2)")
-    p.add_argument("--t-final", type=float, default=None, dest="t_final",
+    p.add_argument("--runs", type=positive_int, default=None, help="initial conditions per scenario (default 10; quick 2)")
+    p.add_argument("--t-final", type=positive_float, default=None, dest="t_final",
                    help="run length [s] (default: config [simulation] t_final; quick 3)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--backend", choices=("c", "python"), default=None,
                    help="resilient per-step solve (default c when build/c/libresmpc.so fits the sets, else python)")
     p.add_argument("--lib", default=None, help="C library (default build/c/libresmpc.so or $RESMPC_LIB)")
     p.add_argument("--quick", action="store_true", help="smoke setting: 2 runs, 3 s, horizons [1, 2]")
-    p.add_argument("--visibility-level", type=float, default=None, dest="visibility_level",
+    p.add_argument("--visibility-level", type=positive_float, default=None, dest="visibility_level",
                    help="|u| level for the conditioned TPR (default: unit-SNR level of one blocked sub-step)")
-    p.add_argument("--jobs", type=int, default=2, help="offline grid workers when the sets are computed")
+    p.add_argument("--jobs", type=positive_int, default=2, help="offline grid workers when the sets are computed")
     p.add_argument("--feedback", choices=("full", "fixed"), default=None,
                    help="N_t >= 2 kind: full disturbance feedback (paper) or fixed from K_q (NOT IN THE PAPER); "
                         "default: the C library's default kind, full for --backend python")

@@ -1,6 +1,8 @@
 """`resmpc offline`: Algorithm 1 for every grid point of a config -> DIR/sets.json, report.txt."""
 from __future__ import annotations
 
+from resmpc.runtime.cli.args import positive_int
+
 import sys
 
 from resmpc.offline.compute import compute_sets
@@ -20,7 +22,7 @@ def add_parser(sub) -> None:
     o = sub.add_parser("offline", help="Algorithm 1: robust sets for every grid point -> DIR/sets.json")
     o.add_argument("--config", required=True)
     o.add_argument("--out", required=True)
-    o.add_argument("--jobs", type=int, default=2,
+    o.add_argument("--jobs", type=positive_int, default=2,
                    help="worker processes of the embedded Dask cluster (1: in this process)")
     o.add_argument("--scheduler", default=None,
                    help="address of an existing Dask scheduler (e.g. tcp://host:8786) instead of the embedded one")

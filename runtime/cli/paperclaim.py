@@ -1,6 +1,8 @@
 """`resmpc paperclaim`: parse the options, call resmpc.runtime.studies.paper_claim, print."""
 from __future__ import annotations
 
+from resmpc.runtime.cli.args import nonneg_int, positive_float, positive_int
+
 from resmpc.runtime.studies.paper_claim import run_paper_claim
 
 
@@ -23,9 +25,9 @@ def add_parser(sub) -> None:
     p.add_argument("--config", required=True)
     p.add_argument("--out", required=True)
     p.add_argument("--sets", default=None)
-    p.add_argument("--runs", type=int, default=None)
-    p.add_argument("--t-final", type=float, default=None, dest="t_final")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--runs", type=positive_int, default=None)
+    p.add_argument("--t-final", type=positive_float, default=None, dest="t_final")
+    p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--lib", default=None)
     p.add_argument("--quick", action="store_true")
     p.add_argument("--quiet", action="store_true")

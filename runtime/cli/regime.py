@@ -1,6 +1,8 @@
 """`resmpc regime`: parse the options, call resmpc.runtime.studies.regime, print."""
 from __future__ import annotations
 
+from resmpc.runtime.cli.args import nonneg_int, positive_float, positive_int
+
 import sys
 from resmpc.runtime.studies.report import render_regime
 from resmpc.runtime.studies.regime import (QUICK, parse_floats, run_regime)
@@ -48,9 +50,9 @@ def add_parser(sub) -> None:
     p.add_argument("--starts", default=None, help="attack starts [s], comma-separated (default 0, T/4, T/2)")
     p.add_argument("--ic-scales", default=None, dest="ic_scales", help="x0 scales in (0, 1] (default 0.25,0.5,1)")
     p.add_argument("--intensities", default=None, help="blocked fraction per period (default 0.2,0.4)")
-    p.add_argument("--runs", type=int, default=None, help="runs per cell (default 3; quick 1)")
-    p.add_argument("--t-final", type=float, default=None, dest="t_final", help="default 4 s; quick 8 periods")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--runs", type=positive_int, default=None, help="runs per cell (default 3; quick 1)")
+    p.add_argument("--t-final", type=positive_float, default=None, dest="t_final", help="default 4 s; quick 8 periods")
+    p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--lib", default=None)
     p.add_argument("--command-text", default=None, dest="command_text",
                    help="the command written into the caption (default: this process's arguments)")

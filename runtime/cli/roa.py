@@ -1,6 +1,8 @@
 """`resmpc roa`: parse the options, call resmpc.runtime.studies.roa, print."""
 from __future__ import annotations
 
+from resmpc.runtime.cli.args import int_at_least, nonneg_int, positive_int
+
 import json
 import sys
 from pathlib import Path
@@ -48,13 +50,13 @@ def add_parser(sub) -> None:
     p = sub.add_parser("roa", help="region of attraction per horizon -> DIR/roa.json, DIR/roa.png")
     p.add_argument("--config", required=True)
     p.add_argument("--sets", default=None, help="sets.json (default: compute into OUT/sets)")
-    p.add_argument("--q", type=int, default=None, help="grid point (default: every certified one)")
-    p.add_argument("--samples", type=int, default=500)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--slice-grid", type=int, default=21, dest="slice_grid",
+    p.add_argument("--q", type=nonneg_int, default=None, help="grid point (default: every certified one)")
+    p.add_argument("--samples", type=positive_int, default=500)
+    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--slice-grid", type=int_at_least(2), default=21, dest="slice_grid",
                    help="lattice size of the coordinate-plane slices drawn for n > 2")
     p.add_argument("--feedback", choices=("full", "fixed"), default="full")
-    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--jobs", type=positive_int, default=2)
     p.add_argument("--out", required=True)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_roa)

@@ -1,6 +1,8 @@
 """`resmpc simulate`: parse the options, call resmpc.runtime.sim.closed_loop, print."""
 from __future__ import annotations
 
+from resmpc.runtime.cli.args import horizons as horizon_list, nonneg_int, positive_float, positive_int
+
 import sys
 from pathlib import Path
 from resmpc.offline.compute import sets_for
@@ -17,8 +19,8 @@ def cmd_simulate(args) -> int:
     s = run_simulation(cfg, sets, controller=args.controller, scenario=args.scenario, runs=args.runs,
                        seed=args.seed, out=out, t_final=args.t_final, feedback=args.feedback,
                        progress=None if args.quiet else sys.stderr, backend=args.backend,
-                       lib_path=args.lib, horizons=_horizons(args.horizons), bound=args.bound, mode=args.mode,
-                       ic_horizons=_horizons(args.ic_horizons), step_budget=args.step_budget)
+                       lib_path=args.lib, horizons=args.horizons, bound=args.bound, mode=args.mode,
+                       ic_horizons=args.ic_horizons, step_budget=args.step_budget)
     print(f"{args.controller} / {args.scenario}: mean cost {s['mean_cost']:.6g} over {args.runs} runs, "
           f"violations {s['violations']}, non-ok steps {s['infeasible_steps']}, "
           f"fallback steps {s['fallback_steps']}"
@@ -27,27 +29,17 @@ def cmd_simulate(args) -> int:
     return 0
 
 
-def _horizons(text):
-    """'1,2,3' -> [1, 2, 3]; None -> None (all)."""
-    if text is None:
-        return None
-    try:
-        return [int(t) for t in str(text).split(",") if t.strip()]
-    except ValueError:
-        raise SystemExit(f"resmpc simulate: --horizons must be comma-separated integers, got {text!r}") from None
-
-
 def add_parser(sub) -> None:
     """Register `simulate` on the CLI's subparsers."""
     p = sub.add_parser("simulate", help="closed-loop runs (resilient or MPC baseline) -> DIR/summary.json")
     p.add_argument("--config", required=True)
     p.add_argument("--controller", choices=("resilient", "mpc"), required=True)
     p.add_argument("--scenario", choices=("nominal", "stress"), default="nominal")
-    p.add_argument("--runs", type=int, default=10)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--runs", type=positive_int, default=10)
+    p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--out", required=True)
     p.add_argument("--sets", default=None, help="sets.json (default: compute into OUT/sets)")
-    p.add_argument("--t-final", type=float, default=None, dest="t_final")
+    p.add_argument("--t-final", type=positive_float, default=None, dest="t_final")
     p.add_argument("--feedback", choices=("full", "fixed"), default="full",
                    help="disturbance feedback: full (paper) or fixed from K_q (NOT IN THE PAPER)")
     p.add_argument("--bound", choices=("paper", "centred"), default="paper",
@@ -56,9 +48,9 @@ def add_parser(sub) -> None:
     p.add_argument("--backend", choices=("python", "c"), default="python",
                    help="per-step solve: python reference (default) or the generated C library")
     p.add_argument("--lib", default=None, help="C library for --backend c (default build/c/libresmpc.so)")
-    p.add_argument("--horizons", default=None,
+    p.add_argument("--horizons", type=horizon_list, default=None,
                    help="comma-separated N_t set (default 1..N; with --backend c: what the library has)")
-    p.add_argument("--ic-horizons", default=None, dest="ic_horizons",
+    p.add_argument("--ic-horizons", type=horizon_list, default=None, dest="ic_horizons",
                    help="horizon set of the initial-condition filter (default: --horizons); e.g. 1 to run "
                         "libraries with and without the DF horizons on the same x0 list")
     p.add_argument("--mode", choices=("oracle", "detector"), default="oracle",
@@ -67,6 +59,6 @@ def add_parser(sub) -> None:
     p.add_argument("--step-budget", default=None, dest="step_budget", metavar="ROUNDS,WORK",
                    help="--backend c --mode detector: the work budget of each resmpc_control step (DF rounds, "
                         "work; 0 = no limit), as an ECU build with RESMPC_BUDGET_ROUNDS/_WORK")
-    p.add_argument("--jobs", type=int, default=2, help="offline grid workers when --sets is not given")
+    p.add_argument("--jobs", type=positive_int, default=2, help="offline grid workers when --sets is not given")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_simulate)

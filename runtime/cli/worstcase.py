@@ -1,6 +1,8 @@
 """`resmpc worstcase`: parse the options, call resmpc.runtime.studies.worstcase, print."""
 from __future__ import annotations
 
+from resmpc.runtime.cli.args import fraction, nonneg_int, positive_float, positive_int
+
 import sys
 from resmpc.runtime.studies.worstcase import (default_adversaries, default_budget, run_worstcase)
 
@@ -44,16 +46,16 @@ def add_parser(sub) -> None:
     p.add_argument("--config", required=True)
     p.add_argument("--out", required=True)
     p.add_argument("--sets", default=None)
-    p.add_argument("--runs", type=int, default=None, help="seeded runs (default 100; quick 4)")
-    p.add_argument("--t-final", type=float, default=None, dest="t_final")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--runs", type=positive_int, default=None, help="seeded runs (default 100; quick 4)")
+    p.add_argument("--t-final", type=positive_float, default=None, dest="t_final")
+    p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--backend", choices=("c", "python"), default=None)
     p.add_argument("--lib", default=None)
     p.add_argument("--feedback", choices=("full", "fixed"), default=None,
                    help="C library feedback kind (default: the library's default)")
-    p.add_argument("--omega-budget", type=float, default=None, dest="omega_budget",
+    p.add_argument("--omega-budget", type=fraction, default=None, dest="omega_budget",
                    help="adversary's per-period omega bound (default: largest omega_q certified at every level)")
-    p.add_argument("--ic-scale", type=float, default=1.0, dest="ic_scale")
+    p.add_argument("--ic-scale", type=positive_float, default=1.0, dest="ic_scale")
     p.add_argument("--adversaries", default=None,
                    help="comma-separated subset of greedy, drift5, large_u (default: all three)")
     p.add_argument("--step-budget", default=None, dest="step_budget", metavar="ROUNDS,WORK",

@@ -37,12 +37,13 @@ import numpy as np
 from resmpc.offline.fingerprint import sets_fingerprint
 from resmpc.capi.status import FLAG_WORDS, ControlFlag, Feedback, Status
 from resmpc.capi.symbols import DEFAULT_PREFIX, check_prefix
+from resmpc.errors import LibraryError
 
 from resmpc.runtime.control.reference import AdaptiveResult, QPSolution, StateOutsideX, fallback_input, tie_choice
 from resmpc.runtime.control.resilient import ResilientController
 from resmpc.runtime.control.results import StepResult
 
-__all__ = ["ResmpcError", "LayoutError", "CLibrary", "CSolution", "CStep", "CControl", "CSolver", "CController", "STATUS_NAMES",
+__all__ = ["ResmpcError", "LayoutError", "LibraryError", "SetsMismatchError", "NotAControllerError", "CLibrary", "CSolution", "CStep", "CControl", "CSolver", "CController", "STATUS_NAMES",
            "CONTROL_FLAGS", "default_library_path", "load_library", "parse_step_budget"]
 
 STATUS_NAMES = {int(s): s.c_name for s in Status}
@@ -73,8 +74,32 @@ def parse_step_budget(value) -> tuple[int, int] | None:
     return r, w
 
 
-class LayoutError(RuntimeError):
+class LayoutError(LibraryError):
     """The library's struct layout (resmpc_layout) differs from the binding's ctypes structs."""
+
+
+class SetsMismatchError(LibraryError, ValueError):
+    """The library was generated from other sets (its resmpc_sets_fingerprint differs)."""
+
+
+class NotAControllerError(LibraryError, ValueError):
+    """A shared library without the ResMPC symbols under the asked prefix."""
+
+
+def _unloadable(path: Path, err: OSError) -> LibraryError:
+    """Why ctypes cannot load path, in one line (static archive, not ELF, other)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+    except OSError as e:
+        return LibraryError(f"{path}: cannot read the library ({e.strerror})")
+    if head.startswith(b"!<arch>"):
+        return LibraryError(f"{path}: is a static archive (.a), not a shared library; pass the lib<prefix>.so "
+                            "of the same build")
+    if not head.startswith(b"\x7fELF"):
+        return LibraryError(f"{path}: is not a shared library (no ELF header); pass the lib<prefix>.so that "
+                            "`make codegen` / resmpc.build_c builds")
+    return LibraryError(f"{path}: cannot be loaded as a shared library ({str(err).splitlines()[0]})")
 
 
 class ResmpcError(RuntimeError):
@@ -198,12 +223,20 @@ class CLibrary:
     """The generated controller loaded with ctypes (prefix: its `resmpc codegen --prefix`)."""
 
     def __init__(self, path: str | Path | None = None, prefix: str = DEFAULT_PREFIX):
-        self.prefix = check_prefix(prefix)
+        try:
+            self.prefix = check_prefix(prefix)
+        except ValueError as e:
+            raise LibraryError(str(e)) from None
         self.path = Path(path) if path is not None else default_library_path(prefix)
         if not self.path.exists():
-            raise FileNotFoundError(f"{self.path}: no compiled controller; run `make codegen` "
-                                    "(resmpc codegen + cmake build into build/c)")
-        raw = ctypes.CDLL(str(self.path))
+            raise LibraryError(f"{self.path}: no such library (no compiled controller there); run `make codegen` "
+                               "(resmpc codegen + cmake build into build/c) or pass --lib")
+        if not self.path.is_file():
+            raise LibraryError(f"{self.path}: is not a file (a directory?); pass the lib<prefix>.so")
+        try:
+            raw = ctypes.CDLL(str(self.path))
+        except OSError as e:
+            raise _unloadable(self.path, e) from None
         self._raw = raw
         lib = _Symbols(raw, self.prefix)
         self._lib = lib
@@ -211,8 +244,11 @@ class CLibrary:
         try:
             dims = (ctypes.c_int * 8).in_dll(raw, sym("resmpc_dimensions"))
         except ValueError:
-            raise ValueError(f"{self.path} has no {sym('resmpc_dimensions')}: not a ResMPC controller with "
-                             f"prefix {self.prefix!r}") from None
+            others = sorted({name[:-len("_dimensions")] for name in _exported_names(self.path)
+                             if name.endswith("_dimensions") and name != sym("resmpc_dimensions")})
+            hint = (f" (it has the prefix {', '.join(map(repr, others))}: pass --prefix / prefix=)" if others else "")
+            raise NotAControllerError(f"{self.path}: has no symbol {sym('resmpc_dimensions')}: not a ResMPC "
+                                      f"controller with prefix {self.prefix!r}{hint}") from None
         self.n, self.m, self.nq, self.N, self.n_omega, self.n_y, self.substeps, self.window = (int(v) for v in dims)
         self.fingerprint = ctypes.cast(ctypes.addressof(ctypes.c_char.in_dll(raw, sym("resmpc_sets_fingerprint"))),
                                        ctypes.c_char_p).value.decode("ascii")
@@ -422,8 +458,22 @@ class CLibrary:
         """ValueError unless this library was generated from `sets`."""
         fp = sets_fingerprint(sets)
         if fp != self.fingerprint:
-            raise ValueError(f"{self.path} was generated from other sets (fingerprint {self.fingerprint[:12]}..., "
-                             f"these sets {fp[:12]}...); regenerate it: resmpc codegen --sets SETS --out generated_c")
+            raise SetsMismatchError(f"{self.path}: was generated from other sets (fingerprint {self.fingerprint[:12]}..., "
+                                    f"these sets {fp[:12]}...); regenerate it: resmpc codegen --sets SETS --out "
+                                    "generated_c")
+
+
+def _exported_names(path: Path) -> list[str]:
+    """Dynamic symbol names of an ELF shared library (nm -D; [] when nm is missing or fails)."""
+    import shutil
+    import subprocess
+    if shutil.which("nm") is None:
+        return []
+    try:
+        p = subprocess.run(["nm", "-D", "--defined-only", str(path)], capture_output=True, text=True, timeout=20)
+    except (OSError, subprocess.SubprocessError):
+        return []
+    return [ln.split()[-1] for ln in p.stdout.splitlines() if ln.strip()]
 
 
 _LIBS: dict[tuple[str, str], CLibrary] = {}

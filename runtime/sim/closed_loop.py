@@ -95,7 +95,14 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     is called after every run (controller: the resilient controller or the baseline adapter,
     step_seconds: that run's wall time per controller step).
     """
+    from resmpc.checks import out_dir, run_args
+    from resmpc.errors import ArtifactError
     from resmpc.runtime.control.resilient import MODES, ResilientController
+    run_args(runs=runs, seed=seed, t_final=t_final)
+    out_dir(out)
+    if not sets.certified:
+        raise ArtifactError(f"{getattr(sets, 'source', 'the sets')}: no grid point is certified: nothing to simulate "
+                            "(see the offline report.txt; change the config and re-run `resmpc offline`)")
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     if controller not in ("resilient", "mpc"):

@@ -35,7 +35,7 @@ from uuid import uuid4
 
 import numpy as np
 
-from resmpc.offline.artifact import load_sets, write_atomic
+from resmpc.offline.artifact import check_matches, load_sets, write_atomic
 from resmpc.offline.config import load_config
 from resmpc.offline.model import discretize
 
@@ -62,6 +62,7 @@ class _Context:
         self.cfg = load_config(spec.config)
         self.model = discretize(self.cfg)
         self.sets = load_sets(spec.sets)
+        check_matches(self.cfg, self.sets)
         self.K = n_periods_for(float(self.cfg.simulation.t_final if spec.t_final is None else spec.t_final),
                                self.cfg.model.tau)
         # make_plant once: the runs' plants differ only in the Delta directions (draw_run)
@@ -324,6 +325,7 @@ def run_campaign(spec: CampaignSpec, out: str | Path, *, workers: int | None = N
     CampaignInterrupted (a KeyboardInterrupt) on SIGINT / SIGTERM after marking the campaign
     interrupted; the parts written so far stay valid.
     """
+    check_matches(load_config(spec.config), load_sets(spec.sets))   # before anything is written into out
     out = Path(out)
     _prepare(spec, out, resume)
     parts = out / "parts"

@@ -322,13 +322,13 @@ def _time_n1(sets, visited, backend: str, lib_path) -> list[float]:
 
 
 def _c_usable(sets, lib_path) -> tuple[bool, str]:
-    from resmpc.runtime.control.cbinding import default_library_path, load_library
+    from resmpc.runtime.control.cbinding import LibraryError, default_library_path, load_library
     path = Path(lib_path) if lib_path else default_library_path()
     if not path.exists():
         return False, f"{path} not found (run `make codegen`)"
     try:
         load_library(path).check_sets(sets)
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, LibraryError) as e:
         return False, str(e)
     return True, str(path)
 
@@ -535,6 +535,8 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
                    variant_qf_scale: float | None = 1e-2, oracle_reference: bool = True, progress=sys.stderr,
                    feedback: str | None = None) -> dict:
     """Both scenarios x both controllers, detection, runtime; writes every output into out."""
+    from resmpc.checks import run_args
+    run_args(runs=runs, seed=seed, t_final=t_final)
     import matplotlib
     matplotlib.use("Agg")
     from resmpc.offline.artifact import write_atomic

@@ -121,6 +121,8 @@ def _attack(cfg, model, fault: str, K: int, k_fault: int, k_end: int, rng) -> At
 def run_fault(cfg, sets, fault: str, *, lib_path=None, seed: int = 0, t_final: float = 20.0,
               t_fault: float = 4.0, t_clear: float = 10.0) -> dict:
     """One closed loop (x0 = X0, nominal attack, detector mode, C backend) with `fault` in [t_fault, t_clear)."""
+    from resmpc.checks import run_args
+    run_args(seed=seed, t_final=t_final)
     from resmpc.runtime.control.cbinding import CController
     if fault not in FAULTS:
         raise ValueError(f"fault must be one of {FAULTS}, got {fault!r}")

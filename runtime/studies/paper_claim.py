@@ -74,6 +74,8 @@ def _baseline(cfg, spec: dict):
 def run_paper_claim(cfg, sets, out, *, runs: int = 10, t_final: float | None = None, seed: int = 0,
                     lib_path=None, variants=None, protocols=None, progress=True) -> dict:
     """Every (variant, protocol) against the resilient controller on the same seeds -> summary.json, table.md."""
+    from resmpc.checks import run_args
+    run_args(runs=runs, seed=seed, t_final=t_final)
     from tqdm import tqdm
 
     from resmpc.offline.artifact import write_atomic

@@ -83,6 +83,8 @@ def _check_axes(cfg, t_final: float, starts, ic_scales, intensities) -> None:
 def run_regime(cfg, sets, out, *, starts=None, ic_scales=None, intensities=None, runs: int = 3,
                t_final: float = 4.0, seed: int = 0, lib_path=None, command: str = "", progress=True) -> dict:
     """Every (start, scale, intensity) cell: resilient (detector, C) vs MPC -> regime.json, REGIME.md, regime.png."""
+    from resmpc.checks import run_args
+    run_args(runs=runs, seed=seed, t_final=t_final)
     from tqdm import tqdm
 
     from resmpc.offline.artifact import write_atomic

@@ -25,6 +25,8 @@ from resmpc.runtime.control.reference import ReferenceSolver
 def estimate_roa(sets, q: int, samples: int, seed: int, *, feedback: str = "full",
                  progress=None) -> dict:
     """ROA statistics at grid point q from `samples` seeded uniform states in X."""
+    from resmpc.checks import run_args
+    run_args(seed=seed, samples=samples)
     rng = np.random.default_rng(seed)
     lo, hi = sets.x_min, sets.x_max
     X = lo + (hi - lo) * rng.random((samples, sets.n))

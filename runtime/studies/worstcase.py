@@ -148,6 +148,8 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
                   ic_scale: float = 1.0, adversaries=None, horizons=None, progress=True, step_budget=None) -> dict:
     """All controllers x adversaries on the same seeds; writes summary.json, table.md, figures into out.
     budget: the adversary's omega bound; step_budget: the C controller's work budget per step (detector)."""
+    from resmpc.checks import run_args
+    run_args(runs=runs, seed=seed, t_final=t_final)
     from tqdm import tqdm
 
     from resmpc.offline.artifact import write_atomic

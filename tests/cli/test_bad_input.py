@@ -39,7 +39,7 @@ def seal(doc: dict) -> dict:
     """doc with its content hash recomputed (docs/SETS_SCHEMA.md: sha256 of the compact, key-sorted JSON of
     the document without the hash field), i.e. an edit that keeps the file's integrity check happy."""
     body = {k: v for k, v in doc.items() if k != HASH_FIELD}
-    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"))
     return dict(body, **{HASH_FIELD: hashlib.sha256(text.encode()).hexdigest()})
 
 
@@ -274,9 +274,9 @@ CASES = [
     Case("x_empty", _offline("x_empty"), r"constraints\.x_max.*non-empty"),
     Case("u_empty", _offline("u_empty"), r"constraints\.u_max.*non-empty"),
     Case("xmax_shape", _offline("xmax_shape"), r"constraints\.x_max"),
-    Case("nonstab", _offline("nonstab"), r"grid point q=0.*stabili[sz]"),
+    Case("nonstab", _offline("nonstab"), r"stabilisable.*grid point q=0"),
     Case("nonstab_dask", lambda e, o: ["offline", "--config", str(e.p["nonstab"]), "--out", str(o), "--quiet"],
-         r"grid point q=0.*stabili[sz]", sub=True),
+         r"stabilisable.*grid point q=0", sub=True),
     Case("nocert", _offline("nocert"), r"no grid point is certified", leaves=("report.txt", "sets.json", "timing.json")),
     # --- sets.json: truncated, edited, foreign, broken certificates (codegen)
     Case("truncated", _codegen("truncated"), r"truncated\.json: not valid JSON"),
@@ -314,7 +314,8 @@ CASES = [
     Case("faults_u_bounds", _cmd("faults", config="u3"), r"differ in constraints\.u_max"),
     Case("regime_u_bounds", _cmd("regime", "--runs", "1", config="u3"), r"differ in constraints\.u_max"),
     Case("paperclaim_u_bounds", _cmd("paperclaim", "--runs", "1", config="u3"), r"differ in constraints\.u_max"),
-    Case("campaign_u_bounds", _cmd("campaign", "--runs", "1", "--backend", "python", "--quiet", config="u3"),
+    Case("campaign_u_bounds", _cmd("campaign", "--runs", "1", "--backend", "python", "--engine", "loop",
+                                      "--quiet", config="u3"),
          r"differ in constraints\.u_max"),
     # --- --lib
     Case("lib_missing", _sim("--backend", "c", "--lib", "/nonexistent/libresmpc.so"),

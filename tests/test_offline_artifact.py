@@ -19,7 +19,7 @@ POINT_KEYS = {"q", "omega", "ynorm", "certified", "reason", "K", "QN", "delta", 
               "dA_vertices", "dB_vertices", "terminal", "iterations", "seconds", "i_omega", "i_y",
               "gain_design", "rho_max"}
 TOP_KEYS = {"schema", "schema_version", "name", "config", "model", "constraints", "cost", "levels",
-            "grid", "certified", "points"}     # docs/SETS_SCHEMA.md
+            "grid", "certified", "points", "content_sha256"}     # docs/SETS_SCHEMA.md
 
 
 def _offline(config: str, out: Path, jobs: int) -> bytes:
@@ -56,7 +56,12 @@ def doc(request, acc_sets_path, di_sets_path, bj_sets_path):
 
 def test_documented_keys_and_shapes(doc):
     assert TOP_KEYS <= set(doc)
-    assert doc["schema_version"] == 1 and doc["schema"] == "resmpc.sets"
+    assert doc["schema_version"] == 2 and doc["schema"] == "resmpc.sets"
+    # the content hash: sha256 of the compact key-sorted JSON without the hash field (docs/SETS_SCHEMA.md)
+    body = {k: v for k, v in doc.items() if k != "content_sha256"}
+    import hashlib
+    assert doc["content_sha256"] == hashlib.sha256(
+        json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
     assert isinstance(doc["config"], dict) and {"model", "constraints", "cost", "uncertainty"} <= set(doc["config"])
     A, B = np.array(doc["model"]["A"]), np.array(doc["model"]["B"])
     n, m = B.shape
@@ -100,8 +105,8 @@ def test_documented_keys_and_shapes(doc):
 def test_load_sets_roundtrip(acc_sets_path):
     s = load_sets(acc_sets_path)
     doc = _doc(acc_sets_path)
-    assert s.schema_version == 1 and len(s.points) == len(doc["points"])
-    assert load_sets(Path(acc_sets_path).parent).schema_version == 1      # directory accepted
+    assert s.schema_version == 2 and len(s.points) == len(doc["points"])
+    assert load_sets(Path(acc_sets_path).parent).schema_version == 2      # directory accepted
     for p, d in zip(s.points, doc["points"]):
         assert p.q == d["q"] and p.certified == d["certified"]
         if p.certified:
@@ -117,7 +122,7 @@ def _write(tmp_path, doc, name="sets.json"):
     return p
 
 
-@pytest.mark.parametrize("version", [2, 0, None, "1"])
+@pytest.mark.parametrize("version", [1, 3, 0, None, "2"])
 def test_load_sets_rejects_wrong_schema_version(version, di_sets_path, tmp_path):
     doc = _doc(di_sets_path)
     if version is None:

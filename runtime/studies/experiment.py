@@ -488,6 +488,8 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
                    variant_qf_scale: float | None = 1e-2, oracle_reference: bool = True, progress=sys.stderr,
                    feedback: str | None = None) -> dict:
     """Both scenarios x both controllers, detection, runtime; writes every output into out."""
+    from resmpc.checks import run_args
+    run_args(runs=runs, seed=seed, t_final=t_final)
     import matplotlib
     matplotlib.use("Agg")
     from resmpc.offline.artifact import write_atomic

@@ -17,7 +17,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 PACKAGES = {"resmpc": "resmpc", "resmpc.offline": "offline", "resmpc.codegen": "codegen", "resmpc.runtime": "runtime"}
-LAYERS = ("resmpc.errors", "resmpc.progress", "resmpc.capi", "resmpc.offline", "resmpc.codegen", "resmpc.runtime.control",
+LAYERS = ("resmpc.errors", "resmpc.checks", "resmpc.progress", "resmpc.capi", "resmpc.offline", "resmpc.codegen", "resmpc.runtime.control",
           "resmpc.runtime.sim", "resmpc.runtime.studies", "resmpc", "resmpc.runtime.cli")
 
 

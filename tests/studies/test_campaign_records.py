@@ -78,10 +78,11 @@ def test_bad_campaign_arguments_are_clear_errors(kw, word):
 
 def test_cli_bad_arguments_exit_2(tmp_path, capsys):
     from resmpc.runtime.cli import main
-    rc = main(["campaign", "--config", str(CONFIGS / "acc.toml"), "--sets", str(CONFIGS / "acc.toml"),
-               "--runs", "0", "--out", str(tmp_path / "c")])
-    assert rc == 2
-    assert "--runs must be a positive integer" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:          # an argparse type: one line, exit status 2
+        main(["campaign", "--config", str(CONFIGS / "acc.toml"), "--sets", str(CONFIGS / "acc.toml"),
+              "--runs", "0", "--out", str(tmp_path / "c")])
+    assert e.value.code == 2
+    assert "argument --runs: expected an integer >= 1, got '0'" in capsys.readouterr().err
     rc = main(["campaign", "--out", str(tmp_path / "c")])
     assert rc == 2 and "--config and --sets required" in capsys.readouterr().err
 

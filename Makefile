@@ -43,7 +43,7 @@ $(OUT)/sets.json: $(CONFIG) $(OFFLINE_SRC) | .venv/.stamp
 	$(PY) -m resmpc.runtime.cli offline --config $(CONFIG) --out $(OUT) --jobs $(JOBS)
 
 # `make codegen` = one `resmpc codegen` call (data only: configuration headers + tables; the C code is
-# codegen/c/, compiled directly) + the CMake build by the build module (python -m resmpc.codegen.build, the
+# codegen/c/, compiled directly) + the CMake build by the build module (`resmpc compile`: resmpc.codegen.build, the
 # one place CMake is invoked; with the C unit tests for `make ctest`). WITH_DF=1 (default): also the
 # disturbance-feedback horizons (--feedback full, the paper's method); WITH_DF=0: not (faster). WITH_FF=1
 # (default): the fixed-feedback horizons on DAQP (--feedback fixed, NOT IN THE PAPER). Every kind generated
@@ -56,7 +56,7 @@ comma   := ,
 FEEDBACK = $(subst $() $(),$(comma),$(strip $(if $(filter 1,$(WITH_DF)),full) $(if $(filter 1,$(WITH_FF)),fixed)))
 codegen: $(OUT)/sets.json | .venv/.stamp daqp
 	$(PY) -m resmpc.runtime.cli codegen --sets $(OUT)/sets.json --out $(GEN) --feedback '$(FEEDBACK)' --prefix $(PREFIX)
-	$(PY) -m resmpc.codegen.build $(GEN) $(CBUILD) --feedback '$(FEEDBACK)' --tests --jobs $(JOBS)
+	$(PY) -m resmpc.runtime.cli compile --gen $(GEN) --out $(CBUILD) --feedback '$(FEEDBACK)' --tests --jobs $(JOBS)
 
 ctest: codegen
 	cd $(CBUILD) && ctest --output-on-failure

@@ -27,7 +27,8 @@ Where the files come from, in this order (`locate()`):
 Every failure is a resmpc.errors.BuildError naming what is missing (CMake, DAQP's sources, generated files,
 the project files) or the failing command with the end of its output.
 
-Command line (used by `make codegen`): python -m resmpc.codegen.build GEN BUILD_DIR [--feedback auto|full,fixed|'']
+Command line: `resmpc compile --gen GEN --out BUILD_DIR [--feedback auto|full,fixed|''] [--export DEST] [--install PREFIX]`
+(runtime/cli/compile.py; `make codegen` uses it)
 [--tests] [--jobs N] [--export DEST]
 """
 from __future__ import annotations
@@ -471,32 +472,3 @@ def _write_source_lists(cmake: str, dest: Path, kinds: tuple) -> None:
     mk.append("RESMPC_LIBS = -lm")
     (dest / "SOURCES.txt").write_text("\n".join(lines) + "\n")
     (dest / "sources.mk").write_text("\n".join(mk) + "\n")
-
-
-# ---------------------------------------------------------------------------------------------- command line
-def main(argv=None) -> int:
-    import argparse
-    ap = argparse.ArgumentParser(prog="python -m resmpc.codegen.build", description=__doc__.split("\n")[0])
-    ap.add_argument("gen", help="generated folder (resmpc codegen --out)")
-    ap.add_argument("build_dir", help="CMake build folder")
-    ap.add_argument("--feedback", default="auto", help="auto (default) or a comma list of full,fixed ('' = none)")
-    ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--tests", action="store_true", help="also the C unit tests (checkout only)")
-    ap.add_argument("--daqp-dir", default=None)
-    ap.add_argument("--export", default=None, metavar="DEST", help="also export a self-contained folder to DEST")
-    a = ap.parse_args(argv)
-    try:
-        r = build(a.gen, a.build_dir, feedback=a.feedback, jobs=a.jobs, tests=a.tests, daqp_dir=a.daqp_dir)
-        print(f"built {r.shared} and {r.static}: feedback {','.join(r.feedback) or 'none (N_t = 1 only)'}"
-              f"{f', DAQP {r.daqp_dir}' if r.daqp_dir else ''} (configure {r.seconds['configure']:.1f} s, "
-              f"build {r.seconds['build']:.1f} s)")
-        if a.export:
-            print(f"exported {export_project(a.gen, a.export, feedback=a.feedback, daqp_dir=a.daqp_dir, overwrite=True)}")
-    except BuildError as e:
-        print(f"resmpc: error: {e}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -94,12 +94,13 @@ def _parse_feedback(feedback) -> tuple[str, ...]:
     return tuple(k for k in FEEDBACK_KINDS if k in words)
 
 
-def generate_c(sets, out_dir, *, feedback=FEEDBACK_KINDS, prefix: str = DEFAULT_PREFIX,
+def generate_c(sets, out_dir, *, feedback=("full",), prefix: str = DEFAULT_PREFIX,
                ff_items=None, only=None, progress=None) -> dict:
     """Generate the data of one C controller into out_dir (see the module docstring); returns info.
 
     sets: an OfflineSets or the path of a sets.json (or of its directory). feedback: which N_t >= 2
-    solvers to emit ("full", "fixed", a comma string, or () for N_t = 1 only). prefix: the C symbol
+    solvers to emit ("full" = disturbance feedback, the paper's method and the default; "fixed"; a comma
+    string; or () for N_t = 1 only). prefix: the C symbol
     prefix (default "resmpc"). only: the (q, N_t) pairs whose N_t >= 2 data to emit (None: every pair).
     progress: a stream (stderr) for the bars of the slow emitters, or None.
     CodegenError (out_dir untouched) when nothing can be generated."""

@@ -21,7 +21,7 @@ from resmpc.errors import ArtifactError, BuildError, CodegenError, Error, Librar
 
 __version__ = "0.1.0"
 __all__ = ["Error", "ConfigError", "ArtifactError", "CodegenError", "BuildError", "LibraryError", "UsageError",
-           "load_config", "compute_sets", "load_sets", "generate_c", "build_c", "load_controller", "simulate",
+           "load_config", "compute_sets", "build_controller", "load_sets", "generate_c", "build_c", "load_controller", "simulate",
            "__version__"]
 
 
@@ -50,11 +50,12 @@ def load_sets(path):
     return _load(p / "sets.json" if p.is_dir() else p)
 
 
-def generate_c(sets, out_dir, *, feedback=(), prefix: str = "resmpc") -> dict:
+def generate_c(sets, out_dir, *, feedback="full", prefix: str = "resmpc") -> dict:
     """Write the generated data of the C controller (configuration headers, const tables) into out_dir.
 
-    sets: OfflineSets or a sets.json path. feedback: N_t >= 2 solvers to emit ("fixed", "full", both,
-    or () for N_t = 1 only). prefix: C symbol prefix. The C code is the fixed sources of codegen/c/,
+    sets: OfflineSets or a sets.json path. feedback: N_t >= 2 solvers to emit ("full" = disturbance
+    feedback, the paper's method and the default; "fixed" = fixed feedback, not in the paper; both; or ()
+    for N_t = 1 only). prefix: C symbol prefix. The C code is the fixed sources of codegen/c/,
     compiled against out_dir by the project's CMakeLists.txt (build_c)."""
     from resmpc.codegen.generate import generate_c as _gen
     return _gen(sets, out_dir, feedback=feedback, prefix=prefix)
@@ -86,6 +87,17 @@ def load_controller(sets, lib_path, *, mode: str = "oracle", prefix: str = "resm
     step all in C). Refuses a library generated from other sets or with another struct layout."""
     from resmpc.runtime.control.cbinding import CController, load_library
     return CController(sets, mode=mode, lib=load_library(lib_path, prefix=prefix), **kw)
+
+
+def build_controller(config_or_sets, out_dir, *, feedback="full", prefix: str = "resmpc", mode: str = "detector",
+                     jobs: int = 1, progress=None, **kw):
+    """One call: offline sets (when out_dir/sets.json is missing or of another config) -> generated data ->
+    compiled library -> the loaded controller (CController; mode "detector": all of Algorithm 2 in C).
+    feedback: "full" (disturbance feedback, the paper's method, default), "fixed", "full,fixed" or "".
+    out_dir holds sets.json, gen/ and c/lib<prefix>.so, .a."""
+    from resmpc.pipeline import build_controller as _bc
+    return _bc(config_or_sets, out_dir, feedback=feedback, prefix=prefix, mode=mode, jobs=jobs, progress=progress,
+               **kw)
 
 
 def simulate(config, sets, out_dir, *, scenario: str = "nominal", runs: int = 5, seed: int = 0,

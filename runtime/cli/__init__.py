@@ -19,7 +19,7 @@ import sys  # noqa: E402
 from resmpc.errors import Error  # noqa: E402
 
 # the subcommands, in the order `resmpc --help` lists them (module resmpc.runtime.cli.<name>)
-SUBCOMMANDS = ("offline", "codegen", "simulate", "experiment", "worstcase", "paperclaim", "regime", "campaign",
+SUBCOMMANDS = ("build", "offline", "codegen", "compile", "simulate", "experiment", "worstcase", "paperclaim", "regime", "campaign",
                "faults", "roa", "report")
 
 

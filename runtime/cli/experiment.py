@@ -42,6 +42,8 @@ def cmd_experiment(args) -> int:
     elif backend == "c" and not ok:
         print(f"resmpc: error: --backend c: {why}", file=sys.stderr)
         return 2
+    if backend == "c":
+        horizons = None       # the detector runs resmpc_control, i.e. every horizon the library has
     if horizons is not None:
         horizons = [h for h in horizons if h <= int(sets.N)]
     s = run_experiment(cfg, sets, out, runs=runs, t_final=t_final, seed=args.seed, backend=backend,

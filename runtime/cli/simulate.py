@@ -35,15 +35,17 @@ def add_parser(sub) -> None:
     """Register `simulate` on the CLI's subparsers."""
     p = sub.add_parser("simulate", help="closed-loop runs (resilient or MPC baseline) -> DIR/summary.json")
     p.add_argument("--config", required=True)
-    p.add_argument("--controller", choices=("resilient", "mpc"), required=True)
+    p.add_argument("--controller", choices=("resilient", "mpc"), default="resilient")
     p.add_argument("--scenario", choices=("nominal", "stress"), default="nominal")
     p.add_argument("--runs", type=positive_int, default=10)
     p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--out", required=True)
     p.add_argument("--sets", default=None, help="sets.json (default: compute into OUT/sets)")
     p.add_argument("--t-final", type=positive_float, default=None, dest="t_final")
-    p.add_argument("--feedback", choices=("full", "fixed"), default="full",
-                   help="disturbance feedback: full (paper) or fixed from K_q (NOT IN THE PAPER)")
+    p.add_argument("--feedback", choices=("full", "fixed"), default=None,
+                   help="N_t >= 2 kind: full (disturbance feedback, the paper's) or fixed from K_q (NOT IN THE PAPER); "
+                        "default: the library's own kind with --backend c, full with the Python reference. A kind the "
+                        "library does not have is refused")
     p.add_argument("--bound", choices=("paper", "centred"), default="paper",
                    help="N_t > 1 net-additive bound: paper (over X x U) or centred input over the "
                         "terminal set's bounding box (NOT IN THE PAPER; python backend)")

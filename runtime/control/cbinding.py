@@ -505,6 +505,11 @@ class CSolver:
         _fb_code(feedback)
         self.feedback = feedback if feedback is not None else self.lib.default_feedback
         avail = self.lib.horizons_for(self.feedback)
+        if feedback is not None and horizons is None and int(sets.N) >= 2 and avail == [1]:
+            # asked for a kind of N_t >= 2 horizons the library does not have: refused, never N_t = 1 in silence
+            raise LibraryError(f"{self.lib.path} has no {feedback!r} horizons N_t = 2..{int(sets.N)} (built without "
+                               f"{'RESMPC_WITH_DF' if feedback == 'full' else 'RESMPC_WITH_FF'}): rebuild with "
+                               f"`resmpc build --feedback {feedback}`, or ask for the horizons N_t = 1 only")
         hs = list(avail) if horizons is None else sorted({int(h) for h in horizons})
         missing = [h for h in hs if h not in avail]
         if not hs or missing:

@@ -83,7 +83,7 @@ def feasible_at_start(controller):
 
 
 def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed: int, out: Path,
-                   t_final: float | None = None, feedback: str = "full", horizons=None,
+                   t_final: float | None = None, feedback: str | None = "full", horizons=None,
                    progress=sys.stderr, backend: str = "python", lib_path=None, mode: str = "oracle",
                    margin: float | None = None, on_run=None, bound: str = "paper", ic_horizons=None,
                    step_budget=None) -> dict:
@@ -128,6 +128,8 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
         cctl = CController(sets, horizons=horizons, lib_path=lib_path, feedback=feedback, step_budget=step_budget,
                            **det_kw)
         horizons = cctl.horizons
+        feedback = cctl.solver.feedback       # None asked: the library's own default kind
+    feedback = feedback or "full"
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     T = float(cfg.simulation.t_final if t_final is None else t_final)

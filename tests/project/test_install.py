@@ -89,6 +89,14 @@ int main(void)
 """
 
 
+def readme_blocks(text: str) -> tuple[list[str], str]:
+    """The shell commands and the Python script of the README's "Bring your own plant" section."""
+    sec = text.split("## Bring your own plant", 1)[1].split("\n## ", 1)[0]
+    sh = sec.split("```sh\n", 1)[1].split("```", 1)[0]
+    py = sec.split("```python\n", 1)[1].split("```", 1)[0]
+    return [ln for ln in sh.splitlines() if ln.strip() and not ln.startswith("#")], py
+
+
 def _run(cmd, cwd=None, env=None, timeout=600) -> subprocess.CompletedProcess:
     p = subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     if p.returncode != 0:
@@ -364,6 +372,21 @@ def test_wheel_installs_and_runs_the_chain_outside_the_repo(tmp_path):
           f"cmake --build {work / 'fw_build'}"], env=venv_env)
     fw = _run([work / "fw_build" / "firmware"])
     assert "status=RESMPC_OK" in fw.stdout and "has_df=1" in fw.stdout, fw.stdout
+    # the README's own "Bring your own plant" commands and script, as written there, with this plant as my.toml
+    sh, py = readme_blocks((REPO / "README.md").read_text())
+    byo = tmp_path / "byo"
+    byo.mkdir()
+    (byo / "my.toml").write_text(DC_MOTOR)
+    for line in sh:
+        timed(f"README: {' '.join(line.split()[:2])} ...", ["bash", "-c", line], cwd=byo, env=venv_env)
+    (byo / "readme_script.py").write_text(py)
+    timed("README: the Python script (plain, no __main__ guard)", [vpy, "readme_script.py"], cwd=byo, env=venv_env)
+    my = byo / "build" / "my"
+    sim = json.loads((my / "sim" / "summary.json").read_text())
+    assert sim["backend"] == "c" and sim["mode"] == "detector" and sim["horizons"] == [1, 2, 3], sim
+    assert json.loads((my / "sim_mpc" / "summary.json").read_text())["controller"] == "mpc"
+    assert (my / "experiment" / "REPORT.md").is_file() and (my / "campaign" / "summary.json").is_file()
+    assert json.loads((my / "sim_py" / "summary.json").read_text())["backend"] == "c"
     total = sum(times.values())
     lines = [f"  {v:7.1f} s  {k}" for k, v in times.items()]
     print("\ninstall chain (wheel -> fresh venv -> offline -> codegen -> build_c -> step -> install -> "

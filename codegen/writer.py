@@ -58,6 +58,9 @@ def write_files(files: dict[str, str], out_dir: str | Path, *, meta: dict | None
         files[MANIFEST_NAME] = json.dumps(doc, indent=1, sort_keys=True) + "\n"
     old = read_manifest(out) if prune and out.is_dir() else {}
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.codegen."))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)            # an ordinary folder once renamed, not mkdtemp's private 0700
     try:
         for name in sorted(files):
             if "/" in name or name.startswith("."):

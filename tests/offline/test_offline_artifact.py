@@ -203,3 +203,18 @@ def test_acc_certified_grid_robust_facts(acc_sets_path):
             if cert[i, j]:
                 assert cert[:i + 1, j].all(), f"not monotone in omega at ||y|| level {j}"
                 assert cert[i, :j + 1].all(), f"not monotone in ||y|| at omega level {i}"
+
+
+def test_written_files_get_ordinary_permissions(tmp_path):
+    """sets.json and the generated folder are readable by others like any new file (mkstemp/mkdtemp give 0600/0700)."""
+    import os
+    from resmpc.codegen.writer import write_files
+    from resmpc.offline.artifact import write_atomic
+    old = os.umask(0o022)
+    try:
+        write_atomic(tmp_path / "a.json", "{}\n")
+        write_files({"x.h": "/* x */\n"}, tmp_path / "gen")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "gen").stat().st_mode & 0o777 == 0o755

@@ -241,11 +241,11 @@ def _rec(kind, i0=0, i1=0, args=()):
     return {"kind": kind, "i0": int(i0), "i1": int(i1), "args": [float(a) for a in args]}
 
 
-def record_closed_loop(cfg, sets, so: Path, runs: int, seed: int, work: Path, control: bool, feedback: str = "full"):
+def record_closed_loop(cfg, sets, so: Path, runs: int, seed: int, work: Path, control: bool, feedback: str | None = None):
     """Closed loops on the host library; the library calls they made, rebuilt from the traces.
 
-    feedback: the library's default ("fixed" for profile ff; "full" = the simulator's default, which on a
-    library without any N_t >= 2 horizons means N_t = 1).
+    feedback: the library's default ("fixed" for profile ff; None = whatever the library has, N_t = 1 only for
+    profile n1: asking a library for a kind it lacks is refused).
 
     Returns (records, checks, meta): checks = [(record index, commanded u, trace status)] for the
     loop-consistency test, meta = one summary per (mode, scenario)."""
@@ -800,7 +800,7 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     t = time.perf_counter()
     log.write(f"ecu[{profile}]: recording closed loops on the host library\n")
     loop, checks, sim_meta = record_closed_loop(cfg, sets, so, runs, seed, out, control,
-                                                feedback=fb or "full")
+                                                feedback=fb)
     edges = edge_records(lib, sets, seed, control, dims["substeps"])
     records = loop + edges
     times["record"] = time.perf_counter() - t

@@ -196,11 +196,12 @@ def check_layout(exported: dict[str, int], structs: dict[str, type]) -> None:
 
 
 def default_library_path(prefix: str = DEFAULT_PREFIX) -> Path:
-    """$RESMPC_LIB, else <repo>/build/c/lib<prefix>.so (what `make codegen` builds)."""
+    """$RESMPC_LIB, else build/c/lib<prefix>.so of the current folder (what `make codegen` builds in a checkout);
+    never a path inside the installed package."""
     env = os.environ.get("RESMPC_LIB")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[1] / "build" / "c" / f"lib{prefix}.so"
+    return Path.cwd() / "build" / "c" / f"lib{prefix}.so"
 
 
 class _Symbols:
@@ -230,8 +231,8 @@ class CLibrary:
             raise LibraryError(str(e)) from None
         self.path = Path(path) if path is not None else default_library_path(prefix)
         if not self.path.exists():
-            raise LibraryError(f"{self.path}: no such library (no compiled controller there); run `make codegen` "
-                               "(resmpc codegen + cmake build into build/c) or pass --lib")
+            raise LibraryError(f"{self.path}: no such library (no compiled controller there); build one with "
+                               "`resmpc build --config CONFIG --out DIR` (DIR/c/lib<prefix>.so) and pass --lib")
         if not self.path.is_file():
             raise LibraryError(f"{self.path}: is not a file (a directory?); pass the lib<prefix>.so")
         try:

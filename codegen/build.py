@@ -6,6 +6,8 @@ exported project) of a generated controller folder (`resmpc codegen --out DIR`).
     r = build.build("gen", "build/c", feedback=("full",))   # exactly these N_t >= 2 kinds (error if impossible)
     build.install(r.build_dir, "prefix")              # cmake --install: lib/, include/resmpc/, lib/cmake/resmpc/
     build.export_project("gen", "ctl")                # a folder a firmware engineer can take elsewhere
+    build.build_project("ctl", "build/ctl")           # any CMake project as given (an exported folder, ...)
+    build.build_consumer("fw", "build/fw", "prefix")  # a firmware project using find_package(resmpc)
 
 Feedback kinds (the N_t >= 2 solvers): "full" = disturbance feedback (the paper's method, CMake option
 RESMPC_WITH_DF), "fixed" = fixed feedback on DAQP (not in the paper, RESMPC_WITH_FF). The default "auto"
@@ -30,6 +32,9 @@ the project files) or the failing command with the end of its output.
 Command line: `resmpc compile --gen GEN --out BUILD_DIR [--feedback auto|full,fixed|''] [--export DEST] [--install PREFIX]`
 (runtime/cli/compile.py; `make codegen` uses it)
 [--tests] [--jobs N] [--export DEST]
+
+Nothing else in the repository's Python runs CMake (tests/project/test_layers.py checks it): tests, tools and
+benches build through build() (targets, build_type, cmake_args), install(), build_project() and build_consumer().
 """
 from __future__ import annotations
 
@@ -49,7 +54,8 @@ from resmpc.errors import BuildError
 from resmpc.offline.daqp_settings import DAQP_SHA256, DAQP_VERSION
 
 __all__ = ["BuildError", "BuildResult", "Locations", "DAQP_VERSION", "DAQP_SHA256", "FEEDBACK_KINDS", "locate",
-           "project_dir", "fixed_dir", "daqp_dir", "generated_feedback", "build", "install", "export_project"]
+           "project_dir", "fixed_dir", "daqp_dir", "generated_feedback", "build", "install", "export_project",
+           "build_project", "build_consumer"]
 
 # DAQP's C sources: the PyPI source distribution of this release, checked against this sha256 (the same pin as
 # the Makefile's `make daqp`; setup.py reads both lines from here).
@@ -58,6 +64,7 @@ FEEDBACK_KINDS = ("full", "fixed")
 _KIND_NAME = {"full": "disturbance feedback (--feedback full, the paper's method)",
               "fixed": "fixed feedback on DAQP (--feedback fixed, not in the paper)"}
 _KIND_OPTION = {"full": "RESMPC_WITH_DF", "fixed": "RESMPC_WITH_FF"}
+_LIB_TARGETS = {"resmpc_shared": "shared", "resmpc_static": "static"}    # CMake target -> BuildResult field
 # generated files of the core and of each kind (resmpc.codegen.generate's emitters)
 CORE_FILES = ("resmpc_config.h", "resmpc_status.h", "resmpc_prefix.h", "resmpc_data.c")
 KIND_FILES = {"full": ("resmpc_df_config.h", "resmpc_df_data.c"),
@@ -244,6 +251,10 @@ def _run(cmd, what: str, cwd=None) -> subprocess.CompletedProcess:
     return p
 
 
+def _build_cmd(cmake: str, bdir: Path, jobs: int, targets: list) -> list:
+    return [cmake, "--build", bdir, "-j", str(int(jobs)), *(["--target", *targets] if targets else [])]
+
+
 def _configure_args(gen: Path, kinds: tuple, loc: Locations, *, build_type: str, tests: bool,
                     budget_rounds, budget_work) -> list[str]:
     args = [f"-DCMAKE_BUILD_TYPE={build_type}", f"-DRESMPC_GENERATED_DIR={gen}", f"-DRESMPC_FIXED_DIR={loc.fixed}",
@@ -270,11 +281,15 @@ def _check_configured(out: str, kinds: tuple, where) -> None:
 
 
 def build(gen_dir, build_dir, *, feedback="auto", jobs: int = 2, build_type: str = "Release", tests: bool = False,
-          daqp_dir=None, budget_rounds=None, budget_work=None, cmake_args=()) -> BuildResult:
+          daqp_dir=None, budget_rounds=None, budget_work=None, cmake_args=(), targets=()) -> BuildResult:
     """Configure + build the controller of gen_dir in build_dir: lib<prefix>.so and lib<prefix>.a.
 
     feedback: "auto" (every kind the folder has data for) or a list / comma string of "full", "fixed"
-    (exactly these; () = N_t = 1 only). tests: also the C unit tests (a checkout only: tests/c)."""
+    (exactly these; () = N_t = 1 only). tests: also the C unit tests (a checkout only: tests/c).
+    cmake_args: extra configure arguments (after ours: a -D there wins, e.g. -DCMAKE_C_FLAGS=...).
+    targets: build only these CMake targets (e.g. "resmpc_shared", "resmpc_ctest"); then only the libraries
+    among them (resmpc_shared -> .so, resmpc_static -> .a) are checked to exist."""
+    targets = [targets] if isinstance(targets, str) else list(targets)
     gen, kinds, loc = _resolve(gen_dir, feedback, daqp_dir)
     if tests and loc.installed:
         raise BuildError("tests=True needs the repository's tests/c (a checkout); the installed package has none")
@@ -286,12 +301,14 @@ def build(gen_dir, build_dir, *, feedback="auto", jobs: int = 2, build_type: str
                                budget_work=budget_work), *cmake_args], "CMake configure")
     _check_configured(p.stdout, kinds, bdir)
     t1 = time.perf_counter()
-    _run([cmake, "--build", bdir, "-j", str(int(jobs))], "CMake build")
+    _run(_build_cmd(cmake, bdir, jobs, targets), "CMake build")
     t2 = time.perf_counter()
     prefix = _prefix(gen)
     res = BuildResult(gen, bdir, bdir / f"lib{prefix}.so", bdir / f"lib{prefix}.a", prefix, kinds, loc.daqp,
                       {"configure": t1 - t0, "build": t2 - t1})
-    for lib in (res.shared, res.static):
+    wanted = (res.shared, res.static) if not targets else [getattr(res, _LIB_TARGETS[t]) for t in targets
+                                                               if t in _LIB_TARGETS]
+    for lib in wanted:
         if not lib.is_file():
             raise BuildError(f"CMake build in {bdir} succeeded but {lib.name} is not there")
     return res
@@ -306,6 +323,32 @@ def install(build_dir, prefix) -> Path:
     dest = Path(prefix).resolve()
     _run([_cmake(), "--install", bdir, "--prefix", dest], "CMake install")
     return dest
+
+
+def build_project(src_dir, build_dir, *, cmake_args=(), targets=(), jobs: int = 2,
+                  configure_only: bool = False) -> str:
+    """Configure (+ build, unless configure_only) a CMake project as it is: an exported folder
+    (export_project), a project that is not ours (build_consumer), or the repository's own project with raw
+    -D options (tests of its CMake modules: AUTO, a missing DAQP). Returns the configure output (CMake's
+    status lines); a failing configure or build raises BuildError with the end of its output."""
+    src = Path(src_dir).resolve()
+    if not (src / "CMakeLists.txt").is_file():
+        raise BuildError(f"{src} is not a CMake project (no CMakeLists.txt)")
+    cmake, targets = _cmake(), [targets] if isinstance(targets, str) else list(targets)
+    bdir = Path(build_dir).resolve()
+    p = _run([cmake, "-S", src, "-B", bdir, *cmake_args], f"CMake configure of {src}")
+    if not configure_only:
+        _run(_build_cmd(cmake, bdir, jobs, targets), f"CMake build of {src}")
+    return p.stdout
+
+
+def build_consumer(src_dir, build_dir, prefix_path, *, cmake_args=(), jobs: int = 2) -> Path:
+    """Configure + build a project that consumes an installed controller (find_package(resmpc), with
+    CMAKE_PREFIX_PATH = prefix_path, the prefix of install()); returns its build folder."""
+    bdir = Path(build_dir).resolve()
+    build_project(src_dir, bdir, cmake_args=[f"-DCMAKE_PREFIX_PATH={Path(prefix_path).resolve()}", *cmake_args],
+                  jobs=jobs)
+    return bdir
 
 
 # ---------------------------------------------------------------------------------------------- export

@@ -18,6 +18,7 @@ import pytest
 
 import cbuild
 from resmpc.offline.artifact import seal
+from resmpc.codegen import build
 from resmpc.codegen.core_tables import CORE_FILES, CodegenError, core_files
 from resmpc.codegen.generate import FIXED_SOURCES, banner_for, fixed_c_dir
 from resmpc.codegen.tables import TableError, c_double
@@ -180,7 +181,7 @@ def test_objects_reference_no_heap_or_stdio(cacc):
 
 def test_install_and_find_package(cacc, tmp_path):
     prefix = tmp_path / "prefix"
-    cbuild.run(["cmake", "--install", cacc.build, "--prefix", prefix])
+    build.install(cacc.build, prefix)
     for rel in ("lib/libresmpc.a", "lib/libresmpc.so", "include/resmpc/resmpc.h", "include/resmpc/resmpc_data.h",
                 "include/resmpc/resmpc_config.h", "include/resmpc/resmpc_status.h", "include/resmpc/resmpc_prefix.h",
                 "lib/cmake/resmpc/resmpcConfig.cmake", "lib/cmake/resmpc/resmpcConfigVersion.cmake",
@@ -209,9 +210,7 @@ int main(void)
     return 0;
 }
 """)
-    bdir = tmp_path / "consumer_build"
-    cbuild.run(["cmake", "-S", proj, "-B", bdir, f"-DCMAKE_PREFIX_PATH={prefix}"])
-    cbuild.run(["cmake", "--build", bdir])
+    bdir = build.build_consumer(proj, tmp_path / "consumer_build", prefix)
     for exe in ("consumer_static", "consumer_shared", "consumer_default"):
         r = cbuild.run([bdir / exe])
         assert "status=RESMPC_OK" in r.stdout, r.stdout

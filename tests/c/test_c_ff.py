@@ -375,20 +375,25 @@ def test_committed_files_match(ff_build):
 def test_cmake_module(ff_sets_path, ff_build, tmp_path):
     """cmake/daqp_ff.cmake: ON builds resmpc_daqp + resmpc_ff_solve into libresmpc (strict flags) and the
     timing loop; ON without the DAQP sources fails with a message naming `make daqp`; AUTO then is OFF."""
+    from resmpc.codegen import build
     from resmpc.codegen.generate import generate_c
+    from resmpc.errors import BuildError
     gen = tmp_path / "generated_c"
     generate_c(ff_sets_path, gen, feedback=())
     for n in FF_FILES:
         shutil.copy(ff_build["gen"] / n, gen / n)
-    base = ["cmake", "-S", REPO, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}", "-DRESMPC_WITH_DF=OFF"]
-    bad = subprocess.run([*map(str, base), "-B", str(tmp_path / "b_bad"), "-DRESMPC_WITH_FF=ON",
-                          f"-DRESMPC_DAQP_DIR={tmp_path / 'none'}"], capture_output=True, text=True)
-    assert bad.returncode != 0 and "make daqp" in bad.stderr.replace("\n", " ")
-    auto = run([*base, "-B", tmp_path / "b_auto", "-DRESMPC_WITH_FF=AUTO", f"-DRESMPC_DAQP_DIR={tmp_path / 'none'}"])
-    assert "RESMPC_WITH_FF=0" in auto.stdout
+    # the CMake module itself (raw -D options, configure only): ON without DAQP fails, AUTO is then OFF
+    base = ["-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}", "-DRESMPC_WITH_DF=OFF"]
+    with pytest.raises(BuildError) as bad:
+        build.build_project(REPO, tmp_path / "b_bad", configure_only=True,
+                            cmake_args=[*base, "-DRESMPC_WITH_FF=ON", f"-DRESMPC_DAQP_DIR={tmp_path / 'none'}"])
+    assert "make daqp" in str(bad.value).replace("\n", " ")
+    auto = build.build_project(REPO, tmp_path / "b_auto", configure_only=True,
+                               cmake_args=[*base, "-DRESMPC_WITH_FF=AUTO", f"-DRESMPC_DAQP_DIR={tmp_path / 'none'}"])
+    assert "RESMPC_WITH_FF=0" in auto
     bdir = tmp_path / "b_on"
-    run([*base, "-B", bdir, "-DRESMPC_WITH_FF=ON", f"-DRESMPC_DAQP_DIR={ff_build['daqp']}"])
-    run(["cmake", "--build", bdir, "-j", "2", "--target", "resmpc_ff_time", "resmpc_shared"])
+    build.build(gen, bdir, feedback=("fixed",), daqp_dir=ff_build["daqp"], tests=True,
+                targets=("resmpc_ff_time", "resmpc_shared"))
     so = ctypes.CDLL(str(bdir / "libresmpc.so"))
     st = so.resmpc_ff_available(ctypes.c_int(0), ctypes.c_int(2))
     assert st == 1

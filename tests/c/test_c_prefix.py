@@ -75,9 +75,8 @@ def test_prefixed_library_through_the_binding(di, di_sets_path, tmp_path):
     cbuild.need_toolchain()
     gen, bdir = tmp_path / "gen", tmp_path / "build"
     generate_c(di_sets_path, gen, feedback=(), prefix="di")
-    cbuild.run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}",
-                "-DRESMPC_WITH_DF=OFF", "-DRESMPC_WITH_FF=OFF", "-DRESMPC_BUILD_TESTS=OFF"])
-    cbuild.run(["cmake", "--build", bdir, "-j", "2"])
+    from resmpc.codegen import build
+    build.build(gen, bdir, feedback=(), tests=False)              # DF OFF, FF OFF, no C unit tests
     so = bdir / "libdi.so"
     assert so.is_file() and not (bdir / "libresmpc.so").exists()
     syms = _defined_globals([bdir / "libdi.a"])

@@ -28,9 +28,8 @@ def cff(acc, acc_sets_path, tmp_path_factory):
     work = tmp_path_factory.mktemp("c_ff_step")
     gen, bdir = work / "generated_c", work / "build"
     generate_c(acc_sets_path, gen, feedback="fixed")
-    cbuild.run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}",
-                "-DRESMPC_WITH_DF=OFF", "-DRESMPC_WITH_FF=ON", "-DRESMPC_BUILD_TESTS=OFF"])
-    cbuild.run(["cmake", "--build", bdir, "-j", "2"])
+    from resmpc.codegen import build
+    build.build(gen, bdir, feedback=("fixed",), tests=False)      # DF OFF, FF ON, no C unit tests
     from resmpc.runtime.control.cbinding import CLibrary
     lib = CLibrary(bdir / "libresmpc.so")
     assert lib.has_ff and not lib.has_df and lib.default_feedback == "fixed"

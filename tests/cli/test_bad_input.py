@@ -213,9 +213,8 @@ def di_libs(env, tmp_path_factory):
     own = cbuild.build(env.di_sets, work / "own")
     gen, bdir = work / "other" / "gen", work / "other" / "build"
     generate_c(env.di_sets, gen, feedback=(), prefix="other")
-    cbuild.run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={gen}",
-                "-DRESMPC_WITH_DF=OFF", "-DRESMPC_WITH_FF=OFF"])
-    cbuild.run(["cmake", "--build", bdir, "-j", "2"])
+    from resmpc.codegen import build
+    build.build(gen, bdir, feedback=(), tests=True)               # DF OFF, FF OFF (+ the C unit tests, as before)
     # the sets of another config (N = 3) and their config: the DI library is not theirs
     from resmpc.offline.compute import compute_sets
     from resmpc.offline.config import load_config

@@ -32,10 +32,12 @@ def ecu_tests(tmp_path_factory):
     if shutil.which("valgrind") is None:
         pytest.fail("valgrind not available: install it (Debian: valgrind; `make setup` does)")
     cbuild.need_toolchain()
+    from resmpc.codegen import build
     bdir = tmp_path_factory.mktemp("valgrind") / "build"
-    cbuild.run(["cmake", "-S", REPO, "-B", bdir, "-DCMAKE_BUILD_TYPE=RelWithDebInfo",
-                f"-DRESMPC_GENERATED_DIR={REPO / 'generated_c'}", "-DRESMPC_WITH_DF=OFF"])
-    cbuild.run(["cmake", "--build", bdir, "-j", "2", "--target", *EXES], timeout=300)
+    gen = REPO / "generated_c"
+    # DF OFF; FF as CMake's AUTO would have it: when the folder has its data and DAQP is unpacked
+    ff = ("fixed",) if "fixed" in build.generated_feedback(gen) and build.daqp_dir() is not None else ()
+    build.build(gen, bdir, feedback=ff, build_type="RelWithDebInfo", tests=True, targets=EXES)
     return bdir
 
 

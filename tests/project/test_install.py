@@ -206,10 +206,9 @@ def test_export_builds_alone_and_matches(dcm, tmp_path):
     text = "".join(p.read_text() for p in (moved / "SOURCES.txt", moved / "sources.mk", moved / "resmpc_export.cmake"))
     assert str(tmp_path / "export") not in text and str(REPO) not in text
     bdir = tmp_path / "moved_build"
-    cfg = _run(["cmake", "-S", moved, "-B", bdir, "-DCMAKE_BUILD_TYPE=Release"]).stdout
+    cfg = build.build_project(moved, bdir, cmake_args=["-DCMAKE_BUILD_TYPE=Release"])
     assert "RESMPC_WITH_DF=1" in cfg and "RESMPC_WITH_FF=1" not in cfg, cfg
     assert str(REPO) not in (bdir / "CMakeCache.txt").read_text().replace(f"CMAKE_COMMAND:INTERNAL=", "")
-    _run(["cmake", "--build", bdir, "-j", "2"])
     ours, theirs = lib.parent / "libresmpc.a", bdir / "libresmpc.a"
     assert _defined(ours) == _defined(theirs) and "resmpc_df_solve" in _defined(theirs)
     a, b = _sections(ours, tmp_path / "obj_repo"), _sections(theirs, tmp_path / "obj_moved")
@@ -367,9 +366,9 @@ def test_wheel_installs_and_runs_the_chain_outside_the_repo(tmp_path):
         "cmake_minimum_required(VERSION 3.16)\nproject(firmware C)\nfind_package(resmpc 0.1 REQUIRED)\n"
         "if(NOT resmpc_WITH_DF)\n  message(FATAL_ERROR \"resmpc_WITH_DF is not set\")\nendif()\n"
         "add_executable(firmware main.c)\ntarget_link_libraries(firmware PRIVATE resmpc::static)\n")
-    timed("find_package consumer: cmake configure + build", ["bash", "-c",
-          f"cmake -S {proj} -B {work / 'fw_build'} -DCMAKE_PREFIX_PATH={work / 'prefix'} && "
-          f"cmake --build {work / 'fw_build'}"], env=venv_env)
+    timed("find_package consumer: cmake configure + build (the installed build.build_consumer)",
+          [vpy, "-c", "import sys; from resmpc.codegen import build; build.build_consumer(*sys.argv[1:])",
+           proj, work / "fw_build", work / "prefix"], cwd=work, env=venv_env)
     fw = _run([work / "fw_build" / "firmware"])
     assert "status=RESMPC_OK" in fw.stdout and "has_df=1" in fw.stdout, fw.stdout
     # the README's own "Bring your own plant" commands and script, as written there, with this plant as my.toml

@@ -337,10 +337,12 @@ def resmpc_ff(P, X0, xref, out: Path, sets_path: Path, lib_dir: str | None, reps
     if not (cb / "libresmpc.a").exists():
         if lib_dir:
             return dict(skipped=f"{cb}/libresmpc.a missing")
-        run(["nice", "-n", "10", "cmake", "-S", str(ROOT), "-B", str(cb), "-DCMAKE_BUILD_TYPE=Release",
-             f"-DRESMPC_GENERATED_DIR={gen}", "-DRESMPC_WITH_DF=OFF", "-DRESMPC_WITH_FF=AUTO",
-             "-DRESMPC_BUILD_TESTS=OFF"])
-        run(["nice", "-n", "10", "cmake", "--build", str(cb), "-j", "1"])
+        # `resmpc compile` (resmpc.codegen.build) at low priority: DF OFF, FF as CMake's AUTO (when the folder has
+        # its data and DAQP is unpacked), Release, no C unit tests, one job
+        from resmpc.codegen import build
+        ff = "fixed" if "fixed" in build.generated_feedback(gen) and build.daqp_dir() is not None else ""
+        run(["nice", "-n", "10", sys.executable, "-m", "resmpc.runtime.cli", "compile", "--gen", str(gen),
+             "--out", str(cb), "--feedback", ff, "--jobs", "1"])
     try:
         CLibrary(cb / "libresmpc.so").check_sets(load_sets(sets_path))
     except Exception as e:                                       # noqa: BLE001

@@ -17,12 +17,12 @@ from __future__ import annotations
 import argparse
 import ctypes
 import json
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
 from resmpc.capi.status import Status
+from resmpc.codegen import build as codegen_build
 from resmpc.runtime.control.cbinding import CLibrary
 from resmpc.runtime.control.reference import COST_TIE_REL, tie_choice
 
@@ -40,11 +40,8 @@ ORDERS = {"library": lambda N, clip_ok: list(range(N, 1, -1)) if clip_ok else li
 def build(eps: float, final: float, out: Path) -> Path:
     """libresmpc.so with the two weights overridden (the committed generated_c/, Release)."""
     flags = f"-DRESMPC_DF_EPS_PROX={eps!r} -DRESMPC_DF_EPS_PROX_FINAL={final!r}"
-    subprocess.run(["cmake", "-S", str(ROOT), "-B", str(out), "-DCMAKE_BUILD_TYPE=Release",
-                    "-DRESMPC_BUILD_TESTS=OFF", f"-DCMAKE_C_FLAGS={flags}"], check=True, capture_output=True)
-    subprocess.run(["cmake", "--build", str(out), "-j", "2", "--target", "resmpc_shared"], check=True,
-                   capture_output=True)
-    return out / "libresmpc.so"
+    return codegen_build.build(ROOT / "generated_c", out, feedback="auto", tests=False, targets=("resmpc_shared",),
+                               cmake_args=[f"-DCMAKE_C_FLAGS={flags}"]).shared
 
 
 class DFCalls:

@@ -221,13 +221,12 @@ def host_build(gen: Path, host: Path, profile: str = DEFAULT_PROFILE, jobs: int 
                budget: tuple[int, int] = (0, 0)) -> Path:
     """A profile built for the host (CMake, RESMPC_WITH_DF=OFF, RESMPC_WITH_FF=ON for ff / OFF for n1; budget:
     the controllers' step budget, rounds and work): returns libresmpc.so."""
+    from resmpc.codegen import build
     ff, df = PROFILES[profile]["with_ff"], PROFILES[profile]["with_df"]
-    flags = ["-DRESMPC_WITH_FF=ON" if ff else "-DRESMPC_WITH_FF=OFF", "-DRESMPC_WITH_DF=ON" if df else "-DRESMPC_WITH_DF=OFF"]
-    flags += [f"-DRESMPC_BUDGET_ROUNDS={int(budget[0])}", f"-DRESMPC_BUDGET_WORK={int(budget[1])}"]
-    flags += [f"-DRESMPC_DAQP_DIR={daqp}"] if ff or df else []
-    run(["cmake", "-S", REPO, "-B", host, "-DCMAKE_BUILD_TYPE=Release", f"-DRESMPC_GENERATED_DIR={Path(gen).resolve()}",
-         *flags, "-DRESMPC_BUILD_TESTS=OFF", "--no-warn-unused-cli"])
-    run(["cmake", "--build", host, "-j", str(jobs), "--target", "resmpc_shared"])
+    kinds = (("full",) if df else ()) + (("fixed",) if ff else ())
+    build.build(gen, host, feedback=kinds, jobs=jobs, tests=False, daqp_dir=daqp if ff or df else None,
+                budget_rounds=int(budget[0]), budget_work=int(budget[1]), cmake_args=["--no-warn-unused-cli"],
+                targets=("resmpc_shared",))
     so = Path(host) / "libresmpc.so"
     if not so.exists():
         raise RuntimeError(f"{so} was not built")

@@ -21,6 +21,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from resmpc.codegen import build
+from resmpc.errors import BuildError
+
 ROOT = Path(__file__).resolve().parents[1]
 FIXED = ROOT / "codegen" / "c"
 
@@ -82,10 +85,12 @@ def main(argv=None) -> int:
         bdir = a.out / f"build_{name}"
         for g in bdir.rglob("*.gcda"):
             g.unlink()
-        run(["cmake", "-S", ROOT, "-B", bdir, "-DCMAKE_BUILD_TYPE=Debug", "-DCMAKE_C_FLAGS=--coverage -O0",
-             f"-DRESMPC_GENERATED_DIR={gen.resolve()}", f"-DRESMPC_WITH_DF={with_df}", "-DRESMPC_WITH_FF=ON",
-             f"-DRESMPC_DAQP_DIR={a.daqp_dir.resolve()}"])
-        run(["cmake", "--build", bdir, "-j", "2"])
+        try:                                  # DF as with_df, FF ON, the C unit tests (ctest below)
+            build.build(gen, bdir, feedback=("full", "fixed") if with_df == "ON" else ("fixed",), jobs=2,
+                        build_type="Debug", tests=True, daqp_dir=a.daqp_dir,
+                        cmake_args=["-DCMAKE_C_FLAGS=--coverage -O0"])
+        except BuildError as e:
+            raise SystemExit(str(e)) from None
         run(["ctest", "--output-on-failure"], cwd=bdir)
         drive(bdir / "libresmpc.so")
         for src, (e, t) in gcov_lines(bdir).items():

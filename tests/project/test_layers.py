@@ -9,6 +9,7 @@ imports the command line.
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -148,3 +149,74 @@ print("OK", r.status)
 """
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0 and p.stdout.startswith("OK"), p.stdout + p.stderr
+
+
+# ------------------------------------------------------------------ one place runs CMake
+CMAKE_OWNER = "codegen/build.py"     # resmpc.codegen.build: configure, build, install of every CMake project
+_SHELL_CMAKE = re.compile(r"(?:^|&&|\|\||;)\s*cmake\s+-", re.M)
+
+
+def _is_cmake_arg(node) -> bool:
+    """An element after "cmake" in a list that makes it a command: an option ("-S", f"-D...") or any
+    non-literal (a path, *args); a plain word ("ctest", "gcc") is a list of tool names, not a command."""
+    if isinstance(node, ast.Constant):
+        return isinstance(node.value, str) and node.value.startswith("-")
+    if isinstance(node, ast.JoinedStr):
+        first = node.values[0] if node.values else None
+        return not (isinstance(first, ast.Constant) and not str(first.value).startswith("-"))
+    return True
+
+
+def _cmake_calls(source: str, name: str = "<source>") -> list[int]:
+    """Lines of a Python source that run CMake: "cmake" in a list / tuple followed by an argument of it (or
+    alone in a list), or a string (not a docstring) holding a shell command `cmake -...` at its start or
+    after &&, ||, ;. Comments are not in the AST; setup.py's folder copies (`out / "cmake"`) are no list."""
+    tree = ast.parse(source, name)
+    skip = {id(n.body[0].value) for n in ast.walk(tree)
+            if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and n.body
+            and isinstance(n.body[0], ast.Expr) and isinstance(n.body[0].value, ast.Constant)}
+    skip |= {id(v) for n in ast.walk(tree) if isinstance(n, ast.JoinedStr) for v in n.values}
+    lines = set()
+    for n in ast.walk(tree):
+        if isinstance(n, (ast.List, ast.Tuple)):
+            el = n.elts
+            if any(isinstance(e, ast.Constant) and e.value == "cmake"
+                   and ((i + 1 < len(el) and _is_cmake_arg(el[i + 1])) or (isinstance(n, ast.List) and len(el) == 1))
+                   for i, e in enumerate(el)):
+                lines.add(n.lineno)
+        elif isinstance(n, ast.JoinedStr):
+            if _SHELL_CMAKE.search("".join(v.value if isinstance(v, ast.Constant) else "{}" for v in n.values)):
+                lines.add(n.lineno)
+        elif isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in skip:
+            if _SHELL_CMAKE.search(n.value):
+                lines.add(n.lineno)
+    return sorted(lines)
+
+
+def test_the_cmake_call_check_sees_calls_and_not_tool_lists():
+    """The check of test_only_the_build_module_runs_cmake on samples (CM stands for the tool's name, so that
+    this file holds no call itself)."""
+    calls = ['run(["CM", "-S", src, "-B", b])', 'subprocess.run(["nice", "-n", "10", "CM", "--build", b])',
+             'run(["CM", *args])', 'run(["CM"] + args)', 'run(("CM", str(b)))',
+             'run(["bash", "-c", f"CM -S {p} -B {b} && CM --build {b}"])', 'os.system("CM --build b")',
+             'run(["bash", "-c", "make x && CM -P y.cmake"])']
+    for c in calls:
+        assert _cmake_calls(c.replace("CM", "cmake")) == [1], c
+    fine = ['for t in ("CM", "ctest", "gcc"):\n    pass', 'TOOLS = ("make", "CM")', 'shutil.which("CM")',
+            '(out / "CM").mkdir()', '# run(["CM", "--build", b])', 'def f():\n    """CM --install P"""',
+            'help = "then CM --install into PREFIX"', 'CHAIN = """\nt["CM --install (build.install)"] = 1\n"""']
+    for c in fine:
+        assert _cmake_calls(c.replace("CM", "cmake")) == [], c
+
+
+def test_only_the_build_module_runs_cmake():
+    """codegen/build.py is the one place of the repository's Python that invokes CMake (issue: the house in
+    layers, item 3): every test, tool and bench builds through resmpc.codegen.build."""
+    files = subprocess.run(["git", "ls-files", "-z", "*.py"], cwd=REPO, capture_output=True, check=True).stdout
+    found = []
+    for rel in sorted(filter(None, files.decode().split("\0"))):
+        if rel == CMAKE_OWNER or not (REPO / rel).is_file():
+            continue
+        found += [f"{rel}:{line}" for line in _cmake_calls((REPO / rel).read_text(), rel)]
+    assert not found, ("CMake is run outside resmpc.codegen.build (use its build / install / build_project / "
+                       f"build_consumer): {found}")

@@ -67,7 +67,7 @@ def main(argv=None) -> int:
     acc_cfg, tt_cfg = ROOT / "configs" / "acc.toml", ROOT / "configs" / "two_tank.toml"
     tt_sets = a.out / "two_tank" / "sets.json"
     run([*py, "offline", "--config", tt_cfg, "--out", tt_sets.parent, "--jobs", "1"])
-    run([*py, "codegen", "--sets", tt_sets, "--out", a.out / "gen_two_tank", "--quiet"])
+    run([*py, "codegen", "--sets", tt_sets, "--out", a.out / "gen_two_tank", "--feedback", "full,fixed", "--quiet"])
 
     def closed_loop(cfg, sets, lib, out, feedback, scenario="stress"):
         run([*py, "simulate", "--config", cfg, "--sets", sets, "--controller", "resilient", "--scenario", scenario,

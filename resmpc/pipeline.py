@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from resmpc.errors import ArtifactError, BuildError
+from resmpc.progress import progress_bar
 
 __all__ = ["BuiltController", "build_all", "build_controller", "feedback_kinds"]
 
@@ -85,7 +86,9 @@ def build_all(config_or_sets, out_dir, *, feedback="full", prefix: str = "resmpc
     generate_c(sets_path, out / "gen", feedback=kinds, prefix=prefix, progress=progress)
     sec["codegen"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    res = cbuild.build(out / "gen", out / "c", feedback=kinds, jobs=2)
+    with progress_bar(1, "  CMake build", progress, unit="step") as bar:    # one step: CMake reports no progress
+        res = cbuild.build(out / "gen", out / "c", feedback=kinds, jobs=2)
+        bar.update(1)
     sec["build"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     lib = CLibrary(res.shared, prefix=prefix)

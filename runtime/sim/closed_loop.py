@@ -82,6 +82,37 @@ def feasible_at_start(controller):
     return ok
 
 
+def _check_arguments(sets, *, controller, scenario, runs, seed, out, t_final, backend, mode, bound, step_budget):
+    """UsageError / ArtifactError / ValueError for arguments run_simulation cannot run with."""
+    from resmpc.checks import out_dir, run_args
+    from resmpc.errors import ArtifactError
+    from resmpc.runtime.control.resilient import MODES
+    run_args(runs=runs, seed=seed, t_final=t_final)
+    out_dir(out)
+    if not sets.certified:
+        raise ArtifactError(f"{getattr(sets, 'source', 'the sets')}: no grid point is certified: nothing to simulate "
+                            "(see the offline report.txt; change the config and re-run `resmpc offline`)")
+    for name, value, allowed in (("mode", mode, MODES), ("controller", controller, ("resilient", "mpc")),
+                                 ("scenario", scenario, ("nominal", "stress")), ("backend", backend, ("python", "c"))):
+        if value not in allowed:
+            raise ValueError(f"{name} must be one of {tuple(allowed)}, got {value!r}")
+    if backend == "c" and bound != "paper":
+        raise ValueError("the generated C library implements bound='paper' only; use --backend python")
+    if step_budget is not None and (backend != "c" or mode != "detector" or controller != "resilient"):
+        raise ValueError("a step budget applies to the C controller (resmpc_control): --backend c --mode detector")
+
+
+def _warnings(cfg, detector, traces, draws) -> list[str]:
+    """The diagnostics lines of a set of runs (detector: the resilient controller's, None otherwise)."""
+    warns = [initial_draw_warning(*draws)]
+    if detector is not None:
+        from resmpc.runtime.control.detector import visibility_level
+        level = float(cfg.detector.visibility_level if cfg.detector.visibility_level is not None
+                      else visibility_level(detector))
+        warns.append(detector_blind_warning(traces, level))
+    return [w for w in warns if w]
+
+
 def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed: int, out: Path,
                    t_final: float | None = None, feedback: str | None = "full", horizons=None,
                    progress=sys.stderr, backend: str = "python", lib_path=None, mode: str = "oracle",
@@ -96,26 +127,9 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
     is called after every run (controller: the resilient controller or the baseline adapter,
     step_seconds: that run's wall time per controller step).
     """
-    from resmpc.checks import out_dir, run_args
-    from resmpc.errors import ArtifactError
-    from resmpc.runtime.control.resilient import MODES, ResilientController
-    run_args(runs=runs, seed=seed, t_final=t_final)
-    out_dir(out)
-    if not sets.certified:
-        raise ArtifactError(f"{getattr(sets, 'source', 'the sets')}: no grid point is certified: nothing to simulate "
-                            "(see the offline report.txt; change the config and re-run `resmpc offline`)")
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-    if controller not in ("resilient", "mpc"):
-        raise ValueError(f"controller must be 'resilient' or 'mpc', got {controller!r}")
-    if scenario not in ("nominal", "stress"):
-        raise ValueError(f"scenario must be 'nominal' or 'stress', got {scenario!r}")
-    if backend not in ("python", "c"):
-        raise ValueError(f"backend must be 'python' or 'c', got {backend!r}")
-    if backend == "c" and bound != "paper":
-        raise ValueError("the generated C library implements bound='paper' only; use --backend python")
-    if step_budget is not None and (backend != "c" or mode != "detector" or controller != "resilient"):
-        raise ValueError("a step budget applies to the C controller (resmpc_control): --backend c --mode detector")
+    from resmpc.runtime.control.resilient import ResilientController
+    _check_arguments(sets, controller=controller, scenario=scenario, runs=runs, seed=seed, out=out, t_final=t_final,
+                     backend=backend, mode=mode, bound=bound, step_budget=step_budget)
     model = discretize(cfg)
     det_kw = {}
     if mode == "detector":
@@ -202,12 +216,7 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
         "initial_condition_scale": IC_SCALE,
         "initial_draws": {"drawn": draws[0], "kept": draws[1]},
     })
-    warns = [initial_draw_warning(*draws)]
-    if controller == "resilient" and mode == "detector":
-        from resmpc.runtime.control.detector import visibility_level
-        level = float(cfg.detector.visibility_level if cfg.detector.visibility_level is not None
-                      else visibility_level(det_kw["detector"]))
-        warns.append(detector_blind_warning([tr for _, tr in traces], level))
-    summary["warnings"] = [w for w in warns if w]
+    summary["warnings"] = _warnings(cfg, det_kw.get("detector") if controller == "resilient" else None,
+                                    [tr for _, tr in traces], draws)
     write_atomic(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")
     return summary

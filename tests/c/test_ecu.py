@@ -262,7 +262,8 @@ def test_profiler_on_the_replay(ecu_all):
     assert abs(sum(f["with_toolchain_routines"] for f in rep["functions"]) - 1.0) < 1e-9
     assert abs(sum(f["own"] for f in rep["functions"]) + rep["toolchain_routine_share"] - 1.0) < 1e-9
     assert fns.get("(unattributed)", {"with_toolchain_routines": 0.0})["with_toolchain_routines"] < 0.2, fns
-    assert any(f.startswith("daqp_") for f in fns) and "resmpc_clip_solve" in fns, sorted(fns)[:20]
+    # the clip's work is in its helpers since the split (resmpc_clip_solve itself is a few instructions)
+    assert any(f.startswith("daqp_") for f in fns) and {"resmpc_clip_solve", "clip_interval"} & set(fns), sorted(fns)[:20]
     assert "fault_report" not in fns
     # one stateless record repeated: the slowest STEP of the replay; a record that is not one is refused
     records = json.loads((out / "ff" / "replay.json").read_text())["records"]

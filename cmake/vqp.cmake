@@ -1,5 +1,5 @@
 # The exact N_t = 1 problem for more than one input (m > 1): codegen/c/resmpc_vqp.c, a small dense QP on
-# DAQP's dual active-set core (tables in the generated resmpc_data.c, resmpc.codegen.vqp_tables).
+# DAQP's dual active-set core (tables in the generated resmpc_data.c, resmpc.offline.vqp_tables).
 #
 # Included by the top-level CMakeLists.txt after RESMPC_SOURCES is set. When the generated
 # resmpc_config.h says RESMPC_HAVE_CLIP 0 (m > 1), appends resmpc_vqp.c to RESMPC_SOURCES and sets

@@ -9,15 +9,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from resmpc.offline.detection import detector_design
-from resmpc.offline.fingerprint import sets_fingerprint
-
-from .clip_tables import ClipTables, clip_tables
-from .df_tables import SETTINGS as DF_SETTINGS
-from resmpc.offline.daqp_settings import INF
-from .tables import c_double, double_array, int_array, nested_double, uchar_array
-from .vqp_tables import VQP_SETTINGS, vqp_tables
 from resmpc.errors import CodegenError
+from resmpc.offline.clip_tables import ClipTables, clip_tables
+from resmpc.offline.daqp_settings import INF
+from resmpc.offline.detection import detector_design
+from resmpc.offline.df_settings import DF_SETTINGS
+from resmpc.offline.fingerprint import sets_fingerprint
+from resmpc.offline.vqp_tables import VQP_SETTINGS, vqp_tables
+
+from .tables import c_double, double_array, int_array, nested_double, uchar_array
 
 __all__ = ["CodegenError", "CORE_FILES", "core_files", "table_bytes"]
 
@@ -65,7 +65,7 @@ def _vqp_config(vqp: dict, m: int) -> list[tuple[str, object, str]]:
 
 def _vqp_data(sets, vqp: dict, n: int, m: int) -> list[str]:
     """resmpc_data.c tables of the m > 1 N_t = 1 QP and the resmpc_vqp_points records."""
-    out = ["/* N_t = 1 for m > 1: the vertex QP on DAQP (resmpc.codegen.vqp_tables, codegen/c/resmpc_vqp.c) */"]
+    out = ["/* N_t = 1 for m > 1: the vertex QP on DAQP (resmpc.offline.vqp_tables, codegen/c/resmpc_vqp.c) */"]
     recs = []
     for p in sets.points:
         t = vqp.get(p.q)
@@ -119,7 +119,7 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
               ("HAVE_CLIP", 1 if have_clip else 0, "1: single input, N_t = 1 by the interval clip"),
               ("NA_MAX", na_max, "most dA vertices of a certified point"),
               # the DF module's value, also without it: resmpc_controller's layout does not depend on --feedback
-              ("DF_WARM_CUTS", int(DF_SETTINGS["warm_cuts"]), "cuts per horizon of the DF warm start (resmpc_warm)")]
+              ("DF_WARM_CUTS", int(DF_SETTINGS.warm_cuts), "cuts per horizon of the DF warm start (resmpc_warm)")]
     if vqp:
         config += _vqp_config(vqp, m)
     if det.kind == "glr":                       # absent: the chi-square test (resmpc_control.c)

@@ -20,7 +20,7 @@ typedef struct {
     double ynorm;                       /* ||y|| level (upper cell edge) */
     double K[RESMPC_NU][RESMPC_NX];     /* fallback / terminal gain, u = K x */
     double QN[RESMPC_NX][RESMPC_NX];    /* terminal weight */
-    /* N_t = 1 interval clip (codegen/clip_tables.py) */
+    /* N_t = 1 interval clip (offline/clip_tables.py) */
     int n_rows;                         /* facets of the terminal set X_N^q */
     int n_a;                            /* dA vertices */
     const double *rows;                 /* n_rows x RESMPC_ROW_STRIDE */
@@ -62,7 +62,7 @@ int resmpc_clip_solve(const resmpc_point *p, const double *x0, double *v, double
 
 #if !RESMPC_HAVE_CLIP
 /* More than one input: the exact N_t = 1 problem as a small dense QP on DAQP (resmpc_vqp.c; tables of
- * resmpc.codegen.vqp_tables, docs/CODEGEN.md). Per certified q (uncertified: all zero). */
+ * resmpc.offline.vqp_tables, docs/CODEGEN.md). Per certified q (uncertified: all zero). */
 typedef struct {
     int n_rows;                         /* facets of X_N^q */
     int n_a;                            /* dA vertices */

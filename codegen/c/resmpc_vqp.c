@@ -5,7 +5,7 @@
  *   s.t.   u_min <= v <= u_max,   G_k v <= c_r(k)(x0) = c0_r - max_i H_r (A + dA_i) x0,
  *
  * G_k = H_r (B + dB_j) (the vertex rows of docs/FORMULATION.md section 4 reduced by the max over the dA
- * vertices, duplicates dropped; tables: resmpc.codegen.vqp_tables). Online: y_i = Av[i] x0 and c_r as
+ * vertices, duplicates dropped; tables: resmpc.offline.vqp_tables). Online: y_i = Av[i] x0 and c_r as
  * in the clip; facets with some G_jr == 0 need c_r >= 0; then DAQP's LDP (tables = what DAQP's setup
  * would compute: normalised rows M, scaling, Rinv, v = V x0) on a static workspace, cold start
  * (deterministic, history independent), acceptance check of every row in QP units, v = Rinv (u - v_ldp),

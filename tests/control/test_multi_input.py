@@ -1,6 +1,6 @@
 """More than one input (m > 1) end to end, on configs/two_tank.toml (two pumps, n = 2, m = 2).
 
-Config validation of the input dimension; the N_t = 1 vertex-QP tables (codegen/vqp_tables.py) against
+Config validation of the input dimension; the N_t = 1 vertex-QP tables (offline/vqp_tables.py) against
 the unreduced vertex rows of offline/qp.py; the generated C (resmpc_vqp.c on DAQP for N_t = 1, the DF
 solver for N_t >= 2) against Clarabel at 1e-14 on the full standard forms (same verdicts,
 |du| <= 1e-8 (1 + |u|)); byte-deterministic codegen; closed loops with attack through the C library
@@ -88,7 +88,7 @@ def test_given_gain_shape_is_m_by_n(tt_raw):
 
 def test_vqp_tables_are_the_vertex_rows(tt):
     """The reduced rows G v <= c(x0) define the same feasible set in v as every (i, j, r) row of vertex_qp."""
-    from resmpc.codegen.vqp_tables import vqp_tables
+    from resmpc.offline.vqp_tables import vqp_tables
     rng = np.random.default_rng(3)
     for p in tt.certified[::3]:
         t = vqp_tables(tt, p)

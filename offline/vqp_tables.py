@@ -7,11 +7,11 @@ The problem (docs/FORMULATION.md §4, offline/qp.py vertex_qp) in v (m variables
                G_jr v <= c_r(x0) = c0_r - max_i H_r (A + dA_i) x0   for every dB vertex j, facet r,
 
 with G_jr = H_r (B + dB_j) and c0 = h - |H| delta: the rows (i, j, r) of vertex_qp reduced by the max
-over the dA vertices, exactly as the single-input clip does (codegen/clip_tables.py). Identical G rows
+over the dA vertices, exactly as the single-input clip does (offline/clip_tables.py). Identical G rows
 of one facet are kept once; a facet with some G_jr == 0 (exactly) is flagged: it is feasible iff
 c_r(x0) >= 0. The c_r are piecewise linear in x0 (the max), so they are formed online (y_i = Av[i] x0,
 as the clip), and only the x0-independent parts of DAQP's LDP are tabulated, as DAQP's own setup would
-compute them (the fixed-feedback module does the same, codegen/offline/ldp.py.py):
+compute them (the fixed-feedback module does the same, offline/ldp.py):
 
     Hessian 2 (R + B'QN B) = Rc'Rc (Rc upper), Rinv = Rc^-1 (packed upper, DAQP's layout),
     LDP rows M_k = scaling_k a_k' Rinv (normalised), a_k = e_a for the U box (rows 0..m-1), G_jr after,

@@ -481,6 +481,65 @@ def _protocol_text(p: dict) -> str:
     return "\n".join(f"- **{k}**: {v}" for k, v in p.items()) + "\n"
 
 
+def _scenario_table(summaries: dict) -> dict:
+    """Per scenario: each controller's cost, violations, statuses, and the improvements over the MPC."""
+    scen_out = {}
+    for scen in SCENARIOS:
+        d = {}
+        for ctl in summaries[scen]:
+            s = summaries[scen][ctl]
+            d[ctl] = {"mean_cost": _finite(s["mean_cost"]), "violations": int(s["violations"]),
+                      "infeasible_steps": int(s["infeasible_steps"]), "fallback_steps": int(s["fallback_steps"]),
+                      "status_counts": s["status_counts"]}
+            if ctl.startswith("resilient"):
+                d[ctl]["n_t_histogram"] = s["n_t_histogram"]
+                d[ctl]["omega_above_certified_steps"] = s["omega_above_certified_steps"]
+        mc, rc = d["mpc"]["mean_cost"], d["resilient"]["mean_cost"]
+        d["improvement_pct"] = _finite(100.0 * (mc - rc) / mc if mc else 0.0)
+        if "resilient_oracle" in d:
+            oc = d["resilient_oracle"]["mean_cost"]
+            d["improvement_pct_oracle"] = _finite(100.0 * (mc - oc) / mc if mc else 0.0)
+        scen_out[scen] = d
+    return scen_out
+
+
+def _protocol(cfg, params, margin, T, S, K, runs, seed, hs, feedback, backend, ic_scale) -> dict:
+    """The protocol of the experiment in words (REPORT.md and summary.json)."""
+    sim = cfg.simulation
+    protocol = {
+        "runs": f"{int(runs)} initial conditions per scenario and controller",
+        "t_final": f"{T} s ({K} control periods of {cfg.model.tau} s, "
+                   f"{S} plant sub-steps each)",
+        "seeds": f"seed {int(seed)}: SeedSequence({int(seed)}) split into (initial conditions, plant, one per run); "
+                 "both controllers and both scenarios see the same initial conditions and noise; the attack of run i "
+                 "depends only on (seed, i, scenario)",
+        "initial conditions": f"uniform in the state box scaled by {ic_scale} about the origin, kept when the "
+                              "resilient controller is feasible at t = 0 (omega = 0)",
+        "attack (nominal)": f"periodic DoS from t = {sim.attack_start} s, period tau = {cfg.model.tau} s, first "
+                            f"round(omega S) sub-steps of each period blocked, omega ~ U[{sim.omega_min}, "
+                            f"{sim.omega_max}] per period",
+        "attack (stress)": f"period {sim.stress_period} s from t = {sim.attack_start} s, blocked fraction "
+                           f"~ U[{sim.stress_min}, {sim.stress_max}] per attack period (whole control periods "
+                           "blocked: omega = 1 there; outside the model's assumptions)",
+        "plant and noise": "exact-ZOH sub-steps with the held input (0 when blocked), unmodeled "
+                           "Delta_i = eta_i s tanh(v_i x / s) and external d ~ U[-d_ext, d_ext] held per period; "
+                           "sensor noise chi, eps uniform within their bounds, per sub-step",
+        "detector": f"{params.kind} test on a filterpy Kalman filter on the {cfg.model.tau / S:g} s model with the "
+                    "commanded input, "
+                    f"Q_f = diag({np.diag(params.Qf).tolist()}), R_f = diag({np.diag(params.Rf).tolist()}), "
+                    f"P_0 = diag({np.diag(params.P0).tolist()}), T = {params.threshold:.4g} "
+                    + ("(explicit in the config)" if cfg.detector.threshold is not None else
+                       f"({'chi-square' if params.kind == 'chi2' else 'standard normal'} quantile at false-alarm "
+                       f"{cfg.detector.false_alarm})")
+                    + f", window {params.window} sub-steps, margin {margin}",
+        "resilient controller": f"mode 'detector', horizons N_t in {hs}, feedback {feedback or 'full'}, "
+                                f"backend {backend}",
+        "baseline": "nominal MPC, same Q, R, N, X, U, LQR terminal cost, no terminal set, CasADi + Ipopt",
+        "backend": backend,
+    }
+    return protocol
+
+
 # ----------------------------------------------------------------------------- main
 
 def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = None, seed: int = 0,
@@ -568,56 +627,11 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
     rt_labels = {"mpc": "MPC\n(CasADi + Ipopt)", "resilient_N1": f"resilient N = 1\n({what}, N_t = 1)",
                  "resilient_N5": f"resilient N = {max(hs)}\n({what}, N_t = {','.join(map(str, hs))})"}
 
-    scen_out = {}
-    for scen in SCENARIOS:
-        d = {}
-        for ctl in summaries[scen]:
-            s = summaries[scen][ctl]
-            d[ctl] = {"mean_cost": _finite(s["mean_cost"]), "violations": int(s["violations"]),
-                      "infeasible_steps": int(s["infeasible_steps"]), "fallback_steps": int(s["fallback_steps"]),
-                      "status_counts": s["status_counts"]}
-            if ctl.startswith("resilient"):
-                d[ctl]["n_t_histogram"] = s["n_t_histogram"]
-                d[ctl]["omega_above_certified_steps"] = s["omega_above_certified_steps"]
-        mc, rc = d["mpc"]["mean_cost"], d["resilient"]["mean_cost"]
-        d["improvement_pct"] = _finite(100.0 * (mc - rc) / mc if mc else 0.0)
-        if "resilient_oracle" in d:
-            oc = d["resilient_oracle"]["mean_cost"]
-            d["improvement_pct_oracle"] = _finite(100.0 * (mc - oc) / mc if mc else 0.0)
-        scen_out[scen] = d
+    scen_out = _scenario_table(summaries)
     sim = cfg.simulation
     x0s = np.array(results["nominal"]["mpc"].x0s)
-    protocol = {
-        "runs": f"{int(runs)} initial conditions per scenario and controller",
-        "t_final": f"{T} s ({len(results['nominal']['mpc'].traces[0].omega)} control periods of {cfg.model.tau} s, "
-                   f"{S} plant sub-steps each)",
-        "seeds": f"seed {int(seed)}: SeedSequence({int(seed)}) split into (initial conditions, plant, one per run); "
-                 "both controllers and both scenarios see the same initial conditions and noise; the attack of run i "
-                 "depends only on (seed, i, scenario)",
-        "initial conditions": f"uniform in the state box scaled by {IC_SCALE} about the origin, kept when the "
-                              "resilient controller is feasible at t = 0 (omega = 0)",
-        "attack (nominal)": f"periodic DoS from t = {sim.attack_start} s, period tau = {cfg.model.tau} s, first "
-                            f"round(omega S) sub-steps of each period blocked, omega ~ U[{sim.omega_min}, "
-                            f"{sim.omega_max}] per period",
-        "attack (stress)": f"period {sim.stress_period} s from t = {sim.attack_start} s, blocked fraction "
-                           f"~ U[{sim.stress_min}, {sim.stress_max}] per attack period (whole control periods "
-                           "blocked: omega = 1 there; outside the model's assumptions)",
-        "plant and noise": "exact-ZOH sub-steps with the held input (0 when blocked), unmodeled "
-                           "Delta_i = eta_i s tanh(v_i x / s) and external d ~ U[-d_ext, d_ext] held per period; "
-                           "sensor noise chi, eps uniform within their bounds, per sub-step",
-        "detector": f"{params.kind} test on a filterpy Kalman filter on the {cfg.model.tau / S:g} s model with the "
-                    "commanded input, "
-                    f"Q_f = diag({np.diag(params.Qf).tolist()}), R_f = diag({np.diag(params.Rf).tolist()}), "
-                    f"P_0 = diag({np.diag(params.P0).tolist()}), T = {params.threshold:.4g} "
-                    + ("(explicit in the config)" if cfg.detector.threshold is not None else
-                       f"({'chi-square' if params.kind == 'chi2' else 'standard normal'} quantile at false-alarm "
-                       f"{cfg.detector.false_alarm})")
-                    + f", window {params.window} sub-steps, margin {margin}",
-        "resilient controller": f"mode 'detector', horizons N_t in {hs}, feedback {feedback or 'full'}, "
-                                f"backend {backend}",
-        "baseline": "nominal MPC, same Q, R, N, X, U, LQR terminal cost, no terminal set, CasADi + Ipopt",
-        "backend": backend,
-    }
+    K = len(results['nominal']['mpc'].traces[0].omega)
+    protocol = _protocol(cfg, params, margin, T, S, K, runs, seed, hs, feedback, backend, IC_SCALE)
     summary = {
         "config": cfg.name, "scenarios": scen_out,
         "detection": {k: v for k, v in det.items()},

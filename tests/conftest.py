@@ -95,7 +95,8 @@ def clib(cacc):
 # markers (registered in pyproject.toml): `pytest -m "not slow"` is the fast inner loop. A test that needs
 # the ACC grid (minutes on a fresh clone) is slow wherever it lives; one that uses the session's C library
 # of the ACC sets is also a C test. Whole modules add their own marks (pytestmark) for builds, ECU, fuzzing.
-_SLOW_FIXTURES = {"acc_sets_path", "ff_sets_path", "quick_map"}   # quick_map: test_regime's closed-loop map
+# quick_map: test_regime's closed-loop map; ctt, glr_build, lag_build, di_lib: C library builds of 5-20 s each
+_SLOW_FIXTURES = {"acc_sets_path", "ff_sets_path", "quick_map", "ctt", "glr_build", "lag_build", "di_lib"}
 _C_FIXTURES = {"cacc", "clib", "cff"}
 
 

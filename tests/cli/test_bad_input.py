@@ -275,7 +275,7 @@ CASES = [
     Case("xmax_shape", _offline("xmax_shape"), r"constraints\.x_max"),
     Case("nonstab", _offline("nonstab"), r"stabilisable.*grid point q=0"),
     Case("nonstab_dask", lambda e, o: ["offline", "--config", str(e.p["nonstab"]), "--out", str(o), "--quiet"],
-         r"stabilisable.*grid point q=0", sub=True),
+         r"stabilisable.*grid point q=0", sub=True, slow=True),     # starts a Dask cluster (~7 s)
     Case("nocert", _offline("nocert"), r"no grid point is certified", leaves=("report.txt", "sets.json", "timing.json")),
     # --- sets.json: truncated, edited, foreign, broken certificates (codegen)
     Case("truncated", _codegen("truncated"), r"truncated\.json: not valid JSON"),

@@ -49,6 +49,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from resmpc.capi.status import FEEDBACK_KINDS, split_feedback
 from resmpc.errors import BuildError
 from resmpc.offline.daqp_settings import DAQP_SHA256, DAQP_VERSION
 
@@ -59,7 +60,6 @@ __all__ = ["BuildError", "BuildResult", "Locations", "DAQP_VERSION", "DAQP_SHA25
 # DAQP's C sources: the PyPI source distribution of this release, checked against this sha256 (the same pin as
 # the Makefile's `make daqp`; setup.py reads both lines from here).
 
-FEEDBACK_KINDS = ("full", "fixed")
 _KIND_NAME = {"full": "disturbance feedback (--feedback full, the paper's method)",
               "fixed": "fixed feedback on DAQP (--feedback fixed, not in the paper)"}
 _KIND_OPTION = {"full": "RESMPC_WITH_DF", "fixed": "RESMPC_WITH_FF"}
@@ -198,13 +198,10 @@ def _needs_vqp(gen: Path) -> bool:
 def _parse_feedback(feedback, gen: Path) -> tuple:
     if feedback is None or feedback == "auto":
         return generated_feedback(gen)
-    if isinstance(feedback, str):
-        feedback = [k for k in feedback.replace(" ", "").split(",") if k]
-    kinds = tuple(dict.fromkeys(feedback))
-    bad = [k for k in kinds if k not in FEEDBACK_KINDS]
+    kinds, bad = split_feedback(feedback)
     if bad:
         raise BuildError(f"unknown feedback kind(s) {bad}: use 'auto' or a list of {list(FEEDBACK_KINDS)}")
-    return tuple(k for k in FEEDBACK_KINDS if k in kinds)
+    return kinds
 
 
 def _resolve(gen_dir, feedback, daqp) -> tuple[Path, tuple, Locations]:

@@ -22,16 +22,16 @@ from resmpc.errors import UsageError
 from resmpc.offline.artifact import load_sets, validate_sets
 
 from .core_tables import CodegenError, core_files
+from resmpc.capi.status import FEEDBACK_KINDS, split_feedback
 from resmpc.capi.symbols import DEFAULT_PREFIX, check_prefix
 
 from .common import banner_for, common_files
 from .writer import write_files
 
-__all__ = ["EmitContext", "EMITTERS", "FEEDBACK_KINDS", "generate_c", "banner_for", "common_files",
+__all__ = ["EmitContext", "EMITTERS", "FEEDBACK_KINDS", "generate_c", "parse_feedback", "banner_for", "common_files",
            "fixed_c_dir", "FIXED_SOURCES", "FF_FIXED_SOURCES",
            "VQP_FIXED_SOURCES"]
 
-FEEDBACK_KINDS = ("full", "fixed")
 # the fixed C of the core library and of the fixed-feedback module (codegen/c/, package data)
 FIXED_SOURCES = ("resmpc_clip.c", "resmpc_step.c", "resmpc_control.c", "resmpc_detector.c", "resmpc_layout.c")
 FF_FIXED_SOURCES = ("resmpc_ff.c",)
@@ -83,15 +83,12 @@ EMITTERS: dict[str, Callable[[EmitContext], tuple[dict[str, str], dict]]] = {
     "core": _emit_core, "fixed": _emit_fixed, "full": _emit_full}
 
 
-def _parse_feedback(feedback) -> tuple[str, ...]:
-    if feedback is None:
-        return ()
-    words = feedback.split(",") if isinstance(feedback, str) else list(feedback)
-    words = [w.strip() for w in words if w.strip()]
-    bad = [w for w in words if w not in FEEDBACK_KINDS]
+def parse_feedback(feedback) -> tuple[str, ...]:
+    """The N_t >= 2 kinds of a --feedback value; CodegenError naming unknown words."""
+    kinds, bad = split_feedback(feedback)
     if bad:
         raise CodegenError(f"--feedback takes a comma list of {', '.join(FEEDBACK_KINDS)}; got {bad}")
-    return tuple(k for k in FEEDBACK_KINDS if k in words)
+    return kinds
 
 
 def generate_c(sets, out_dir, *, feedback=("full",), prefix: str = DEFAULT_PREFIX,
@@ -121,7 +118,7 @@ def generate_c(sets, out_dir, *, feedback=("full",), prefix: str = DEFAULT_PREFI
         prefix = check_prefix(prefix)
     except ValueError as e:
         raise CodegenError(str(e)) from None
-    kinds = _parse_feedback(feedback)
+    kinds = parse_feedback(feedback)
     ctx = EmitContext(sets, sha, prefix, ff_items, None if only is None else frozenset(only), progress)
     files: dict[str, str] = {}
     info: dict = {"prefix": prefix, "feedback": list(kinds)}

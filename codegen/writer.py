@@ -17,6 +17,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from resmpc.offline.artifact import ordinary_mode
+
 __all__ = ["MANIFEST_NAME", "write_files", "read_manifest", "check_manifest", "sha256_text"]
 
 MANIFEST_NAME = "resmpc_codegen.json"
@@ -58,9 +60,7 @@ def write_files(files: dict[str, str], out_dir: str | Path, *, meta: dict | None
         files[MANIFEST_NAME] = json.dumps(doc, indent=1, sort_keys=True) + "\n"
     old = read_manifest(out) if prune and out.is_dir() else {}
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.codegen."))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)            # an ordinary folder once renamed, not mkdtemp's private 0700
+    os.chmod(tmp, ordinary_mode(0o777))      # an ordinary folder once renamed, not mkdtemp's private 0700
     try:
         for name in sorted(files):
             if "/" in name or name.startswith("."):

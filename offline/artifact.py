@@ -62,14 +62,19 @@ def dumps(doc: dict) -> str:
     return json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n"
 
 
+def ordinary_mode(bits: int) -> int:
+    """bits (0o666 for a file, 0o777 for a folder) less the process umask: what open()/mkdir() would give."""
+    umask = os.umask(0)          # reading the umask means setting it; restored at once
+    os.umask(umask)
+    return bits & ~umask
+
+
 def write_atomic(path: Path, text: str) -> None:
     """Write through a temporary file in the same folder, then rename; the file gets the permissions of an
     ordinary new file (0666 less the umask), not mkstemp's private 0600."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".")
-    umask = os.umask(0)
-    os.umask(umask)
-    os.fchmod(fd, 0o666 & ~umask)
+    os.fchmod(fd, ordinary_mode(0o666))
     with os.fdopen(fd, "w") as f:
         f.write(text)
     os.replace(tmp, path)

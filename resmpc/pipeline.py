@@ -15,7 +15,7 @@ from pathlib import Path
 from resmpc.errors import ArtifactError, BuildError
 from resmpc.progress import progress_bar
 
-__all__ = ["BuiltController", "build_all", "build_controller", "feedback_kinds"]
+__all__ = ["BuiltController", "build_all", "build_controller"]
 
 
 @dataclass(frozen=True)
@@ -29,17 +29,6 @@ class BuiltController:
     horizons: list           # the horizons the loaded library solves
     offline_ran: bool        # False: an up-to-date sets.json of the same config was reused
     seconds: dict            # {"offline": s, "codegen": s, "build": s, "load": s}
-
-
-def feedback_kinds(feedback) -> tuple:
-    """("full",), ("fixed",), both, or () from a comma string or a sequence; unknown words are an error."""
-    from resmpc.codegen.generate import FEEDBACK_KINDS
-    from resmpc.errors import CodegenError
-    words = [w.strip() for w in (feedback.split(",") if isinstance(feedback, str) else feedback) if w.strip()]
-    bad = [w for w in words if w not in FEEDBACK_KINDS]
-    if bad:
-        raise CodegenError(f"feedback takes a comma list of {', '.join(FEEDBACK_KINDS)}; got {bad}")
-    return tuple(k for k in FEEDBACK_KINDS if k in words)
 
 
 def _sets(config_or_sets, out: Path, jobs: int, progress):
@@ -74,9 +63,9 @@ def build_all(config_or_sets, out_dir, *, feedback="full", prefix: str = "resmpc
     config_or_sets: a TOML path, a ProblemConfig, a sets.json path or an OfflineSets. feedback: the N_t >= 2
     kinds ("full" = disturbance feedback, the paper's; "fixed"; both; "" = N_t = 1 only)."""
     from resmpc.codegen import build as cbuild
-    from resmpc.codegen.generate import generate_c
+    from resmpc.codegen.generate import generate_c, parse_feedback
     from resmpc.runtime.control.cbinding import CLibrary
-    kinds = feedback_kinds(feedback)
+    kinds = parse_feedback(feedback)
     out = Path(out_dir)
     sec = {}
     t0 = time.perf_counter()
@@ -110,8 +99,9 @@ def build_controller(config_or_sets, out_dir, *, feedback="full", prefix: str = 
     mode "detector" (default): the whole online step in C (resmpc_control), as on the ECU; "oracle": the
     true omega of the coming period is passed in (a reference, not the method)."""
     from resmpc.offline.artifact import load_sets
+    from resmpc.codegen.generate import parse_feedback
     from resmpc.runtime.control.cbinding import CController, load_library
     b = build_all(config_or_sets, out_dir, feedback=feedback, prefix=prefix, jobs=jobs, progress=progress)
-    kinds = feedback_kinds(feedback)
+    kinds = parse_feedback(feedback)
     return CController(load_sets(b.sets_path), mode=mode, lib=load_library(b.library, prefix=prefix),
                        feedback=kinds[0] if kinds else None, **kw)

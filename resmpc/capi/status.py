@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["Status", "ControlFlag", "Feedback", "STATUS_DOC", "FLAG_DOC", "FLAG_WORDS", "render_status_header"]
+__all__ = ["Status", "ControlFlag", "Feedback", "FEEDBACK_KINDS", "split_feedback", "STATUS_DOC", "FLAG_DOC", "FLAG_WORDS", "render_status_header"]
 
 
 class Status(enum.IntEnum):
@@ -135,3 +135,17 @@ def render_status_header(banner: str) -> str:
     lines += [f"#define RESMPC_FEEDBACK_{f.name:<7} {int(f.value)}" for f in Feedback]
     lines += ["", "#endif /* RESMPC_STATUS_H */", ""]
     return "\n".join(lines)
+
+
+# the words of the N_t >= 2 kinds (generated data, CMake build, the command line): "full" = disturbance feedback
+# (the paper's method), "fixed" = fixed feedback from K_q (not in the paper)
+FEEDBACK_KINDS = ("full", "fixed")
+
+
+def split_feedback(feedback) -> tuple[tuple[str, ...], list[str]]:
+    """(kinds in FEEDBACK_KINDS order, unknown words) of a comma string or a sequence of words (None: none)."""
+    if feedback is None:
+        return (), []
+    words = feedback.split(",") if isinstance(feedback, str) else list(feedback)
+    words = [w.strip() for w in words if w.strip()]
+    return tuple(k for k in FEEDBACK_KINDS if k in words), [w for w in words if w not in FEEDBACK_KINDS]

@@ -209,6 +209,14 @@ set_target_properties(resmpc_shared PROPERTIES POSITION_INDEPENDENT_CODE ON)   #
 add_library(resmpc::shared ALIAS resmpc_shared)
 add_library(resmpc::static ALIAS resmpc_static)
 
+# The FMI 2.0 co-simulation binary of this controller (cmake/fmu.cmake; resmpc.codegen.fmu, `resmpc fmu`, passes
+# RESMPC_FMU_NAME = the FMU's model identifier with RESMPC_FMU_SOURCE, RESMPC_FMU_INCLUDE_DIR and
+# RESMPC_FMI2_INCLUDE_DIR): not configured unless RESMPC_FMU_NAME is set
+set(RESMPC_FMU_NAME "" CACHE STRING "FMU model identifier: also build the FMI 2.0 co-simulation binary (target resmpc_fmu)")
+if(RESMPC_FMU_NAME)
+  include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/fmu.cmake")
+endif()
+
 if(RESMPC_BUILD_TESTS)
   enable_testing()
   set(_test_flags -Wall -Wextra -Werror)

@@ -214,6 +214,15 @@ grid-fine: setup
 results: | .venv/.stamp
 	$(PY) tools/results.py --collect
 
+# FMI 2.0 co-simulation FMU of the controller (resmpc.codegen.fmu, `resmpc fmu`; docs/GUIDE.md "FMU"): the generated
+# data of $(GEN) (checked against the sets) compiled with the FMI wrapper -> $(FMU_OUT)/$(PREFIX)_<config>.fmu
+# (binaries for this machine; the FMI headers come from the fmpy package of the test extra)
+FMU_OUT ?= build/fmu
+FMU_NAME = $(PREFIX)_$(basename $(notdir $(CONFIG)))
+.PHONY: fmu
+fmu: $(OUT)/sets.json | .venv/.stamp daqp
+	$(PY) -m resmpc.runtime.cli fmu --sets $(OUT)/sets.json --gen $(GEN) --out $(FMU_OUT)/$(FMU_NAME).fmu --name $(FMU_NAME) --jobs $(JOBS)
+
 # static analysis and line coverage of the fixed C (codegen/c): cppcheck with the checks of
 # tests/c/test_static_analysis.py (also run by `make test`); gcov -> build/coverage/coverage.{json,md}
 .PHONY: lint coverage

@@ -94,7 +94,7 @@ def add_daqp(pkg: Path) -> None:
 
 
 def add_cmake_project(pkg: Path) -> None:
-    """The repository's CMake project into pkg/cmake_project/ (CMakeLists.txt, cmake/*.cmake, cmake/*.in)."""
+    """The repository's CMake project into pkg/cmake_project/ (CMakeLists.txt, cmake/*.cmake, cmake/*.in, cmake/*.map)."""
     out = pkg / "cmake_project"
     if out.exists():
         shutil.rmtree(out)
@@ -103,7 +103,7 @@ def add_cmake_project(pkg: Path) -> None:
         raise RuntimeError(f"resmpc build: {ROOT}/CMakeLists.txt is missing (an sdist without it: see MANIFEST.in)")
     shutil.copy2(ROOT / "CMakeLists.txt", out / "CMakeLists.txt")
     for f in sorted((ROOT / "cmake").iterdir()):
-        if f.suffix in (".cmake", ".in"):
+        if f.suffix in (".cmake", ".in", ".map"):
             shutil.copy2(f, out / "cmake" / f.name)
 
 

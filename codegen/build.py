@@ -8,6 +8,7 @@ exported project) of a generated controller folder (`resmpc codegen --out DIR`).
     build.export_project("gen", "ctl")                # a folder a firmware engineer can take elsewhere
     build.build_project("ctl", "build/ctl")           # any CMake project as given (an exported folder, ...)
     build.build_consumer("fw", "build/fw", "prefix")  # a firmware project using find_package(resmpc)
+    build.build_fmu("gen", "build/fmu", name=..., ...)  # the FMI 2.0 binary of an FMU (resmpc.codegen.fmu)
 
 Feedback kinds (the N_t >= 2 solvers): "full" = disturbance feedback (the paper's method, CMake option
 RESMPC_WITH_DF), "fixed" = fixed feedback on DAQP (not in the paper, RESMPC_WITH_FF). The default "auto"
@@ -55,7 +56,7 @@ from resmpc.offline.daqp_settings import DAQP_SHA256, DAQP_VERSION
 
 __all__ = ["BuildError", "BuildResult", "Locations", "DAQP_VERSION", "DAQP_SHA256", "FEEDBACK_KINDS", "locate",
            "project_dir", "fixed_dir", "daqp_dir", "generated_feedback", "build", "install", "export_project",
-           "build_project", "build_consumer"]
+           "build_project", "build_consumer", "build_fmu", "fmu_source", "generated_prefix"]
 
 # DAQP's C sources: the PyPI source distribution of this release, checked against this sha256 (the same pin as
 # the Makefile's `make daqp`; setup.py reads both lines from here).
@@ -184,6 +185,11 @@ def generated_feedback(gen_dir) -> tuple:
                  if k in listed or all((gen / f).is_file() for f in KIND_FILES[k]))
 
 
+def generated_prefix(gen_dir) -> str:
+    """The C symbol prefix of a generated folder (its resmpc_prefix.h)."""
+    return _prefix(_gen_checked(gen_dir))
+
+
 def _prefix(gen: Path) -> str:
     m = re.search(r'#define RESMPC_PREFIX_NAME "([a-z0-9_]+)"', (gen / "resmpc_prefix.h").read_text())
     if not m:
@@ -310,6 +316,30 @@ def build(gen_dir, build_dir, *, feedback="auto", jobs: int = 2, build_type: str
     return res
 
 
+def fmu_source() -> Path:
+    """The FMI 2.0 wrapper of resmpc_control (codegen/fmi/resmpc_fmi2.c, package data)."""
+    p = _HERE / "fmi" / "resmpc_fmi2.c"
+    if not p.is_file():
+        raise BuildError(f"resmpc's FMI wrapper is missing: {p} does not exist (reinstall resmpc)")
+    return p
+
+
+def build_fmu(gen_dir, build_dir, *, name: str, include_dir, fmi2_dir, suffix: str = ".so", feedback="auto",
+              jobs: int = 2, daqp_dir=None, also_shared: bool = False) -> tuple[BuildResult, Path]:
+    """Configure + build the FMU binary of gen_dir (CMake target resmpc_fmu, cmake/fmu.cmake): the module
+    <name><suffix> from the FMI wrapper and the library's sources and flags. include_dir holds resmpc_fmu.h
+    (resmpc.codegen.fmu writes it), fmi2_dir the standard's FMI 2.0 headers. also_shared: lib<prefix>.so too,
+    in the same build. Returns (the build, the module's path)."""
+    args = [f"-DRESMPC_FMU_NAME={name}", f"-DRESMPC_FMU_SOURCE={fmu_source()}",
+            f"-DRESMPC_FMU_INCLUDE_DIR={Path(include_dir).resolve()}", f"-DRESMPC_FMI2_INCLUDE_DIR={Path(fmi2_dir).resolve()}"]
+    res = build(gen_dir, build_dir, feedback=feedback, jobs=jobs, daqp_dir=daqp_dir, cmake_args=args,
+                targets=("resmpc_fmu", "resmpc_shared") if also_shared else ("resmpc_fmu",))
+    binary = res.build_dir / f"{name}{suffix}"
+    if not binary.is_file():
+        raise BuildError(f"CMake build in {res.build_dir} succeeded but the FMU binary {binary.name} is not there")
+    return res, binary
+
+
 def install(build_dir, prefix) -> Path:
     """cmake --install of a build: PREFIX/lib/lib<p>.{a,so}, PREFIX/include/resmpc/, PREFIX/lib/cmake/resmpc/
     (find_package(resmpc) with CMAKE_PREFIX_PATH=PREFIX)."""
@@ -418,7 +448,7 @@ def export_project(gen_dir, dest, *, feedback="auto", daqp_dir=None, overwrite: 
     shutil.copy2(loc.project / "CMakeLists.txt", dest / "CMakeLists.txt")
     (dest / "cmake").mkdir()
     for f in sorted((loc.project / "cmake").iterdir()):
-        if f.is_file() and f.suffix in (".cmake", ".in"):
+        if f.is_file() and f.suffix in (".cmake", ".in", ".map"):
             shutil.copy2(f, dest / "cmake" / f.name)
     # the generated data: the core and the compiled kinds (+ their manifests)
     (dest / "generated_c").mkdir()

@@ -320,7 +320,8 @@ def test_wheel_installs_and_runs_the_chain_outside_the_repo(tmp_path):
                 "resmpc/codegen/cmake_project/CMakeLists.txt", "resmpc/codegen/cmake_project/cmake/df_cg.cmake",
                 "resmpc/codegen/cmake_project/cmake/resmpcConfig.cmake.in", "resmpc/codegen/daqp/csrc/src/daqp.c",
                 "resmpc/codegen/daqp/csrc/include/daqp.h", "resmpc/codegen/daqp/LICENSE",
-                "resmpc/codegen/daqp/DAQP_SOURCE.json"):
+                "resmpc/codegen/daqp/DAQP_SOURCE.json", "resmpc/codegen/fmi/resmpc_fmi2.c",
+                "resmpc/codegen/cmake_project/cmake/fmu.cmake", "resmpc/codegen/cmake_project/cmake/fmu.map"):
         assert rel in names, rel
     info = json.loads(zipfile.ZipFile(whl[0]).read("resmpc/codegen/daqp/DAQP_SOURCE.json"))
     from resmpc.codegen import build

@@ -47,7 +47,9 @@ static void ff_workspace(DAQPWorkspace *w, const resmpc_ff_problem *p)
 
 int resmpc_ff_available(int q, int n_t)
 {
-  if (q < 0 || q >= RESMPC_FF_NQ || n_t < 1 || n_t > RESMPC_FF_N) return 0;
+  if (q < 0 || q >= RESMPC_FF_NQ || n_t < 1 || n_t > RESMPC_FF_N) {
+    return 0;
+  }
   return resmpc_ff_table[q * RESMPC_FF_N + (n_t - 1)].avail;
 }
 
@@ -57,17 +59,39 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
   DAQPWorkspace *w = &s_work;
   int i, j, nv, nr, flag, has_eq = 0;
   double c;
-  if (u0) for (i = 0; i < RESMPC_FF_NU; ++i) u0[i] = 0.0;
-  if (cost) *cost = 0.0;
-  if (iterations) *iterations = 0;
-  if (!x0 || !u0 || !cost || !iterations) return RESMPC_ERR_NULL;
-  if (q < 0 || q >= RESMPC_FF_NQ || !resmpc_ff_certified[q]) return RESMPC_ERR_BAD_Q;
-  if (n_t < 2 || n_t > RESMPC_FF_N) return RESMPC_ERR_BAD_HORIZON;
-  for (i = 0; i < RESMPC_FF_NX; ++i) if (!ff_finite(x0[i])) return RESMPC_ERR_NONFINITE;
+  if (u0) {
+    for (i = 0; i < RESMPC_FF_NU; ++i) {
+      u0[i] = 0.0;
+    }
+  }
+  if (cost) {
+    *cost = 0.0;
+  }
+  if (iterations) {
+    *iterations = 0;
+  }
+  if (!x0 || !u0 || !cost || !iterations) {
+    return RESMPC_ERR_NULL;
+  }
+  if (q < 0 || q >= RESMPC_FF_NQ || !resmpc_ff_certified[q]) {
+    return RESMPC_ERR_BAD_Q;
+  }
+  if (n_t < 2 || n_t > RESMPC_FF_N) {
+    return RESMPC_ERR_BAD_HORIZON;
+  }
+  for (i = 0; i < RESMPC_FF_NX; ++i) {
+    if (!ff_finite(x0[i])) {
+      return RESMPC_ERR_NONFINITE;
+    }
+  }
   {
     const resmpc_ff_entry *t = &resmpc_ff_table[q * RESMPC_FF_N + (n_t - 1)];
-    if (t->avail == 2) return RESMPC_INFEASIBLE;       /* certified offline: infeasible for every x0 in X */
-    if (t->avail != 1) return RESMPC_ERR_BAD_HORIZON;
+    if (t->avail == 2) {
+      return RESMPC_INFEASIBLE; /* certified offline: infeasible for every x0 in X */
+    }
+    if (t->avail != 1) {
+      return RESMPC_ERR_BAD_HORIZON;
+    }
     p = t->p;
   }
   nv = p->nv; nr = p->nr;
@@ -80,46 +104,82 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
     double a = p->du0[i], b = p->dl0[i];
     for (j = 0; j < RESMPC_FF_NX; ++j) { a += du[j] * x0[j]; b += dl[j] * x0[j]; }
     s_du[i] = a; s_dl[i] = b; s_sense[i] = 0;
-    if (a - b < -s_settings.primal_tol * p->scaling[i]) return RESMPC_INFEASIBLE;
+    if (a - b < -s_settings.primal_tol * p->scaling[i]) {
+      return RESMPC_INFEASIBLE;
+    }
     if (a - b < s_settings.zero_tol) { s_sense[i] = DAQP_ACTIVE | DAQP_IMMUTABLE | DAQP_AUTO_EQUALITY; has_eq = 1; }
   }
   for (i = 0; i < nv; ++i) {
     double a = p->v0 ? p->v0[i] : 0.0;
-    for (j = 0; j < RESMPC_FF_NX; ++j) a += p->V[i * RESMPC_FF_NX + j] * x0[j];
+    for (j = 0; j < RESMPC_FF_NX; ++j) {
+      a += p->V[i * RESMPC_FF_NX + j] * x0[j];
+    }
     s_v[i] = a; s_u[i] = 0.0;
   }
-  if (has_eq && daqp_reactivate_constraints(w) < 0) return RESMPC_INFEASIBLE;   /* inconsistent equalities */
+  if (has_eq && daqp_reactivate_constraints(w) < 0) {
+    return RESMPC_INFEASIBLE; /* inconsistent equalities */
+  }
   flag = daqp_ldp(w);
   *iterations = w->iterations > RESMPC_FF_MAX_ITER ? RESMPC_FF_MAX_ITER : w->iterations;
-  if (flag == DAQP_EXIT_INFEASIBLE) return RESMPC_INFEASIBLE;
-  if (flag == DAQP_EXIT_ITERLIMIT) return RESMPC_ERR_ITER;
-  if (flag != DAQP_EXIT_OPTIMAL) return RESMPC_ERR_SOLVER;
+  if (flag == DAQP_EXIT_INFEASIBLE) {
+    return RESMPC_INFEASIBLE;
+  }
+  if (flag == DAQP_EXIT_ITERLIMIT) {
+    return RESMPC_ERR_ITER;
+  }
+  if (flag != DAQP_EXIT_OPTIMAL) {
+    return RESMPC_ERR_SOLVER;
+  }
   /* acceptance: every row within RESMPC_FF_CHECK_TOL (1 + |bound|) in the units of the QP (row i of the LDP is
      scaling_i times row i of the QP), u finite */
-  for (i = 0; i < nv; ++i) if (!ff_finite(s_u[i])) return RESMPC_ERR_SOLVER;
+  for (i = 0; i < nv; ++i) {
+    if (!ff_finite(s_u[i])) {
+      return RESMPC_ERR_SOLVER;
+    }
+  }
   for (i = 0; i < nr; ++i) {
     const double *mi = p->M + i * nv;
     double a = 0.0;
-    for (j = 0; j < nv; ++j) a += mi[j] * s_u[j];
-    if (s_du[i] < RESMPC_FF_INF && a - s_du[i] > RESMPC_FF_CHECK_TOL * (p->scaling[i] + ff_abs(s_du[i]))) return RESMPC_ERR_SOLVER;
-    if (s_dl[i] > -RESMPC_FF_INF && s_dl[i] - a > RESMPC_FF_CHECK_TOL * (p->scaling[i] + ff_abs(s_dl[i]))) return RESMPC_ERR_SOLVER;
+    for (j = 0; j < nv; ++j) {
+      a += mi[j] * s_u[j];
+    }
+    if (s_du[i] < RESMPC_FF_INF && a - s_du[i] > RESMPC_FF_CHECK_TOL * (p->scaling[i] + ff_abs(s_du[i]))) {
+      return RESMPC_ERR_SOLVER;
+    }
+    if (s_dl[i] > -RESMPC_FF_INF && s_dl[i] - a > RESMPC_FF_CHECK_TOL * (p->scaling[i] + ff_abs(s_dl[i]))) {
+      return RESMPC_ERR_SOLVER;
+    }
   }
   ldp2qp_solution(w);                                  /* s_u <- x = Rinv (u - v) */
   c = p->c;
   for (i = 0; i < nv; ++i) {
     double hx = 0.0, f = p->f0 ? p->f0[i] : 0.0;
-    for (j = 0; j < nv; ++j) hx += p->H[i * nv + j] * s_u[j];
-    for (j = 0; j < RESMPC_FF_NX; ++j) f += p->F[i * RESMPC_FF_NX + j] * x0[j];
+    for (j = 0; j < nv; ++j) {
+      hx += p->H[i * nv + j] * s_u[j];
+    }
+    for (j = 0; j < RESMPC_FF_NX; ++j) {
+      f += p->F[i * RESMPC_FF_NX + j] * x0[j];
+    }
     c += s_u[i] * (0.5 * hx + f);
   }
   for (i = 0; i < RESMPC_FF_NX; ++i) {
     double yx = p->y1 ? p->y1[i] : 0.0;
-    for (j = 0; j < RESMPC_FF_NX; ++j) yx += p->Y[i * RESMPC_FF_NX + j] * x0[j];
+    for (j = 0; j < RESMPC_FF_NX; ++j) {
+      yx += p->Y[i * RESMPC_FF_NX + j] * x0[j];
+    }
     c += x0[i] * yx;
   }
-  if (!ff_finite(c)) return RESMPC_ERR_SOLVER;
-  for (i = 0; i < RESMPC_FF_NU; ++i) if (!ff_finite(s_u[i])) return RESMPC_ERR_SOLVER;
-  for (i = 0; i < RESMPC_FF_NU; ++i) u0[i] = s_u[i];
+  if (!ff_finite(c)) {
+    return RESMPC_ERR_SOLVER;
+  }
+  for (i = 0; i < RESMPC_FF_NU; ++i) {
+    if (!ff_finite(s_u[i])) {
+      return RESMPC_ERR_SOLVER;
+    }
+  }
+  for (i = 0; i < RESMPC_FF_NU; ++i) {
+    u0[i] = s_u[i];
+  }
   *cost = c;
   return RESMPC_OK;
 }

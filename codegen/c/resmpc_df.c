@@ -109,44 +109,96 @@ static int df_build(int q, int T, const double *x0)
   const resmpc_df_point *pt = &resmpc_df_points[q];
   int k, j, a, s, i, p, pos;
   s_q = q; s_T = T; s_nv = T * NU; s_x0 = x0;
-  for (s = 0; s < NX; ++s) s_w[s] = pt->wbar[s];
+  for (s = 0; s < NX; ++s) {
+    s_w[s] = pt->wbar[s];
+  }
   pos = s_nv;
-  for (k = 0; k < NT; ++k) for (j = 0; j < NT; ++j) for (a = 0; a < NU; ++a) for (s = 0; s < NX; ++s)
-    s_idx[k][j][a][s] = -1;
-  for (k = 1; k < T; ++k) for (j = 0; j < k; ++j) for (a = 0; a < NU; ++a) for (s = 0; s < NX; ++s)
-    if (s_w[s] > 0.0) s_idx[k][j][a][s] = pos++;
+  for (k = 0; k < NT; ++k) {
+    for (j = 0; j < NT; ++j) {
+      for (a = 0; a < NU; ++a) {
+        for (s = 0; s < NX; ++s) {
+          s_idx[k][j][a][s] = -1;
+        }
+      }
+    }
+  }
+  for (k = 1; k < T; ++k) {
+    for (j = 0; j < k; ++j) {
+      for (a = 0; a < NU; ++a) {
+        for (s = 0; s < NX; ++s) {
+          if (s_w[s] > 0.0) {
+            s_idx[k][j][a][s] = pos++;
+          }
+        }
+      }
+    }
+  }
   s_nz = pos;
-  if (s_nz > MZ) return 0;
+  if (s_nz > MZ) {
+    return 0;
+  }
   s_nw = 0;
-  for (j = 0, pos = 0; j < T; ++j) for (s = 0; s < NX; ++s)
-    if (s_w[s] > 0.0) { s_tj[pos] = j; s_ts[pos] = s; s_gw[pos] = s_w[s]; ++pos; if (j == 0) ++s_nw; }
+  for (j = 0, pos = 0; j < T; ++j) {
+    for (s = 0; s < NX; ++s) {
+      if (s_w[s] > 0.0) {
+        s_tj[pos] = j;
+        s_ts[pos] = s;
+        s_gw[pos] = s_w[s];
+        ++pos;
+        if (j == 0) {
+          ++s_nw;
+        }
+      }
+    }
+  }
   /* rows: input box k = 0..T-1, state box k = 1..T-1, terminal k = T (offline/df_rows.robust_rows) */
   s_nin = 2 * T * NU; s_nst = 2 * NX * (T - 1);
   s_nr = s_nin + s_nst + pt->nf;
-  for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) s_Ap[0][i][j] = i == j ? 1.0 : 0.0;
-  for (p = 1; p <= T; ++p)
-    for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) {
-      double acc = 0.0;
-      for (k = 0; k < NX; ++k) acc += s_Ap[p - 1][i][k] * resmpc_df_A[k * NX + j];
-      s_Ap[p][i][j] = acc;
+  for (i = 0; i < NX; ++i) {
+    for (j = 0; j < NX; ++j) {
+      s_Ap[0][i][j] = i == j ? 1.0 : 0.0;
     }
-  for (p = 0; p <= T; ++p)
+  }
+  for (p = 1; p <= T; ++p) {
+    for (i = 0; i < NX; ++i) {
+      for (j = 0; j < NX; ++j) {
+        double acc = 0.0;
+        for (k = 0; k < NX; ++k) {
+          acc += s_Ap[p - 1][i][k] * resmpc_df_A[k * NX + j];
+        }
+        s_Ap[p][i][j] = acc;
+      }
+    }
+  }
+  for (p = 0; p <= T; ++p) {
     for (i = 0; i < NX; ++i) {
       double acc = 0.0;
-      for (j = 0; j < NX; ++j) acc += s_Ap[p][i][j] * x0[j];
+      for (j = 0; j < NX; ++j) {
+        acc += s_Ap[p][i][j] * x0[j];
+      }
       s_xf[p][i] = acc;
     }
-  /* implied simple bounds */
-  for (k = 0; k < T; ++k) for (a = 0; a < NU; ++a) {
-    s_lo[k * NU + a] = resmpc_df_u_min[a];
-    s_hi[k * NU + a] = resmpc_df_u_max[a];
   }
-  for (k = 1; k < T; ++k) for (j = 0; j < k; ++j) for (a = 0; a < NU; ++a) for (s = 0; s < NX; ++s)
-    if (s_idx[k][j][a][s] >= 0) {
-      double bnd = (resmpc_df_u_max[a] - resmpc_df_u_min[a]) / (2.0 * s_w[s]);
-      s_lo[s_idx[k][j][a][s]] = -bnd;
-      s_hi[s_idx[k][j][a][s]] = bnd;
+  /* implied simple bounds */
+  for (k = 0; k < T; ++k) {
+    for (a = 0; a < NU; ++a) {
+      s_lo[k * NU + a] = resmpc_df_u_min[a];
+      s_hi[k * NU + a] = resmpc_df_u_max[a];
     }
+  }
+  for (k = 1; k < T; ++k) {
+    for (j = 0; j < k; ++j) {
+      for (a = 0; a < NU; ++a) {
+        for (s = 0; s < NX; ++s) {
+          if (s_idx[k][j][a][s] >= 0) {
+            double bnd = (resmpc_df_u_max[a] - resmpc_df_u_min[a]) / (2.0 * s_w[s]);
+            s_lo[s_idx[k][j][a][s]] = -bnd;
+            s_hi[s_idx[k][j][a][s]] = bnd;
+          }
+        }
+      }
+    }
+  }
   return 1;
 }
 
@@ -160,7 +212,9 @@ static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
     *b = r % 2 == 0 ? resmpc_df_u_max[*ia] : -resmpc_df_u_min[*ia];
     return 0;
   }
-  for (i = 0; i < NX; ++i) f[i] = 0.0;
+  for (i = 0; i < NX; ++i) {
+    f[i] = 0.0;
+  }
   if (r < s_nin + s_nst) {
     int rr = (r - s_nin) % (2 * NX);
     *k = 1 + (r - s_nin) / (2 * NX);
@@ -170,7 +224,9 @@ static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
   }
   pt = &resmpc_df_points[s_q];
   *k = s_T;
-  for (i = 0; i < NX; ++i) f[i] = pt->H[(r - s_nin - s_nst) * NX + i];
+  for (i = 0; i < NX; ++i) {
+    f[i] = pt->H[(r - s_nin - s_nst) * NX + i];
+  }
   *b = pt->h[r - s_nin - s_nst];
   return 2;
 }
@@ -181,15 +237,21 @@ static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
 static void df_predict(const double *z)
 {
   int k, i, l, a, t, w = 0;
-  for (i = 0; i < NX; ++i) s_G[0][0][i] = s_x0[i];
+  for (i = 0; i < NX; ++i) {
+    s_G[0][0][i] = s_x0[i];
+  }
   s_nterm[0] = 0;
   for (k = 0; k < s_T; ++k) {
     const double *g = s_G[k][0];
     double *h = s_G[k + 1][0];
     for (i = 0; i < NX; ++i) {
       double acc = 0.0;
-      for (l = 0; l < NX; ++l) acc += resmpc_df_A[i * NX + l] * g[l];
-      for (a = 0; a < NU; ++a) acc += resmpc_df_B[i * NU + a] * z[k * NU + a];
+      for (l = 0; l < NX; ++l) {
+        acc += resmpc_df_A[i * NX + l] * g[l];
+      }
+      for (a = 0; a < NU; ++a) {
+        acc += resmpc_df_B[i * NU + a] * z[k * NU + a];
+      }
       h[i] = acc;
     }
     for (t = 0; t < s_nterm[k]; ++t) {
@@ -197,13 +259,20 @@ static void df_predict(const double *z)
       g = s_G[k][1 + t]; h = s_G[k + 1][1 + t];
       for (i = 0; i < NX; ++i) {
         double acc = 0.0;
-        for (l = 0; l < NX; ++l) acc += resmpc_df_A[i * NX + l] * g[l];
-        for (a = 0; a < NU; ++a) acc += resmpc_df_B[i * NU + a] * z[s_idx[k][j][a][s]];
+        for (l = 0; l < NX; ++l) {
+          acc += resmpc_df_A[i * NX + l] * g[l];
+        }
+        for (a = 0; a < NU; ++a) {
+          acc += resmpc_df_B[i * NU + a] * z[s_idx[k][j][a][s]];
+        }
         h[i] = acc;
       }
     }
-    for (t = s_nterm[k]; t < s_nterm[k] + s_nw; ++t)
-      for (i = 0; i < NX; ++i) s_G[k + 1][1 + t][i] = i == s_ts[t] ? 1.0 : 0.0;
+    for (t = s_nterm[k]; t < s_nterm[k] + s_nw; ++t) {
+      for (i = 0; i < NX; ++i) {
+        s_G[k + 1][1 + t][i] = i == s_ts[t] ? 1.0 : 0.0;
+      }
+    }
     s_nterm[k + 1] = s_nterm[k] + s_nw;
     w += (1 + s_nterm[k]) * NX * (NX + NU);
   }
@@ -221,12 +290,21 @@ static double df_row(int kind, int k, int ia, double sg, const double *f, double
   if (kind == 0) {
     int j, s;
     acc = sg * z[k * NU + ia] - b;
-    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-      double e;
-      if (!(s_w[s] > 0.0)) continue;
-      e = sg * z[s_idx[k][j][ia][s]];
-      if (e < 0.0) { mk |= 1ULL << t; acc -= s_w[s] * e; } else acc += s_w[s] * e;
-      ++t;
+    for (j = 0; j < k; ++j) {
+      for (s = 0; s < NX; ++s) {
+        double e;
+        if (!(s_w[s] > 0.0)) {
+          continue;
+        }
+        e = sg * z[s_idx[k][j][ia][s]];
+        if (e < 0.0) {
+          mk |= 1ULL << t;
+          acc -= s_w[s] * e;
+        } else {
+          acc += s_w[s] * e;
+        }
+        ++t;
+      }
     }
   } else {
     const double *G = s_G[k][0];
@@ -236,8 +314,15 @@ static double df_row(int kind, int k, int ia, double sg, const double *f, double
     for (t = 0; t < s_nterm[k]; ++t) {
       double e = 0.0;
       G += NX;
-      for (i = 0; i < NX; ++i) e += f[i] * G[i];
-      if (e < 0.0) { mk |= 1ULL << t; acc -= s_gw[t] * e; } else acc += s_gw[t] * e;
+      for (i = 0; i < NX; ++i) {
+        e += f[i] * G[i];
+      }
+      if (e < 0.0) {
+        mk |= 1ULL << t;
+        acc -= s_gw[t] * e;
+      } else {
+        acc += s_gw[t] * e;
+      }
     }
   }
   *mask = mk;
@@ -251,38 +336,60 @@ static double df_cut(int r, unsigned long long mask, double *d)
   int k, ia, kind, i, j, a, s, p, t = 0;
   double sg, f[NX], b, fa[NT + 1][NX], g[NT][NU];
   kind = df_row_def(r, &k, &ia, &sg, f, &b);
-  for (i = 0; i < s_nz; ++i) d[i] = 0.0;
+  for (i = 0; i < s_nz; ++i) {
+    d[i] = 0.0;
+  }
   if (kind == 0) {
     d[k * NU + ia] = sg;
-    for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-      if (!(s_w[s] > 0.0)) continue;
-      d[s_idx[k][j][ia][s]] += ((mask >> t) & 1ULL ? -s_w[s] : s_w[s]) * sg;
-      ++t;
+    for (j = 0; j < k; ++j) {
+      for (s = 0; s < NX; ++s) {
+        if (!(s_w[s] > 0.0)) {
+          continue;
+        }
+        d[s_idx[k][j][ia][s]] += ((mask >> t) & 1ULL ? -s_w[s] : s_w[s]) * sg;
+        ++t;
+      }
     }
     return b;
   }
-  for (p = 0; p <= k; ++p)                            /* fa[p] = f'A^p */
+  for (p = 0; p <= k; ++p) { /* fa[p] = f'A^p */
     for (j = 0; j < NX; ++j) {
       double acc = 0.0;
-      for (i = 0; i < NX; ++i) acc += f[i] * s_Ap[p][i][j];
+      for (i = 0; i < NX; ++i) {
+        acc += f[i] * s_Ap[p][i][j];
+      }
       fa[p][j] = acc;
     }
-  for (i = 0; i < k; ++i)                             /* g_i = f'A^(k-1-i) B */
+  }
+  for (i = 0; i < k; ++i) { /* g_i = f'A^(k-1-i) B */
     for (a = 0; a < NU; ++a) {
       double acc = 0.0;
-      for (j = 0; j < NX; ++j) acc += fa[k - 1 - i][j] * resmpc_df_B[j * NU + a];
+      for (j = 0; j < NX; ++j) {
+        acc += fa[k - 1 - i][j] * resmpc_df_B[j * NU + a];
+      }
       g[i][a] = acc;
       d[i * NU + a] = acc;
     }
-  for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-    double ws;
-    if (!(s_w[s] > 0.0)) continue;
-    ws = (mask >> t) & 1ULL ? -s_w[s] : s_w[s];
-    ++t;
-    b -= ws * fa[k - 1 - j][s];
-    for (i = j + 1; i < k; ++i) for (a = 0; a < NU; ++a) d[s_idx[i][j][a][s]] += ws * g[i][a];
   }
-  for (j = 0; j < NX; ++j) b -= fa[k][j] * s_x0[j];
+  for (j = 0; j < k; ++j) {
+    for (s = 0; s < NX; ++s) {
+      double ws;
+      if (!(s_w[s] > 0.0)) {
+        continue;
+      }
+      ws = (mask >> t) & 1ULL ? -s_w[s] : s_w[s];
+      ++t;
+      b -= ws * fa[k - 1 - j][s];
+      for (i = j + 1; i < k; ++i) {
+        for (a = 0; a < NU; ++a) {
+          d[s_idx[i][j][a][s]] += ws * g[i][a];
+        }
+      }
+    }
+  }
+  for (j = 0; j < NX; ++j) {
+    b -= fa[k][j] * s_x0[j];
+  }
   return b;
 }
 
@@ -300,15 +407,32 @@ static void df_drift(const double *z, double *D, double *Du)
   int k, t, i, a;
   for (k = 0; k <= s_T; ++k) {
     double d = 0.0, du = 0.0;
-    for (i = 0; i < NX; ++i) { double e = fabs(s_G[k][0][i] - s_Gp[k][0][i]); if (e > d) d = e; }
-    for (a = 0; a < NU && k < s_T; ++a) { double e = fabs(z[k * NU + a] - s_zp[k * NU + a]); if (e > du) du = e; }
+    for (i = 0; i < NX; ++i) {
+      double e = fabs(s_G[k][0][i] - s_Gp[k][0][i]);
+      if (e > d) {
+        d = e;
+      }
+    }
+    for (a = 0; a < NU && k < s_T; ++a) {
+      double e = fabs(z[k * NU + a] - s_zp[k * NU + a]);
+      if (e > du) {
+        du = e;
+      }
+    }
     for (t = 0; t < s_nterm[k]; ++t) {
       double m = 0.0, mu = 0.0;
-      for (i = 0; i < NX; ++i) { double e = fabs(s_G[k][1 + t][i] - s_Gp[k][1 + t][i]); if (e > m) m = e; }
+      for (i = 0; i < NX; ++i) {
+        double e = fabs(s_G[k][1 + t][i] - s_Gp[k][1 + t][i]);
+        if (e > m) {
+          m = e;
+        }
+      }
       for (a = 0; a < NU && k < s_T; ++a) {
         int id = s_idx[k][s_tj[t]][a][s_ts[t]];
         double e = fabs(z[id] - s_zp[id]);
-        if (e > mu) mu = e;
+        if (e > mu) {
+          mu = e;
+        }
       }
       d += s_gw[t] * m; du += s_gw[t] * mu;
     }
@@ -322,7 +446,9 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
 {
   double worst = -1e300, bestv[KSEL], D[NT + 1], Du[NT + 1];
   int r, n = 0, i, t, k, w = 0;
-  if (!first) df_drift(z, D, Du);
+  if (!first) {
+    df_drift(z, D, Du);
+  }
   for (r = 0; r < s_nr; ++r) {
     double g, sc;
     unsigned long long mk = 0;
@@ -339,8 +465,15 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
     }
     if (!first) {
       double bnd;
-      if (r >= s_nin) { double fn = 0.0; for (i = 0; i < NX; ++i) fn += fabs(f[i]); bnd = fn * D[k]; }
-      else bnd = Du[k];
+      if (r >= s_nin) {
+        double fn = 0.0;
+        for (i = 0; i < NX; ++i) {
+          fn += fabs(f[i]);
+        }
+        bnd = fn * D[k];
+      } else {
+        bnd = Du[k];
+      }
       w += NX;
       if (s_ub[r] + bnd <= 0.0) {                    /* provably satisfied */
         s_ub[r] += bnd;
@@ -351,7 +484,9 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
     g = df_row(kind, k, ia, sgn, f, b, z, &sc, &mk);
     s_ub[r] = g;
     g /= sc;
-    if (g > worst) worst = g;
+    if (g > worst) {
+      worst = g;
+    }
     if (g > RESMPC_DF_VIOL_TOL && (n < KSEL || g > bestv[n - 1])) {
       int pos = n < KSEL ? n : KSEL - 1;
       while (pos > 0 && bestv[pos - 1] < g) {
@@ -359,12 +494,21 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
         --pos;
       }
       bestv[pos] = g; bestr[pos] = r; bestm[pos] = mk;
-      if (n < KSEL) ++n;
+      if (n < KSEL) {
+        ++n;
+      }
     }
   }
-  for (k = 0; k <= s_T; ++k)
-    for (t = 0; t <= s_nterm[k]; ++t) for (i = 0; i < NX; ++i) s_Gp[k][t][i] = s_G[k][t][i];
-  for (i = 0; i < s_nz; ++i) s_zp[i] = z[i];
+  for (k = 0; k <= s_T; ++k) {
+    for (t = 0; t <= s_nterm[k]; ++t) {
+      for (i = 0; i < NX; ++i) {
+        s_Gp[k][t][i] = s_G[k][t][i];
+      }
+    }
+  }
+  for (i = 0; i < s_nz; ++i) {
+    s_zp[i] = z[i];
+  }
   *nsel = n;
   df_spend(w);
   return worst > -1e300 ? worst : 0.0;
@@ -376,7 +520,11 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
 static int df_find_cut(int r, unsigned long long mask)
 {
   int c;
-  for (c = 0; c < s_nc; ++c) if (s_crow[c] == r && s_cmask[c] == mask) return c;
+  for (c = 0; c < s_nc; ++c) {
+    if (s_crow[c] == r && s_cmask[c] == mask) {
+      return c;
+    }
+  }
   return -1;
 }
 
@@ -395,12 +543,18 @@ static void df_pack_rinv(int n)
   int i, j, disp;
   for (i = 0, disp = 0; i < n; ++i) {
     double nrm = 0.0;
-    if (i < s_nb) for (j = i; j < s_nb; ++j) nrm += s_Rvi[i][j] * s_Rvi[i][j];
-    else nrm = s_rd[i] * s_rd[i];
+    if (i < s_nb) {
+      for (j = i; j < s_nb; ++j) {
+        nrm += s_Rvi[i][j] * s_Rvi[i][j];
+      }
+    } else {
+      nrm = s_rd[i] * s_rd[i];
+    }
     nrm = 1.0 / sqrt(nrm);
     s_scal[i] = nrm;
-    for (j = i; j < n; ++j)
+    for (j = i; j < n; ++j) {
       s_Rinv[disp++] = nrm * (i < s_nb ? (j < s_nb ? s_Rvi[i][j] : 0.0) : (i == j ? s_rd[i] : 0.0));
+    }
   }
 }
 
@@ -414,27 +568,38 @@ static int df_rinv(int n, int nv, double rdiag)
 {
   int i, j, k;
   /* Cholesky Hv = R'R, R upper, in s_Rv */
-  for (i = 0; i < nv; ++i)
+  for (i = 0; i < nv; ++i) {
     for (j = i; j < nv; ++j) {
       double acc = s_pair->Hv[i * nv + j];
-      for (k = 0; k < i; ++k) acc -= s_Rv[k][i] * s_Rv[k][j];
+      for (k = 0; k < i; ++k) {
+        acc -= s_Rv[k][i] * s_Rv[k][j];
+      }
       if (i == j) {
-        if (!(acc > 0.0)) return 0;
+        if (!(acc > 0.0)) {
+          return 0;
+        }
         s_Rv[i][i] = sqrt(acc);
       } else {
         s_Rv[i][j] = acc / s_Rv[i][i];
       }
     }
+  }
   for (j = nv - 1; j >= 0; --j) {            /* column j of R^-1 by back substitution, rows <= j */
     for (i = j; i >= 0; --i) {
       double acc = i == j ? 1.0 : 0.0;
-      for (k = i + 1; k <= j; ++k) acc -= s_Rv[i][k] * s_Rvi[k][j];
+      for (k = i + 1; k <= j; ++k) {
+        acc -= s_Rv[i][k] * s_Rvi[k][j];
+      }
       s_Rvi[i][j] = acc / s_Rv[i][i];
     }
-    for (i = j + 1; i < nv; ++i) s_Rvi[i][j] = 0.0;
+    for (i = j + 1; i < nv; ++i) {
+      s_Rvi[i][j] = 0.0;
+    }
   }
   s_nb = nv;
-  for (i = nv; i < n; ++i) s_rd[i] = rdiag;
+  for (i = nv; i < n; ++i) {
+    s_rd[i] = rdiag;
+  }
   df_pack_rinv(n);
   return 1;
 }
@@ -446,7 +611,9 @@ static int df_set_row(int n, int row, const double *a)
   int i, j;
   for (j = 0; j < s_nb; ++j) {
     double acc = 0.0;
-    for (i = 0; i <= j; ++i) acc += a[i] * s_Rvi[i][j];
+    for (i = 0; i <= j; ++i) {
+      acc += a[i] * s_Rvi[i][j];
+    }
     m[j] = acc;
     nrm += acc * acc;
   }
@@ -454,9 +621,13 @@ static int df_set_row(int n, int row, const double *a)
     m[j] = a[j] * s_rd[j];
     nrm += m[j] * m[j];
   }
-  if (!(nrm > 0.0)) return 0;
+  if (!(nrm > 0.0)) {
+    return 0;
+  }
   nrm = 1.0 / sqrt(nrm);
-  for (j = 0; j < n; ++j) m[j] *= nrm;
+  for (j = 0; j < n; ++j) {
+    m[j] *= nrm;
+  }
   s_scal[row] = nrm; s_sense[row] = 0;
   return 1;
 }
@@ -467,18 +638,26 @@ static void df_set_rhs(int n, int m)
   int i, j;
   for (j = 0; j < s_nb; ++j) {
     double acc = 0.0;
-    for (i = 0; i <= j; ++i) acc += s_Rvi[i][j] * s_f[i];
+    for (i = 0; i <= j; ++i) {
+      acc += s_Rvi[i][j] * s_f[i];
+    }
     s_v[j] = acc;
   }
-  for (j = s_nb; j < n; ++j) s_v[j] = s_rd[j] * s_f[j];
+  for (j = s_nb; j < n; ++j) {
+    s_v[j] = s_rd[j] * s_f[j];
+  }
   for (i = 0; i < m; ++i) {
     double mv = 0.0;
     if (i < n) {                                   /* simple bound: normalised row i of Rinv */
       const double *ri = s_Rinv + DAQP_R_OFFSET(i, n);
-      for (j = i; j < n; ++j) mv += ri[j] * s_v[j];
+      for (j = i; j < n; ++j) {
+        mv += ri[j] * s_v[j];
+      }
     } else {
       const double *mi = s_M + (i - n) * n;
-      for (j = 0; j < n; ++j) mv += mi[j] * s_v[j];
+      for (j = 0; j < n; ++j) {
+        mv += mi[j] * s_v[j];
+      }
     }
     {
       double bu = i < n ? s_hi[i] : s_cutrhs[i - n], bl = i < n ? s_lo[i] : -DF_INF;
@@ -495,7 +674,9 @@ static void df_set_rhs(int n, int m)
 static void df_cold(int m)
 {
   int i;
-  for (i = 0; i < m; ++i) s_sense[i] = 0;
+  for (i = 0; i < m; ++i) {
+    s_sense[i] = 0;
+  }
   s_work.n_active = 0; s_work.sing_ind = DAQP_EMPTY_IND; s_work.reuse_ind = 0;
 }
 
@@ -505,10 +686,14 @@ static void df_primal(int n, double *z)
   int i, j;
   for (i = 0; i < s_nb; ++i) {
     double acc = 0.0;
-    for (j = i; j < s_nb; ++j) acc += s_Rvi[i][j] * (s_u[j] - s_v[j]);
+    for (j = i; j < s_nb; ++j) {
+      acc += s_Rvi[i][j] * (s_u[j] - s_v[j]);
+    }
     z[i] = acc;
   }
-  for (i = s_nb; i < n; ++i) z[i] = s_rd[i] * (s_u[i] - s_v[i]);
+  for (i = s_nb; i < n; ++i) {
+    z[i] = s_rd[i] * (s_u[i] - s_v[i]);
+  }
 }
 
 /* the proximal weight on M becomes 1 / rdiag^2: Rinv's diagonal on M, the simple-bound rows and the cut rows
@@ -517,9 +702,13 @@ static int df_reweight(int n, double rdiag)
 {
   int c, j;
   double ratio;
-  if (s_nb >= n) return 1;                            /* no M entries */
+  if (s_nb >= n) {
+    return 1; /* no M entries */
+  }
   ratio = rdiag / s_rd[s_nb];
-  for (j = s_nb; j < n; ++j) s_rd[j] = rdiag;
+  for (j = s_nb; j < n; ++j) {
+    s_rd[j] = rdiag;
+  }
   df_pack_rinv(n);
   for (c = 0; c < s_nc; ++c) {
     double *m = s_M + c * n, nrm = 0.0, unscale = 1.0 / s_scal[n + c];
@@ -527,9 +716,13 @@ static int df_reweight(int n, double rdiag)
       m[j] *= j < s_nb ? unscale : unscale * ratio;
       nrm += m[j] * m[j];
     }
-    if (!(nrm > 0.0) || !df_finite(nrm)) return 0;
+    if (!(nrm > 0.0) || !df_finite(nrm)) {
+      return 0;
+    }
     nrm = 1.0 / sqrt(nrm);
-    for (j = 0; j < n; ++j) m[j] *= nrm;
+    for (j = 0; j < n; ++j) {
+      m[j] *= nrm;
+    }
     s_scal[n + c] = nrm;
   }
   df_spend(s_nc * n + n * n);
@@ -546,15 +739,23 @@ static double df_margin_of(const int *row, const unsigned long long *mask, const
 {
   double g[MZ], d[MZ], yr = 0.0, bm = 0.0;
   int i, c;
-  for (i = 0; i < s_nz; ++i) g[i] = 0.0;
+  for (i = 0; i < s_nz; ++i) {
+    g[i] = 0.0;
+  }
   for (c = 0; c < nc; ++c) {
     double rhs;
-    if (!(y[c] > 0.0) || !df_finite(y[c]) || row[c] < 0 || row[c] >= s_nr) continue;
+    if (!(y[c] > 0.0) || !df_finite(y[c]) || row[c] < 0 || row[c] >= s_nr) {
+      continue;
+    }
     rhs = df_cut(row[c], mask[c], d);              /* the cut and its right-hand side at this x0 */
-    for (i = 0; i < s_nz; ++i) g[i] += y[c] * d[i];
+    for (i = 0; i < s_nz; ++i) {
+      g[i] += y[c] * d[i];
+    }
     yr += y[c] * rhs;
   }
-  for (i = 0; i < s_nz; ++i) bm += g[i] > 0.0 ? g[i] * s_lo[i] : g[i] * s_hi[i];
+  for (i = 0; i < s_nz; ++i) {
+    bm += g[i] > 0.0 ? g[i] * s_lo[i] : g[i] * s_hi[i];
+  }
   return (bm - yr) / (1.0 + fabs(yr));
 }
 
@@ -578,12 +779,18 @@ static double df_ray_margin(int n)
 {
   double *y = s_y;
   int i, c;
-  if (s_work.sing_ind == DAQP_EMPTY_IND) return -1e300;
-  for (c = 0; c < s_nc; ++c) y[c] = 0.0;
+  if (s_work.sing_ind == DAQP_EMPTY_IND) {
+    return -1e300;
+  }
+  for (c = 0; c < s_nc; ++c) {
+    y[c] = 0.0;
+  }
   for (i = 0; i < s_work.n_active; ++i) {
     int id, lower;
     double yi = df_ws_lam(i, &id, &lower);
-    if (id >= n && yi > 0.0) y[id - n] = yi * s_scal[id];
+    if (id >= n && yi > 0.0) {
+      y[id - n] = yi * s_scal[id];
+    }
   }
   return df_farkas_margin(y);
 }
@@ -599,7 +806,9 @@ static int df_daqp(int want, int m, int n, int *iterations)
 {
   int per = m * n, left = s_cap_work - s_used_work, capped = 0, flag;
   if (s_cap_work > 0) {
-    if (left <= 0) return DF_OUT_OF_BUDGET;
+    if (left <= 0) {
+      return DF_OUT_OF_BUDGET;
+    }
     if (left / per < want) { want = left / per + 1; capped = 1; }
   }
   s_settings.iter_limit = want;
@@ -619,39 +828,61 @@ static int df_certify(int *iters, double *margin)
   *margin = 0.0;
   /* Rinv: diagonal 1/sqrt(eps) on z, 1 on t */
   s_nb = 0;
-  for (i = 0; i < s_nz; ++i) s_rd[i] = 1.0 / sqrt(RESMPC_DF_EPS_PHASE1);
+  for (i = 0; i < s_nz; ++i) {
+    s_rd[i] = 1.0 / sqrt(RESMPC_DF_EPS_PHASE1);
+  }
   s_rd[s_nz] = 1.0;
   df_pack_rinv(n);
   df_workspace(n);
-  for (i = 0; i < s_nz; ++i) df_set_bound(i, s_lo[i], s_hi[i]);
+  for (i = 0; i < s_nz; ++i) {
+    df_set_bound(i, s_lo[i], s_hi[i]);
+  }
   df_set_bound(s_nz, 0.0, DF_INF);
   for (c = 0; c < s_nc; ++c) {
     (void)df_cut(s_crow[c], s_cmask[c], row);
     row[s_nz] = -(1.0 + fabs(s_cutrhs[c]));
-    if (!df_set_row(n, n + c, row)) return -1;
+    if (!df_set_row(n, n + c, row)) {
+      return -1;
+    }
   }
-  for (i = 0; i < s_nz; ++i) s_c[i] = 0.0;
+  for (i = 0; i < s_nz; ++i) {
+    s_c[i] = 0.0;
+  }
   for (step = 0; step < RESMPC_DF_PHASE1_STEPS; ++step) {
     int flag;
-    for (i = 0; i < s_nz; ++i) s_f[i] = -RESMPC_DF_EPS_PHASE1 * s_c[i];
+    for (i = 0; i < s_nz; ++i) {
+      s_f[i] = -RESMPC_DF_EPS_PHASE1 * s_c[i];
+    }
     s_f[s_nz] = 0.0;
     df_set_rhs(n, n + s_nc);
     df_cold(n + s_nc);            /* cold steps: hot-started phase-1 steps were measured to fail */
     flag = df_daqp(RESMPC_DF_DAQP_ITER, n + s_nc, n, iters);
-    if (flag == DF_OUT_OF_BUDGET) return -2;
-    if (flag != DAQP_EXIT_OPTIMAL) return -1;
-    for (c = 0; c < s_nc; ++c) y[c] = 0.0;
+    if (flag == DF_OUT_OF_BUDGET) {
+      return -2;
+    }
+    if (flag != DAQP_EXIT_OPTIMAL) {
+      return -1;
+    }
+    for (c = 0; c < s_nc; ++c) {
+      y[c] = 0.0;
+    }
     for (i = 0; i < s_work.n_active; ++i) {
       int id = s_WS[i];
-      if (id >= n && s_lam_star[i] > 0.0) y[id - n] = s_lam_star[i] * s_scal[id];   /* QP-row units */
+      if (id >= n && s_lam_star[i] > 0.0) {
+        y[id - n] = s_lam_star[i] * s_scal[id]; /* QP-row units */
+      }
     }
     *margin = df_farkas_margin(y);
     if (*margin > RESMPC_DF_FARKAS_TOL) {
-      for (c = 0; c < s_nc; ++c) s_y[c] = y[c];
+      for (c = 0; c < s_nc; ++c) {
+        s_y[c] = y[c];
+      }
       return 1;
     }
     df_primal(n, s_z);
-    for (i = 0; i < s_nz; ++i) s_c[i] = s_z[i];
+    for (i = 0; i < s_nz; ++i) {
+      s_c[i] = s_z[i];
+    }
   }
   return 0;
 }
@@ -666,7 +897,9 @@ static int df_facet(const double *x0, double *dist)
   for (k = 0; k < s_pair->n_cert; ++k) {
     const float *h = s_pair->cert_h + k * (NX + 1);
     double v = (double)h[0];
-    for (i = 0; i < NX; ++i) v += (double)h[i + 1] * x0[i];
+    for (i = 0; i < NX; ++i) {
+      v += (double)h[i + 1] * x0[i];
+    }
     if (best < 0 || v > *dist) { best = k; *dist = v; }
   }
   return best;
@@ -678,12 +911,18 @@ static int df_facet(const double *x0, double *dist)
 static int df_push_cut(int n, int r, unsigned long long mask)
 {
   double d[MZ], rhs;
-  if (df_find_cut(r, mask) >= 0) return 0;
-  if (s_nc >= RESMPC_DF_MAX_CUTS) return -1;
+  if (df_find_cut(r, mask) >= 0) {
+    return 0;
+  }
+  if (s_nc >= RESMPC_DF_MAX_CUTS) {
+    return -1;
+  }
   rhs = df_cut(r, mask, d);
   s_cutrhs[s_nc] = rhs;
   df_spend(n * n);                       /* the row and R^-1 */
-  if (!df_set_row(n, n + s_nc, d)) return -1;
+  if (!df_set_row(n, n + s_nc, d)) {
+    return -1;
+  }
   s_crow[s_nc] = r; s_cmask[s_nc] = mask;
   ++s_nc;
   return 1;
@@ -694,22 +933,32 @@ static int df_push_cut(int n, int r, unsigned long long mask)
 static int df_prune(int n, int need)
 {
   int c, k = 0, i, map[RESMPC_DF_MAX_CUTS];
-  if (s_nc + need <= RESMPC_DF_MAX_CUTS) return 0;
+  if (s_nc + need <= RESMPC_DF_MAX_CUTS) {
+    return 0;
+  }
   for (c = 0; c < s_nc; ++c) {
     int row = n + c;
     if (!(s_sense[row] & DAQP_ACTIVE)) { map[c] = -1; continue; }
     map[c] = k;
     if (k != c) {
       int dst = n + k, j;
-      for (j = 0; j < n; ++j) s_M[k * n + j] = s_M[c * n + j];
+      for (j = 0; j < n; ++j) {
+        s_M[k * n + j] = s_M[c * n + j];
+      }
       s_scal[dst] = s_scal[row]; s_sense[dst] = s_sense[row];
       s_du[dst] = s_du[row]; s_dl[dst] = s_dl[row];
       s_crow[k] = s_crow[c]; s_cmask[k] = s_cmask[c]; s_cutrhs[k] = s_cutrhs[c];
     }
     ++k;
   }
-  for (i = 0; i < s_work.n_active; ++i) if (s_WS[i] >= n) s_WS[i] = n + map[s_WS[i] - n];
-  for (c = n + k; c < n + s_nc; ++c) s_sense[c] = 0;
+  for (i = 0; i < s_work.n_active; ++i) {
+    if (s_WS[i] >= n) {
+      s_WS[i] = n + map[s_WS[i] - n];
+    }
+  }
+  for (c = n + k; c < n + s_nc; ++c) {
+    s_sense[c] = 0;
+  }
   i = s_nc - k;
   s_nc = k;
   s_work.m = n + s_nc;
@@ -722,7 +971,11 @@ static int df_prune(int n, int need)
 static double df_plus_x0Yx0(double acc, const double *x0)
 {
   int i, j;
-  for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) acc += x0[i] * s_pair->Y[i * NX + j] * x0[j];
+  for (i = 0; i < NX; ++i) {
+    for (j = 0; j < NX; ++j) {
+      acc += x0[i] * s_pair->Y[i * NX + j] * x0[j];
+    }
+  }
   return acc;
 }
 
@@ -734,7 +987,9 @@ static double df_cost(const double *f0, const double *x0)
   int i, j;
   for (i = 0; i < s_nv; ++i) {
     double hz = 0.0;
-    for (j = 0; j < s_nv; ++j) hz += Hv[i * s_nv + j] * s_z[j];
+    for (j = 0; j < s_nv; ++j) {
+      hz += Hv[i * s_nv + j] * s_z[j];
+    }
     cst += s_z[i] * (0.5 * hz + f0[i]);
   }
   return df_plus_x0Yx0(cst, x0);
@@ -754,35 +1009,49 @@ static double df_lower_bound(int n, const double *f0, const double *x0)
   for (i = 0; i < s_work.n_active; ++i) {
     int id, lower;
     double lam = df_ws_lam(i, &id, &lower), y, b;
-    if (!(lam > 0.0) || !df_finite(lam) || id < 0 || id >= n + s_nc) continue;
+    if (!(lam > 0.0) || !df_finite(lam) || id < 0 || id >= n + s_nc) {
+      continue;
+    }
     y = lam * s_scal[id];                                 /* QP-row units */
     b = id < n ? (lower ? s_lo[id] : s_hi[id]) : s_cutrhs[id - n];
-    if (!df_finite(b)) return -DF_INF;
+    if (!df_finite(b)) {
+      return -DF_INF;
+    }
     if (id < n) {
       g[id] += lower ? -y : y;                            /* a bound row: a = e_id */
     } else {                                              /* a cut: a = (LDP row / scaling) R, R = Rinv^-1 */
       const double *m = s_M + (id - n) * n;
-      for (j = 0; j < n; ++j) w[j] += (lower ? -lam : lam) * m[j];
+      for (j = 0; j < n; ++j) {
+        w[j] += (lower ? -lam : lam) * m[j];
+      }
     }
     yb += lower ? -y * b : y * b;
   }
   for (j = 0; j < s_nb; ++j) {                            /* (R' w)_j: Rv upper on v, 1 / rd on M */
     double acc = 0.0;
-    for (i = 0; i <= j; ++i) acc += w[i] * s_Rv[i][j];
+    for (i = 0; i <= j; ++i) {
+      acc += w[i] * s_Rv[i][j];
+    }
     g[j] += acc;
   }
   if (s_nb < n) {
     double rinv = 1.0 / s_rd[s_nb];                       /* s_rd is one value on M */
-    for (j = s_nb; j < n; ++j) g[j] += w[j] * rinv;
+    for (j = s_nb; j < n; ++j) {
+      g[j] += w[j] * rinv;
+    }
   }
   for (j = 0; j < s_nv; ++j) {                            /* -1/2 |Rv^-T (f0 + g_v)|^2 */
     double acc = 0.0;
-    for (i = 0; i <= j; ++i) acc += s_Rvi[i][j] * (f0[i] + g[i]);
+    for (i = 0; i <= j; ++i) {
+      acc += s_Rvi[i][j] * (f0[i] + g[i]);
+    }
     lb -= 0.5 * acc * acc;
   }
   for (j = s_nv; j < n; ++j) {
     double lo = g[j] > 0.0 ? s_lo[j] : s_hi[j];
-    if (g[j] != 0.0 && !(lo > -DF_INF && lo < DF_INF)) return -DF_INF;   /* unbounded direction */
+    if (g[j] != 0.0 && !(lo > -DF_INF && lo < DF_INF)) {
+      return -DF_INF; /* unbounded direction */
+    }
     lb += g[j] * lo;
   }
   lb = df_plus_x0Yx0(lb, x0) - yb;
@@ -800,12 +1069,18 @@ static double df_linear_term(int n, const double *x0, double *f0)
 {
   double fscale = 1.0;
   int i, j;
-  for (i = 0; i < n; ++i) s_f[i] = 0.0;
+  for (i = 0; i < n; ++i) {
+    s_f[i] = 0.0;
+  }
   for (i = 0; i < s_nv; ++i) {
     double acc = 0.0;
-    for (j = 0; j < NX; ++j) acc += s_pair->F[i * NX + j] * x0[j];
+    for (j = 0; j < NX; ++j) {
+      acc += s_pair->F[i * NX + j] * x0[j];
+    }
     s_f[i] = acc;
-    if (fabs(acc) + 1.0 > fscale) fscale = fabs(acc) + 1.0;
+    if (fabs(acc) + 1.0 > fscale) {
+      fscale = fabs(acc) + 1.0;
+    }
   }
   for (i = 0; i < n; ++i) { f0[i] = s_f[i]; s_c[i] = i >= s_nv && s_nc > 0 ? s_pair->Mc[i - s_nv] : 0.0; }
   return fscale;
@@ -839,7 +1114,9 @@ static int df_start_cuts(const double *x0, int facets, int *crow0, unsigned long
     ncut0 = 0;
     for (c = a; c < b && ncut0 < RESMPC_DF_WARM_CUTS; ++c) {
       int id = s_pair->cert_cut[c];
-      if (id >= s_pair->n_cut) continue;
+      if (id >= s_pair->n_cut) {
+        continue;
+      }
       crow0[ncut0] = s_pair->cut_row[id]; cmask0[ncut0] = s_pair->cut_mask[id]; ++ncut0;
     }
   }
@@ -851,13 +1128,22 @@ static int df_start_cuts(const double *x0, int facets, int *crow0, unsigned long
 static int df_first_ldp(int n, double eps, const int *crow0, const unsigned long long *cmask0, int ncut0)
 {
   int i, c;
-  if (!df_rinv(n, s_nv, 1.0 / sqrt(eps))) return 0;
+  if (!df_rinv(n, s_nv, 1.0 / sqrt(eps))) {
+    return 0;
+  }
   df_workspace(n);
-  for (i = 0; i < n; ++i) df_set_bound(i, s_lo[i], s_hi[i]);
+  for (i = 0; i < n; ++i) {
+    df_set_bound(i, s_lo[i], s_hi[i]);
+  }
   s_nc = 0;
-  for (c = 0; c < RESMPC_DF_MAX_CUTS; ++c) s_y[c] = 0.0;
-  for (c = 0; c < ncut0; ++c)
-    if (crow0[c] >= 0 && crow0[c] < s_nr && df_push_cut(n, crow0[c], cmask0[c]) < 0) return 0;
+  for (c = 0; c < RESMPC_DF_MAX_CUTS; ++c) {
+    s_y[c] = 0.0;
+  }
+  for (c = 0; c < ncut0; ++c) {
+    if (crow0[c] >= 0 && crow0[c] < s_nr && df_push_cut(n, crow0[c], cmask0[c]) < 0) {
+      return 0;
+    }
+  }
   return 1;
 }
 
@@ -868,11 +1154,16 @@ static int df_first_ldp(int n, double eps, const int *crow0, const unsigned long
 static int df_solve_relaxation(int n, int rounds, double eps, const double *f0, int *iterations)
 {
   int i, flag;
-  for (i = s_nv; i < n; ++i) s_f[i] = -eps * s_c[i];
-  for (i = 0; i < s_nv; ++i) s_f[i] = f0[i];
+  for (i = s_nv; i < n; ++i) {
+    s_f[i] = -eps * s_c[i];
+  }
+  for (i = 0; i < s_nv; ++i) {
+    s_f[i] = f0[i];
+  }
   df_set_rhs(n, n + s_nc);
-  if ((s_cap_rounds > 0 && rounds > s_cap_rounds) || (s_cap_work > 0 && s_used_work >= s_cap_work))
+  if ((s_cap_rounds > 0 && rounds > s_cap_rounds) || (s_cap_work > 0 && s_used_work >= s_cap_work)) {
     return DF_OUT_OF_BUDGET;
+  }
   flag = df_daqp(s_work.n_active > 0 ? RESMPC_DF_HOT_ITER : RESMPC_DF_DAQP_ITER, n + s_nc, n, iterations);
   if (flag == DAQP_EXIT_ITERLIMIT || flag == DAQP_EXIT_CYCLE) {   /* hot start stalled: once cold */
     df_cold(n + s_nc);
@@ -905,14 +1196,20 @@ static int df_feasible_point(int n, double *eps, double dM, double fscale, const
   if (*eps * dM <= RESMPC_DF_PROX_TOL * fscale) {
     double cst = df_cost(f0, x0);
     int i;
-    if (!df_finite(cst)) return RESMPC_ERR_SOLVER;
-    for (i = 0; i < NU; ++i) u0[i] = s_z[i];
+    if (!df_finite(cst)) {
+      return RESMPC_ERR_SOLVER;
+    }
+    for (i = 0; i < NU; ++i) {
+      u0[i] = s_z[i];
+    }
     *cost = cst;
     return RESMPC_OK;
   }
   if (*eps > RESMPC_DF_EPS_PROX_FINAL) {
     *eps = RESMPC_DF_EPS_PROX_FINAL;
-    if (!df_reweight(n, 1.0 / sqrt(*eps))) return RESMPC_ERR_SOLVER;
+    if (!df_reweight(n, 1.0 / sqrt(*eps))) {
+      return RESMPC_ERR_SOLVER;
+    }
   }
   return DF_NEXT_ROUND;
 }
@@ -929,7 +1226,11 @@ static int df_round(int n, int rounds, double *eps, double fscale, const double 
   double worst, dM = 0.0;
   unsigned long long bestm[KSEL];
   df_primal(n, s_z);
-  for (i = 0; i < n; ++i) if (!df_finite(s_z[i])) return RESMPC_ERR_SOLVER;
+  for (i = 0; i < n; ++i) {
+    if (!df_finite(s_z[i])) {
+      return RESMPC_ERR_SOLVER;
+    }
+  }
   if (bound < DF_INF && df_cost(f0, x0) > bound) {
     double lb = df_lower_bound(n, f0, x0);
     if (lb > bound) {
@@ -941,17 +1242,25 @@ static int df_round(int n, int rounds, double *eps, double fscale, const double 
   worst = df_separate(s_z, rounds == 1, &nsel, bestr, bestm);
   for (i = s_nv; i < n; ++i) {
     double d = fabs(s_z[i] - s_c[i]);
-    if (d > dM) dM = d;
+    if (d > dM) {
+      dM = d;
+    }
     s_c[i] = s_z[i];
   }
-  if (worst <= RESMPC_DF_VIOL_TOL) return df_feasible_point(n, eps, dM, fscale, f0, x0, u0, cost);
+  if (worst <= RESMPC_DF_VIOL_TOL) {
+    return df_feasible_point(n, eps, dM, fscale, f0, x0, u0, cost);
+  }
   s_last_pruned += df_prune(n, nsel);
   for (sel = 0; sel < nsel; ++sel) {
     int res = df_push_cut(n, bestr[sel], bestm[sel]);
-    if (res < 0) return RESMPC_ERR_SOLVER;
+    if (res < 0) {
+      return RESMPC_ERR_SOLVER;
+    }
     added += res;
   }
-  if (!added && *eps * dM <= RESMPC_DF_PROX_TOL * fscale) return RESMPC_ERR_SOLVER;
+  if (!added && *eps * dM <= RESMPC_DF_PROX_TOL * fscale) {
+    return RESMPC_ERR_SOLVER;
+  }
   return DF_NEXT_ROUND;
 }
 
@@ -966,20 +1275,34 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
                                         from the first point that satisfies every robust row (fast last steps) */
   unsigned long long cmask0[RESMPC_DF_MAX_CUTS];
   s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0; s_last_pruned = 0;
-  if (!df_build(q, n_t, x0)) return RESMPC_ERR_SOLVER;
+  if (!df_build(q, n_t, x0)) {
+    return RESMPC_ERR_SOLVER;
+  }
   n = s_nz;
   fscale = df_linear_term(n, x0, f0);
   ncut0 = df_start_cuts(x0, facets, crow0, cmask0, beyond);
-  if (ncut0 < 0) return RESMPC_INFEASIBLE;   /* 0 rounds: the caller's pool stays as it was */
-  if (!df_first_ldp(n, eps, crow0, cmask0, ncut0)) return RESMPC_ERR_SOLVER;
+  if (ncut0 < 0) {
+    return RESMPC_INFEASIBLE; /* 0 rounds: the caller's pool stays as it was */
+  }
+  if (!df_first_ldp(n, eps, crow0, cmask0, ncut0)) {
+    return RESMPC_ERR_SOLVER;
+  }
   for (rounds = 1; rounds <= RESMPC_DF_MAX_ROUNDS; ++rounds) {
     int st, flag = df_solve_relaxation(n, rounds, eps, f0, iterations);
-    if (flag == DF_OUT_OF_BUDGET) return RESMPC_BUDGET;
+    if (flag == DF_OUT_OF_BUDGET) {
+      return RESMPC_BUDGET;
+    }
     s_last_rounds = rounds; s_last_cuts = s_nc;
-    if (flag == DAQP_EXIT_INFEASIBLE) return df_infeasible(n, iterations);
-    if (flag != DAQP_EXIT_OPTIMAL) return RESMPC_ERR_SOLVER;   /* DAQP failed cold too (tolerance level) */
+    if (flag == DAQP_EXIT_INFEASIBLE) {
+      return df_infeasible(n, iterations);
+    }
+    if (flag != DAQP_EXIT_OPTIMAL) {
+      return RESMPC_ERR_SOLVER; /* DAQP failed cold too (tolerance level) */
+    }
     st = df_round(n, rounds, &eps, fscale, f0, x0, bound, u0, cost);
-    if (st != DF_NEXT_ROUND) return st;
+    if (st != DF_NEXT_ROUND) {
+      return st;
+    }
   }
   return RESMPC_ERR_ITER;
 }
@@ -994,11 +1317,17 @@ static int df_run(int q, int n_t, const double *x0, double bound, double *u0, do
   int beyond = 0, st = df_run_once(q, n_t, x0, bound, u0, cost, iterations, 1, &beyond);
   if (st == RESMPC_ERR_SOLVER && beyond) {
     int used = s_last_rounds;
-    if (s_cap_rounds > 0 && used >= s_cap_rounds) return RESMPC_BUDGET;
-    if (s_cap_rounds > 0) s_cap_rounds -= used;   /* the retry gets what the first attempt left */
+    if (s_cap_rounds > 0 && used >= s_cap_rounds) {
+      return RESMPC_BUDGET;
+    }
+    if (s_cap_rounds > 0) {
+      s_cap_rounds -= used; /* the retry gets what the first attempt left */
+    }
     s_nc = 0;
     st = df_run_once(q, n_t, x0, bound, u0, cost, iterations, 0, &beyond);
-    if (s_last_rounds > 0) s_last_rounds += used;   /* both attempts (resmpc_df_last_info, the step's budget) */
+    if (s_last_rounds > 0) {
+      s_last_rounds += used; /* both attempts (resmpc_df_last_info, the step's budget) */
+    }
   }
   return st;
 }
@@ -1006,13 +1335,31 @@ static int df_run(int q, int n_t, const double *x0, double bound, double *u0, do
 static int df_check(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
 {
   int i;
-  if (u0) for (i = 0; i < NU; ++i) u0[i] = 0.0;
-  if (cost) *cost = 0.0;
-  if (iterations) *iterations = 0;
-  if (!x0 || !u0 || !cost || !iterations) return RESMPC_ERR_NULL;
-  if (q < 0 || q >= RESMPC_DF_NQ || resmpc_df_points[q].nf == 0) return RESMPC_ERR_BAD_Q;
-  if (n_t < 2 || n_t > NT || !resmpc_df_pairs[q * NT + (n_t - 1)]) return RESMPC_ERR_BAD_HORIZON;
-  for (i = 0; i < NX; ++i) if (!df_finite(x0[i])) return RESMPC_ERR_NONFINITE;
+  if (u0) {
+    for (i = 0; i < NU; ++i) {
+      u0[i] = 0.0;
+    }
+  }
+  if (cost) {
+    *cost = 0.0;
+  }
+  if (iterations) {
+    *iterations = 0;
+  }
+  if (!x0 || !u0 || !cost || !iterations) {
+    return RESMPC_ERR_NULL;
+  }
+  if (q < 0 || q >= RESMPC_DF_NQ || resmpc_df_points[q].nf == 0) {
+    return RESMPC_ERR_BAD_Q;
+  }
+  if (n_t < 2 || n_t > NT || !resmpc_df_pairs[q * NT + (n_t - 1)]) {
+    return RESMPC_ERR_BAD_HORIZON;
+  }
+  for (i = 0; i < NX; ++i) {
+    if (!df_finite(x0[i])) {
+      return RESMPC_ERR_NONFINITE;
+    }
+  }
   s_pair = resmpc_df_pairs[q * NT + (n_t - 1)];
   df_settings(&s_settings);
   return RESMPC_OK;
@@ -1022,8 +1369,12 @@ static int df_finish(int st, double *u0, double *cost)
 {
   if (st != RESMPC_OK) {
     int i;
-    for (i = 0; i < NU; ++i) u0[i] = 0.0;
-    if (st != RESMPC_DOMINATED) *cost = 0.0;
+    for (i = 0; i < NU; ++i) {
+      u0[i] = 0.0;
+    }
+    if (st != RESMPC_DOMINATED) {
+      *cost = 0.0;
+    }
   }
   return st;
 }
@@ -1035,7 +1386,9 @@ int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
 
 int resmpc_df_warm_reset(resmpc_df_warm *w)
 {
-  if (!w) return RESMPC_ERR_NULL;
+  if (!w) {
+    return RESMPC_ERR_NULL;
+  }
   w->q = -1; w->n_t = 0; w->n_cuts = 0;
   return RESMPC_OK;
 }
@@ -1062,59 +1415,84 @@ int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const double *x0,
   int st = df_check(q, n_t, x0, u0, cost, iterations), c, k;
   s_used_work = 0;
   s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0;   /* resmpc_df_last_info of a rejected call: none */
-  if (st != RESMPC_OK) return st;
-  if (max_rounds < 0 || max_work < 0) return RESMPC_ERR_ARG;
+  if (st != RESMPC_OK) {
+    return st;
+  }
+  if (max_rounds < 0 || max_work < 0) {
+    return RESMPC_ERR_ARG;
+  }
   s_cap_rounds = max_rounds < RESMPC_DF_MAX_ROUNDS ? max_rounds : 0;
   s_cap_work = max_work;
-  if (bound != bound) bound = DF_INF;                   /* NaN: no bound */
+  if (bound != bound) {
+    bound = DF_INF; /* NaN: no bound */
+  }
   s_nc = 0;
-  if (w && w->q == q && w->n_t == n_t && w->n_cuts > 0 && w->n_cuts <= RESMPC_DF_WARM_CUTS)
+  if (w && w->q == q && w->n_t == n_t && w->n_cuts > 0 && w->n_cuts <= RESMPC_DF_WARM_CUTS) {
     for (c = 0; c < w->n_cuts; ++c) {
       s_crow[c] = w->row[c]; s_cmask[c] = w->signs[c]; s_y[c] = w->y[c]; s_nc = c + 1;
     }
+  }
   st = df_finish(df_run(q, n_t, x0, bound, u0, cost, iterations), u0, cost);
   /* infeasible in 0 rounds (the carried certificate still holds, no QP solved) or out of budget before a round
      ended: the pool is kept as it is; DAQP's workspace, which the write-back below reads, belongs to an earlier
      solve (found by the control_df fuzz target) */
-  if (!w || ((st == RESMPC_INFEASIBLE || st == RESMPC_BUDGET) && s_last_rounds == 0)) return st;
+  if (!w || ((st == RESMPC_INFEASIBLE || st == RESMPC_BUDGET) && s_last_rounds == 0)) {
+    return st;
+  }
   w->q = q; w->n_t = n_t;
   k = 0;
   if (st == RESMPC_INFEASIBLE) {  /* the certificate's cuts first, with their multipliers, if they all fit */
     int ny = 0;
-    for (c = 0; c < s_nc; ++c) ny += s_y[c] > 0.0 && df_finite(s_y[c]);
-    if (ny <= RESMPC_DF_WARM_CUTS)
-      for (c = 0; c < s_nc; ++c)
-        if (s_y[c] > 0.0 && df_finite(s_y[c])) { w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; w->y[k] = s_y[c]; ++k; }
+    for (c = 0; c < s_nc; ++c) {
+      ny += s_y[c] > 0.0 && df_finite(s_y[c]);
+    }
+    if (ny <= RESMPC_DF_WARM_CUTS) {
+      for (c = 0; c < s_nc; ++c) {
+        if (s_y[c] > 0.0 && df_finite(s_y[c])) { w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; w->y[k] = s_y[c]; ++k;
+        }
+      }
+    }
   }
-  for (c = 0; c < s_nc; ++c) s_y[c] = k > 0 && s_y[c] > 0.0 && df_finite(s_y[c]) ? -1.0 : 0.0;   /* -1: kept */
+  for (c = 0; c < s_nc; ++c) {
+    s_y[c] = k > 0 && s_y[c] > 0.0 && df_finite(s_y[c]) ? -1.0 : 0.0; /* -1: kept */
+  }
   /* then the cuts of the final working set (the active ones), then the latest others; they are LDP rows
      s_work.n + c (phase 1 has one more variable) */
-  for (c = 0; c < s_nc && k < RESMPC_DF_WARM_CUTS; ++c)
+  for (c = 0; c < s_nc && k < RESMPC_DF_WARM_CUTS; ++c) {
     if (s_y[c] == 0.0 && (s_sense[s_work.n + c] & DAQP_ACTIVE)) {
       w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; w->y[k] = 0.0; ++k; s_y[c] = -1.0;
     }
-  for (c = s_nc - 1; c >= 0 && k < RESMPC_DF_WARM_CUTS; --c)
-    if (s_y[c] == 0.0) { w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; w->y[k] = 0.0; ++k; }
+  }
+  for (c = s_nc - 1; c >= 0 && k < RESMPC_DF_WARM_CUTS; --c) {
+    if (s_y[c] == 0.0) { w->row[k] = s_crow[c]; w->signs[k] = s_cmask[c]; w->y[k] = 0.0; ++k;
+    }
+  }
   w->n_cuts = k;
   return st;
 }
 
 int resmpc_df_available(int q, int n_t)
 {
-  if (q < 0 || q >= RESMPC_DF_NQ || n_t < 2 || n_t > NT) return 0;
+  if (q < 0 || q >= RESMPC_DF_NQ || n_t < 2 || n_t > NT) {
+    return 0;
+  }
   return resmpc_df_pairs[q * NT + (n_t - 1)] ? 1 : 0;
 }
 
 int resmpc_df_last_work(int *work)
 {
-  if (!work) return RESMPC_ERR_NULL;
+  if (!work) {
+    return RESMPC_ERR_NULL;
+  }
   *work = s_used_work;
   return RESMPC_OK;
 }
 
 int resmpc_df_last_info(int *rounds, int *cuts, double *farkas)
 {
-  if (!rounds || !cuts || !farkas) return RESMPC_ERR_NULL;
+  if (!rounds || !cuts || !farkas) {
+    return RESMPC_ERR_NULL;
+  }
   *rounds = s_last_rounds; *cuts = s_last_cuts; *farkas = s_last_farkas;
   return RESMPC_OK;
 }

@@ -10,6 +10,7 @@
  * divisions. The cost is a strictly convex parabola in v, so the minimiser over the
  * interval [lo, hi] is clip(kv x0, lo, hi). Same arithmetic as offline/qp.py clip_solve. */
 #include <math.h>
+#include <stddef.h>
 #include "resmpc_data.h"
 
 #if RESMPC_HAVE_CLIP
@@ -23,16 +24,16 @@ static int clip_interval(const resmpc_point *p, const double *x0, double *lo, do
     const double *row = p->rows;
     int i, r, s, t;
     for (i = 0; i < p->n_a; ++i) {
-        const double *M = p->Av + i * (RESMPC_NX * RESMPC_NX);
+        const double *M = p->Av + (i * (RESMPC_NX * RESMPC_NX));
         for (s = 0; s < RESMPC_NX; ++s) {
             acc = 0.0;
             for (t = 0; t < RESMPC_NX; ++t) {
-                acc += M[s * RESMPC_NX + t] * x0[t];
+                acc += M[(s * RESMPC_NX) + t] * x0[t];
             }
             y[i][s] = acc;
         }
     }
-    for (r = 0; r < p->n_rows; ++r, row += RESMPC_ROW_STRIDE) {
+    for (r = 0; r < p->n_rows; ++r) {
         double mx = -HUGE_VAL;
         double c, b;
         const double gp_max = row[RESMPC_NX + 1];
@@ -61,12 +62,13 @@ static int clip_interval(const resmpc_point *p, const double *x0, double *lo, do
                 *lo = b;
             }
         }
-        if (p->gzero != 0 && p->gzero[r] != 0 && !(c >= 0.0)) {
+        if (p->gzero != NULL && p->gzero[r] != 0u && !(c >= 0.0)) {
             return RESMPC_INFEASIBLE;
         }
         if (!(*lo <= *hi)) {                      /* lo only grows, hi only shrinks */
             return RESMPC_INFEASIBLE;
         }
+        row = &row[RESMPC_ROW_STRIDE];
     }
     return RESMPC_OK;
 }
@@ -82,7 +84,7 @@ static double clip_cost(const resmpc_point *p, const double *x0, double v)
         for (t = 0; t < RESMPC_NX; ++t) {
             acc += resmpc_A[s][t] * x0[t];
         }
-        x1[s] = acc + resmpc_B[s][0] * v;
+        x1[s] = acc + (resmpc_B[s][0] * v);
     }
     acc = resmpc_R[0][0] * v * v;
     for (t = 0; t < RESMPC_NX; ++t) {
@@ -91,7 +93,7 @@ static double clip_cost(const resmpc_point *p, const double *x0, double v)
             w1 += x1[s] * p->QN[s][t];
             w0 += x0[s] * resmpc_Q[s][t];
         }
-        acc += w1 * x1[t] + w0 * x0[t];
+        acc += (w1 * x1[t]) + (w0 * x0[t]);
     }
     return acc;
 }
@@ -107,7 +109,7 @@ int resmpc_clip_solve(const resmpc_point *p, const double *x0, double *v, double
 
     *v = 0.0;
     *cost = 0.0;
-    if (p->n_a < 1 || p->n_a > RESMPC_NA_MAX || p->rows == 0 || p->Av == 0) {
+    if (p->n_a < 1 || p->n_a > RESMPC_NA_MAX || p->rows == NULL || p->Av == NULL) {
         return RESMPC_ERR_SOLVER;
     }
     st = clip_interval(p, x0, &lo, &hi);

@@ -7,6 +7,7 @@
  * step and push one alarm per decided sub-step into a moving window; omega = mean(alarms) + margin;
  * q = resmpc_select(omega, ||y||); resmpc_step_ws(q, y) with the DF cut pools of the state (warm start). */
 #include <math.h>
+#include <stddef.h>
 #include "resmpc_data.h"
 #include "resmpc_detector.h"
 
@@ -32,7 +33,11 @@ static void start_filter(resmpc_controller *c, const double *y)
     }
     c->n_flags = 0;
     c->head = 0;
-    c->started = y != 0 ? 1 : 0;
+    if (y != NULL) {
+        c->started = 1;
+    } else {
+        c->started = 0;
+    }
     (void)resmpc_warm_reset(&c->warm);
     c->magic = RESMPC_CONTROLLER_MAGIC;
 }
@@ -54,7 +59,7 @@ static int state_valid(const resmpc_controller *c)
         return 0;
     }
     for (i = 0; i < RESMPC_DET_WINDOW; ++i) {
-        if (c->alarm[i] > 1) {
+        if (c->alarm[i] > 1u) {
             return 0;
         }
     }
@@ -85,8 +90,8 @@ static double omega_hat(const resmpc_controller *c)
         return 0.0;
     }
     for (i = 0; i < c->n_flags; ++i) {       /* the n_flags most recent entries */
-        int j = (c->head - 1 - i + 2 * RESMPC_DET_WINDOW) % RESMPC_DET_WINDOW;
-        s += c->alarm[j];
+        int j = (c->head - 1 - i + (2 * RESMPC_DET_WINDOW)) % RESMPC_DET_WINDOW;
+        s += (int)c->alarm[j];
     }
     return (double)s / (double)c->n_flags;
 }
@@ -94,10 +99,10 @@ static double omega_hat(const resmpc_controller *c)
 int resmpc_select(double omega, double ynorm, int *q, int *flags)
 {
     int iy = RESMPC_N_Y - 1, io, f = 0, found = -1, last = -1, k;
-    if (q == 0 || flags == 0) {
+    if (q == NULL || flags == NULL) {
         return RESMPC_ERR_NULL;
     }
-    if (isnan(omega)) {
+    if (isnan(omega) != 0) {
         omega = INFINITY;                        /* unknown intensity: the most robust point */
     }
     for (k = 0; k < RESMPC_N_Y; ++k) {
@@ -110,11 +115,11 @@ int resmpc_select(double omega, double ynorm, int *q, int *flags)
         f |= RESMPC_SEL_YNORM_ABOVE;
     }
     for (io = 0; io < RESMPC_N_OMEGA; ++io) {
-        const resmpc_point *p = &resmpc_points[io * RESMPC_N_Y + iy];
+        const resmpc_point *p = &resmpc_points[(io * RESMPC_N_Y) + iy];
         if (!p->certified) {
             continue;
         }
-        last = io * RESMPC_N_Y + iy;
+        last = (io * RESMPC_N_Y) + iy;
         if (found < 0 && p->omega >= omega) {
             found = last;
         }
@@ -143,7 +148,7 @@ int resmpc_select(double omega, double ynorm, int *q, int *flags)
 
 int resmpc_controller_init(resmpc_controller *ctrl)
 {
-    if (ctrl == 0) {
+    if (ctrl == NULL) {
         return RESMPC_ERR_NULL;
     }
     start_filter(ctrl, 0);
@@ -191,9 +196,11 @@ static int frozen(const double *y_sub, int n_sub)
     if (n_sub < 2) {
         return 0;
     }
-    for (k = 1; k < n_sub && same; ++k) {
+    for (k = 1; k < n_sub && same != 0; ++k) {
         for (i = 0; i < NX; ++i) {
-            same = same && (y_sub[k * NX + i] == y_sub[i]);
+            if (y_sub[(k * NX) + i] != y_sub[i]) {
+                same = 0;
+            }
         }
     }
     return same;
@@ -209,8 +216,10 @@ static int detect_period(resmpc_controller *ctrl, const double *y, const double 
     int flags = 0, i, k;
     if (n_sub == 0) {
         flags |= RESMPC_DET_NO_DATA;
-    } else if (frozen(y_sub, n_sub)) {
+    } else if (frozen(y_sub, n_sub) != 0) {
         flags |= RESMPC_DET_FROZEN;
+    } else {
+        /* sub-step data that is not frozen: no flag */
     }
     for (k = 0; k < n_sub; ++k) {
         int decided = 1;
@@ -227,7 +236,7 @@ static int detect_period(resmpc_controller *ctrl, const double *y, const double 
             break;
         }
         flags |= f;
-        if (decided) {                           /* kind "lag": none in the first RESMPC_DET_LAG sub-steps */
+        if (decided != 0) {                           /* kind "lag": none in the first RESMPC_DET_LAG sub-steps */
             push_alarm(ctrl, out->alarm[k]);
         }
         out->n_sub = k + 1;
@@ -284,15 +293,15 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
                    resmpc_control_result *out)
 {
     int reset = 0, st, i;
-    if (out == 0) {
+    if (out == NULL) {
         return RESMPC_ERR_NULL;
     }
     clear_result(out);
-    if (ctrl == 0 || y == 0) {
+    if (ctrl == NULL || y == NULL) {
         out->status = RESMPC_ERR_NULL;
         return RESMPC_ERR_NULL;
     }
-    if (n_sub < 0 || n_sub > RESMPC_SUBSTEPS || (n_sub > 0 && y_sub == 0)) {
+    if (n_sub < 0 || n_sub > RESMPC_SUBSTEPS || (n_sub > 0 && y_sub == NULL)) {
         out->status = RESMPC_ERR_ARG;            /* state untouched; u = 0 clipped into U */
         return RESMPC_ERR_ARG;
     }

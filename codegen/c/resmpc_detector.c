@@ -10,6 +10,7 @@
  * S^-1 comes from a Cholesky factorisation (S is symmetric positive definite when the state is valid;
  * otherwise the caller re-initialises the filter and reports RESMPC_DET_NUMERIC). */
 #include <math.h>
+#include <stddef.h>
 #include "resmpc_data.h"
 #include "resmpc_detector.h"
 
@@ -70,7 +71,7 @@ static int lag_valid(const resmpc_det_lag_state *g)
         return 0;
     }
     for (e = 0; e < g->n_pending; ++e) {
-        if (g->ok[e] > 1 || !resmpc_det_finite(g->r[e], NX) || !resmpc_det_finite(g->b[e], NX)
+        if (g->ok[e] > 1u || !resmpc_det_finite(g->r[e], NX) || !resmpc_det_finite(g->b[e], NX)
             || !resmpc_det_finite(&g->W[e][0][0], NX * NX) || !resmpc_det_finite(&g->IK[e][0][0], NX * NX)) {
             return 0;
         }
@@ -82,7 +83,7 @@ int resmpc_det_start(resmpc_controller *c, const double *y)
 {
     int i, j;
     for (i = 0; i < NX; ++i) {
-        c->x[i] = (y != 0 && isfinite(y[i])) ? y[i] : 0.0;
+        c->x[i] = (y != NULL && isfinite(y[i])) ? y[i] : 0.0;
         for (j = 0; j < NX; ++j) {
             c->P[i][j] = resmpc_det_P0[i][j];
         }
@@ -125,7 +126,7 @@ static void chol_inverse(double L[NX][NX], double Si[NX][NX])
 {
     int c, i, k;
     for (c = 0; c < NX; ++c) {
-        double z[NX] = {0.0};
+        double z[NX] = {0};
         for (i = 0; i < NX; ++i) {
             double v = (i == c) ? 1.0 : 0.0;
             for (k = 0; k < i; ++k) {
@@ -149,7 +150,7 @@ static int pd_check(const double *P)      /* P: NX x NX row-major */
     int i, j;
     for (i = 0; i < NX; ++i) {
         for (j = 0; j < NX; ++j) {
-            S[i][j] = (i == j) ? P[i * NX + i] : 0.5 * P[i * NX + j] + 0.5 * P[j * NX + i];   /* no overflow */
+            S[i][j] = (i == j) ? P[(i * NX) + i] : (0.5 * P[(i * NX) + j]) + (0.5 * P[(j * NX) + i]);   /* no overflow */
         }
     }
     return cholesky(S, L);
@@ -168,7 +169,7 @@ int resmpc_det_valid(const resmpc_controller *c)
         }
         for (j = 0; j < i; ++j) {           /* symmetric up to rounding */
             double d = c->P[i][j] - c->P[j][i];
-            if (fabs(d) > 1e-9 * sqrt(c->P[i][i] * c->P[j][j]) + 1e-300) {
+            if (fabs(d) > (1e-9 * sqrt(c->P[i][i] * c->P[j][j])) + 1e-300) {
                 return 0;
             }
         }
@@ -183,7 +184,7 @@ static int settle(resmpc_controller *c)
     int i, j;
     for (i = 0; i < NX; ++i) {
         for (j = 0; j < i; ++j) {
-            double v = 0.5 * c->P[i][j] + 0.5 * c->P[j][i];
+            double v = (0.5 * c->P[i][j]) + (0.5 * c->P[j][i]);
             c->P[i][j] = v;
             c->P[j][i] = v;
         }
@@ -221,7 +222,7 @@ static int glr_substep(const resmpc_controller *c, double Si[NX][NX], double *xp
         return 1;
     }
     *alarm = (*stat > resmpc_det_threshold) ? 1 : 0;
-    if (*alarm) {
+    if (*alarm != 0) {
         for (i = 0; i < NX; ++i) {
             xp[i] -= b[i];
             r[i] += b[i];
@@ -312,9 +313,9 @@ static int lag_substep(resmpc_controller *c, const double *r, double Si[NX][NX],
             mu[i] = v;
         }
     }
-    *stat = (g->ok[0] && isfinite(N) && isfinite(D)) ? N - 0.5 * D : 0.0;   /* 0: its measurement was not used */
+    *stat = (g->ok[0] && isfinite(N) && isfinite(D)) ? N - (0.5 * D) : 0.0;   /* 0: its measurement was not used */
     *alarm = (*stat > resmpc_det_threshold) ? 1 : 0;
-    if (*alarm) {
+    if (*alarm != 0) {
         for (e = 0; e < g->n_pending; ++e) {
             for (i = 0; i < NX; ++i) {
                 g->r[e][i] -= mus[e][i];

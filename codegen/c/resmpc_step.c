@@ -7,6 +7,7 @@
  * that is not compiled in returns RESMPC_ERR_BAD_HORIZON for those horizons, and resmpc_step then
  * chooses among what is there (N_t = 1 only when neither is built). */
 #include <math.h>
+#include <stddef.h>
 #include "resmpc_data.h"
 
 #ifndef RESMPC_WITH_DF
@@ -76,11 +77,11 @@ static int check(int q, const double *x0, double *u, const resmpc_point **pp)
     const resmpc_point *p = point_of(q);
     int s;
     *pp = p;
-    if (x0 == 0) {
+    if (x0 == NULL) {
         zero_input(u);
         return RESMPC_ERR_NULL;
     }
-    if (p == 0) {
+    if (p == NULL) {
         zero_input(u);
         return RESMPC_ERR_BAD_Q;
     }
@@ -243,7 +244,7 @@ int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_sol
 {
     const resmpc_point *p;
     int st, fb = resolve_feedback(feedback);
-    if (out == 0) {
+    if (out == NULL) {
         return RESMPC_ERR_NULL;
     }
     out->cost = 0.0;
@@ -274,14 +275,14 @@ static int choose(const resmpc_step_result *out, unsigned long solved, double *b
 {
     int k, kb = -1;
     for (k = 0; k < RESMPC_N; ++k) {
-        if (((solved >> k) & 1ul) && out->status_h[k] == RESMPC_OK && (kb < 0 || out->cost_h[k] < *best)) {
+        if ((((solved >> (unsigned int)k) & 1UL) != 0UL) && out->status_h[k] == RESMPC_OK && (kb < 0 || out->cost_h[k] < *best)) {
             *best = out->cost_h[k];
             kb = k;
         }
     }
     for (k = 0; k < kb; ++k) {
-        if (((solved >> k) & 1ul) && out->status_h[k] == RESMPC_OK
-            && out->cost_h[k] <= *best + RESMPC_COST_TIE_REL * (1.0 + fabs(*best))) {
+        if ((((solved >> (unsigned int)k) & 1UL) != 0UL) && out->status_h[k] == RESMPC_OK
+            && out->cost_h[k] <= *best + (RESMPC_COST_TIE_REL * (1.0 + fabs(*best)))) {
             return k;
         }
     }
@@ -291,7 +292,7 @@ static int choose(const resmpc_step_result *out, unsigned long solved, double *b
 int resmpc_warm_reset(resmpc_warm *w)
 {
     int k;
-    if (w == 0) {
+    if (w == NULL) {
         return RESMPC_ERR_NULL;
     }
     for (k = 0; k < RESMPC_WARM_POOLS; ++k) {
@@ -312,7 +313,7 @@ int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc
    0 when used up */
 static int budget_left(const resmpc_budget *b, const int *used, int *left)
 {
-    if (b == 0) {
+    if (b == NULL) {
         return 1;
     }
     if (b->rounds > 0) {
@@ -328,7 +329,7 @@ static int budget_left(const resmpc_budget *b, const int *used, int *left)
    last step's choice w->n_t_last first (ignored out of 2..N), then N, ..., 2 if N_t = 1 is feasible, else 2, ..., N */
 static void df_order(const resmpc_warm *w, int clip_ok, int *order)
 {
-    int j = 1, k, hint = w != 0 && w->n_t_last >= 2 && w->n_t_last <= RESMPC_N ? w->n_t_last - 1 : 0;
+    int j = 1, k, hint = w != NULL && w->n_t_last >= 2 && w->n_t_last <= RESMPC_N ? w->n_t_last - 1 : 0;
     if (hint > 0) {
         order[j++] = hint;
     }
@@ -350,8 +351,8 @@ static double horizon_bound(const resmpc_step_result *out, int kc, int k, double
         return HUGE_VAL;
     }
     c = out->cost_h[kc];
-    return k < kc ? best + (RESMPC_COST_TIE_REL + RESMPC_BOUND_TOL) * (1.0 + fabs(best))
-                  : c - 0.5 * RESMPC_COST_TIE_REL * (1.0 + fabs(c));
+    return k < kc ? best + ((RESMPC_COST_TIE_REL + RESMPC_BOUND_TOL) * (1.0 + fabs(best)))
+                  : c - (0.5 * RESMPC_COST_TIE_REL * (1.0 + fabs(c)));
 }
 
 /* used += the rounds and work of the DF solve just made (the work saturates at INT_MAX). */
@@ -375,18 +376,18 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
     const resmpc_point *p;
     double uh[RESMPC_N][RESMPC_NU];
     double best = 0.0;
-    unsigned long solved = 0ul;              /* bit k: horizon k + 1 solved */
+    unsigned long solved = 0UL;              /* bit k: horizon k + 1 solved */
     int st, i, k, a, it, kc = -1, fb = resolve_feedback(feedback);
     int order[RESMPC_N];                     /* the horizons (index n_t - 1) in the order solved */
     int used[2] = {0, 0};                    /* DF rounds and work of this step so far */
-    if (out == 0) {
+    if (out == NULL) {
         return RESMPC_ERR_NULL;
     }
     out->n_t = 0;
     out->q = q;
     out->cost = 0.0;
     st = check(q, x0, out->u, &p);
-    if (st == RESMPC_OK && (fb < 0 || (budget != 0 && (budget->rounds < 0 || budget->work < 0)))) {
+    if (st == RESMPC_OK && (fb < 0 || (budget != NULL && (budget->rounds < 0 || budget->work < 0)))) {
         fallback(p, x0, out->u);
         st = RESMPC_ERR_ARG;
     }
@@ -420,15 +421,15 @@ int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, co
             out->status_h[k] = RESMPC_BUDGET;    /* the step's budget is used up: not started */
             continue;
         }
-        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, w && k > 0 ? &w->h[k - 1] : 0,
+        out->status_h[k] = solve_checked(p, q, k + 1, fb, x0, (w != NULL && k > 0) ? &w->h[k - 1] : NULL,
                                          horizon_bound(out, kc, k, best), left, uh[k], &out->cost_h[k], &it);
         if (k > 0 && fb == RESMPC_FEEDBACK_FULL) {
             add_df_work(used);
         }
-        solved |= 1ul << k;
+        solved |= 1UL << (unsigned int)k;
         kc = choose(out, solved, &best);
     }
-    if (w != 0) {
+    if (w != NULL) {
         w->n_t_last = kc + 1;                 /* 0: fell back */
     }
     if (kc < 0) {
@@ -487,12 +488,12 @@ int resmpc_fallback_input(int q, const double *x0, double *u)
     const resmpc_point *p = point_of(q);
     double x[RESMPC_NX];
     int s;
-    if (u == 0) {
+    if (u == NULL) {
         return RESMPC_ERR_NULL;
     }
-    if (x0 == 0 || p == 0) {
+    if (x0 == NULL || p == NULL) {
         zero_input(u);
-        return x0 == 0 ? RESMPC_ERR_NULL : RESMPC_ERR_BAD_Q;
+        return (x0 == NULL) ? RESMPC_ERR_NULL : RESMPC_ERR_BAD_Q;
     }
     for (s = 0; s < RESMPC_NX; ++s) {
         x[s] = isfinite(x0[s]) ? x0[s] : 0.0;

@@ -4,6 +4,7 @@
  * resmpc.codegen.ff_tables, resmpc.offline.ldp). Online: d = d0 + D x0, v = V x0 + v0, daqp_ldp on a static workspace (cold
  * start: deterministic, history independent), acceptance check of every row, x = Rinv (u - v),
  * formulation cost. No malloc, no recursion, no VLAs, no stdio. */
+#include <stddef.h>
 #include "resmpc_ff_tables.h"
 #include "daqp.h"
 #include "resmpc_daqp_ws.h"
@@ -50,7 +51,7 @@ int resmpc_ff_available(int q, int n_t)
   if (q < 0 || q >= RESMPC_FF_NQ || n_t < 1 || n_t > RESMPC_FF_N) {
     return 0;
   }
-  return resmpc_ff_table[q * RESMPC_FF_N + (n_t - 1)].avail;
+  return resmpc_ff_table[(q * RESMPC_FF_N) + (n_t - 1)].avail;
 }
 
 int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
@@ -59,15 +60,15 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
   DAQPWorkspace *w = &s_work;
   int i, j, nv, nr, flag, has_eq = 0;
   double c;
-  if (u0) {
+  if (u0 != NULL) {
     for (i = 0; i < RESMPC_FF_NU; ++i) {
       u0[i] = 0.0;
     }
   }
-  if (cost) {
+  if (cost != NULL) {
     *cost = 0.0;
   }
-  if (iterations) {
+  if (iterations != NULL) {
     *iterations = 0;
   }
   if (!x0 || !u0 || !cost || !iterations) {
@@ -85,7 +86,7 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
     }
   }
   {
-    const resmpc_ff_entry *t = &resmpc_ff_table[q * RESMPC_FF_N + (n_t - 1)];
+    const resmpc_ff_entry *t = &resmpc_ff_table[(q * RESMPC_FF_N) + (n_t - 1)];
     if (t->avail == 2) {
       return RESMPC_INFEASIBLE; /* certified offline: infeasible for every x0 in X */
     }
@@ -100,7 +101,7 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
   /* LDP right-hand sides and v at this x0; crossed bounds are infeasible, equal ones become
      equalities (what DAQP's daqp_check_bounds does on an update) */
   for (i = 0; i < nr; ++i) {
-    const double *du = p->Du + i * RESMPC_FF_NX, *dl = p->Dl + i * RESMPC_FF_NX;
+    const double *du = p->Du + (i * RESMPC_FF_NX), *dl = p->Dl + (i * RESMPC_FF_NX);
     double a = p->du0[i], b = p->dl0[i];
     for (j = 0; j < RESMPC_FF_NX; ++j) { a += du[j] * x0[j]; b += dl[j] * x0[j]; }
     s_du[i] = a; s_dl[i] = b; s_sense[i] = 0;
@@ -112,7 +113,7 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
   for (i = 0; i < nv; ++i) {
     double a = p->v0 ? p->v0[i] : 0.0;
     for (j = 0; j < RESMPC_FF_NX; ++j) {
-      a += p->V[i * RESMPC_FF_NX + j] * x0[j];
+      a += p->V[(i * RESMPC_FF_NX) + j] * x0[j];
     }
     s_v[i] = a; s_u[i] = 0.0;
   }
@@ -138,7 +139,7 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
     }
   }
   for (i = 0; i < nr; ++i) {
-    const double *mi = p->M + i * nv;
+    const double *mi = p->M + (i * nv);
     double a = 0.0;
     for (j = 0; j < nv; ++j) {
       a += mi[j] * s_u[j];
@@ -155,17 +156,17 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
   for (i = 0; i < nv; ++i) {
     double hx = 0.0, f = p->f0 ? p->f0[i] : 0.0;
     for (j = 0; j < nv; ++j) {
-      hx += p->H[i * nv + j] * s_u[j];
+      hx += p->H[(i * nv) + j] * s_u[j];
     }
     for (j = 0; j < RESMPC_FF_NX; ++j) {
-      f += p->F[i * RESMPC_FF_NX + j] * x0[j];
+      f += p->F[(i * RESMPC_FF_NX) + j] * x0[j];
     }
-    c += s_u[i] * (0.5 * hx + f);
+    c += s_u[i] * ((0.5 * hx) + f);
   }
   for (i = 0; i < RESMPC_FF_NX; ++i) {
     double yx = p->y1 ? p->y1[i] : 0.0;
     for (j = 0; j < RESMPC_FF_NX; ++j) {
-      yx += p->Y[i * RESMPC_FF_NX + j] * x0[j];
+      yx += p->Y[(i * RESMPC_FF_NX) + j] * x0[j];
     }
     c += x0[i] * yx;
   }

@@ -20,6 +20,7 @@
 #include "resmpc_daqp_ws.h"
 
 #include <math.h>
+#include <stddef.h>
 
 #define NX RESMPC_DF_NX
 #define NU RESMPC_DF_NU
@@ -138,7 +139,8 @@ static int df_build(int q, int T, const double *x0)
     return 0;
   }
   s_nw = 0;
-  for (j = 0, pos = 0; j < T; ++j) {
+  pos = 0;
+  for (j = 0; j < T; ++j) {
     for (s = 0; s < NX; ++s) {
       if (s_w[s] > 0.0) {
         s_tj[pos] = j;
@@ -164,7 +166,7 @@ static int df_build(int q, int T, const double *x0)
       for (j = 0; j < NX; ++j) {
         double acc = 0.0;
         for (k = 0; k < NX; ++k) {
-          acc += s_Ap[p - 1][i][k] * resmpc_df_A[k * NX + j];
+          acc += s_Ap[p - 1][i][k] * resmpc_df_A[(k * NX) + j];
         }
         s_Ap[p][i][j] = acc;
       }
@@ -182,8 +184,8 @@ static int df_build(int q, int T, const double *x0)
   /* implied simple bounds */
   for (k = 0; k < T; ++k) {
     for (a = 0; a < NU; ++a) {
-      s_lo[k * NU + a] = resmpc_df_u_min[a];
-      s_hi[k * NU + a] = resmpc_df_u_max[a];
+      s_lo[(k * NU) + a] = resmpc_df_u_min[a];
+      s_hi[(k * NU) + a] = resmpc_df_u_max[a];
     }
   }
   for (k = 1; k < T; ++k) {
@@ -208,7 +210,7 @@ static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
   const resmpc_df_point *pt;
   int i;
   if (r < s_nin) {
-    *k = r / (2 * NU); *ia = r / 2 - *k * NU; *sg = r % 2 == 0 ? 1.0 : -1.0;
+    *k = r / (2 * NU); *ia = (r / 2) - (*k * NU); *sg = r % 2 == 0 ? 1.0 : -1.0;
     *b = r % 2 == 0 ? resmpc_df_u_max[*ia] : -resmpc_df_u_min[*ia];
     return 0;
   }
@@ -217,7 +219,7 @@ static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
   }
   if (r < s_nin + s_nst) {
     int rr = (r - s_nin) % (2 * NX);
-    *k = 1 + (r - s_nin) / (2 * NX);
+    *k = 1 + ((r - s_nin) / (2 * NX));
     f[rr / 2] = rr % 2 == 0 ? 1.0 : -1.0;
     *b = rr % 2 == 0 ? resmpc_df_x_max[rr / 2] : -resmpc_df_x_min[rr / 2];
     return 1;
@@ -225,7 +227,7 @@ static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
   pt = &resmpc_df_points[s_q];
   *k = s_T;
   for (i = 0; i < NX; ++i) {
-    f[i] = pt->H[(r - s_nin - s_nst) * NX + i];
+    f[i] = pt->H[((r - s_nin - s_nst) * NX) + i];
   }
   *b = pt->h[r - s_nin - s_nst];
   return 2;
@@ -247,10 +249,10 @@ static void df_predict(const double *z)
     for (i = 0; i < NX; ++i) {
       double acc = 0.0;
       for (l = 0; l < NX; ++l) {
-        acc += resmpc_df_A[i * NX + l] * g[l];
+        acc += resmpc_df_A[(i * NX) + l] * g[l];
       }
       for (a = 0; a < NU; ++a) {
-        acc += resmpc_df_B[i * NU + a] * z[k * NU + a];
+        acc += resmpc_df_B[(i * NU) + a] * z[(k * NU) + a];
       }
       h[i] = acc;
     }
@@ -260,10 +262,10 @@ static void df_predict(const double *z)
       for (i = 0; i < NX; ++i) {
         double acc = 0.0;
         for (l = 0; l < NX; ++l) {
-          acc += resmpc_df_A[i * NX + l] * g[l];
+          acc += resmpc_df_A[(i * NX) + l] * g[l];
         }
         for (a = 0; a < NU; ++a) {
-          acc += resmpc_df_B[i * NU + a] * z[s_idx[k][j][a][s]];
+          acc += resmpc_df_B[(i * NU) + a] * z[s_idx[k][j][a][s]];
         }
         h[i] = acc;
       }
@@ -289,7 +291,7 @@ static double df_row(int kind, int k, int ia, double sg, const double *f, double
   unsigned long long mk = 0;
   if (kind == 0) {
     int j, s;
-    acc = sg * z[k * NU + ia] - b;
+    acc = (sg * z[(k * NU) + ia]) - b;
     for (j = 0; j < k; ++j) {
       for (s = 0; s < NX; ++s) {
         double e;
@@ -298,7 +300,7 @@ static double df_row(int kind, int k, int ia, double sg, const double *f, double
         }
         e = sg * z[s_idx[k][j][ia][s]];
         if (e < 0.0) {
-          mk |= 1ULL << t;
+          mk |= 1ULL << (unsigned int)t;
           acc -= s_w[s] * e;
         } else {
           acc += s_w[s] * e;
@@ -313,12 +315,12 @@ static double df_row(int kind, int k, int ia, double sg, const double *f, double
     acc -= b;
     for (t = 0; t < s_nterm[k]; ++t) {
       double e = 0.0;
-      G += NX;
+      G = &G[NX];
       for (i = 0; i < NX; ++i) {
         e += f[i] * G[i];
       }
       if (e < 0.0) {
-        mk |= 1ULL << t;
+        mk |= 1ULL << (unsigned int)t;
         acc -= s_gw[t] * e;
       } else {
         acc += s_gw[t] * e;
@@ -340,13 +342,13 @@ static double df_cut(int r, unsigned long long mask, double *d)
     d[i] = 0.0;
   }
   if (kind == 0) {
-    d[k * NU + ia] = sg;
+    d[(k * NU) + ia] = sg;
     for (j = 0; j < k; ++j) {
       for (s = 0; s < NX; ++s) {
         if (!(s_w[s] > 0.0)) {
           continue;
         }
-        d[s_idx[k][j][ia][s]] += ((mask >> t) & 1ULL ? -s_w[s] : s_w[s]) * sg;
+        d[s_idx[k][j][ia][s]] += ((((mask >> (unsigned int)t) & 1ULL) != 0ULL) ? -s_w[s] : s_w[s]) * sg;
         ++t;
       }
     }
@@ -365,10 +367,10 @@ static double df_cut(int r, unsigned long long mask, double *d)
     for (a = 0; a < NU; ++a) {
       double acc = 0.0;
       for (j = 0; j < NX; ++j) {
-        acc += fa[k - 1 - i][j] * resmpc_df_B[j * NU + a];
+        acc += fa[k - 1 - i][j] * resmpc_df_B[(j * NU) + a];
       }
       g[i][a] = acc;
-      d[i * NU + a] = acc;
+      d[(i * NU) + a] = acc;
     }
   }
   for (j = 0; j < k; ++j) {
@@ -377,7 +379,7 @@ static double df_cut(int r, unsigned long long mask, double *d)
       if (!(s_w[s] > 0.0)) {
         continue;
       }
-      ws = (mask >> t) & 1ULL ? -s_w[s] : s_w[s];
+      ws = (((mask >> (unsigned int)t) & 1ULL) != 0ULL) ? -s_w[s] : s_w[s];
       ++t;
       b -= ws * fa[k - 1 - j][s];
       for (i = j + 1; i < k; ++i) {
@@ -414,7 +416,7 @@ static void df_drift(const double *z, double *D, double *Du)
       }
     }
     for (a = 0; a < NU && k < s_T; ++a) {
-      double e = fabs(z[k * NU + a] - s_zp[k * NU + a]);
+      double e = fabs(z[(k * NU) + a] - s_zp[(k * NU) + a]);
       if (e > du) {
         du = e;
       }
@@ -458,7 +460,7 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
     k = 0;
     if (r >= s_nin + s_nst) {                        /* terminal row: f, b read in place */
       kind = 2; k = s_T;
-      f = resmpc_df_points[s_q].H + (r - s_nin - s_nst) * NX;
+      f = resmpc_df_points[s_q].H + ((r - s_nin - s_nst) * NX);
       b = resmpc_df_points[s_q].h[r - s_nin - s_nst];
     } else {
       kind = df_row_def(r, &k, &ia, &sgn, fb, &b);
@@ -541,7 +543,8 @@ static int s_nb;
 static void df_pack_rinv(int n)
 {
   int i, j, disp;
-  for (i = 0, disp = 0; i < n; ++i) {
+  disp = 0;
+  for (i = 0; i < n; ++i) {
     double nrm = 0.0;
     if (i < s_nb) {
       for (j = i; j < s_nb; ++j) {
@@ -570,7 +573,7 @@ static int df_rinv(int n, int nv, double rdiag)
   /* Cholesky Hv = R'R, R upper, in s_Rv */
   for (i = 0; i < nv; ++i) {
     for (j = i; j < nv; ++j) {
-      double acc = s_pair->Hv[i * nv + j];
+      double acc = s_pair->Hv[(i * nv) + j];
       for (k = 0; k < i; ++k) {
         acc -= s_Rv[k][i] * s_Rv[k][j];
       }
@@ -607,7 +610,7 @@ static int df_rinv(int n, int nv, double rdiag)
 /* LDP row `row` (a cut: a'z <= s_cutrhs[row - n]) from the QP row a (n entries): M = scaling a'Rinv */
 static int df_set_row(int n, int row, const double *a)
 {
-  double *m = s_M + (row - n) * n, nrm = 0.0;
+  double *m = s_M + ((row - n) * n), nrm = 0.0;
   int i, j;
   for (j = 0; j < s_nb; ++j) {
     double acc = 0.0;
@@ -654,15 +657,15 @@ static void df_set_rhs(int n, int m)
         mv += ri[j] * s_v[j];
       }
     } else {
-      const double *mi = s_M + (i - n) * n;
+      const double *mi = s_M + ((i - n) * n);
       for (j = 0; j < n; ++j) {
         mv += mi[j] * s_v[j];
       }
     }
     {
       double bu = i < n ? s_hi[i] : s_cutrhs[i - n], bl = i < n ? s_lo[i] : -DF_INF;
-      s_du[i] = bu < DF_INF ? bu * s_scal[i] + mv : DF_INF;
-      s_dl[i] = bl > -DF_INF ? bl * s_scal[i] + mv : -DF_INF;
+      s_du[i] = bu < DF_INF ? (bu * s_scal[i]) + mv : DF_INF;
+      s_dl[i] = bl > -DF_INF ? (bl * s_scal[i]) + mv : -DF_INF;
     }
   }
   s_work.m = m;
@@ -711,7 +714,7 @@ static int df_reweight(int n, double rdiag)
   }
   df_pack_rinv(n);
   for (c = 0; c < s_nc; ++c) {
-    double *m = s_M + c * n, nrm = 0.0, unscale = 1.0 / s_scal[n + c];
+    double *m = s_M + (c * n), nrm = 0.0, unscale = 1.0 / s_scal[n + c];
     for (j = 0; j < n; ++j) {
       m[j] *= j < s_nb ? unscale : unscale * ratio;
       nrm += m[j] * m[j];
@@ -725,7 +728,7 @@ static int df_reweight(int n, double rdiag)
     }
     s_scal[n + c] = nrm;
   }
-  df_spend(s_nc * n + n * n);
+  df_spend((s_nc * n) + (n * n));
   df_cold(n + s_nc);
   return 1;
 }
@@ -809,7 +812,7 @@ static int df_daqp(int want, int m, int n, int *iterations)
     if (left <= 0) {
       return DF_OUT_OF_BUDGET;
     }
-    if (left / per < want) { want = left / per + 1; capped = 1; }
+    if (left / per < want) { want = (left / per) + 1; capped = 1; }
   }
   s_settings.iter_limit = want;
   flag = daqp_ldp(&s_work);
@@ -895,7 +898,7 @@ static int df_facet(const double *x0, double *dist)
 {
   int k, i, best = -1;
   for (k = 0; k < s_pair->n_cert; ++k) {
-    const float *h = s_pair->cert_h + k * (NX + 1);
+    const float *h = s_pair->cert_h + (k * (NX + 1));
     double v = (double)h[0];
     for (i = 0; i < NX; ++i) {
       v += (double)h[i + 1] * x0[i];
@@ -943,7 +946,7 @@ static int df_prune(int n, int need)
     if (k != c) {
       int dst = n + k, j;
       for (j = 0; j < n; ++j) {
-        s_M[k * n + j] = s_M[c * n + j];
+        s_M[(k * n) + j] = s_M[(c * n) + j];
       }
       s_scal[dst] = s_scal[row]; s_sense[dst] = s_sense[row];
       s_du[dst] = s_du[row]; s_dl[dst] = s_dl[row];
@@ -973,7 +976,7 @@ static double df_plus_x0Yx0(double acc, const double *x0)
   int i, j;
   for (i = 0; i < NX; ++i) {
     for (j = 0; j < NX; ++j) {
-      acc += x0[i] * s_pair->Y[i * NX + j] * x0[j];
+      acc += x0[i] * s_pair->Y[(i * NX) + j] * x0[j];
     }
   }
   return acc;
@@ -988,9 +991,9 @@ static double df_cost(const double *f0, const double *x0)
   for (i = 0; i < s_nv; ++i) {
     double hz = 0.0;
     for (j = 0; j < s_nv; ++j) {
-      hz += Hv[i * s_nv + j] * s_z[j];
+      hz += Hv[(i * s_nv) + j] * s_z[j];
     }
-    cst += s_z[i] * (0.5 * hz + f0[i]);
+    cst += s_z[i] * ((0.5 * hz) + f0[i]);
   }
   return df_plus_x0Yx0(cst, x0);
 }
@@ -1020,7 +1023,7 @@ static double df_lower_bound(int n, const double *f0, const double *x0)
     if (id < n) {
       g[id] += lower ? -y : y;                            /* a bound row: a = e_id */
     } else {                                              /* a cut: a = (LDP row / scaling) R, R = Rinv^-1 */
-      const double *m = s_M + (id - n) * n;
+      const double *m = s_M + ((id - n) * n);
       for (j = 0; j < n; ++j) {
         w[j] += (lower ? -lam : lam) * m[j];
       }
@@ -1075,7 +1078,7 @@ static double df_linear_term(int n, const double *x0, double *f0)
   for (i = 0; i < s_nv; ++i) {
     double acc = 0.0;
     for (j = 0; j < NX; ++j) {
-      acc += s_pair->F[i * NX + j] * x0[j];
+      acc += s_pair->F[(i * NX) + j] * x0[j];
     }
     s_f[i] = acc;
     if (fabs(acc) + 1.0 > fscale) {
@@ -1098,9 +1101,11 @@ static int df_start_cuts(const double *x0, int facets, int *crow0, unsigned long
   int c, k, ncut0 = s_nc, has_y = 0;
   for (c = 0; c < ncut0; ++c) {
     crow0[c] = s_crow[c]; cmask0[c] = s_cmask[c]; y0[c] = s_y[c];
-    has_y |= s_y[c] > 0.0;
+    if (s_y[c] > 0.0) {
+      has_y = 1;
+    }
   }
-  if (has_y) {
+  if (has_y != 0) {
     double mg = df_margin_of(crow0, cmask0, y0, ncut0);
     if (mg > RESMPC_DF_FARKAS_TOL) {
       s_last_farkas = mg; s_last_cuts = ncut0;
@@ -1335,15 +1340,15 @@ static int df_run(int q, int n_t, const double *x0, double bound, double *u0, do
 static int df_check(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
 {
   int i;
-  if (u0) {
+  if (u0 != NULL) {
     for (i = 0; i < NU; ++i) {
       u0[i] = 0.0;
     }
   }
-  if (cost) {
+  if (cost != NULL) {
     *cost = 0.0;
   }
-  if (iterations) {
+  if (iterations != NULL) {
     *iterations = 0;
   }
   if (!x0 || !u0 || !cost || !iterations) {
@@ -1352,7 +1357,7 @@ static int df_check(int q, int n_t, const double *x0, double *u0, double *cost, 
   if (q < 0 || q >= RESMPC_DF_NQ || resmpc_df_points[q].nf == 0) {
     return RESMPC_ERR_BAD_Q;
   }
-  if (n_t < 2 || n_t > NT || !resmpc_df_pairs[q * NT + (n_t - 1)]) {
+  if (n_t < 2 || n_t > NT || !resmpc_df_pairs[(q * NT) + (n_t - 1)]) {
     return RESMPC_ERR_BAD_HORIZON;
   }
   for (i = 0; i < NX; ++i) {
@@ -1360,7 +1365,7 @@ static int df_check(int q, int n_t, const double *x0, double *u0, double *cost, 
       return RESMPC_ERR_NONFINITE;
     }
   }
-  s_pair = resmpc_df_pairs[q * NT + (n_t - 1)];
+  s_pair = resmpc_df_pairs[(q * NT) + (n_t - 1)];
   df_settings(&s_settings);
   return RESMPC_OK;
 }
@@ -1444,7 +1449,9 @@ int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const double *x0,
   if (st == RESMPC_INFEASIBLE) {  /* the certificate's cuts first, with their multipliers, if they all fit */
     int ny = 0;
     for (c = 0; c < s_nc; ++c) {
-      ny += s_y[c] > 0.0 && df_finite(s_y[c]);
+      if (s_y[c] > 0.0 && df_finite(s_y[c])) {
+        ++ny;
+      }
     }
     if (ny <= RESMPC_DF_WARM_CUTS) {
       for (c = 0; c < s_nc; ++c) {
@@ -1476,7 +1483,7 @@ int resmpc_df_available(int q, int n_t)
   if (q < 0 || q >= RESMPC_DF_NQ || n_t < 2 || n_t > NT) {
     return 0;
   }
-  return resmpc_df_pairs[q * NT + (n_t - 1)] ? 1 : 0;
+  return (resmpc_df_pairs[(q * NT) + (n_t - 1)] != NULL) ? 1 : 0;
 }
 
 int resmpc_df_last_work(int *work)

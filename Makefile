@@ -223,6 +223,14 @@ FMU_NAME = $(PREFIX)_$(basename $(notdir $(CONFIG)))
 fmu: $(OUT)/sets.json | .venv/.stamp daqp
 	$(PY) -m resmpc.runtime.cli fmu --sets $(OUT)/sets.json --gen $(GEN) --out $(FMU_OUT)/$(FMU_NAME).fmu --name $(FMU_NAME) --jobs $(JOBS)
 
+# MISRA C:2012 check of the fixed C (tools/misra.py, docs/MISRA.md): cppcheck's misra addon on codegen/c/*.c with a
+# generated, rule-text-free rule file -> build/misra/misra.json (findings per rule and category, what docs/MISRA.md
+# does not cover). MISRA_BEFORE=old/misra.json adds an earlier run's counts (the "before" column of docs/RESULTS.md).
+MISRA_BEFORE ?=
+.PHONY: misra
+misra: | .venv/.stamp
+	$(PY) tools/misra.py --out build/misra $(if $(MISRA_BEFORE),--before $(MISRA_BEFORE))
+
 # static analysis and line coverage of the fixed C (codegen/c): cppcheck with the checks of
 # tests/c/test_static_analysis.py (also run by `make test`); gcov -> build/coverage/coverage.{json,md}
 .PHONY: lint coverage

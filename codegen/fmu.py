@@ -257,6 +257,8 @@ def package_fmu(sets, out, *, gen_dir=None, build_dir=None, feedback=None, prefi
     if out.is_dir():
         raise CodegenError(f"--out {out}: is a directory; give the .fmu file to write")
     bdir = Path(build_dir) if build_dir is not None else out.with_name(out.stem + "_build")
+    headers = fmi2_headers(fmi_headers)          # what can be refused is refused before anything is written
+    folder, suffix = platform_folder()
     if gen_dir is None:
         gen = bdir / "gen"
         generate_c(sets, gen, feedback=("full",) if feedback is None else feedback, prefix=prefix)
@@ -270,8 +272,6 @@ def package_fmu(sets, out, *, gen_dir=None, build_dir=None, feedback=None, prefi
         if fp != sets_fingerprint(sets):
             raise CodegenError(f"--gen {gen}: was generated from other sets than {getattr(sets, 'source', 'these')} "
                                f"(fingerprint {fp[:12]}..., the sets {sets_fingerprint(sets)[:12]}...): regenerate it")
-    headers = fmi2_headers(fmi_headers)
-    folder, suffix = platform_folder()
     ident = name if name is not None else model_identifier(cbuild.generated_prefix(gen), sets.name)
     if not _IDENT.match(ident):
         raise CodegenError(f"--name {ident!r}: a model identifier must be a C identifier ([A-Za-z_][A-Za-z0-9_]*)")

@@ -13,6 +13,7 @@ Artefacts (`make results` collects whichever exist):
   campaign.json build/campaign/summary.json `make campaign` (Monte-Carlo closed loops on Dask, per cell)
   fine_grid.json build/fine_grid/fine_grid.json `make grid-fine` (finer offline grid: wall, CPU, certified)
   df_prox_sweep.json build/prox_sweep/df_prox_sweep.json `make bench-prox` (DF work per step: proximal weight, order)
+  misra.json    build/misra/misra.json     `make misra` (MISRA C:2012 findings per rule, cppcheck's misra addon)
 The page names each artefact's sha256 and says when one is missing; tests/project/test_results_doc.py re-renders it.
 """
 from __future__ import annotations
@@ -34,6 +35,7 @@ ARTEFACTS = {  # name -> (where the run writes it, the command that makes it)
     "campaign.json": (ROOT / "build" / "campaign" / "summary.json", "make campaign"),
     "fine_grid.json": (ROOT / "build" / "fine_grid" / "fine_grid.json", "make grid-fine"),
     "df_prox_sweep.json": (ROOT / "build" / "prox_sweep" / "df_prox_sweep.json", "make bench-prox"),
+    "misra.json": (ROOT / "build" / "misra" / "misra.json", "make misra"),
 }
 DEFAULT_DIR = ROOT / "docs" / "results"
 DEFAULT_OUT = ROOT / "docs" / "RESULTS.md"
@@ -208,6 +210,27 @@ def _df_prox_sweep(d: dict) -> list[str]:
                          "most rounds", "no verdict", "choice differs"], rows)
 
 
+def _misra(d: dict) -> list[str]:
+    """Findings per MISRA C:2012 rule (cppcheck's misra addon; one finding = one rule at one line), before and
+    after, with each rule's category; what docs/MISRA.md does not cover."""
+    b = d.get("before") or {}
+    bc, ac = b.get("counts", {}), d.get("counts", {})
+    cat = {f["rule"]: f["category"] for f in d.get("findings", [])}
+    cat.update({r: c for r, c in (d.get("categories") or {}).items()})
+    key = lambda r: tuple(int(x) for x in r.split("."))  # noqa: E731
+    out = [f"cppcheck {d.get('cppcheck_version')} on {len(d.get('files', []))} files (`{d.get('command')}`), "
+           f"commit `{d.get('commit')}`" + (f"; before: commit `{b.get('commit')}`" if b else "") + ".", ""]
+    rows = [[r, d.get("categories", {}).get(r, cat.get(r, "-")), bc.get(r, 0) if b else "-", ac.get(r, 0)]
+            for r in sorted(set(bc) | set(ac), key=key)]
+    rows.append(["all", "", sum(bc.values()) if b else "-", sum(ac.values())])
+    for k in ("Mandatory", "Required", "Advisory"):
+        rows.append([k, "", (b.get("by_category") or {}).get(k, "-") if b else "-", d.get("by_category", {}).get(k)])
+    out += _table(["rule", "category", "before", "after"], rows)
+    und = d.get("undocumented", [])
+    out += [f"Findings docs/MISRA.md does not cover: {len(und)}" + (": " + "; ".join(und) if und else "") + ".", ""]
+    return out
+
+
 SECTIONS = [("summary.json", "Closed-loop experiment (`make demo`)", _summary),
             ("size.json", "ECU footprint (`make ecu`)", _size),
             ("ecu_replay.json", "ECU replay (`make ecu`)", _ecu_replay),
@@ -215,7 +238,8 @@ SECTIONS = [("summary.json", "Closed-loop experiment (`make demo`)", _summary),
             ("bench.json", "Online-step benchmark (`make bench`)", _bench),
             ("campaign.json", "Monte-Carlo campaign (`make campaign`)", _campaign),
             ("fine_grid.json", "Finer offline grid (`make grid-fine`)", _fine_grid),
-            ("df_prox_sweep.json", "DF proximal weight and horizon order (`make bench-prox`)", _df_prox_sweep)]
+            ("df_prox_sweep.json", "DF proximal weight and horizon order (`make bench-prox`)", _df_prox_sweep),
+            ("misra.json", "MISRA C:2012 (`make misra`)", _misra)]
 
 
 def render(art_dir: Path) -> str:

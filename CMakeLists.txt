@@ -131,6 +131,7 @@ include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/vqp.cmake")
 # (resmpc_detector.h), the solvers (resmpc_df.h, resmpc_ff.h, resmpc_ff_tables.h, resmpc_daqp_ws.h) and their
 # generated configurations (resmpc_df_config.h, resmpc_ff_config.h); docs/C_API.md.
 set(RESMPC_PUBLIC_HEADERS "${RESMPC_FIXED_DIR}/resmpc.h" "${RESMPC_FIXED_DIR}/resmpc_data.h" "${RESMPC_FIXED_DIR}/resmpc_df_warm.h"
+    "${RESMPC_FIXED_DIR}/resmpc_real.h"
     "${RESMPC_GENERATED_DIR}/resmpc_config.h" "${RESMPC_GENERATED_DIR}/resmpc_status.h"
     "${RESMPC_GENERATED_DIR}/resmpc_prefix.h")
 

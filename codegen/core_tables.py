@@ -75,15 +75,15 @@ def _vqp_data(sets, vqp: dict, n: int, m: int) -> list[str]:
             continue
         nm = f"resmpc_vqp{p.q}"
         out.append(f"/* q = {p.q}: {t.n_rows} facets, {t.n_a} dA vertices, {t.n_g} reduced rows */")
-        out.append(_flat(f"static const double {nm}_hc[{t.n_rows} * (RESMPC_NX + 1)]", t.hc, n + 1))
+        out.append(_flat(f"static const resmpc_real {nm}_hc[{t.n_rows} * (RESMPC_NX + 1)]", t.hc, n + 1))
         if t.gzero.any():
             out.append(uchar_array(f"static const unsigned char {nm}_gzero[{t.n_rows}]", t.gzero))
-        out.append(_flat(f"static const double {nm}_Av[{t.n_a} * RESMPC_NX * RESMPC_NX]", t.Av.reshape(-1, n), n))
+        out.append(_flat(f"static const resmpc_real {nm}_Av[{t.n_a} * RESMPC_NX * RESMPC_NX]", t.Av.reshape(-1, n), n))
         if t.n_g:
             out.append(int_array(f"static const int {nm}_grow[{t.n_g}]", t.grow))
-            out.append(_flat(f"static const double {nm}_G[{t.n_g} * RESMPC_NU]", t.G, m))
-        out.append(_flat(f"static const double {nm}_M[{m + t.n_g} * RESMPC_NU]", t.M, m))
-        out.append(double_array(f"static const double {nm}_scaling[{m + t.n_g}]", t.scaling))
+            out.append(_flat(f"static const resmpc_real {nm}_G[{t.n_g} * RESMPC_NU]", t.G, m))
+        out.append(_flat(f"static const resmpc_real {nm}_M[{m + t.n_g} * RESMPC_NU]", t.M, m))
+        out.append(double_array(f"static const resmpc_real {nm}_scaling[{m + t.n_g}]", t.scaling))
         g = lambda tag, ok: f"{nm}_{tag}" if ok else "0"  # noqa: E731
         recs.append(f"    /* q = {p.q} */\n    {{{t.n_rows}, {t.n_a}, {t.n_g}, {nm}_hc, {g('gzero', t.gzero.any())}, "
                     f"{nm}_Av, {g('grow', t.n_g)}, {g('G', t.n_g)}, {nm}_M, {nm}_scaling,\n"
@@ -133,29 +133,29 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
 
     # ---------------------------------------------------------------- resmpc_data.c
     out = [B("resmpc_data.c"), "", '#include "resmpc_data.h"', ""]
-    out.append(_mat("const double resmpc_A[RESMPC_NX][RESMPC_NX]", sets.A, n))
-    out.append(_mat("const double resmpc_B[RESMPC_NX][RESMPC_NU]", sets.B, m))
-    out.append(_mat("const double resmpc_Q[RESMPC_NX][RESMPC_NX]", sets.Q, n))
-    out.append(_mat("const double resmpc_R[RESMPC_NU][RESMPC_NU]", sets.R, m))
-    out.append(double_array("const double resmpc_x_min[RESMPC_NX]", sets.x_min))
-    out.append(double_array("const double resmpc_x_max[RESMPC_NX]", sets.x_max))
-    out.append(double_array("const double resmpc_u_min[RESMPC_NU]", sets.u_min))
-    out.append(double_array("const double resmpc_u_max[RESMPC_NU]", sets.u_max))
+    out.append(_mat("const resmpc_real resmpc_A[RESMPC_NX][RESMPC_NX]", sets.A, n))
+    out.append(_mat("const resmpc_real resmpc_B[RESMPC_NX][RESMPC_NU]", sets.B, m))
+    out.append(_mat("const resmpc_real resmpc_Q[RESMPC_NX][RESMPC_NX]", sets.Q, n))
+    out.append(_mat("const resmpc_real resmpc_R[RESMPC_NU][RESMPC_NU]", sets.R, m))
+    out.append(double_array("const resmpc_real resmpc_x_min[RESMPC_NX]", sets.x_min))
+    out.append(double_array("const resmpc_real resmpc_x_max[RESMPC_NX]", sets.x_max))
+    out.append(double_array("const resmpc_real resmpc_u_min[RESMPC_NU]", sets.u_min))
+    out.append(double_array("const resmpc_real resmpc_u_max[RESMPC_NU]", sets.u_max))
     out.append("const int resmpc_dimensions[8] = {RESMPC_NX, RESMPC_NU, RESMPC_NQ, RESMPC_N, "
                "RESMPC_N_OMEGA, RESMPC_N_Y, RESMPC_SUBSTEPS, RESMPC_DET_WINDOW};\n")
     out.append(f'const char resmpc_sets_fingerprint[65] = "{sets_fingerprint(sets)}";\n')
     out.append(uchar_array("const unsigned char resmpc_certified[RESMPC_NQ]",
                            [1 if p.certified else 0 for p in sets.points]))
-    out.append(double_array("const double resmpc_omega_levels[RESMPC_N_OMEGA]", sets.omegas))
-    out.append(double_array("const double resmpc_ynorm_levels[RESMPC_N_Y]", sets.ynorms))
+    out.append(double_array("const resmpc_real resmpc_omega_levels[RESMPC_N_OMEGA]", sets.omegas))
+    out.append(double_array("const resmpc_real resmpc_ynorm_levels[RESMPC_N_Y]", sets.ynorms))
     out.append("/* detector (docs/FORMULATION.md section 5, offline/detection.py): sub-step model and filter */")
-    out.append(_mat("const double resmpc_det_As[RESMPC_NX][RESMPC_NX]", sets.As, n))
-    out.append(_mat("const double resmpc_det_Bs[RESMPC_NX][RESMPC_NU]", sets.Bs, m))
-    out.append(_mat("const double resmpc_det_Qf[RESMPC_NX][RESMPC_NX]", det.Qf, n))
-    out.append(_mat("const double resmpc_det_Rf[RESMPC_NX][RESMPC_NX]", det.Rf, n))
-    out.append(_mat("const double resmpc_det_P0[RESMPC_NX][RESMPC_NX]", det.P0, n))
-    out.append(f"const double resmpc_det_threshold = {c_double(det.threshold)};\n")
-    out.append(f"const double resmpc_det_margin = {c_double(det.margin)};\n")
+    out.append(_mat("const resmpc_real resmpc_det_As[RESMPC_NX][RESMPC_NX]", sets.As, n))
+    out.append(_mat("const resmpc_real resmpc_det_Bs[RESMPC_NX][RESMPC_NU]", sets.Bs, m))
+    out.append(_mat("const resmpc_real resmpc_det_Qf[RESMPC_NX][RESMPC_NX]", det.Qf, n))
+    out.append(_mat("const resmpc_real resmpc_det_Rf[RESMPC_NX][RESMPC_NX]", det.Rf, n))
+    out.append(_mat("const resmpc_real resmpc_det_P0[RESMPC_NX][RESMPC_NX]", det.P0, n))
+    out.append(f"const resmpc_real resmpc_det_threshold = {c_double(det.threshold)};\n")
+    out.append(f"const resmpc_real resmpc_det_margin = {c_double(det.margin)};\n")
     out.append(f"const int resmpc_det_lag = {int(det.lag)};\n")
     av_names: dict[bytes, str] = {}
     for q in sorted(tables):
@@ -165,10 +165,10 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
             name = f"resmpc_Av_{len(av_names)}"
             av_names[key] = name
             out.append(f"/* A + dA_i, {t.n_a} dA vertices (first used by q = {q}) */")
-            out.append(_flat(f"static const double {name}[{t.n_a} * RESMPC_NX * RESMPC_NX]",
+            out.append(_flat(f"static const resmpc_real {name}[{t.n_a} * RESMPC_NX * RESMPC_NX]",
                             t.Av.reshape(-1, n), n))
         out.append(f"/* q = {q}: {t.n_rows} facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */")
-        out.append(_flat(f"static const double resmpc_q{q}_rows[{t.n_rows} * RESMPC_ROW_STRIDE]",
+        out.append(_flat(f"static const resmpc_real resmpc_q{q}_rows[{t.n_rows} * RESMPC_ROW_STRIDE]",
                         t.rows, t.rows.shape[1]))
         if t.gzero is not None:
             out.append(uchar_array(f"static const unsigned char resmpc_q{q}_gzero[{t.n_rows}]", t.gzero))

@@ -78,10 +78,10 @@ def df_files(sets, only=None, progress=None) -> tuple[dict[str, str], dict]:
     max_nf, max_nz, max_nr, n_cert, n_incomplete = 1, 1, 1, 0, 0
     parts = []
     g = c_double
-    parts.append(double_array(f"const double resmpc_df_A[{n * n}]", np.asarray(sets.A, float)))
-    parts.append(double_array(f"const double resmpc_df_B[{n * m}]", np.asarray(sets.B, float)))
+    parts.append(double_array(f"const resmpc_real resmpc_df_A[{n * n}]", np.asarray(sets.A, float)))
+    parts.append(double_array(f"const resmpc_real resmpc_df_B[{n * m}]", np.asarray(sets.B, float)))
     for nm in ("x_min", "x_max", "u_min", "u_max"):
-        parts.append(double_array(f"const double resmpc_df_{nm}[{len(getattr(sets, nm))}]",
+        parts.append(double_array(f"const resmpc_real resmpc_df_{nm}[{len(getattr(sets, nm))}]",
                                   np.asarray(getattr(sets, nm), float)))
     point_init, pair_init = [], []
     todo = sum(1 for p in sets.points if p.certified for T in range(2, N + 1) if only is None or (int(p.q), T) in only)
@@ -94,9 +94,9 @@ def df_files(sets, only=None, progress=None) -> tuple[dict[str, str], dict]:
             continue
         H, h = np.asarray(p.H, float), np.asarray(p.h, float)
         max_nf = max(max_nf, h.size)
-        parts.append(double_array(f"static const double df_q{q}_H[{H.size}]", H))
-        parts.append(double_array(f"static const double df_q{q}_h[{h.size}]", h))
-        parts.append(double_array(f"static const double df_q{q}_wbar[{n}]", np.asarray(p.wbar, float)))
+        parts.append(double_array(f"static const resmpc_real df_q{q}_H[{H.size}]", H))
+        parts.append(double_array(f"static const resmpc_real df_q{q}_h[{h.size}]", h))
+        parts.append(double_array(f"static const resmpc_real df_q{q}_wbar[{n}]", np.asarray(p.wbar, float)))
         point_init.append(f"  {{{h.size}, df_q{q}_H, df_q{q}_h, df_q{q}_wbar}}")
         pair_init.append("  0")                 # N_t = 1: the clip, not here
         for T in range(2, N + 1):
@@ -106,10 +106,10 @@ def df_files(sets, only=None, progress=None) -> tuple[dict[str, str], dict]:
             rows = dr.df_rows(sets, p, T)
             max_nz, max_nr = max(max_nz, rows.nz), max(max_nr, rows.nr)
             nm = f"df_q{q}_n{T}"
-            parts.append(double_array(f"static const double {nm}_Hv[{rows.Hv.size}]", rows.Hv))
-            parts.append(double_array(f"static const double {nm}_F[{rows.F.size}]", rows.F))
-            parts.append(double_array(f"static const double {nm}_Y[{rows.Y.size}]", rows.Y))
-            parts.append(double_array(f"static const double {nm}_Mc[{max(rows.m_centre.size, 1)}]",
+            parts.append(double_array(f"static const resmpc_real {nm}_Hv[{rows.Hv.size}]", rows.Hv))
+            parts.append(double_array(f"static const resmpc_real {nm}_F[{rows.F.size}]", rows.F))
+            parts.append(double_array(f"static const resmpc_real {nm}_Y[{rows.Y.size}]", rows.Y))
+            parts.append(double_array(f"static const resmpc_real {nm}_Mc[{max(rows.m_centre.size, 1)}]",
                                       rows.m_centre if rows.m_centre.size else np.zeros(1)))
             cs = dcert.certificates(rows, sets.x_min, sets.x_max, int(SETTINGS["warm_cuts"]))
             n_cert += len(cs.certificates)
@@ -131,6 +131,7 @@ def df_files(sets, only=None, progress=None) -> tuple[dict[str, str], dict]:
 #define RESMPC_DF_CONFIG_H
 
 #include "resmpc_prefix.h"      /* link-level names under this controller's prefix */
+#include "resmpc_real.h"        /* resmpc_real: the floating type of the tables */
 
 #define RESMPC_DF_NQ {nq}
 #define RESMPC_DF_N {N}
@@ -170,21 +171,21 @@ def df_files(sets, only=None, progress=None) -> tuple[dict[str, str], dict]:
 #define RESMPC_DF_HOT_ITER {int(S['hot_iter_limit'])}   /* DAQP iterations of a hot start before one cold retry */
 #endif
 
-typedef struct {{ int nf; const double *H, *h, *wbar; }} resmpc_df_point;   /* nf = 0: not certified */
+typedef struct {{ int nf; const resmpc_real *H, *h, *wbar; }} resmpc_df_point;   /* nf = 0: not certified */
 /* cost 1/2 v'Hv v + (F x0)'v + x0'Y x0; Mc: the M entries of u = K x, the proximal centre of a warm start;
    the offline certificates of the facets of its feasible region
    (offline/df_certificates.py): n_cut distinct cuts (cut_row, cut_mask); certificate k has the cuts
    cert_cut[cert_ptr[k] .. cert_ptr[k + 1]) and the halfspace cert_h[k (NX + 1) ..]: h0 + h'x0 > 0 beyond it
    (a box-scaled distance; it only chooses the cuts of a pool) */
 typedef struct {{
-  int q, n_t; const double *Hv, *F, *Y, *Mc;
+  int q, n_t; const resmpc_real *Hv, *F, *Y, *Mc;
   int n_cut; const int *cut_row; const unsigned long long *cut_mask;
   int n_cert; const unsigned short *cert_ptr, *cert_cut; const float *cert_h;
 }} resmpc_df_pair;
 
-extern const double resmpc_df_A[RESMPC_DF_NX * RESMPC_DF_NX], resmpc_df_B[RESMPC_DF_NX * RESMPC_DF_NU];
-extern const double resmpc_df_x_min[RESMPC_DF_NX], resmpc_df_x_max[RESMPC_DF_NX];
-extern const double resmpc_df_u_min[RESMPC_DF_NU], resmpc_df_u_max[RESMPC_DF_NU];
+extern const resmpc_real resmpc_df_A[RESMPC_DF_NX * RESMPC_DF_NX], resmpc_df_B[RESMPC_DF_NX * RESMPC_DF_NU];
+extern const resmpc_real resmpc_df_x_min[RESMPC_DF_NX], resmpc_df_x_max[RESMPC_DF_NX];
+extern const resmpc_real resmpc_df_u_min[RESMPC_DF_NU], resmpc_df_u_max[RESMPC_DF_NU];
 extern const resmpc_df_point resmpc_df_points[RESMPC_DF_NQ];
 extern const resmpc_df_pair *const resmpc_df_pairs[RESMPC_DF_NQ * RESMPC_DF_N];
 

@@ -22,7 +22,7 @@ __all__ = ["ff_files"]
 def _arr(name: str, vals, per_line: int = 4) -> tuple[str, int]:
     vals = [float(v) for v in np.asarray(vals, float).reshape(-1)]
     body = table_body([c_double(v) for v in vals], per_line, "  ")
-    return f"static const double {name}[{len(vals)}] = {{\n{body}\n}};\n", 8 * len(vals)
+    return f"static const resmpc_real {name}[{len(vals)}] = {{\n{body}\n}};\n", 8 * len(vals)
 
 
 def _problem_c(it) -> tuple[str, str, dict]:

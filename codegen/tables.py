@@ -65,7 +65,7 @@ def table_body(items: list[str], per_line: int, indent: str = "    ") -> str:
 def double_array(decl: str, values, per_line: int = 4) -> str:
     """`decl = { ... };` with the values of an array flattened in C (row-major) order.
 
-    decl is the full declarator, e.g. ``static const double resmpc_q0_rows[552]``.
+    decl is the full declarator, e.g. ``static const resmpc_real resmpc_q0_rows[552]``.
     """
     a = np.asarray(values, dtype=float).reshape(-1)
     return f"{decl} = {{\n{table_body([c_double(v) for v in a], max(1, per_line))}\n}};\n"

@@ -156,7 +156,9 @@ static uint32_t calibrate(void)
 }
 
 /* outputs and argument buffer: static, so the measured stack peak is the library's own use */
-static double args[ECU_MAX_ARGS];
+/* the recorded arguments (doubles) in the controller's type: rounded to nearest in a float build, as the host
+   binding (runtime/control/cbinding.py) rounds them */
+static resmpc_real args[ECU_MAX_ARGS];
 
 static void put_step(const resmpc_step_result *out)
 {
@@ -310,7 +312,7 @@ static int replay_one(uint32_t index, const ecu_record *r)
     for (s = 0; s < r->n; ++s) {
         ecu_bits b;
         b.u = ecu_args[r->off + s];
-        args[s] = b.d;
+        args[s] = (resmpc_real)b.d;
     }
     put_s("R ");
     put_u(index);

@@ -3,41 +3,41 @@
 
 #include "resmpc_data.h"
 
-const double resmpc_A[RESMPC_NX][RESMPC_NX] = {
+const resmpc_real resmpc_A[RESMPC_NX][RESMPC_NX] = {
     {1.0, 0.19999999999999998, -0.27690061239119707},
     {0.0, 1.0, -0.16219351964140094},
     {0.0, 0.0, 0.64740539208391101}
 };
 
-const double resmpc_B[RESMPC_NX][RESMPC_NU] = {
+const resmpc_real resmpc_B[RESMPC_NX][RESMPC_NU] = {
     {0.046188751729643769},
     {0.027674343622494529},
     {-0.25809925299457709}
 };
 
-const double resmpc_Q[RESMPC_NX][RESMPC_NX] = {
+const resmpc_real resmpc_Q[RESMPC_NX][RESMPC_NX] = {
     {10.0, 0.0, 0.0},
     {0.0, 10.0, 0.0},
     {0.0, 0.0, 10.0}
 };
 
-const double resmpc_R[RESMPC_NU][RESMPC_NU] = {
+const resmpc_real resmpc_R[RESMPC_NU][RESMPC_NU] = {
     {2.0}
 };
 
-const double resmpc_x_min[RESMPC_NX] = {
+const resmpc_real resmpc_x_min[RESMPC_NX] = {
     -100.0, -100.0, -100.0
 };
 
-const double resmpc_x_max[RESMPC_NX] = {
+const resmpc_real resmpc_x_max[RESMPC_NX] = {
     10.0, 100.0, 100.0
 };
 
-const double resmpc_u_min[RESMPC_NU] = {
+const resmpc_real resmpc_u_min[RESMPC_NU] = {
     -20.0
 };
 
-const double resmpc_u_max[RESMPC_NU] = {
+const resmpc_real resmpc_u_max[RESMPC_NU] = {
     20.0
 };
 
@@ -49,55 +49,55 @@ const unsigned char resmpc_certified[RESMPC_NQ] = {
     1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
 };
 
-const double resmpc_omega_levels[RESMPC_N_OMEGA] = {
+const resmpc_real resmpc_omega_levels[RESMPC_N_OMEGA] = {
     0.0, 0.10000000000000001, 0.20000000000000001, 0.30000000000000004,
     0.40000000000000002, 0.5, 0.60000000000000009, 0.70000000000000007,
     0.80000000000000004, 0.90000000000000002
 };
 
-const double resmpc_ynorm_levels[RESMPC_N_Y] = {
+const resmpc_real resmpc_ynorm_levels[RESMPC_N_Y] = {
     58.370112215071167, 116.74022443014233, 175.11033664521349
 };
 
 /* detector (docs/FORMULATION.md section 5, offline/detection.py): sub-step model and filter */
-const double resmpc_det_As[RESMPC_NX][RESMPC_NX] = {
+const resmpc_real resmpc_det_As[RESMPC_NX][RESMPC_NX] = {
     {1.0, 0.010000000000000002, -0.015876980018264136},
     {0.0, 1.0, -0.0098920877353194173},
     {0.0, 0.0, 0.9784954614449578}
 };
 
-const double resmpc_det_Bs[RESMPC_NX][RESMPC_NU] = {
+const resmpc_real resmpc_det_Bs[RESMPC_NX][RESMPC_NU] = {
     {0.00012665062663065282},
     {7.899177774618667e-05},
     {-0.0157413222222909}
 };
 
-const double resmpc_det_Qf[RESMPC_NX][RESMPC_NX] = {
+const resmpc_real resmpc_det_Qf[RESMPC_NX][RESMPC_NX] = {
     {0.0001, 0.0, 0.0},
     {0.0, 0.0001, 0.0},
     {0.0, 0.0, 0.0001}
 };
 
-const double resmpc_det_Rf[RESMPC_NX][RESMPC_NX] = {
+const resmpc_real resmpc_det_Rf[RESMPC_NX][RESMPC_NX] = {
     {1.0, 0.0, 0.0},
     {0.0, 1.0, 0.0},
     {0.0, 0.0, 0.01}
 };
 
-const double resmpc_det_P0[RESMPC_NX][RESMPC_NX] = {
+const resmpc_real resmpc_det_P0[RESMPC_NX][RESMPC_NX] = {
     {0.10000000000000001, 0.0, 0.0},
     {0.0, 0.10000000000000001, 0.0},
     {0.0, 0.0, 0.10000000000000001}
 };
 
-const double resmpc_det_threshold = 0.91000000000000003;
+const resmpc_real resmpc_det_threshold = 0.91000000000000003;
 
-const double resmpc_det_margin = 0.0;
+const resmpc_real resmpc_det_margin = 0.0;
 
 const int resmpc_det_lag = 1;
 
 /* A + dA_i, 8 dA vertices (first used by q = 0) */
-static const double resmpc_Av_0[8 * RESMPC_NX * RESMPC_NX] = {
+static const resmpc_real resmpc_Av_0[8 * RESMPC_NX * RESMPC_NX] = {
     0.98999999999999999, 0.19799999999999998, -0.27413160626728511,
     0.0, 0.98999999999999999, -0.16057158444498693,
     0.0, 0.0, 0.64093133816307191,
@@ -125,7 +125,7 @@ static const double resmpc_Av_0[8 * RESMPC_NX * RESMPC_NX] = {
 };
 
 /* q = 0: 69 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q0_rows[69 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q0_rows[69 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.77044797885093, 0.046650639246940191, 0.045726864212347319, 0.0, 0.0,
     -1.0, 0.0, 0.0, 99.770447978850925, 0.0, 0.0, -0.045726864212347319, -0.046650639246940191,
     0.0, 0.0, -1.0, 99.770447978850925, 0.2606802455245229, 0.25551826046463139, 0.0, 0.0,
@@ -198,7 +198,7 @@ static const double resmpc_q0_rows[69 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 1: 79 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q1_rows[79 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q1_rows[79 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.6513493660484624, 0.046650639246940191, 0.045726864212347319, 0.0, 0.0,
     -1.0, 0.0, 0.0, 99.651349366048464, 0.0, 0.0, -0.045726864212347319, -0.046650639246940191,
     0.0, 0.0, -1.0, 99.65134936604845, 0.2606802455245229, 0.25551826046463139, 0.0, 0.0,
@@ -281,7 +281,7 @@ static const double resmpc_q1_rows[79 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 2: 86 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q2_rows[86 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q2_rows[86 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.532250753245993, 0.046650639246940191, 0.045726864212347319, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.532250753245989, 0.2606802455245229, 0.25551826046463139, 0.0, 0.0,
     -0.53118459344652913, -0.60973326513997417, 0.58827567777938217, 6.096184005666812, 0.0, 0.0, -0.1913098118546338, -0.1951746565385658,
@@ -371,7 +371,7 @@ static const double resmpc_q2_rows[86 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 3: 92 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q3_rows[92 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q3_rows[92 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.77044797885093, 0.046650639246940191, 0.037383212022851602, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.770447978850925, 0.2606802455245229, 0.2246855672364256, 0.0, 0.0,
     -0.5280603390102081, -0.61317319094321077, 0.58751248180182924, 6.3560076629031483, 0.0, 0.0, -0.16553901155317743, -0.1949261076227313,
@@ -467,7 +467,7 @@ static const double resmpc_q3_rows[92 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 4: 117 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q4_rows[117 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q4_rows[117 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.6513493660484624, 0.046650639246940191, 0.037383212022851602, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.65134936604845, 0.2606802455245229, 0.2246855672364256, 0.0, 0.0,
     -0.5280603390102081, -0.61317319094321077, 0.58751248180182924, 6.1501164110152988, 0.0, 0.0, -0.16553901155317743, -0.1949261076227313,
@@ -588,7 +588,7 @@ static const double resmpc_q4_rows[117 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 5: 124 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q5_rows[124 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q5_rows[124 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.532250753245993, 0.046650639246940191, 0.037383212022851602, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.532250753245989, 0.2606802455245229, 0.2246855672364256, 0.0, 0.0,
     -0.5280603390102081, -0.61317319094321077, 0.58751248180182924, 5.9442251591274484, 0.0, 0.0, -0.16553901155317743, -0.1949261076227313,
@@ -716,7 +716,7 @@ static const double resmpc_q5_rows[124 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 6: 123 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q6_rows[123 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q6_rows[123 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.77044797885093, 0.046650639246940191, 0.029815257416837604, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.770447978850925, 0.2606802455245229, 0.19516470125846086, 0.0, 0.0,
     -0.52461059011832989, -0.61692701142964468, 0.58667264407349395, 6.2024790820871809, 0.0, 0.0, -0.14125435068416808, -0.19465116888967968,
@@ -843,7 +843,7 @@ static const double resmpc_q6_rows[123 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 7: 143 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q7_rows[143 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q7_rows[143 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.6513493660484624, 0.046650639246940191, 0.029815257416837604, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.65134936604845, 0.2606802455245229, 0.19516470125846086, 0.0, 0.0,
     -0.52461059011832989, -0.61692701142964468, 0.58667264407349395, 5.9966516392026508, 0.0, 0.0, -0.14125435068416808, -0.19465116888967968,
@@ -990,7 +990,7 @@ static const double resmpc_q7_rows[143 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 8: 158 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q8_rows[158 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q8_rows[158 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.532250753245993, 0.046650639246940191, 0.029815257416837604, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.532250753245989, 0.2606802455245229, 0.19516470125846086, 0.0, 0.0,
     -0.52461059011832989, -0.61692701142964468, 0.58667264407349395, 5.7908241963181206, 0.0, 0.0, -0.14125435068416808, -0.19465116888967968,
@@ -1152,7 +1152,7 @@ static const double resmpc_q8_rows[158 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 9: 159 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q9_rows[159 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q9_rows[159 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.77044797885093, 0.046650639246940191, 0.023044589166116791, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.770447978850925, 0.2606802455245229, 0.16689984869956326, 0.0, 0.0,
     -0.52078600277351883, -0.62103573365880005, 0.58574444669502124, 6.0470780443378178, 0.0, 0.0, -0.11844704849866902, -0.19434562997740021,
@@ -1315,7 +1315,7 @@ static const double resmpc_q9_rows[159 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 10: 190 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q10_rows[190 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q10_rows[190 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.6513493660484624, 0.046650639246940191, 0.023044589166116791, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.65134936604845, 0.2606802455245229, 0.16689984869956326, 0.0, 0.0,
     -0.52078600277351883, -0.62103573365880005, 0.58574444669502124, 5.8413273084028958, 0.0, 0.0, -0.11844704849866902, -0.19434562997740021,
@@ -1509,7 +1509,7 @@ static const double resmpc_q10_rows[190 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 11: 238 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q11_rows[238 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q11_rows[238 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.532250753245993, 0.046650639246940191, 0.023044589166116791, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.532250753245989, 0.2606802455245229, 0.16689984869956326, 0.0, 0.0,
     -0.52078600277351883, -0.62103573365880005, 0.58574444669502124, 5.6355765724679747, 0.0, 0.0, -0.11844704849866902, -0.19434562997740021,
@@ -1751,7 +1751,7 @@ static const double resmpc_q11_rows[238 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 12: 250 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q12_rows[250 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q12_rows[250 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.77044797885093, 0.046650639246940191, 0.017093755388990779, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.770447978850925, 0.2606802455245229, 0.13983757041909051, 0.0, 0.0,
     -0.51652703610127537, -0.62554760082472594, 0.58471362227919854, 5.8893055632840499, 0.0, 0.0, -0.097111021293555713, -0.19400434248975149,
@@ -2005,7 +2005,7 @@ static const double resmpc_q12_rows[250 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 13: 280 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q13_rows[280 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q13_rows[280 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.6513493660484624, 0.046650639246940191, 0.017093755388990779, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.65134936604845, 0.2606802455245229, 0.13983757041909051, 0.0, 0.0,
     -0.51652703610127537, -0.62554760082472594, 0.58471362227919854, 5.6836474770091208, 0.0, 0.0, -0.097111021293555713, -0.19400434248975149,
@@ -2289,7 +2289,7 @@ static const double resmpc_q13_rows[280 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 14: 363 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q14_rows[363 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q14_rows[363 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.532250753245993, 0.046650639246940191, 0.017093755388990779, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.532250753245989, 0.2606802455245229, 0.13983757041909051, 0.0, 0.0,
     -0.51652703610127537, -0.62554760082472594, 0.58471362227919854, 5.4779893907341926, 0.0, 0.0, -0.097111021293555713, -0.19400434248975149,
@@ -2656,7 +2656,7 @@ static const double resmpc_q14_rows[363 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 15: 335 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q15_rows[335 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q15_rows[335 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.77044797885093, 0.046650639246940191, 0.011986306181008453, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.770447978850925, 0.2606802455245229, 0.11392670093184812, 0.0, 0.0,
     -0.51176121928983576, -0.63051972988701255, 0.58356261416765665, 5.7285491215386468, 0.0, 0.0, -0.077242908810102276, -0.19362094542413372,
@@ -2995,7 +2995,7 @@ static const double resmpc_q15_rows[335 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 16: 464 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q16_rows[464 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q16_rows[464 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.6513493660484624, 0.046650639246940191, 0.011986306181008453, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.65134936604845, 0.2606802455245229, 0.11392670093184812, 0.0, 0.0,
     -0.51176121928983576, -0.63051972988701255, 0.58356261416765665, 5.523003547230247, 0.0, 0.0, -0.077242908810102276, -0.19362094542413372,
@@ -3463,7 +3463,7 @@ static const double resmpc_q16_rows[464 * RESMPC_ROW_STRIDE] = {
 };
 
 /* q = 18: 522 facet rows: H_r, c0_r, gp_max, gp_min, gn_max, gn_min */
-static const double resmpc_q18_rows[522 * RESMPC_ROW_STRIDE] = {
+static const resmpc_real resmpc_q18_rows[522 * RESMPC_ROW_STRIDE] = {
     1.0, 0.0, 0.0, 9.77044797885093, 0.046650639246940191, 0.0077468381401183672, 0.0, 0.0,
     0.0, 0.0, -1.0, 99.770447978850925, 0.2606802455245229, 0.089118251671707616, 0.0, 0.0,
     -0.50639949987927679, -0.63602020537417869, 0.58226956375703331, 5.5640508395675674, 0.0, 0.0, -0.058842112407249, -0.19318748935685767,

@@ -12,6 +12,8 @@ extern "C" {
  * RESMPC_NX (state), RESMPC_NU (input), RESMPC_NQ (grid points), RESMPC_N (longest horizon),
  * RESMPC_SUBSTEPS (detector sub-steps per control period), RESMPC_DET_WINDOW (alarm window). */
 #include "resmpc_config.h"
+/* resmpc_real: the floating type (double unless RESMPC_SINGLE_PRECISION; docs/PRECISION.md). */
+#include "resmpc_real.h"
 /* Status codes, resmpc_control flags, feedback kinds (generated from resmpc.capi.status). */
 #include "resmpc_status.h"
 /* resmpc_df_warm: the cut pool of one DF horizon (RESMPC_DF_WARM_CUTS from resmpc_config.h). */
@@ -19,32 +21,32 @@ extern "C" {
 
 /* Result of one horizon. cost: docs/FORMULATION.md section 4 cost (0 when not solved). */
 typedef struct {
-    double u[RESMPC_NU];   /* first input; on any non-OK status the fallback (see below) */
-    double cost;
+    resmpc_real u[RESMPC_NU];   /* first input; on any non-OK status the fallback (see below) */
+    resmpc_real cost;
     int status;
     int iterations;        /* solver iterations (0 for the N_t = 1 clip) */
 } resmpc_solution;
 
 /* Result of the adaptive step (all horizons 1..RESMPC_N). */
 typedef struct {
-    double u[RESMPC_NU];   /* input to apply: the least-cost feasible horizon, else the fallback */
+    resmpc_real u[RESMPC_NU];   /* input to apply: the least-cost feasible horizon, else the fallback */
     int n_t;               /* chosen horizon, 0 = fallback / error */
     int status;
     int q;
-    double cost;           /* cost of the chosen horizon, 0 for the fallback */
+    resmpc_real cost;           /* cost of the chosen horizon, 0 for the fallback */
     int status_h[RESMPC_N];    /* status of horizon k + 1 */
-    double cost_h[RESMPC_N];   /* cost of horizon k + 1 (0 when not solved) */
+    resmpc_real cost_h[RESMPC_N];   /* cost of horizon k + 1 (0 when not solved) */
 } resmpc_step_result;
 
 /* One horizon n_t (1..RESMPC_N) at grid point q. Returns out->status.
  * Non-OK: u = K_q x0 saturated to U when q and x0 are usable, else 0 clipped into U.
  * out == NULL: returns RESMPC_ERR_NULL and writes nothing. */
-int resmpc_solve(int q, int n_t, const double *x0, resmpc_solution *out);
+int resmpc_solve(int q, int n_t, const resmpc_real *x0, resmpc_solution *out);
 
 /* All horizons 1..RESMPC_N, least formulation cost (costs within 1e-9 (1 + |best|) of the
  * least one: the smaller N_t wins), RESMPC_FALLBACK with K_q x0 saturated to U when
  * none is feasible. Returns out->status. */
-int resmpc_step(int q, const double *x0, resmpc_step_result *out);
+int resmpc_step(int q, const resmpc_real *x0, resmpc_step_result *out);
 
 /* Which problem solves the horizons N_t >= 2 (docs/FORMULATION.md section 4):
  * RESMPC_FEEDBACK_FULL  = disturbance feedback (the paper; constraint generation on DAQP, RESMPC_WITH_DF),
@@ -52,8 +54,8 @@ int resmpc_step(int q, const double *x0, resmpc_step_result *out);
  * RESMPC_FEEDBACK_DEFAULT = FULL when compiled in, else FIXED when compiled in, else N_t = 1 only
  * (what resmpc_solve, resmpc_step and resmpc_control use). A kind that is not compiled in gives
  * RESMPC_ERR_BAD_HORIZON for n_t >= 2; an unknown kind RESMPC_ERR_ARG. */
-int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_solution *out);
-int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *out);
+int resmpc_solve_with(int feedback, int q, int n_t, const resmpc_real *x0, resmpc_solution *out);
+int resmpc_step_with(int feedback, int q, const resmpc_real *x0, resmpc_step_result *out);
 
 /* Caller-owned warm start of the disturbance-feedback horizons: h[n_t - 2] is the cut pool of horizon
  * n_t = 2..RESMPC_N (one unused pool when RESMPC_N = 1). Initialise with resmpc_warm_reset;
@@ -72,7 +74,7 @@ int resmpc_warm_reset(resmpc_warm *w);
  * period's cuts (valid at any x0) usually leave one or two rounds. The verdicts and the optimum are the
  * same as cold (the problem is the same, only the solver's starting relaxation differs); u may differ
  * at the solver's tolerance. w == NULL: cold, exactly resmpc_step_with. FIXED and N_t = 1 ignore w. */
-int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc_step_result *out);
+int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const resmpc_real *x0, resmpc_step_result *out);
 
 /* Work budget of one step for a bound on its computation (an ECU's control period): the
  * disturbance-feedback horizons of the step together may use at most `rounds` constraint-generation
@@ -98,14 +100,14 @@ typedef struct {
 
 /* resmpc_step_ws within `budget` (NULL, or both fields 0: exactly resmpc_step_ws). A negative field:
  * RESMPC_ERR_ARG with the fallback input. */
-int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, const resmpc_budget *budget,
+int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const resmpc_real *x0, const resmpc_budget *budget,
                        resmpc_step_result *out);
 /* RESMPC_FEEDBACK_FULL / _FIXED: what RESMPC_FEEDBACK_DEFAULT resolves to; 0: N_t = 1 only */
 int resmpc_default_feedback(void);
 
 /* K_q x0 saturated to U (the defined fallback input), written to u. Non-finite x0 entries count as 0.
  * Returns RESMPC_OK, RESMPC_ERR_NULL or RESMPC_ERR_BAD_Q (then u = 0 clipped into U). */
-int resmpc_fallback_input(int q, const double *x0, double *u);
+int resmpc_fallback_input(int q, const resmpc_real *x0, resmpc_real *u);
 
 /* ---------------------------------------------------------------- online step (Algorithm 2)
  * Kalman-filter residual detector on the sub-step model with the commanded input (docs/FORMULATION.md
@@ -123,10 +125,10 @@ int resmpc_fallback_input(int q, const double *x0, double *u);
 typedef struct {
     int n_pending;                                        /* pending sub-steps, 0..RESMPC_DET_LAG */
     unsigned char ok[RESMPC_DET_LAG + 1];                 /* 1: its measurement was used */
-    double r[RESMPC_DET_LAG + 1][RESMPC_NX];              /* residual under the decided hypothesis */
-    double W[RESMPC_DET_LAG + 1][RESMPC_NX][RESMPC_NX];   /* S^-1 of that sub-step (0 when not used) */
-    double IK[RESMPC_DET_LAG + 1][RESMPC_NX][RESMPC_NX];  /* I - K of that sub-step (I when not used) */
-    double b[RESMPC_DET_LAG + 1][RESMPC_NX];              /* Bs u: the input a DoS would have removed */
+    resmpc_real r[RESMPC_DET_LAG + 1][RESMPC_NX];              /* residual under the decided hypothesis */
+    resmpc_real W[RESMPC_DET_LAG + 1][RESMPC_NX][RESMPC_NX];   /* S^-1 of that sub-step (0 when not used) */
+    resmpc_real IK[RESMPC_DET_LAG + 1][RESMPC_NX][RESMPC_NX];  /* I - K of that sub-step (I when not used) */
+    resmpc_real b[RESMPC_DET_LAG + 1][RESMPC_NX];              /* Bs u: the input a DoS would have removed */
 } resmpc_det_lag_state;
 
 /* Caller-owned controller state. Initialise with resmpc_controller_init; treat as opaque. */
@@ -135,9 +137,9 @@ typedef struct {
     int started;                          /* 0 until the first measurement */
     int n_flags;                          /* valid entries of alarm (<= RESMPC_DET_WINDOW) */
     int head;                             /* next write position in alarm */
-    double x[RESMPC_NX];                  /* filter estimate x^{t|t} */
-    double P[RESMPC_NX][RESMPC_NX];       /* its covariance */
-    double u_prev[RESMPC_NU];             /* input commanded at the previous step */
+    resmpc_real x[RESMPC_NX];                  /* filter estimate x^{t|t} */
+    resmpc_real P[RESMPC_NX][RESMPC_NX];       /* its covariance */
+    resmpc_real u_prev[RESMPC_NU];             /* input commanded at the previous step */
     unsigned char alarm[RESMPC_DET_WINDOW];   /* ring buffer of the last alarms (0/1) */
     resmpc_det_lag_state lag;             /* kind "lag": the undecided sub-steps */
     resmpc_warm warm;                     /* cut pools of the DF horizons (resmpc_step_ws) */
@@ -147,20 +149,20 @@ typedef struct {
 
 /* Result of resmpc_control. */
 typedef struct {
-    double u[RESMPC_NU];          /* input to apply: always finite and in U */
+    resmpc_real u[RESMPC_NU];          /* input to apply: always finite and in U */
     int status;                   /* step.status, or RESMPC_ERR_NULL / _ARG / _STATE */
     int n_t;                      /* chosen horizon, 0 = fallback / error */
     int q;                        /* grid point used */
     int flags;                    /* RESMPC_SEL_* | RESMPC_DET_* */
-    double cost;                  /* cost of the chosen horizon, 0 for the fallback */
-    double omega_hat;             /* moving average of the alarms after this step's sub-steps */
-    double omega;                 /* omega_hat + margin: the value the selection used */
-    double ynorm;                 /* ||y||_2 (infinity when y is not finite) */
+    resmpc_real cost;                  /* cost of the chosen horizon, 0 for the fallback */
+    resmpc_real omega_hat;             /* moving average of the alarms after this step's sub-steps */
+    resmpc_real omega;                 /* omega_hat + margin: the value the selection used */
+    resmpc_real ynorm;                 /* ||y||_2 (infinity when y is not finite) */
     int n_sub;                    /* sub-steps processed by the detector in this call */
-    double statistic[RESMPC_SUBSTEPS];      /* r' S^-1 r per processed sub-step (glr: z; lag: N - D/2 of the
+    resmpc_real statistic[RESMPC_SUBSTEPS];      /* r' S^-1 r per processed sub-step (glr: z; lag: N - D/2 of the
                                                sub-step RESMPC_DET_LAG earlier, 0 while none is decided) */
     unsigned char alarm[RESMPC_SUBSTEPS];   /* statistic > threshold (lag: about that earlier sub-step) */
-    double residual[RESMPC_SUBSTEPS][RESMPC_NX];   /* r = y - x^{t|t-1} (0 when skipped) */
+    resmpc_real residual[RESMPC_SUBSTEPS][RESMPC_NX];   /* r = y - x^{t|t-1} (0 when skipped) */
     resmpc_step_result step;      /* resmpc_step at q (status_h, cost_h per horizon) */
 } resmpc_control_result;
 
@@ -173,7 +175,7 @@ int resmpc_controller_init(resmpc_controller *ctrl);
  * q = resmpc_select(omega_hat + margin, ||y||) and resmpc_step_ws(&ctrl->warm, DEFAULT, q, y).
  * Returns out->status;
  * out->u is always written (finite, in U) unless out is NULL. */
-int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub, int n_sub,
+int resmpc_control(resmpc_controller *ctrl, const resmpc_real *y, const resmpc_real *y_sub, int n_sub,
                    resmpc_control_result *out);
 
 /* Grid point for (omega, ||y||) (docs/FORMULATION.md section 5): the ||y|| level = the smallest level >= ynorm
@@ -181,7 +183,7 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
  * smallest omega_q >= omega (else the largest: RESMPC_SEL_OMEGA_ABOVE). No certified point at the
  * level: *q = the most robust certified point (highest level, largest omega), RESMPC_SEL_NO_POINT
  * and RESMPC_FALLBACK returned; else RESMPC_OK. */
-int resmpc_select(double omega, double ynorm, int *q, int *flags);
+int resmpc_select(resmpc_real omega, resmpc_real ynorm, int *q, int *flags);
 
 /* Layout of the structs above for bindings: {"solution", sizeof}, {"solution.u", offsetof}, ...
  * (resmpc_layout.c); resmpc_layout_count entries. */

@@ -16,14 +16,14 @@
 /* The interval [*lo, *hi] of the feasible v at x0 (starting from U): y_i = (A + dA_i) x0 per vertex, then per facet
  * row c_r = c0_r - max_i H_r y_i and the bounds c_r / g_jr. Returns RESMPC_OK, or RESMPC_INFEASIBLE as soon as a
  * row with some g_jr == 0 needs c_r >= 0 or the interval is empty. */
-static int clip_interval(const resmpc_point *p, const double *x0, double *lo, double *hi)
+static int clip_interval(const resmpc_point *p, const resmpc_real *x0, resmpc_real *lo, resmpc_real *hi)
 {
-    double y[RESMPC_NA_MAX][RESMPC_NX];
-    double acc;
-    const double *row = p->rows;
+    resmpc_real y[RESMPC_NA_MAX][RESMPC_NX];
+    resmpc_real acc;
+    const resmpc_real *row = p->rows;
     int i, r, s, t;
     for (i = 0; i < p->n_a; ++i) {
-        const double *M = p->Av + i * (RESMPC_NX * RESMPC_NX);
+        const resmpc_real *M = p->Av + i * (RESMPC_NX * RESMPC_NX);
         for (s = 0; s < RESMPC_NX; ++s) {
             acc = 0.0;
             for (t = 0; t < RESMPC_NX; ++t) {
@@ -33,12 +33,12 @@ static int clip_interval(const resmpc_point *p, const double *x0, double *lo, do
         }
     }
     for (r = 0; r < p->n_rows; ++r, row += RESMPC_ROW_STRIDE) {
-        double mx = -HUGE_VAL;
-        double c, b;
-        const double gp_max = row[RESMPC_NX + 1];
-        const double gp_min = row[RESMPC_NX + 2];
-        const double gn_max = row[RESMPC_NX + 3];
-        const double gn_min = row[RESMPC_NX + 4];
+        resmpc_real mx = -HUGE_VAL;
+        resmpc_real c, b;
+        const resmpc_real gp_max = row[RESMPC_NX + 1];
+        const resmpc_real gp_min = row[RESMPC_NX + 2];
+        const resmpc_real gn_max = row[RESMPC_NX + 3];
+        const resmpc_real gn_min = row[RESMPC_NX + 4];
         for (i = 0; i < p->n_a; ++i) {
             acc = 0.0;
             for (s = 0; s < RESMPC_NX; ++s) {
@@ -72,10 +72,10 @@ static int clip_interval(const resmpc_point *p, const double *x0, double *lo, do
 }
 
 /* The cost R v^2 + x1' QN x1 + x0' Q x0 at v, x1 = A x0 + B v. */
-static double clip_cost(const resmpc_point *p, const double *x0, double v)
+static resmpc_real clip_cost(const resmpc_point *p, const resmpc_real *x0, resmpc_real v)
 {
-    double x1[RESMPC_NX];
-    double acc;
+    resmpc_real x1[RESMPC_NX];
+    resmpc_real acc;
     int s, t;
     for (s = 0; s < RESMPC_NX; ++s) {
         acc = 0.0;
@@ -86,7 +86,7 @@ static double clip_cost(const resmpc_point *p, const double *x0, double v)
     }
     acc = resmpc_R[0][0] * v * v;
     for (t = 0; t < RESMPC_NX; ++t) {
-        double w1 = 0.0, w0 = 0.0;
+        resmpc_real w1 = 0.0, w0 = 0.0;
         for (s = 0; s < RESMPC_NX; ++s) {
             w1 += x1[s] * p->QN[s][t];
             w0 += x0[s] * resmpc_Q[s][t];
@@ -97,12 +97,12 @@ static double clip_cost(const resmpc_point *p, const double *x0, double v)
 }
 #endif
 
-int resmpc_clip_solve(const resmpc_point *p, const double *x0, double *v, double *cost)
+int resmpc_clip_solve(const resmpc_point *p, const resmpc_real *x0, resmpc_real *v, resmpc_real *cost)
 {
 #if RESMPC_HAVE_CLIP
-    double lo = resmpc_u_min[0];
-    double hi = resmpc_u_max[0];
-    double vs = 0.0;
+    resmpc_real lo = resmpc_u_min[0];
+    resmpc_real hi = resmpc_u_max[0];
+    resmpc_real vs = 0.0;
     int s, st;
 
     *v = 0.0;

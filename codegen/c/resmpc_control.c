@@ -13,14 +13,14 @@
 #define NX RESMPC_NX
 #define NU RESMPC_NU
 
-static double zero_in_U(int a)                 /* the input 0 clipped into U */
+static resmpc_real zero_in_U(int a)                 /* the input 0 clipped into U */
 {
     return resmpc_u_min[a] > 0.0 ? resmpc_u_min[a] : (resmpc_u_max[a] < 0.0 ? resmpc_u_max[a] : 0.0);
 }
 
 /* Reset the state: the filter at y (resmpc_det_start), no alarms, previous input 0 clipped into U, empty cut
  * pools; started = 1 when y is given (the filter runs from it), else 0 (init). */
-static void start_filter(resmpc_controller *c, const double *y)
+static void start_filter(resmpc_controller *c, const resmpc_real *y)
 {
     int i;
     (void)resmpc_det_start(c, y);
@@ -78,7 +78,7 @@ static void push_alarm(resmpc_controller *c, unsigned char a)
     }
 }
 
-static double omega_hat(const resmpc_controller *c)
+static resmpc_real omega_hat(const resmpc_controller *c)
 {
     int i, s = 0;
     if (c->n_flags == 0) {
@@ -88,10 +88,10 @@ static double omega_hat(const resmpc_controller *c)
         int j = (c->head - 1 - i + 2 * RESMPC_DET_WINDOW) % RESMPC_DET_WINDOW;
         s += c->alarm[j];
     }
-    return (double)s / (double)c->n_flags;
+    return (resmpc_real)s / (resmpc_real)c->n_flags;
 }
 
-int resmpc_select(double omega, double ynorm, int *q, int *flags)
+int resmpc_select(resmpc_real omega, resmpc_real ynorm, int *q, int *flags)
 {
     int iy = RESMPC_N_Y - 1, io, f = 0, found = -1, last = -1, k;
     if (q == 0 || flags == 0) {
@@ -185,7 +185,7 @@ static void clear_result(resmpc_control_result *out)
 }
 
 /* 1 when the n_sub >= 2 sub-step measurements are all equal (a frozen sensor: RESMPC_DET_FROZEN), else 0. */
-static int frozen(const double *y_sub, int n_sub)
+static int frozen(const resmpc_real *y_sub, int n_sub)
 {
     int same = 1, i, k;
     if (n_sub < 2) {
@@ -203,7 +203,7 @@ static int frozen(const double *y_sub, int n_sub)
  * previous step): statistic, alarm and residual per sub-step, one alarm per decided sub-step into the window.
  * A numeric failure re-initialises the filter at y and ends the period there (that row stays 0).
  * Returns the RESMPC_DET_* flags. */
-static int detect_period(resmpc_controller *ctrl, const double *y, const double *y_sub, int n_sub,
+static int detect_period(resmpc_controller *ctrl, const resmpc_real *y, const resmpc_real *y_sub, int n_sub,
                          resmpc_control_result *out)
 {
     int flags = 0, i, k;
@@ -235,9 +235,9 @@ static int detect_period(resmpc_controller *ctrl, const double *y, const double 
     return flags;
 }
 
-static double norm_of(const double *y)         /* ||y||_2, infinity when y is not finite */
+static resmpc_real norm_of(const resmpc_real *y)         /* ||y||_2, infinity when y is not finite */
 {
-    double ss = 0.0;
+    resmpc_real ss = 0.0;
     int i;
     if (!resmpc_det_finite(y, NX)) {
         return INFINITY;
@@ -251,7 +251,7 @@ static double norm_of(const double *y)         /* ||y||_2, infinity when y is no
 /* Grid point for (out->omega, out->ynorm) and the step there with the state's cut pools and budget (the
  * fallback input when the ||y|| level has no certified point): out->q, u, n_t, cost, step, selection flags.
  * Returns the step's status (RESMPC_FALLBACK for the fallback). */
-static int select_and_step(resmpc_controller *ctrl, const double *y, resmpc_control_result *out)
+static int select_and_step(resmpc_controller *ctrl, const resmpc_real *y, resmpc_control_result *out)
 {
     int st, i, k, sel_flags = 0, q = -1;
     st = resmpc_select(out->omega, out->ynorm, &q, &sel_flags);
@@ -280,7 +280,7 @@ static int select_and_step(resmpc_controller *ctrl, const double *y, resmpc_cont
     return st;
 }
 
-int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub, int n_sub,
+int resmpc_control(resmpc_controller *ctrl, const resmpc_real *y, const resmpc_real *y_sub, int n_sub,
                    resmpc_control_result *out)
 {
     int reset = 0, st, i;

@@ -5,15 +5,16 @@
 #ifndef RESMPC_DAQP_WS_H
 #define RESMPC_DAQP_WS_H
 
+#include "resmpc_real.h"   /* first: it selects DAQP's c_float (DAQP_SINGLE_PRECISION) */
 #include "daqp.h"
 
 /* Buffers of an LDP with n variables (all of length n + 1 unless stated): M (rows x n, row-major),
    dupper/dlower/scaling/sense/Mu (rows), Rinv (packed upper, n (n + 1) / 2), v, u (= x), xold, lam,
    lam_star, D, xldl, zldl, WS, prox_mask, L ((n + 1) (n + 2) / 2). DAQP only reads M, Rinv, scaling. */
 typedef struct {
-    double *M, *dupper, *dlower, *scaling, *Mu, *Rinv;
+    resmpc_real *M, *dupper, *dlower, *scaling, *Mu, *Rinv;
     int *sense;
-    double *v, *u, *xold, *lam, *lam_star, *D, *xldl, *zldl, *L;
+    resmpc_real *v, *u, *xold, *lam, *lam_star, *D, *xldl, *zldl, *L;
     int *WS, *prox_mask;
 } resmpc_daqp_buffers;
 
@@ -43,9 +44,9 @@ static int resmpc_daqp_workspace(DAQPWorkspace *w, const resmpc_daqp_buffers *b,
 
 /* s <- DAQP settings of a plain LDP (no proximal term, soft constraints, sub-optimality, time limit,
    equality reduction or presolve) with the given tolerances; iter_limit as DAQP counts it. Returns 0. */
-static int resmpc_daqp_settings(DAQPSettings *s, double primal_tol, double dual_tol, double zero_tol,
-                                double pivot_tol, double progress_tol, int cycle_tol, int iter_limit,
-                                double fval_bound, double rho_soft, double sing_tol, double refactor_tol)
+static int resmpc_daqp_settings(DAQPSettings *s, resmpc_real primal_tol, resmpc_real dual_tol, resmpc_real zero_tol,
+                                resmpc_real pivot_tol, resmpc_real progress_tol, int cycle_tol, int iter_limit,
+                                resmpc_real fval_bound, resmpc_real rho_soft, resmpc_real sing_tol, resmpc_real refactor_tol)
 {
     s->primal_tol = primal_tol; s->dual_tol = dual_tol; s->zero_tol = zero_tol; s->pivot_tol = pivot_tol;
     s->progress_tol = progress_tol; s->cycle_tol = cycle_tol; s->iter_limit = iter_limit;

@@ -19,7 +19,7 @@
 #define RESMPC_DET_GLR 0        /* 1: [detector] kind = "glr" (resmpc_config.h emits it then) */
 #endif
 
-int resmpc_det_finite(const double *v, int k)
+int resmpc_det_finite(const resmpc_real *v, int k)
 {
     int i;
     for (i = 0; i < k; ++i) {
@@ -33,7 +33,7 @@ int resmpc_det_finite(const double *v, int k)
 /* A usable sub-step measurement: finite and not absurdly large (|y_i| <= RESMPC_DET_MAX_ABS, far outside
  * any state box: such a value is a sensor fault, and feeding it would overflow the filter). */
 #define RESMPC_DET_MAX_ABS 1e12
-static int plausible(const double *y)
+static int plausible(const resmpc_real *y)
 {
     int i;
     for (i = 0; i < NX; ++i) {
@@ -78,7 +78,7 @@ static int lag_valid(const resmpc_det_lag_state *g)
     return 1;
 }
 
-int resmpc_det_start(resmpc_controller *c, const double *y)
+int resmpc_det_start(resmpc_controller *c, const resmpc_real *y)
 {
     int i, j;
     for (i = 0; i < NX; ++i) {
@@ -92,7 +92,7 @@ int resmpc_det_start(resmpc_controller *c, const double *y)
 }
 
 /* In-place Cholesky S = L L' (lower triangle of L); 0 when S is not positive definite. */
-static int cholesky(double S[NX][NX], double L[NX][NX])
+static int cholesky(resmpc_real S[NX][NX], resmpc_real L[NX][NX])
 {
     int i, j, k;
     for (i = 0; i < NX; ++i) {
@@ -101,7 +101,7 @@ static int cholesky(double S[NX][NX], double L[NX][NX])
         }
     }
     for (j = 0; j < NX; ++j) {
-        double d = S[j][j];
+        resmpc_real d = S[j][j];
         for (k = 0; k < j; ++k) {
             d -= L[j][k] * L[j][k];
         }
@@ -110,7 +110,7 @@ static int cholesky(double S[NX][NX], double L[NX][NX])
         }
         L[j][j] = sqrt(d);
         for (i = j + 1; i < NX; ++i) {
-            double v = S[i][j];
+            resmpc_real v = S[i][j];
             for (k = 0; k < j; ++k) {
                 v -= L[i][k] * L[j][k];
             }
@@ -121,20 +121,20 @@ static int cholesky(double S[NX][NX], double L[NX][NX])
 }
 
 /* inv(S) from its Cholesky factor: column by column, L z = e_c, L' w = z. */
-static void chol_inverse(double L[NX][NX], double Si[NX][NX])
+static void chol_inverse(resmpc_real L[NX][NX], resmpc_real Si[NX][NX])
 {
     int c, i, k;
     for (c = 0; c < NX; ++c) {
-        double z[NX] = {0.0};
+        resmpc_real z[NX] = {0.0};
         for (i = 0; i < NX; ++i) {
-            double v = (i == c) ? 1.0 : 0.0;
+            resmpc_real v = (i == c) ? 1.0 : 0.0;
             for (k = 0; k < i; ++k) {
                 v -= L[i][k] * z[k];
             }
             z[i] = v / L[i][i];
         }
         for (i = NX - 1; i >= 0; --i) {
-            double v = z[i];
+            resmpc_real v = z[i];
             for (k = i + 1; k < NX; ++k) {
                 v -= L[k][i] * Si[k][c];
             }
@@ -143,9 +143,9 @@ static void chol_inverse(double L[NX][NX], double Si[NX][NX])
     }
 }
 
-static int pd_check(const double *P)      /* P: NX x NX row-major */
+static int pd_check(const resmpc_real *P)      /* P: NX x NX row-major */
 {
-    double S[NX][NX], L[NX][NX];
+    resmpc_real S[NX][NX], L[NX][NX];
     int i, j;
     for (i = 0; i < NX; ++i) {
         for (j = 0; j < NX; ++j) {
@@ -167,7 +167,7 @@ int resmpc_det_valid(const resmpc_controller *c)
             return 0;
         }
         for (j = 0; j < i; ++j) {           /* symmetric up to rounding */
-            double d = c->P[i][j] - c->P[j][i];
+            resmpc_real d = c->P[i][j] - c->P[j][i];
             if (fabs(d) > 1e-9 * sqrt(c->P[i][i] * c->P[j][j]) + 1e-300) {
                 return 0;
             }
@@ -183,7 +183,7 @@ static int settle(resmpc_controller *c)
     int i, j;
     for (i = 0; i < NX; ++i) {
         for (j = 0; j < i; ++j) {
-            double v = 0.5 * c->P[i][j] + 0.5 * c->P[j][i];
+            resmpc_real v = 0.5 * c->P[i][j] + 0.5 * c->P[j][i];
             c->P[i][j] = v;
             c->P[j][i] = v;
         }
@@ -196,20 +196,20 @@ static int settle(resmpc_controller *c)
  * statistic z = -w'r / sqrt(b'w) (0 when b'w is not positive), alarm z > T; on an alarm the prediction
  * and the residual move to the blocked hypothesis (xp -= b, r += b) before the update.
  * Returns 0, or 1 on an overflow (the caller reports RESMPC_DET_NUMERIC). */
-static int glr_substep(const resmpc_controller *c, double Si[NX][NX], double *xp, double *r, double *stat,
+static int glr_substep(const resmpc_controller *c, resmpc_real Si[NX][NX], resmpc_real *xp, resmpc_real *r, resmpc_real *stat,
                        unsigned char *alarm)
 {
-    double b[NX], d = 0.0, wr = 0.0;
+    resmpc_real b[NX], d = 0.0, wr = 0.0;
     int i, k;
     for (i = 0; i < NX; ++i) {
-        double v = 0.0;
+        resmpc_real v = 0.0;
         for (k = 0; k < NU; ++k) {
             v += resmpc_det_Bs[i][k] * c->u_prev[k];
         }
         b[i] = v;
     }
     for (i = 0; i < NX; ++i) {
-        double v = 0.0;
+        resmpc_real v = 0.0;
         for (k = 0; k < NX; ++k) {
             v += Si[i][k] * b[k];
         }
@@ -234,12 +234,12 @@ static int glr_substep(const resmpc_controller *c, double Si[NX][NX], double *xp
 #if RESMPC_DET_LAG > 0
 /* kind "lag": append this sub-step to the pending slots (residual r, S^-1, I - K, b = Bs u_prev; ok = 0: its
  * measurement was not used, W = 0 and I - K = I). */
-static void lag_push(resmpc_controller *c, const double *r, double Si[NX][NX], double IK[NX][NX], int ok)
+static void lag_push(resmpc_controller *c, const resmpc_real *r, resmpc_real Si[NX][NX], resmpc_real IK[NX][NX], int ok)
 {
     resmpc_det_lag_state *g = &c->lag;
     int e = g->n_pending, i, j, k;
     for (i = 0; i < NX; ++i) {
-        double v = 0.0;
+        resmpc_real v = 0.0;
         for (k = 0; k < NU; ++k) {
             v += resmpc_det_Bs[i][k] * c->u_prev[k];
         }
@@ -278,11 +278,11 @@ static void lag_drop_oldest(resmpc_det_lag_state *g)
  * D = sum mu_e' W_e mu_e (0 when not finite or ok_0 = 0); alarm when > T; on an alarm the stored residuals move
  * to the blocked hypothesis (r_e -= mu_e) and so does the estimate (x += (I - K) mu of the newest). Returns 1
  * when a decision was made (*stat, *alarm hold it), else 0. */
-static int lag_substep(resmpc_controller *c, const double *r, double Si[NX][NX], double IK[NX][NX], int ok,
-                       double *stat, unsigned char *alarm)
+static int lag_substep(resmpc_controller *c, const resmpc_real *r, resmpc_real Si[NX][NX], resmpc_real IK[NX][NX], int ok,
+                       resmpc_real *stat, unsigned char *alarm)
 {
     resmpc_det_lag_state *g = &c->lag;
-    double mu[NX], post[NX], mus[RESMPC_DET_LAG + 1][NX], N = 0.0, D = 0.0;
+    resmpc_real mu[NX], post[NX], mus[RESMPC_DET_LAG + 1][NX], N = 0.0, D = 0.0;
     int e, i, k;
     lag_push(c, r, Si, IK, ok);
     if (g->n_pending <= RESMPC_DET_LAG) {
@@ -294,7 +294,7 @@ static int lag_substep(resmpc_controller *c, const double *r, double Si[NX][NX],
     }
     for (e = 0; e < g->n_pending; ++e) {
         for (i = 0; i < NX; ++i) {
-            double w = 0.0, p = 0.0;
+            resmpc_real w = 0.0, p = 0.0;
             for (k = 0; k < NX; ++k) {
                 w += g->W[e][i][k] * mu[k];
                 p += g->IK[e][i][k] * mu[k];
@@ -305,7 +305,7 @@ static int lag_substep(resmpc_controller *c, const double *r, double Si[NX][NX],
             mus[e][i] = mu[i];
         }
         for (i = 0; i < NX; ++i) {
-            double v = 0.0;
+            resmpc_real v = 0.0;
             for (k = 0; k < NX; ++k) {
                 v += resmpc_det_As[i][k] * post[k];
             }
@@ -330,12 +330,12 @@ static int lag_substep(resmpc_controller *c, const double *r, double Si[NX][NX],
 #endif
 
 /* Prediction of the filter: xp = As x + Bs u_prev, Pp = As P As' + Qf (T1 = As P first). */
-static void predict(const resmpc_controller *c, double *xp, double Pp[NX][NX])
+static void predict(const resmpc_controller *c, resmpc_real *xp, resmpc_real Pp[NX][NX])
 {
-    double T1[NX][NX];
+    resmpc_real T1[NX][NX];
     int i, j, k;
     for (i = 0; i < NX; ++i) {
-        double v = 0.0;
+        resmpc_real v = 0.0;
         for (k = 0; k < NX; ++k) {
             v += resmpc_det_As[i][k] * c->x[k];
         }
@@ -346,7 +346,7 @@ static void predict(const resmpc_controller *c, double *xp, double Pp[NX][NX])
     }
     for (i = 0; i < NX; ++i) {                 /* T1 = As P */
         for (j = 0; j < NX; ++j) {
-            double v = 0.0;
+            resmpc_real v = 0.0;
             for (k = 0; k < NX; ++k) {
                 v += resmpc_det_As[i][k] * c->P[k][j];
             }
@@ -355,7 +355,7 @@ static void predict(const resmpc_controller *c, double *xp, double Pp[NX][NX])
     }
     for (i = 0; i < NX; ++i) {                 /* Pp = T1 As' + Qf */
         for (j = 0; j < NX; ++j) {
-            double v = 0.0;
+            resmpc_real v = 0.0;
             for (k = 0; k < NX; ++k) {
                 v += T1[i][k] * resmpc_det_As[j][k];
             }
@@ -366,10 +366,10 @@ static void predict(const resmpc_controller *c, double *xp, double Pp[NX][NX])
 
 /* Residual and gain at a usable y: r = y - xp, S = Pp + Rf, Si = S^-1 (Cholesky), K = Pp Si.
  * Returns 1, or 0 when S is not positive definite. */
-static int gain(const double *y, const double *xp, double Pp[NX][NX], double *r, double Si[NX][NX],
-                double K[NX][NX])
+static int gain(const resmpc_real *y, const resmpc_real *xp, resmpc_real Pp[NX][NX], resmpc_real *r, resmpc_real Si[NX][NX],
+                resmpc_real K[NX][NX])
 {
-    double S[NX][NX], L[NX][NX];
+    resmpc_real S[NX][NX], L[NX][NX];
     int i, j, k;
     for (i = 0; i < NX; ++i) {
         r[i] = y[i] - xp[i];
@@ -383,7 +383,7 @@ static int gain(const double *y, const double *xp, double Pp[NX][NX], double *r,
     chol_inverse(L, Si);
     for (i = 0; i < NX; ++i) {                 /* K = Pp Si */
         for (j = 0; j < NX; ++j) {
-            double v = 0.0;
+            resmpc_real v = 0.0;
             for (k = 0; k < NX; ++k) {
                 v += Pp[i][k] * Si[k][j];
             }
@@ -395,11 +395,11 @@ static int gain(const double *y, const double *xp, double Pp[NX][NX], double *r,
 
 #if !RESMPC_DET_GLR && !(RESMPC_DET_LAG > 0)
 /* The chi-square test (the paper's): statistic r' Si r, alarm when > T. Returns 0, or 1 on an overflow. */
-static int chi2_test(double Si[NX][NX], const double *r, double *stat, unsigned char *alarm)
+static int chi2_test(resmpc_real Si[NX][NX], const resmpc_real *r, resmpc_real *stat, unsigned char *alarm)
 {
     int i, k;
     for (i = 0; i < NX; ++i) {
-        double v = 0.0;
+        resmpc_real v = 0.0;
         for (k = 0; k < NX; ++k) {
             v += Si[i][k] * r[k];
         }
@@ -414,13 +414,13 @@ static int chi2_test(double Si[NX][NX], const double *r, double *stat, unsigned 
 #endif
 
 /* The update: x = xp + K r, res = r, IK = I - K, and the Joseph form P = IK Pp IK' + (K Rf) K'. */
-static void update(resmpc_controller *c, const double *xp, double Pp[NX][NX], double K[NX][NX], const double *r,
-                   double *res, double IK[NX][NX])
+static void update(resmpc_controller *c, const resmpc_real *xp, resmpc_real Pp[NX][NX], resmpc_real K[NX][NX], const resmpc_real *r,
+                   resmpc_real *res, resmpc_real IK[NX][NX])
 {
-    double T1[NX][NX], KR[NX][NX];
+    resmpc_real T1[NX][NX], KR[NX][NX];
     int i, j, k;
     for (i = 0; i < NX; ++i) {
-        double v = xp[i];
+        resmpc_real v = xp[i];
         for (k = 0; k < NX; ++k) {
             v += K[i][k] * r[k];
         }
@@ -432,7 +432,7 @@ static void update(resmpc_controller *c, const double *xp, double Pp[NX][NX], do
     }
     for (i = 0; i < NX; ++i) {                 /* T1 = IK Pp */
         for (j = 0; j < NX; ++j) {
-            double v = 0.0;
+            resmpc_real v = 0.0;
             for (k = 0; k < NX; ++k) {
                 v += IK[i][k] * Pp[k][j];
             }
@@ -441,7 +441,7 @@ static void update(resmpc_controller *c, const double *xp, double Pp[NX][NX], do
     }
     for (i = 0; i < NX; ++i) {                 /* KR = K Rf */
         for (j = 0; j < NX; ++j) {
-            double v = 0.0;
+            resmpc_real v = 0.0;
             for (k = 0; k < NX; ++k) {
                 v += K[i][k] * resmpc_det_Rf[k][j];
             }
@@ -450,7 +450,7 @@ static void update(resmpc_controller *c, const double *xp, double Pp[NX][NX], do
     }
     for (i = 0; i < NX; ++i) {                 /* P = T1 IK' + KR K' */
         for (j = 0; j < NX; ++j) {
-            double v = 0.0, w = 0.0;
+            resmpc_real v = 0.0, w = 0.0;
             for (k = 0; k < NX; ++k) {
                 v += T1[i][k] * IK[j][k];
                 w += KR[i][k] * K[j][k];
@@ -460,10 +460,10 @@ static void update(resmpc_controller *c, const double *xp, double Pp[NX][NX], do
     }
 }
 
-int resmpc_det_substep(resmpc_controller *c, const double *y, double *stat, unsigned char *alarm, double *res,
+int resmpc_det_substep(resmpc_controller *c, const resmpc_real *y, resmpc_real *stat, unsigned char *alarm, resmpc_real *res,
                        int *decided)
 {
-    double xp[NX], Pp[NX][NX], Si[NX][NX], K[NX][NX], IK[NX][NX], r[NX];
+    resmpc_real xp[NX], Pp[NX][NX], Si[NX][NX], K[NX][NX], IK[NX][NX], r[NX];
     int i, j;
     *stat = 0.0;
     *alarm = 0;

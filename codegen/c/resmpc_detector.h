@@ -18,11 +18,11 @@
 #define resmpc_det_substep RESMPC_DET_PASTE(resmpc_control, _det_substep)
 
 /* 1 when the k entries of v are finite, else 0. */
-int resmpc_det_finite(const double *v, int k);
+int resmpc_det_finite(const resmpc_real *v, int k);
 
 /* Start the filter at y: x = y (non-finite entries as 0; y NULL: x = 0), P = P0, no pending lag sub-step.
  * Returns RESMPC_OK. */
-int resmpc_det_start(resmpc_controller *c, const double *y);
+int resmpc_det_start(resmpc_controller *c, const resmpc_real *y);
 
 /* 1 when the filter fields are in their domain (finite x, P symmetric positive definite, lag slots valid),
  * else 0 (a corrupted or uninitialised state: the caller re-initialises). */
@@ -33,7 +33,7 @@ int resmpc_det_valid(const resmpc_controller *c);
  * (kind "lag": 0 in its first RESMPC_DET_LAG sub-steps). Returns 0, RESMPC_DET_NONFINITE (y not usable: predict
  * only, no alarm) or RESMPC_DET_NUMERIC (S or the updated P not positive definite, or an overflow: the caller
  * resets). */
-int resmpc_det_substep(resmpc_controller *c, const double *y, double *stat, unsigned char *alarm, double *res,
+int resmpc_det_substep(resmpc_controller *c, const resmpc_real *y, resmpc_real *stat, unsigned char *alarm, resmpc_real *res,
                        int *decided);
 
 #endif /* RESMPC_DETECTOR_H */

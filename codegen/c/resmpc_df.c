@@ -16,6 +16,7 @@
  * minimum. No malloc, no recursion, no VLAs, no stdio; bounded loops (RESMPC_DF_MAX_ROUNDS, the pool
  * capacity, DAQP iteration limit). */
 #include "resmpc_df.h"
+#include "resmpc_real.h"   /* before daqp.h: selects c_float */
 #include "daqp.h"
 #include "resmpc_daqp_ws.h"
 
@@ -31,8 +32,8 @@
 #define KSEL RESMPC_DF_CUTS_PER_ROUND
 #define DF_INF 1e30
 
-/* DAQP must be built in double precision */
-typedef char df_c_float_is_double[sizeof(c_float) == sizeof(double) ? 1 : -1];
+/* DAQP must be built in the controller's precision (c_float == resmpc_real) */
+typedef char df_c_float_is_real[sizeof(c_float) == sizeof(resmpc_real) ? 1 : -1];
 typedef char df_terms_fit_mask[MTERM <= 64 ? 1 : -1];
 /* after dropping the cuts outside the working set (at most MW rows) a whole round of cuts fits */
 typedef char df_pool_fits_a_round[RESMPC_DF_MAX_CUTS >= MW + KSEL ? 1 : -1];
@@ -41,35 +42,35 @@ typedef char df_warm_fits_pool[RESMPC_DF_WARM_CUTS <= RESMPC_DF_MAX_CUTS ? 1 : -
 /* ---------------------------------------------------------------- per-call problem data (static) */
 static int s_nz, s_nv, s_nr, s_T, s_nin, s_nst;       /* sizes; rows: input, state, terminal in this order */
 static int s_idx[NT][NT][NU][NX];                     /* position of M_kj[a, s] in z, -1 none */
-static double s_lo[MW], s_hi[MW], s_w[NX];
-static double s_Ap[NT + 1][NX][NX];                   /* A^p */
-static double s_xf[NT + 1][NX];                       /* A^k x0 (free response) */
-static double s_G[NT + 1][MTERM + 1][NX];             /* stage k at z: xbar_k, dx_k/dw_j e_s per term (df_predict) */
-static double s_gw[MTERM];                            /* wbar_s of term t */
+static resmpc_real s_lo[MW], s_hi[MW], s_w[NX];
+static resmpc_real s_Ap[NT + 1][NX][NX];                   /* A^p */
+static resmpc_real s_xf[NT + 1][NX];                       /* A^k x0 (free response) */
+static resmpc_real s_G[NT + 1][MTERM + 1][NX];             /* stage k at z: xbar_k, dx_k/dw_j e_s per term (df_predict) */
+static resmpc_real s_gw[MTERM];                            /* wbar_s of term t */
 static int s_tj[MTERM], s_ts[MTERM], s_nw;            /* term t = (j, s); s_nw: components with wbar_s > 0 */
 static int s_nterm[NT + 1];                           /* terms of stage k */
 static const resmpc_df_pair *s_pair;
-static const double *s_x0;
+static const resmpc_real *s_x0;
 static int s_q;
 
 /* cut pool of the current solve */
 static int s_nc;
 static int s_crow[RESMPC_DF_MAX_CUTS];
 static unsigned long long s_cmask[RESMPC_DF_MAX_CUTS];
-static double s_cutrhs[RESMPC_DF_MAX_CUTS];           /* right-hand sides of the cuts at this x0 */
+static resmpc_real s_cutrhs[RESMPC_DF_MAX_CUTS];           /* right-hand sides of the cuts at this x0 */
 
 /* DAQP LDP workspace */
-static double s_M[RESMPC_DF_MAX_CUTS * MW], s_du[MROWS], s_dl[MROWS], s_scal[MROWS], s_Mu[MROWS];
+static resmpc_real s_M[RESMPC_DF_MAX_CUTS * MW], s_du[MROWS], s_dl[MROWS], s_scal[MROWS], s_Mu[MROWS];
 static int s_sense[MROWS];
-static double s_Rinv[MW * (MW + 1) / 2];
-static double s_v[MW + 1], s_u[MW + 1], s_xold[MW + 1], s_lam[MW + 1], s_lam_star[MW + 1], s_D[MW + 1];
-static double s_xldl[MW + 1], s_zldl[MW + 1], s_L[(MW + 1) * (MW + 2) / 2];
+static resmpc_real s_Rinv[MW * (MW + 1) / 2];
+static resmpc_real s_v[MW + 1], s_u[MW + 1], s_xold[MW + 1], s_lam[MW + 1], s_lam_star[MW + 1], s_D[MW + 1];
+static resmpc_real s_xldl[MW + 1], s_zldl[MW + 1], s_L[(MW + 1) * (MW + 2) / 2];
 static int s_WS[MW + 1], s_prox[MW + 1];
-static double s_f[MW], s_z[MW], s_c[MW], s_Rv[NT * NU][NT * NU];
+static resmpc_real s_f[MW], s_z[MW], s_c[MW], s_Rv[NT * NU][NT * NU];
 static DAQPSettings s_settings;
 static DAQPWorkspace s_work;
 static int s_last_rounds, s_last_cuts, s_last_pruned;
-static double s_last_farkas;
+static resmpc_real s_last_farkas;
 
 /* the caller's budget of the solve in progress (resmpc_df_solve_limited): rounds and work, 0 = none. Work counts
    the multiply-adds of the loops that dominate a solve (DAQP's iterations over its rows, the right-hand sides, the
@@ -81,7 +82,7 @@ static void df_spend(int w)                  /* saturating: an uncapped solve ma
   s_used_work = s_used_work > 2147483647 - w ? 2147483647 : s_used_work + w;
 }
 
-static int df_finite(double a) { return a == a && a < 1e300 && a > -1e300; }
+static int df_finite(resmpc_real a) { return a == a && a < 1e300 && a > -1e300; }
 
 static void df_settings(DAQPSettings *s)
 {
@@ -104,7 +105,7 @@ static void df_workspace(int n)
 
 /* ---------------------------------------------------------------- robust rows (recomputed, not stored) */
 
-static int df_build(int q, int T, const double *x0)
+static int df_build(int q, int T, const resmpc_real *x0)
 {
   const resmpc_df_point *pt = &resmpc_df_points[q];
   int k, j, a, s, i, p, pos;
@@ -126,13 +127,13 @@ static int df_build(int q, int T, const double *x0)
   for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) s_Ap[0][i][j] = i == j ? 1.0 : 0.0;
   for (p = 1; p <= T; ++p)
     for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) {
-      double acc = 0.0;
+      resmpc_real acc = 0.0;
       for (k = 0; k < NX; ++k) acc += s_Ap[p - 1][i][k] * resmpc_df_A[k * NX + j];
       s_Ap[p][i][j] = acc;
     }
   for (p = 0; p <= T; ++p)
     for (i = 0; i < NX; ++i) {
-      double acc = 0.0;
+      resmpc_real acc = 0.0;
       for (j = 0; j < NX; ++j) acc += s_Ap[p][i][j] * x0[j];
       s_xf[p][i] = acc;
     }
@@ -143,7 +144,7 @@ static int df_build(int q, int T, const double *x0)
   }
   for (k = 1; k < T; ++k) for (j = 0; j < k; ++j) for (a = 0; a < NU; ++a) for (s = 0; s < NX; ++s)
     if (s_idx[k][j][a][s] >= 0) {
-      double bnd = (resmpc_df_u_max[a] - resmpc_df_u_min[a]) / (2.0 * s_w[s]);
+      resmpc_real bnd = (resmpc_df_u_max[a] - resmpc_df_u_min[a]) / (2.0 * s_w[s]);
       s_lo[s_idx[k][j][a][s]] = -bnd;
       s_hi[s_idx[k][j][a][s]] = bnd;
     }
@@ -151,7 +152,7 @@ static int df_build(int q, int T, const double *x0)
 }
 
 /* row r: kind 0 input (stage k, component *ia, sign *sg), 1 state box / 2 terminal (stage k, f, bound *b) */
-static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
+static int df_row_def(int r, int *k, int *ia, resmpc_real *sg, resmpc_real *f, resmpc_real *b)
 {
   const resmpc_df_point *pt;
   int i;
@@ -178,16 +179,16 @@ static int df_row_def(int r, int *k, int *ia, double *sg, double *f, double *b)
 /* nominal prediction and disturbance responses at z: x_{k+1} = A x_k + B (v_k + sum_j M_kj w_j) + w_k.
    Stage matrices s_G[k]: xbar_k, then dx_k/dw_j e_s per term t = (j, s) (j < k, wbar_s > 0, j-major: the
    terms of stage k are the first ones of stage k + 1): G_{k+1}[t] = A G_k[t] + B M_kj e_s, new terms e_s. */
-static void df_predict(const double *z)
+static void df_predict(const resmpc_real *z)
 {
   int k, i, l, a, t, w = 0;
   for (i = 0; i < NX; ++i) s_G[0][0][i] = s_x0[i];
   s_nterm[0] = 0;
   for (k = 0; k < s_T; ++k) {
-    const double *g = s_G[k][0];
-    double *h = s_G[k + 1][0];
+    const resmpc_real *g = s_G[k][0];
+    resmpc_real *h = s_G[k + 1][0];
     for (i = 0; i < NX; ++i) {
-      double acc = 0.0;
+      resmpc_real acc = 0.0;
       for (l = 0; l < NX; ++l) acc += resmpc_df_A[i * NX + l] * g[l];
       for (a = 0; a < NU; ++a) acc += resmpc_df_B[i * NU + a] * z[k * NU + a];
       h[i] = acc;
@@ -196,7 +197,7 @@ static void df_predict(const double *z)
       int j = s_tj[t], s = s_ts[t];
       g = s_G[k][1 + t]; h = s_G[k + 1][1 + t];
       for (i = 0; i < NX; ++i) {
-        double acc = 0.0;
+        resmpc_real acc = 0.0;
         for (l = 0; l < NX; ++l) acc += resmpc_df_A[i * NX + l] * g[l];
         for (a = 0; a < NU; ++a) acc += resmpc_df_B[i * NU + a] * z[s_idx[k][j][a][s]];
         h[i] = acc;
@@ -212,29 +213,29 @@ static void df_predict(const double *z)
 
 /* lhs - rhs of robust row (kind, k, ia, sg, f, b) (df_row_def) at z (df_predict(z) done), scale
    1 + |b - f'A^k x0| into *scale, signs of its terms into *mask (bit t set: term t negative) */
-static double df_row(int kind, int k, int ia, double sg, const double *f, double b, const double *z,
-                     double *scale, unsigned long long *mask)
+static resmpc_real df_row(int kind, int k, int ia, resmpc_real sg, const resmpc_real *f, resmpc_real b, const resmpc_real *z,
+                     resmpc_real *scale, unsigned long long *mask)
 {
   int t = 0;
-  double acc = 0.0, rhs = b;                        /* rhs = b - f'A^k x0 */
+  resmpc_real acc = 0.0, rhs = b;                        /* rhs = b - f'A^k x0 */
   unsigned long long mk = 0;
   if (kind == 0) {
     int j, s;
     acc = sg * z[k * NU + ia] - b;
     for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-      double e;
+      resmpc_real e;
       if (!(s_w[s] > 0.0)) continue;
       e = sg * z[s_idx[k][j][ia][s]];
       if (e < 0.0) { mk |= 1ULL << t; acc -= s_w[s] * e; } else acc += s_w[s] * e;
       ++t;
     }
   } else {
-    const double *G = s_G[k][0];
+    const resmpc_real *G = s_G[k][0];
     int i;
     for (i = 0; i < NX; ++i) { acc += f[i] * G[i]; rhs -= f[i] * s_xf[k][i]; }
     acc -= b;
     for (t = 0; t < s_nterm[k]; ++t) {
-      double e = 0.0;
+      resmpc_real e = 0.0;
       G += NX;
       for (i = 0; i < NX; ++i) e += f[i] * G[i];
       if (e < 0.0) { mk |= 1ULL << t; acc -= s_gw[t] * e; } else acc += s_gw[t] * e;
@@ -246,10 +247,10 @@ static double df_row(int kind, int k, int ia, double sg, const double *f, double
 }
 
 /* cut of row r for the signs in mask: d'z <= e - f'A^k x0 (returned: that right-hand side at x0) */
-static double df_cut(int r, unsigned long long mask, double *d)
+static resmpc_real df_cut(int r, unsigned long long mask, resmpc_real *d)
 {
   int k, ia, kind, i, j, a, s, p, t = 0;
-  double sg, f[NX], b, fa[NT + 1][NX], g[NT][NU];
+  resmpc_real sg, f[NX], b, fa[NT + 1][NX], g[NT][NU];
   kind = df_row_def(r, &k, &ia, &sg, f, &b);
   for (i = 0; i < s_nz; ++i) d[i] = 0.0;
   if (kind == 0) {
@@ -263,19 +264,19 @@ static double df_cut(int r, unsigned long long mask, double *d)
   }
   for (p = 0; p <= k; ++p)                            /* fa[p] = f'A^p */
     for (j = 0; j < NX; ++j) {
-      double acc = 0.0;
+      resmpc_real acc = 0.0;
       for (i = 0; i < NX; ++i) acc += f[i] * s_Ap[p][i][j];
       fa[p][j] = acc;
     }
   for (i = 0; i < k; ++i)                             /* g_i = f'A^(k-1-i) B */
     for (a = 0; a < NU; ++a) {
-      double acc = 0.0;
+      resmpc_real acc = 0.0;
       for (j = 0; j < NX; ++j) acc += fa[k - 1 - i][j] * resmpc_df_B[j * NU + a];
       g[i][a] = acc;
       d[i * NU + a] = acc;
     }
   for (j = 0; j < k; ++j) for (s = 0; s < NX; ++s) {
-    double ws;
+    resmpc_real ws;
     if (!(s_w[s] > 0.0)) continue;
     ws = (mask >> t) & 1ULL ? -s_w[s] : s_w[s];
     ++t;
@@ -292,22 +293,22 @@ static double df_cut(int r, unsigned long long mask, double *d)
    |g_r(z') - g_r(z)| <= |f_r|_1 D_k with D_k = |dxbar_k|_inf + sum_{j,s} wbar_s |dPhi_kj e_s|_inf (stage k;
    input rows: |dv_k|_inf + sum wbar_s |dM_kj[a, s]|), so a row whose carried bound stays <= 0 is provably
    satisfied and is not evaluated (it could only be selected if violated). */
-static double s_ub[RESMPC_DF_MAX_NR], s_Gp[NT + 1][MTERM + 1][NX], s_zp[MZ];
+static resmpc_real s_ub[RESMPC_DF_MAX_NR], s_Gp[NT + 1][MTERM + 1][NX], s_zp[MZ];
 
 /* stage drifts D_k (state rows, k = 1..T) and Du_k (input rows, k = 0..T-1) since the previous point */
-static void df_drift(const double *z, double *D, double *Du)
+static void df_drift(const resmpc_real *z, resmpc_real *D, resmpc_real *Du)
 {
   int k, t, i, a;
   for (k = 0; k <= s_T; ++k) {
-    double d = 0.0, du = 0.0;
-    for (i = 0; i < NX; ++i) { double e = fabs(s_G[k][0][i] - s_Gp[k][0][i]); if (e > d) d = e; }
-    for (a = 0; a < NU && k < s_T; ++a) { double e = fabs(z[k * NU + a] - s_zp[k * NU + a]); if (e > du) du = e; }
+    resmpc_real d = 0.0, du = 0.0;
+    for (i = 0; i < NX; ++i) { resmpc_real e = fabs(s_G[k][0][i] - s_Gp[k][0][i]); if (e > d) d = e; }
+    for (a = 0; a < NU && k < s_T; ++a) { resmpc_real e = fabs(z[k * NU + a] - s_zp[k * NU + a]); if (e > du) du = e; }
     for (t = 0; t < s_nterm[k]; ++t) {
-      double m = 0.0, mu = 0.0;
-      for (i = 0; i < NX; ++i) { double e = fabs(s_G[k][1 + t][i] - s_Gp[k][1 + t][i]); if (e > m) m = e; }
+      resmpc_real m = 0.0, mu = 0.0;
+      for (i = 0; i < NX; ++i) { resmpc_real e = fabs(s_G[k][1 + t][i] - s_Gp[k][1 + t][i]); if (e > m) m = e; }
       for (a = 0; a < NU && k < s_T; ++a) {
         int id = s_idx[k][s_tj[t]][a][s_ts[t]];
-        double e = fabs(z[id] - s_zp[id]);
+        resmpc_real e = fabs(z[id] - s_zp[id]);
         if (e > mu) mu = e;
       }
       d += s_gw[t] * m; du += s_gw[t] * mu;
@@ -318,17 +319,17 @@ static void df_drift(const double *z, double *D, double *Du)
 
 /* every robust row at z (df_predict(z) done): the largest scaled violation, and the (at most KSEL) most
    violated rows above VIOL_TOL in bestr/bestm, decreasing, ties: lower row index. first: no screening. */
-static double df_separate(const double *z, int first, int *nsel, int *bestr, unsigned long long *bestm)
+static resmpc_real df_separate(const resmpc_real *z, int first, int *nsel, int *bestr, unsigned long long *bestm)
 {
-  double worst = -1e300, bestv[KSEL], D[NT + 1], Du[NT + 1];
+  resmpc_real worst = -1e300, bestv[KSEL], D[NT + 1], Du[NT + 1];
   int r, n = 0, i, t, k, w = 0;
   if (!first) df_drift(z, D, Du);
   for (r = 0; r < s_nr; ++r) {
-    double g, sc;
+    resmpc_real g, sc;
     unsigned long long mk = 0;
     int ia = 0, kind;
-    double sgn = 0.0, fb[NX], b;
-    const double *f = fb;
+    resmpc_real sgn = 0.0, fb[NX], b;
+    const resmpc_real *f = fb;
     k = 0;
     if (r >= s_nin + s_nst) {                        /* terminal row: f, b read in place */
       kind = 2; k = s_T;
@@ -338,8 +339,8 @@ static double df_separate(const double *z, int first, int *nsel, int *bestr, uns
       kind = df_row_def(r, &k, &ia, &sgn, fb, &b);
     }
     if (!first) {
-      double bnd;
-      if (r >= s_nin) { double fn = 0.0; for (i = 0; i < NX; ++i) fn += fabs(f[i]); bnd = fn * D[k]; }
+      resmpc_real bnd;
+      if (r >= s_nin) { resmpc_real fn = 0.0; for (i = 0; i < NX; ++i) fn += fabs(f[i]); bnd = fn * D[k]; }
       else bnd = Du[k];
       w += NX;
       if (s_ub[r] + bnd <= 0.0) {                    /* provably satisfied */
@@ -385,7 +386,7 @@ static int df_find_cut(int r, unsigned long long mask)
 /* Rinv of the LDP, block diagonal: Rv^-1 (upper triangular) on the first nb = nv variables, the
    diagonal s_rd on the others. Kept both dense by block (s_Rvi, s_rd: the products below exploit the
    structure) and packed upper in s_Rinv (DAQP's layout). Returns 0 if Hv is not positive definite. */
-static double s_Rvi[NT * NU][NT * NU], s_rd[MW];
+static resmpc_real s_Rvi[NT * NU][NT * NU], s_rd[MW];
 static int s_nb;
 
 /* The n variables' simple bounds are DAQP's simple bounds (ms = n): LDP row i < n is row i of Rinv,
@@ -394,7 +395,7 @@ static void df_pack_rinv(int n)
 {
   int i, j, disp;
   for (i = 0, disp = 0; i < n; ++i) {
-    double nrm = 0.0;
+    resmpc_real nrm = 0.0;
     if (i < s_nb) for (j = i; j < s_nb; ++j) nrm += s_Rvi[i][j] * s_Rvi[i][j];
     else nrm = s_rd[i] * s_rd[i];
     nrm = 1.0 / sqrt(nrm);
@@ -405,18 +406,18 @@ static void df_pack_rinv(int n)
 }
 
 /* simple bound bl <= z_i <= bu kept in s_lo, s_hi (LDP row i: Rinv's row, scaling from df_pack_rinv) */
-static void df_set_bound(int i, double bl, double bu)
+static void df_set_bound(int i, resmpc_real bl, resmpc_real bu)
 {
   s_lo[i] = bl; s_hi[i] = bu; s_sense[i] = 0;
 }
 
-static int df_rinv(int n, int nv, double rdiag)
+static int df_rinv(int n, int nv, resmpc_real rdiag)
 {
   int i, j, k;
   /* Cholesky Hv = R'R, R upper, in s_Rv */
   for (i = 0; i < nv; ++i)
     for (j = i; j < nv; ++j) {
-      double acc = s_pair->Hv[i * nv + j];
+      resmpc_real acc = s_pair->Hv[i * nv + j];
       for (k = 0; k < i; ++k) acc -= s_Rv[k][i] * s_Rv[k][j];
       if (i == j) {
         if (!(acc > 0.0)) return 0;
@@ -427,7 +428,7 @@ static int df_rinv(int n, int nv, double rdiag)
     }
   for (j = nv - 1; j >= 0; --j) {            /* column j of R^-1 by back substitution, rows <= j */
     for (i = j; i >= 0; --i) {
-      double acc = i == j ? 1.0 : 0.0;
+      resmpc_real acc = i == j ? 1.0 : 0.0;
       for (k = i + 1; k <= j; ++k) acc -= s_Rv[i][k] * s_Rvi[k][j];
       s_Rvi[i][j] = acc / s_Rv[i][i];
     }
@@ -440,12 +441,12 @@ static int df_rinv(int n, int nv, double rdiag)
 }
 
 /* LDP row `row` (a cut: a'z <= s_cutrhs[row - n]) from the QP row a (n entries): M = scaling a'Rinv */
-static int df_set_row(int n, int row, const double *a)
+static int df_set_row(int n, int row, const resmpc_real *a)
 {
-  double *m = s_M + (row - n) * n, nrm = 0.0;
+  resmpc_real *m = s_M + (row - n) * n, nrm = 0.0;
   int i, j;
   for (j = 0; j < s_nb; ++j) {
-    double acc = 0.0;
+    resmpc_real acc = 0.0;
     for (i = 0; i <= j; ++i) acc += a[i] * s_Rvi[i][j];
     m[j] = acc;
     nrm += acc * acc;
@@ -466,22 +467,22 @@ static void df_set_rhs(int n, int m)
 {
   int i, j;
   for (j = 0; j < s_nb; ++j) {
-    double acc = 0.0;
+    resmpc_real acc = 0.0;
     for (i = 0; i <= j; ++i) acc += s_Rvi[i][j] * s_f[i];
     s_v[j] = acc;
   }
   for (j = s_nb; j < n; ++j) s_v[j] = s_rd[j] * s_f[j];
   for (i = 0; i < m; ++i) {
-    double mv = 0.0;
+    resmpc_real mv = 0.0;
     if (i < n) {                                   /* simple bound: normalised row i of Rinv */
-      const double *ri = s_Rinv + DAQP_R_OFFSET(i, n);
+      const resmpc_real *ri = s_Rinv + DAQP_R_OFFSET(i, n);
       for (j = i; j < n; ++j) mv += ri[j] * s_v[j];
     } else {
-      const double *mi = s_M + (i - n) * n;
+      const resmpc_real *mi = s_M + (i - n) * n;
       for (j = 0; j < n; ++j) mv += mi[j] * s_v[j];
     }
     {
-      double bu = i < n ? s_hi[i] : s_cutrhs[i - n], bl = i < n ? s_lo[i] : -DF_INF;
+      resmpc_real bu = i < n ? s_hi[i] : s_cutrhs[i - n], bl = i < n ? s_lo[i] : -DF_INF;
       s_du[i] = bu < DF_INF ? bu * s_scal[i] + mv : DF_INF;
       s_dl[i] = bl > -DF_INF ? bl * s_scal[i] + mv : -DF_INF;
     }
@@ -500,11 +501,11 @@ static void df_cold(int m)
 }
 
 /* z = Rinv (u - v) */
-static void df_primal(int n, double *z)
+static void df_primal(int n, resmpc_real *z)
 {
   int i, j;
   for (i = 0; i < s_nb; ++i) {
-    double acc = 0.0;
+    resmpc_real acc = 0.0;
     for (j = i; j < s_nb; ++j) acc += s_Rvi[i][j] * (s_u[j] - s_v[j]);
     z[i] = acc;
   }
@@ -513,16 +514,16 @@ static void df_primal(int n, double *z)
 
 /* the proximal weight on M becomes 1 / rdiag^2: Rinv's diagonal on M, the simple-bound rows and the cut rows
    (their M part scaled by the ratio, then normalised again); the next DAQP solve is cold */
-static int df_reweight(int n, double rdiag)
+static int df_reweight(int n, resmpc_real rdiag)
 {
   int c, j;
-  double ratio;
+  resmpc_real ratio;
   if (s_nb >= n) return 1;                            /* no M entries */
   ratio = rdiag / s_rd[s_nb];
   for (j = s_nb; j < n; ++j) s_rd[j] = rdiag;
   df_pack_rinv(n);
   for (c = 0; c < s_nc; ++c) {
-    double *m = s_M + c * n, nrm = 0.0, unscale = 1.0 / s_scal[n + c];
+    resmpc_real *m = s_M + c * n, nrm = 0.0, unscale = 1.0 / s_scal[n + c];
     for (j = 0; j < n; ++j) {
       m[j] *= j < s_nb ? unscale : unscale * ratio;
       nrm += m[j] * m[j];
@@ -542,13 +543,13 @@ static int df_reweight(int n, double rdiag)
 /* Farkas margin of y (multipliers of the cuts (row, mask), c < nc; non-positive or non-finite entries and rows
    that do not exist count as 0) for D z <= rhs(x0), lo <= z <= hi: (min over the box of (D'y)'z - y'rhs) /
    (1 + |y'rhs|); > 0 proves the relaxation (hence the problem) empty. df_farkas_margin: over the pool. */
-static double df_margin_of(const int *row, const unsigned long long *mask, const double *y, int nc)
+static resmpc_real df_margin_of(const int *row, const unsigned long long *mask, const resmpc_real *y, int nc)
 {
-  double g[MZ], d[MZ], yr = 0.0, bm = 0.0;
+  resmpc_real g[MZ], d[MZ], yr = 0.0, bm = 0.0;
   int i, c;
   for (i = 0; i < s_nz; ++i) g[i] = 0.0;
   for (c = 0; c < nc; ++c) {
-    double rhs;
+    resmpc_real rhs;
     if (!(y[c] > 0.0) || !df_finite(y[c]) || row[c] < 0 || row[c] >= s_nr) continue;
     rhs = df_cut(row[c], mask[c], d);              /* the cut and its right-hand side at this x0 */
     for (i = 0; i < s_nz; ++i) g[i] += y[c] * d[i];
@@ -558,31 +559,31 @@ static double df_margin_of(const int *row, const unsigned long long *mask, const
   return (bm - yr) / (1.0 + fabs(yr));
 }
 
-static double df_farkas_margin(const double *y) { return df_margin_of(s_crow, s_cmask, y, s_nc); }
+static resmpc_real df_farkas_margin(const resmpc_real *y) { return df_margin_of(s_crow, s_cmask, y, s_nc); }
 
 /* Farkas vector from DAQP's infeasibility exit: the singular dual direction (lam_star over the working
    set, sign-folded; the relaxation's rows n.. are the cuts, QP units = LDP units x scaling). Returns the
    checked margin (> RESMPC_DF_FARKAS_TOL: certified), -1e300 if no direction is available. */
-static double s_y[RESMPC_DF_MAX_CUTS];               /* the Farkas vector of the last infeasible verdict */
+static resmpc_real s_y[RESMPC_DF_MAX_CUTS];               /* the Farkas vector of the last infeasible verdict */
 
 /* multiplier of working-set entry i, sign-folded (DAQP stores it <= 0 for a row active at its lower bound,
    DAQP_IS_LOWER), in LDP units; *id: its LDP row, *lower: 1 if active at the lower bound */
-static double df_ws_lam(int i, int *id, int *lower)
+static resmpc_real df_ws_lam(int i, int *id, int *lower)
 {
   *id = s_WS[i];
   *lower = (s_sense[*id] & 2) != 0;
   return *lower ? -s_lam_star[i] : s_lam_star[i];
 }
 
-static double df_ray_margin(int n)
+static resmpc_real df_ray_margin(int n)
 {
-  double *y = s_y;
+  resmpc_real *y = s_y;
   int i, c;
   if (s_work.sing_ind == DAQP_EMPTY_IND) return -1e300;
   for (c = 0; c < s_nc; ++c) y[c] = 0.0;
   for (i = 0; i < s_work.n_active; ++i) {
     int id, lower;
-    double yi = df_ws_lam(i, &id, &lower);
+    resmpc_real yi = df_ws_lam(i, &id, &lower);
     if (id >= n && yi > 0.0) y[id - n] = yi * s_scal[id];
   }
   return df_farkas_margin(y);
@@ -612,10 +613,10 @@ static int df_daqp(int want, int m, int n, int *iterations)
 /* phase 1 (runtime/control/df_reference._certificate): min 1/2 t^2 + eps/2 |z - c|^2 s.t. D z - s t <= rhs, box, t >= 0;
    proximal steps until the multipliers certify infeasibility. Returns 1 certified, 0 not, -1 error, -2 the
    caller's iteration budget ran out. */
-static int df_certify(int *iters, double *margin)
+static int df_certify(int *iters, resmpc_real *margin)
 {
   int n = s_nz + 1, i, c, step;
-  double y[RESMPC_DF_MAX_CUTS], row[MW];
+  resmpc_real y[RESMPC_DF_MAX_CUTS], row[MW];
   *margin = 0.0;
   /* Rinv: diagonal 1/sqrt(eps) on z, 1 on t */
   s_nb = 0;
@@ -660,13 +661,13 @@ static int df_certify(int *iters, double *margin)
 
 /* The pair's stored facet (offline/df_certificates.py) farthest beyond x0: its index, and its box-scaled
    distance h0 + h'x0 in *dist (> 0: beyond it); -1 if the pair stores none. */
-static int df_facet(const double *x0, double *dist)
+static int df_facet(const resmpc_real *x0, resmpc_real *dist)
 {
   int k, i, best = -1;
   for (k = 0; k < s_pair->n_cert; ++k) {
     const float *h = s_pair->cert_h + k * (NX + 1);
-    double v = (double)h[0];
-    for (i = 0; i < NX; ++i) v += (double)h[i + 1] * x0[i];
+    resmpc_real v = (resmpc_real)h[0];
+    for (i = 0; i < NX; ++i) v += (resmpc_real)h[i + 1] * x0[i];
     if (best < 0 || v > *dist) { best = k; *dist = v; }
   }
   return best;
@@ -677,7 +678,7 @@ static int df_facet(const double *x0, double *dist)
 /* append cut (r, mask) as LDP row n + s_nc (width n). Returns 1 added, 0 already there, -1 full / error */
 static int df_push_cut(int n, int r, unsigned long long mask)
 {
-  double d[MZ], rhs;
+  resmpc_real d[MZ], rhs;
   if (df_find_cut(r, mask) >= 0) return 0;
   if (s_nc >= RESMPC_DF_MAX_CUTS) return -1;
   rhs = df_cut(r, mask, d);
@@ -719,7 +720,7 @@ static int df_prune(int n, int need)
 /* ---------------------------------------------------------------- lower bound on the cost */
 
 /* acc + x0'Y x0 (the cost's constant), term by term */
-static double df_plus_x0Yx0(double acc, const double *x0)
+static resmpc_real df_plus_x0Yx0(resmpc_real acc, const resmpc_real *x0)
 {
   int i, j;
   for (i = 0; i < NX; ++i) for (j = 0; j < NX; ++j) acc += x0[i] * s_pair->Y[i * NX + j] * x0[j];
@@ -727,13 +728,13 @@ static double df_plus_x0Yx0(double acc, const double *x0)
 }
 
 /* the cost 1/2 v'Hv v + (F x0)'v + x0'Y x0 at the current point s_z (f0 = F x0) */
-static double df_cost(const double *f0, const double *x0)
+static resmpc_real df_cost(const resmpc_real *f0, const resmpc_real *x0)
 {
-  double cst = 0.0;
-  const double *Hv = s_pair->Hv;
+  resmpc_real cst = 0.0;
+  const resmpc_real *Hv = s_pair->Hv;
   int i, j;
   for (i = 0; i < s_nv; ++i) {
-    double hz = 0.0;
+    resmpc_real hz = 0.0;
     for (j = 0; j < s_nv; ++j) hz += Hv[i * s_nv + j] * s_z[j];
     cst += s_z[i] * (0.5 * hz + f0[i]);
   }
@@ -745,15 +746,15 @@ static double df_cost(const double *f0, const double *x0)
    J(v) + y'(A z - b) <= min over the relaxation of J <= the optimal cost, since every cut is implied.
    Valid for any y >= 0 (only rounding enters), tight once the proximal step has converged. v part:
    -1/2 |Rv^-T g|^2 with g = F x0 + (A'y)_v; M part: the box minimum of (A'y)_M' M. */
-static double df_lower_bound(int n, const double *f0, const double *x0)
+static resmpc_real df_lower_bound(int n, const resmpc_real *f0, const resmpc_real *x0)
 {
-  double w[MW], g[MW], lb = 0.0, yb = 0.0;
+  resmpc_real w[MW], g[MW], lb = 0.0, yb = 0.0;
   int i, j;
   df_spend((n + s_nc) * n);
   for (j = 0; j < n; ++j) { w[j] = 0.0; g[j] = 0.0; }
   for (i = 0; i < s_work.n_active; ++i) {
     int id, lower;
-    double lam = df_ws_lam(i, &id, &lower), y, b;
+    resmpc_real lam = df_ws_lam(i, &id, &lower), y, b;
     if (!(lam > 0.0) || !df_finite(lam) || id < 0 || id >= n + s_nc) continue;
     y = lam * s_scal[id];                                 /* QP-row units */
     b = id < n ? (lower ? s_lo[id] : s_hi[id]) : s_cutrhs[id - n];
@@ -761,27 +762,27 @@ static double df_lower_bound(int n, const double *f0, const double *x0)
     if (id < n) {
       g[id] += lower ? -y : y;                            /* a bound row: a = e_id */
     } else {                                              /* a cut: a = (LDP row / scaling) R, R = Rinv^-1 */
-      const double *m = s_M + (id - n) * n;
+      const resmpc_real *m = s_M + (id - n) * n;
       for (j = 0; j < n; ++j) w[j] += (lower ? -lam : lam) * m[j];
     }
     yb += lower ? -y * b : y * b;
   }
   for (j = 0; j < s_nb; ++j) {                            /* (R' w)_j: Rv upper on v, 1 / rd on M */
-    double acc = 0.0;
+    resmpc_real acc = 0.0;
     for (i = 0; i <= j; ++i) acc += w[i] * s_Rv[i][j];
     g[j] += acc;
   }
   if (s_nb < n) {
-    double rinv = 1.0 / s_rd[s_nb];                       /* s_rd is one value on M */
+    resmpc_real rinv = 1.0 / s_rd[s_nb];                       /* s_rd is one value on M */
     for (j = s_nb; j < n; ++j) g[j] += w[j] * rinv;
   }
   for (j = 0; j < s_nv; ++j) {                            /* -1/2 |Rv^-T (f0 + g_v)|^2 */
-    double acc = 0.0;
+    resmpc_real acc = 0.0;
     for (i = 0; i <= j; ++i) acc += s_Rvi[i][j] * (f0[i] + g[i]);
     lb -= 0.5 * acc * acc;
   }
   for (j = s_nv; j < n; ++j) {
-    double lo = g[j] > 0.0 ? s_lo[j] : s_hi[j];
+    resmpc_real lo = g[j] > 0.0 ? s_lo[j] : s_hi[j];
     if (g[j] != 0.0 && !(lo > -DF_INF && lo < DF_INF)) return -DF_INF;   /* unbounded direction */
     lb += g[j] * lo;
   }
@@ -796,13 +797,13 @@ static double df_lower_bound(int n, const double *f0, const double *x0)
 /* The linear term at x0: s_f = f0 = F x0 on v, 0 on M; the proximal centre s_c of M: 0 cold; with a warm pool the
    fixed-feedback policy u = K x (the pair's Mc): measured fewer rounds in closed loop, while a cold solve from it
    proves a horizon dominated later (docs/DF_SOLVER.md). Returns the scale of the proximal stop, 1 + max |F x0|. */
-static double df_linear_term(int n, const double *x0, double *f0)
+static resmpc_real df_linear_term(int n, const resmpc_real *x0, resmpc_real *f0)
 {
-  double fscale = 1.0;
+  resmpc_real fscale = 1.0;
   int i, j;
   for (i = 0; i < n; ++i) s_f[i] = 0.0;
   for (i = 0; i < s_nv; ++i) {
-    double acc = 0.0;
+    resmpc_real acc = 0.0;
     for (j = 0; j < NX; ++j) acc += s_pair->F[i * NX + j] * x0[j];
     s_f[i] = acc;
     if (fabs(acc) + 1.0 > fscale) fscale = fabs(acc) + 1.0;
@@ -817,16 +818,16 @@ static double df_linear_term(int n, const double *x0, double *f0)
    chooses cuts, a verdict never rests on it); *beyond = 1 when x0 is more than SEED_DIST beyond it (facets = 0: no
    facet). Returns the number of cuts, or -1 when the pool's carried certificate, re-checked at this x0, proves the
    horizon infeasible without a QP (s_last_farkas and s_last_cuts set). */
-static int df_start_cuts(const double *x0, int facets, int *crow0, unsigned long long *cmask0, int *beyond)
+static int df_start_cuts(const resmpc_real *x0, int facets, int *crow0, unsigned long long *cmask0, int *beyond)
 {
-  double y0[RESMPC_DF_MAX_CUTS], dist = 0.0;
+  resmpc_real y0[RESMPC_DF_MAX_CUTS], dist = 0.0;
   int c, k, ncut0 = s_nc, has_y = 0;
   for (c = 0; c < ncut0; ++c) {
     crow0[c] = s_crow[c]; cmask0[c] = s_cmask[c]; y0[c] = s_y[c];
     has_y |= s_y[c] > 0.0;
   }
   if (has_y) {
-    double mg = df_margin_of(crow0, cmask0, y0, ncut0);
+    resmpc_real mg = df_margin_of(crow0, cmask0, y0, ncut0);
     if (mg > RESMPC_DF_FARKAS_TOL) {
       s_last_farkas = mg; s_last_cuts = ncut0;
       return -1;
@@ -848,7 +849,7 @@ static int df_start_cuts(const double *x0, int facets, int *crow0, unsigned long
 
 /* The first LDP: Hessian Hv on v and eps on M, the simple bounds, the starting cuts as rows, no Farkas vector.
    Returns 1, or 0 on a solver error. */
-static int df_first_ldp(int n, double eps, const int *crow0, const unsigned long long *cmask0, int ncut0)
+static int df_first_ldp(int n, resmpc_real eps, const int *crow0, const unsigned long long *cmask0, int ncut0)
 {
   int i, c;
   if (!df_rinv(n, s_nv, 1.0 / sqrt(eps))) return 0;
@@ -865,7 +866,7 @@ static int df_first_ldp(int n, double eps, const int *crow0, const unsigned long
    iterations: on a degenerate working set DAQP can take > 1000 before it leaves it, where a cold start from the
    same relaxation takes tens; so a stalled hot start is solved once more cold. Returns DAQP's exit flag, or
    DF_OUT_OF_BUDGET when the caller's budget is spent (before the round or during its solve). */
-static int df_solve_relaxation(int n, int rounds, double eps, const double *f0, int *iterations)
+static int df_solve_relaxation(int n, int rounds, resmpc_real eps, const resmpc_real *f0, int *iterations)
 {
   int i, flag;
   for (i = s_nv; i < n; ++i) s_f[i] = -eps * s_c[i];
@@ -885,7 +886,7 @@ static int df_solve_relaxation(int n, int rounds, double eps, const double *f0, 
    Returns RESMPC_INFEASIBLE (s_last_farkas its margin), RESMPC_BUDGET or RESMPC_ERR_SOLVER. */
 static int df_infeasible(int n, int *iterations)
 {
-  double mg = df_ray_margin(n);
+  resmpc_real mg = df_ray_margin(n);
   int cf;
   if (mg > RESMPC_DF_FARKAS_TOL) {
     s_last_farkas = mg;
@@ -899,11 +900,11 @@ static int df_infeasible(int n, int *iterations)
 /* s_z satisfies every robust row: the optimum once the proximal step has converged (eps dM <= PROX_TOL fscale,
    dM the step on M), else EPS_PROX_FINAL from now on (fast last steps). Returns RESMPC_OK (u0, cost written),
    RESMPC_ERR_SOLVER or DF_NEXT_ROUND. */
-static int df_feasible_point(int n, double *eps, double dM, double fscale, const double *f0, const double *x0,
-                             double *u0, double *cost)
+static int df_feasible_point(int n, resmpc_real *eps, resmpc_real dM, resmpc_real fscale, const resmpc_real *f0, const resmpc_real *x0,
+                             resmpc_real *u0, resmpc_real *cost)
 {
   if (*eps * dM <= RESMPC_DF_PROX_TOL * fscale) {
-    double cst = df_cost(f0, x0);
+    resmpc_real cst = df_cost(f0, x0);
     int i;
     if (!df_finite(cst)) return RESMPC_ERR_SOLVER;
     for (i = 0; i < NU; ++i) u0[i] = s_z[i];
@@ -922,16 +923,16 @@ static int df_feasible_point(int n, double *eps, double dM, double fscale, const
    formed only when that point costs more than `bound`); exact separation of every robust row (screened), the KSEL
    most violated kept; none violated: df_feasible_point; else their cuts join the LDP, the proximal centre moves
    to s_z. Returns a status, or DF_NEXT_ROUND. */
-static int df_round(int n, int rounds, double *eps, double fscale, const double *f0, const double *x0, double bound,
-                    double *u0, double *cost)
+static int df_round(int n, int rounds, resmpc_real *eps, resmpc_real fscale, const resmpc_real *f0, const resmpc_real *x0, resmpc_real bound,
+                    resmpc_real *u0, resmpc_real *cost)
 {
   int i, sel, added = 0, nsel = 0, bestr[KSEL];
-  double worst, dM = 0.0;
+  resmpc_real worst, dM = 0.0;
   unsigned long long bestm[KSEL];
   df_primal(n, s_z);
   for (i = 0; i < n; ++i) if (!df_finite(s_z[i])) return RESMPC_ERR_SOLVER;
   if (bound < DF_INF && df_cost(f0, x0) > bound) {
-    double lb = df_lower_bound(n, f0, x0);
+    resmpc_real lb = df_lower_bound(n, f0, x0);
     if (lb > bound) {
       *cost = lb;
       return RESMPC_DOMINATED;
@@ -940,7 +941,7 @@ static int df_round(int n, int rounds, double *eps, double fscale, const double 
   df_predict(s_z);
   worst = df_separate(s_z, rounds == 1, &nsel, bestr, bestm);
   for (i = s_nv; i < n; ++i) {
-    double d = fabs(s_z[i] - s_c[i]);
+    resmpc_real d = fabs(s_z[i] - s_c[i]);
     if (d > dM) dM = d;
     s_c[i] = s_z[i];
   }
@@ -957,12 +958,12 @@ static int df_round(int n, int rounds, double *eps, double fscale, const double 
 
 /* One solve: the problem data at x0, the starting cuts, then rounds of constraint generation until a verdict
    (at most RESMPC_DF_MAX_ROUNDS). facets = 0: without the stored facets (df_run's retry). */
-static int df_run_once(int q, int n_t, const double *x0, double bound, double *u0, double *cost,
+static int df_run_once(int q, int n_t, const resmpc_real *x0, resmpc_real bound, resmpc_real *u0, resmpc_real *cost,
                        int *iterations, int facets, int *beyond)
 {
   int n, rounds, ncut0, crow0[RESMPC_DF_MAX_CUTS];
-  double fscale, f0[MZ];
-  double eps = RESMPC_DF_EPS_PROX;   /* damps the zigzag between sign patterns while cuts are found; EPS_PROX_FINAL
+  resmpc_real fscale, f0[MZ];
+  resmpc_real eps = RESMPC_DF_EPS_PROX;   /* damps the zigzag between sign patterns while cuts are found; EPS_PROX_FINAL
                                         from the first point that satisfies every robust row (fast last steps) */
   unsigned long long cmask0[RESMPC_DF_MAX_CUTS];
   s_last_rounds = 0; s_last_cuts = 0; s_last_farkas = 0.0; s_last_pruned = 0;
@@ -989,7 +990,7 @@ static int df_run_once(int q, int n_t, const double *x0, double bound, double *u
    DAQP failed), once more from an empty pool without them (seen once in 14,400 `make agreement` x0, at LP
    margin 0.038). Not within SEED_DIST of a facet: such x0 are at tolerance level (the Python solver finds no
    certificate either), and a second solve there raised the worst near-boundary times 1.5-2x. */
-static int df_run(int q, int n_t, const double *x0, double bound, double *u0, double *cost, int *iterations)
+static int df_run(int q, int n_t, const resmpc_real *x0, resmpc_real bound, resmpc_real *u0, resmpc_real *cost, int *iterations)
 {
   int beyond = 0, st = df_run_once(q, n_t, x0, bound, u0, cost, iterations, 1, &beyond);
   if (st == RESMPC_ERR_SOLVER && beyond) {
@@ -1003,7 +1004,7 @@ static int df_run(int q, int n_t, const double *x0, double bound, double *u0, do
   return st;
 }
 
-static int df_check(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
+static int df_check(int q, int n_t, const resmpc_real *x0, resmpc_real *u0, resmpc_real *cost, int *iterations)
 {
   int i;
   if (u0) for (i = 0; i < NU; ++i) u0[i] = 0.0;
@@ -1018,7 +1019,7 @@ static int df_check(int q, int n_t, const double *x0, double *u0, double *cost, 
   return RESMPC_OK;
 }
 
-static int df_finish(int st, double *u0, double *cost)
+static int df_finish(int st, resmpc_real *u0, resmpc_real *cost)
 {
   if (st != RESMPC_OK) {
     int i;
@@ -1028,7 +1029,7 @@ static int df_finish(int st, double *u0, double *cost)
   return st;
 }
 
-int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
+int resmpc_df_solve(int q, int n_t, const resmpc_real *x0, resmpc_real *u0, resmpc_real *cost, int *iterations)
 {
   return resmpc_df_solve_below(0, q, n_t, x0, DF_INF, u0, cost, iterations);
 }
@@ -1040,7 +1041,7 @@ int resmpc_df_warm_reset(resmpc_df_warm *w)
   return RESMPC_OK;
 }
 
-int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, double *u0, double *cost,
+int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const resmpc_real *x0, resmpc_real *u0, resmpc_real *cost,
                        int *iterations)
 {
   if (!w) {
@@ -1050,14 +1051,14 @@ int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, doub
   return resmpc_df_solve_below(w, q, n_t, x0, DF_INF, u0, cost, iterations);
 }
 
-int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, double *u0,
-                          double *cost, int *iterations)
+int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const resmpc_real *x0, resmpc_real bound, resmpc_real *u0,
+                          resmpc_real *cost, int *iterations)
 {
   return resmpc_df_solve_limited(w, q, n_t, x0, bound, 0, 0, u0, cost, iterations);
 }
 
-int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, int max_rounds,
-                            int max_work, double *u0, double *cost, int *iterations)
+int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const resmpc_real *x0, resmpc_real bound, int max_rounds,
+                            int max_work, resmpc_real *u0, resmpc_real *cost, int *iterations)
 {
   int st = df_check(q, n_t, x0, u0, cost, iterations), c, k;
   s_used_work = 0;
@@ -1112,7 +1113,7 @@ int resmpc_df_last_work(int *work)
   return RESMPC_OK;
 }
 
-int resmpc_df_last_info(int *rounds, int *cuts, double *farkas)
+int resmpc_df_last_info(int *rounds, int *cuts, resmpc_real *farkas)
 {
   if (!rounds || !cuts || !farkas) return RESMPC_ERR_NULL;
   *rounds = s_last_rounds; *cuts = s_last_cuts; *farkas = s_last_farkas;

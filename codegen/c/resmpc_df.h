@@ -5,6 +5,7 @@
 #define RESMPC_DF_H
 
 #include "resmpc_status.h"     /* status codes + the symbol prefix map */
+#include "resmpc_real.h"       /* resmpc_real, used by the generated configuration */
 #include "resmpc_df_config.h"
 #include "resmpc_df_warm.h"    /* resmpc_df_warm: the caller-owned cut pool */
 
@@ -19,18 +20,18 @@ extern "C" {
    cap), RESMPC_ERR_SOLVER, RESMPC_ERR_BAD_HORIZON, RESMPC_ERR_BAD_Q, RESMPC_ERR_NONFINITE,
    RESMPC_ERR_NULL. x0 is not checked against X (resmpc_solve does that). Not reentrant (one static
    workspace sized for the largest (q, n_t)). */
-int resmpc_df_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations);
+int resmpc_df_solve(int q, int n_t, const resmpc_real *x0, resmpc_real *u0, resmpc_real *cost, int *iterations);
 
 /* As resmpc_df_solve, starting from (and updating) the cut pool in w. */
-int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const double *x0, double *u0, double *cost,
+int resmpc_df_solve_ws(resmpc_df_warm *w, int q, int n_t, const resmpc_real *x0, resmpc_real *u0, resmpc_real *cost,
                        int *iterations);
 
 /* As resmpc_df_solve_ws (w NULL: a cold start, w not touched), stopping early with RESMPC_DOMINATED once a
    lower bound on this horizon's optimal cost (weak duality on the current relaxation, docs/DF_SOLVER.md)
    exceeds `bound`: then *cost is that lower bound, u0 is 0, and the horizon cannot be the cheapest for a
    caller whose best cost so far is below `bound`. bound = +Inf (or NaN): no early stop, as resmpc_df_solve_ws. */
-int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, double *u0,
-                          double *cost, int *iterations);
+int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const resmpc_real *x0, resmpc_real bound, resmpc_real *u0,
+                          resmpc_real *cost, int *iterations);
 
 /* As resmpc_df_solve_below within a budget: at most max_rounds rounds and about max_work work (0: the solver's
    own caps only). Work counts the multiply-adds of the solver's dominant loops (DAQP's iterations over its rows,
@@ -38,8 +39,8 @@ int resmpc_df_solve_below(resmpc_df_warm *w, int q, int n_t, const double *x0, d
    proxy of its run time: a solve stops at the first check past the budget, so it exceeds it by at most one
    round's prediction and separation and one DAQP iteration. Out of budget: RESMPC_BUDGET, u0 and cost 0, the cuts found so far kept
    in w. A negative limit: RESMPC_ERR_ARG. */
-int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const double *x0, double bound, int max_rounds,
-                            int max_work, double *u0, double *cost, int *iterations);
+int resmpc_df_solve_limited(resmpc_df_warm *w, int q, int n_t, const resmpc_real *x0, resmpc_real bound, int max_rounds,
+                            int max_work, resmpc_real *u0, resmpc_real *cost, int *iterations);
 
 /* The work of the last solve (as counted for max_work, whether or not it was limited). */
 int resmpc_df_last_work(int *work);
@@ -51,7 +52,7 @@ int resmpc_df_warm_reset(resmpc_df_warm *w);
 int resmpc_df_available(int q, int n_t);
 
 /* Diagnostics of the last solve: robust-row rounds, cuts in the relaxation, Farkas margin (infeasible) */
-int resmpc_df_last_info(int *rounds, int *cuts, double *farkas);
+int resmpc_df_last_info(int *rounds, int *cuts, resmpc_real *farkas);
 
 #ifdef __cplusplus
 }

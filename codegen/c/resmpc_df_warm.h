@@ -6,6 +6,8 @@
 #ifndef RESMPC_DF_WARM_H
 #define RESMPC_DF_WARM_H
 
+#include "resmpc_real.h"
+
 /* Up to RESMPC_DF_WARM_CUTS cuts of the last (q, n_t) solved with it (the final working set first, then
    the latest other cuts). Cuts do not depend on x0 (only their right-hand sides do), so the cuts of the
    previous period are valid at the next one, and so is an infeasibility certificate once its margin is
@@ -15,7 +17,7 @@ typedef struct {
   int q, n_t, n_cuts;
   int row[RESMPC_DF_WARM_CUTS];
   unsigned long long signs[RESMPC_DF_WARM_CUTS];   /* bit t set: sign of term t is -1 */
-  double y[RESMPC_DF_WARM_CUTS];    /* Farkas multipliers of the cuts if the last verdict was infeasible, else 0 */
+  resmpc_real y[RESMPC_DF_WARM_CUTS];    /* Farkas multipliers of the cuts if the last verdict was infeasible, else 0 */
 } resmpc_df_warm;
 
 #endif /* RESMPC_DF_WARM_H */

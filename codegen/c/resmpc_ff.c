@@ -5,25 +5,26 @@
  * start: deterministic, history independent), acceptance check of every row, x = Rinv (u - v),
  * formulation cost. No malloc, no recursion, no VLAs, no stdio. */
 #include "resmpc_ff_tables.h"
+#include "resmpc_real.h"   /* before daqp.h: selects c_float */
 #include "daqp.h"
 #include "resmpc_daqp_ws.h"
 
-/* DAQP must be built in double precision (c_float == double): the const tables are passed as-is */
-typedef char resmpc_ff_c_float_is_double[sizeof(c_float) == sizeof(double) ? 1 : -1];
+/* DAQP must be built in the controller's precision (c_float == resmpc_real): the const tables are passed as-is */
+typedef char resmpc_ff_c_float_is_real[sizeof(c_float) == sizeof(resmpc_real) ? 1 : -1];
 
 /* static DAQP workspace and scratch (one solve at a time) */
-static double s_du[RESMPC_FF_MAX_NR], s_dl[RESMPC_FF_MAX_NR], s_Mu[RESMPC_FF_MAX_NR];
+static resmpc_real s_du[RESMPC_FF_MAX_NR], s_dl[RESMPC_FF_MAX_NR], s_Mu[RESMPC_FF_MAX_NR];
 static int s_sense[RESMPC_FF_MAX_NR];
-static double s_u[RESMPC_FF_MAX_NV + 1], s_xold[RESMPC_FF_MAX_NV + 1], s_v[RESMPC_FF_MAX_NV + 1];
-static double s_lam[RESMPC_FF_MAX_NV + 1], s_lam_star[RESMPC_FF_MAX_NV + 1], s_D[RESMPC_FF_MAX_NV + 1];
-static double s_xldl[RESMPC_FF_MAX_NV + 1], s_zldl[RESMPC_FF_MAX_NV + 1];
-static double s_L[(RESMPC_FF_MAX_NV + 1) * (RESMPC_FF_MAX_NV + 2) / 2];
+static resmpc_real s_u[RESMPC_FF_MAX_NV + 1], s_xold[RESMPC_FF_MAX_NV + 1], s_v[RESMPC_FF_MAX_NV + 1];
+static resmpc_real s_lam[RESMPC_FF_MAX_NV + 1], s_lam_star[RESMPC_FF_MAX_NV + 1], s_D[RESMPC_FF_MAX_NV + 1];
+static resmpc_real s_xldl[RESMPC_FF_MAX_NV + 1], s_zldl[RESMPC_FF_MAX_NV + 1];
+static resmpc_real s_L[(RESMPC_FF_MAX_NV + 1) * (RESMPC_FF_MAX_NV + 2) / 2];
 static int s_WS[RESMPC_FF_MAX_NV + 1], s_prox[RESMPC_FF_MAX_NV + 1];
 static DAQPSettings s_settings;
 static DAQPWorkspace s_work;
 
-static double ff_abs(double a) { return a < 0.0 ? -a : a; }
-static int ff_finite(double a) { return a == a && a < 1e300 && a > -1e300; }
+static resmpc_real ff_abs(resmpc_real a) { return a < 0.0 ? -a : a; }
+static int ff_finite(resmpc_real a) { return a == a && a < 1e300 && a > -1e300; }
 
 static void ff_settings(DAQPSettings *s)
 {
@@ -51,12 +52,12 @@ int resmpc_ff_available(int q, int n_t)
   return resmpc_ff_table[q * RESMPC_FF_N + (n_t - 1)].avail;
 }
 
-int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations)
+int resmpc_ff_solve(int q, int n_t, const resmpc_real *x0, resmpc_real *u0, resmpc_real *cost, int *iterations)
 {
   const resmpc_ff_problem *p;
   DAQPWorkspace *w = &s_work;
   int i, j, nv, nr, flag, has_eq = 0;
-  double c;
+  resmpc_real c;
   if (u0) for (i = 0; i < RESMPC_FF_NU; ++i) u0[i] = 0.0;
   if (cost) *cost = 0.0;
   if (iterations) *iterations = 0;
@@ -76,15 +77,15 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
   /* LDP right-hand sides and v at this x0; crossed bounds are infeasible, equal ones become
      equalities (what DAQP's daqp_check_bounds does on an update) */
   for (i = 0; i < nr; ++i) {
-    const double *du = p->Du + i * RESMPC_FF_NX, *dl = p->Dl + i * RESMPC_FF_NX;
-    double a = p->du0[i], b = p->dl0[i];
+    const resmpc_real *du = p->Du + i * RESMPC_FF_NX, *dl = p->Dl + i * RESMPC_FF_NX;
+    resmpc_real a = p->du0[i], b = p->dl0[i];
     for (j = 0; j < RESMPC_FF_NX; ++j) { a += du[j] * x0[j]; b += dl[j] * x0[j]; }
     s_du[i] = a; s_dl[i] = b; s_sense[i] = 0;
     if (a - b < -s_settings.primal_tol * p->scaling[i]) return RESMPC_INFEASIBLE;
     if (a - b < s_settings.zero_tol) { s_sense[i] = DAQP_ACTIVE | DAQP_IMMUTABLE | DAQP_AUTO_EQUALITY; has_eq = 1; }
   }
   for (i = 0; i < nv; ++i) {
-    double a = p->v0 ? p->v0[i] : 0.0;
+    resmpc_real a = p->v0 ? p->v0[i] : 0.0;
     for (j = 0; j < RESMPC_FF_NX; ++j) a += p->V[i * RESMPC_FF_NX + j] * x0[j];
     s_v[i] = a; s_u[i] = 0.0;
   }
@@ -98,8 +99,8 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
      scaling_i times row i of the QP), u finite */
   for (i = 0; i < nv; ++i) if (!ff_finite(s_u[i])) return RESMPC_ERR_SOLVER;
   for (i = 0; i < nr; ++i) {
-    const double *mi = p->M + i * nv;
-    double a = 0.0;
+    const resmpc_real *mi = p->M + i * nv;
+    resmpc_real a = 0.0;
     for (j = 0; j < nv; ++j) a += mi[j] * s_u[j];
     if (s_du[i] < RESMPC_FF_INF && a - s_du[i] > RESMPC_FF_CHECK_TOL * (p->scaling[i] + ff_abs(s_du[i]))) return RESMPC_ERR_SOLVER;
     if (s_dl[i] > -RESMPC_FF_INF && s_dl[i] - a > RESMPC_FF_CHECK_TOL * (p->scaling[i] + ff_abs(s_dl[i]))) return RESMPC_ERR_SOLVER;
@@ -107,13 +108,13 @@ int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, 
   ldp2qp_solution(w);                                  /* s_u <- x = Rinv (u - v) */
   c = p->c;
   for (i = 0; i < nv; ++i) {
-    double hx = 0.0, f = p->f0 ? p->f0[i] : 0.0;
+    resmpc_real hx = 0.0, f = p->f0 ? p->f0[i] : 0.0;
     for (j = 0; j < nv; ++j) hx += p->H[i * nv + j] * s_u[j];
     for (j = 0; j < RESMPC_FF_NX; ++j) f += p->F[i * RESMPC_FF_NX + j] * x0[j];
     c += s_u[i] * (0.5 * hx + f);
   }
   for (i = 0; i < RESMPC_FF_NX; ++i) {
-    double yx = p->y1 ? p->y1[i] : 0.0;
+    resmpc_real yx = p->y1 ? p->y1[i] : 0.0;
     for (j = 0; j < RESMPC_FF_NX; ++j) yx += p->Y[i * RESMPC_FF_NX + j] * x0[j];
     c += x0[i] * yx;
   }

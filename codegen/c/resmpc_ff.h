@@ -6,6 +6,7 @@
 #define RESMPC_FF_H
 
 #include "resmpc_status.h"
+#include "resmpc_real.h"
 #include "resmpc_ff_config.h"
 
 #ifdef __cplusplus
@@ -19,7 +20,7 @@ extern "C" {
    RESMPC_ERR_BAD_Q / RESMPC_ERR_NONFINITE / RESMPC_ERR_NULL; u0, cost, iterations always written
    (0 unless RESMPC_OK). x0 is not checked against X (resmpc_solve does that).
    Not reentrant (static DAQP workspace and scratch). */
-int resmpc_ff_solve(int q, int n_t, const double *x0, double *u0, double *cost, int *iterations);
+int resmpc_ff_solve(int q, int n_t, const resmpc_real *x0, resmpc_real *u0, resmpc_real *cost, int *iterations);
 
 /* 1 if (q, n_t) has a generated solver, 2 if certified infeasible for every x0 in X, 0 otherwise */
 int resmpc_ff_available(int q, int n_t);

@@ -9,12 +9,12 @@
  * (resmpc.codegen.ff_tables, maths in resmpc.offline.ldp). */
 typedef struct {
   int nv, nr;                        /* variables (N_t m), constraint rows */
-  double c;                          /* constant cost term */
-  const double *M, *scaling;         /* LDP rows (nr x nv, normalised) and their scaling */
-  const double *du0, *dl0, *Du, *Dl; /* d_upper = du0 + Du x0, d_lower = dl0 + Dl x0 (nr x nx) */
-  const double *Rinv;                /* inverse Cholesky factor of H, packed upper (DAQP layout) */
-  const double *V, *v0;              /* v = V x0 + v0 (nv x nx; v0 0 = zero) */
-  const double *H, *F, *f0, *Y, *y1; /* cost 1/2 x'Hx + (F x0 + f0)'x + x0'Y x0 + y1'x0 + c */
+  resmpc_real c;                          /* constant cost term */
+  const resmpc_real *M, *scaling;         /* LDP rows (nr x nv, normalised) and their scaling */
+  const resmpc_real *du0, *dl0, *Du, *Dl; /* d_upper = du0 + Du x0, d_lower = dl0 + Dl x0 (nr x nx) */
+  const resmpc_real *Rinv;                /* inverse Cholesky factor of H, packed upper (DAQP layout) */
+  const resmpc_real *V, *v0;              /* v = V x0 + v0 (nv x nx; v0 0 = zero) */
+  const resmpc_real *H, *F, *f0, *Y, *y1; /* cost 1/2 x'Hx + (F x0 + f0)'x + x0'Y x0 + y1'x0 + c */
 } resmpc_ff_problem;
 
 /* avail: 1 = solver p, 2 = certified infeasible for every x0 in X, 0 = none */

@@ -31,7 +31,7 @@
 #define DEFAULT_FEEDBACK 0
 #endif
 
-static double sat(double v, int a)
+static resmpc_real sat(resmpc_real v, int a)
 {
     if (v < resmpc_u_min[a]) {
         return resmpc_u_min[a];
@@ -42,7 +42,7 @@ static double sat(double v, int a)
     return v;
 }
 
-static void zero_input(double *u)          /* 0 clipped into U */
+static void zero_input(resmpc_real *u)          /* 0 clipped into U */
 {
     int a;
     for (a = 0; a < RESMPC_NU; ++a) {
@@ -50,11 +50,11 @@ static void zero_input(double *u)          /* 0 clipped into U */
     }
 }
 
-static void fallback(const resmpc_point *p, const double *x0, double *u)   /* K_q x0 saturated to U */
+static void fallback(const resmpc_point *p, const resmpc_real *x0, resmpc_real *u)   /* K_q x0 saturated to U */
 {
     int a, s;
     for (a = 0; a < RESMPC_NU; ++a) {
-        double acc = 0.0;
+        resmpc_real acc = 0.0;
         for (s = 0; s < RESMPC_NX; ++s) {
             acc += p->K[a][s] * x0[s];
         }
@@ -71,7 +71,7 @@ static const resmpc_point *point_of(int q)
 }
 
 /* Validation shared by both entry points; on failure u holds the defined fallback. */
-static int check(int q, const double *x0, double *u, const resmpc_point **pp)
+static int check(int q, const resmpc_real *x0, resmpc_real *u, const resmpc_point **pp)
 {
     const resmpc_point *p = point_of(q);
     int s;
@@ -105,10 +105,10 @@ static int check(int q, const double *x0, double *u, const resmpc_point **pp)
    limit: {rounds, work} left of the step's budget (DF only; 0 = no limit). */
 /* N_t = 1 at a certified point for a validated x0: the interval clip (m = 1) or the vertex QP on DAQP (m > 1).
    RESMPC_OK: u (in U) and *cost written; else the solver's status (u not written). */
-static int solve_one(const resmpc_point *p, int q, const double *x0, double *u, double *cost, int *iterations)
+static int solve_one(const resmpc_point *p, int q, const resmpc_real *x0, resmpc_real *u, resmpc_real *cost, int *iterations)
 {
 #if RESMPC_HAVE_CLIP
-    double v = 0.0, c = 0.0;
+    resmpc_real v = 0.0, c = 0.0;
     int st = resmpc_clip_solve(p, x0, &v, &c);
     (void)q;
     (void)iterations;
@@ -118,7 +118,7 @@ static int solve_one(const resmpc_point *p, int q, const double *x0, double *u, 
     }
     return st;
 #else
-    double v[RESMPC_NU], c = 0.0;            /* m > 1: the exact vertex QP on DAQP (resmpc_vqp.c) */
+    resmpc_real v[RESMPC_NU], c = 0.0;            /* m > 1: the exact vertex QP on DAQP (resmpc_vqp.c) */
     int it = 0, st;
     (void)p;
     st = resmpc_vqp_solve(q, x0, v, &c, &it);
@@ -139,11 +139,11 @@ static int solve_one(const resmpc_point *p, int q, const double *x0, double *u, 
    into U) and *cost written; RESMPC_DOMINATED: *cost = the lower bound that stopped it; else the solver's status,
    RESMPC_ERR_SOLVER for non-finite outputs or an unexpected status, RESMPC_ERR_BAD_HORIZON for a kind that is not
    compiled in. */
-static int solve_long(int q, int n_t, int feedback, const double *x0, resmpc_df_warm *warm, double bound,
-                      const int *limit, double *u, double *cost, int *iterations)
+static int solve_long(int q, int n_t, int feedback, const resmpc_real *x0, resmpc_df_warm *warm, resmpc_real bound,
+                      const int *limit, resmpc_real *u, resmpc_real *cost, int *iterations)
 {
-    double u0[RESMPC_NU];
-    double c = 0.0;
+    resmpc_real u0[RESMPC_NU];
+    resmpc_real c = 0.0;
     int st, it = 0, a, ok = 1;
     for (a = 0; a < RESMPC_NU; ++a) {
         u0[a] = 0.0;
@@ -192,8 +192,8 @@ static int solve_long(int q, int n_t, int feedback, const double *x0, resmpc_df_
    unless RESMPC_OK). warm: the cut pool of this horizon (DF only), NULL for a cold start. bound: a DF horizon
    stops with RESMPC_DOMINATED (cost = its lower bound) once its cost is proved above it; HUGE_VAL for none.
    limit: {rounds, work} left of the step's budget (DF only; 0 = no limit). */
-static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, const double *x0,
-                         resmpc_df_warm *warm, double bound, const int *limit, double *u, double *cost,
+static int solve_checked(const resmpc_point *p, int q, int n_t, int feedback, const resmpc_real *x0,
+                         resmpc_df_warm *warm, resmpc_real bound, const int *limit, resmpc_real *u, resmpc_real *cost,
                          int *iterations)
 {
     int st;
@@ -229,17 +229,17 @@ static int resolve_feedback(int feedback)   /* -1: unknown kind */
     return (feedback == RESMPC_FEEDBACK_FULL || feedback == RESMPC_FEEDBACK_FIXED) ? feedback : -1;
 }
 
-int resmpc_solve(int q, int n_t, const double *x0, resmpc_solution *out)
+int resmpc_solve(int q, int n_t, const resmpc_real *x0, resmpc_solution *out)
 {
     return resmpc_solve_with(RESMPC_FEEDBACK_DEFAULT, q, n_t, x0, out);
 }
 
-int resmpc_step(int q, const double *x0, resmpc_step_result *out)
+int resmpc_step(int q, const resmpc_real *x0, resmpc_step_result *out)
 {
     return resmpc_step_with(RESMPC_FEEDBACK_DEFAULT, q, x0, out);
 }
 
-int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_solution *out)
+int resmpc_solve_with(int feedback, int q, int n_t, const resmpc_real *x0, resmpc_solution *out)
 {
     const resmpc_point *p;
     int st, fb = resolve_feedback(feedback);
@@ -261,7 +261,7 @@ int resmpc_solve_with(int feedback, int q, int n_t, const double *x0, resmpc_sol
     return st;
 }
 
-int resmpc_step_with(int feedback, int q, const double *x0, resmpc_step_result *out)
+int resmpc_step_with(int feedback, int q, const resmpc_real *x0, resmpc_step_result *out)
 {
     return resmpc_step_ws(0, feedback, q, x0, out);
 }
@@ -270,7 +270,7 @@ typedef char step_horizons_fit_mask[RESMPC_N <= 32 ? 1 : -1];
 
 /* The tie rule over the horizons solved so far: the least cost in *best and the smallest horizon index whose
    cost is within RESMPC_COST_TIE_REL (1 + |best|) of it; -1 if none is RESMPC_OK. */
-static int choose(const resmpc_step_result *out, unsigned long solved, double *best)
+static int choose(const resmpc_step_result *out, unsigned long solved, resmpc_real *best)
 {
     int k, kb = -1;
     for (k = 0; k < RESMPC_N; ++k) {
@@ -303,7 +303,7 @@ int resmpc_warm_reset(resmpc_warm *w)
     return RESMPC_OK;
 }
 
-int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const double *x0, resmpc_step_result *out)
+int resmpc_step_ws(resmpc_warm *w, int feedback, int q, const resmpc_real *x0, resmpc_step_result *out)
 {
     return resmpc_step_budget(w, feedback, q, x0, 0, out);
 }
@@ -343,9 +343,9 @@ static void df_order(const resmpc_warm *w, int clip_ok, int *order)
 /* The bound a DF horizon k (index n_t - 1) gets from the choice so far (kc, least cost best; see
    resmpc_step_budget): before kc it must stay above best + the tie margin (+ RESMPC_BOUND_TOL for the solvers'
    tolerance), after kc it must not undercut cost_h[kc] by half the tie margin. HUGE_VAL: none chosen yet. */
-static double horizon_bound(const resmpc_step_result *out, int kc, int k, double best)
+static resmpc_real horizon_bound(const resmpc_step_result *out, int kc, int k, resmpc_real best)
 {
-    double c;
+    resmpc_real c;
     if (kc < 0) {
         return HUGE_VAL;
     }
@@ -359,7 +359,7 @@ static void add_df_work(int *used)
 {
 #if RESMPC_WITH_DF
     int rounds = 0, cuts = 0, work = 0;
-    double farkas = 0.0;
+    resmpc_real farkas = 0.0;
     (void)resmpc_df_last_info(&rounds, &cuts, &farkas);
     (void)resmpc_df_last_work(&work);
     used[0] += rounds;
@@ -369,12 +369,12 @@ static void add_df_work(int *used)
 #endif
 }
 
-int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const double *x0, const resmpc_budget *budget,
+int resmpc_step_budget(resmpc_warm *w, int feedback, int q, const resmpc_real *x0, const resmpc_budget *budget,
                        resmpc_step_result *out)
 {
     const resmpc_point *p;
-    double uh[RESMPC_N][RESMPC_NU];
-    double best = 0.0;
+    resmpc_real uh[RESMPC_N][RESMPC_NU];
+    resmpc_real best = 0.0;
     unsigned long solved = 0ul;              /* bit k: horizon k + 1 solved */
     int st, i, k, a, it, kc = -1, fb = resolve_feedback(feedback);
     int order[RESMPC_N];                     /* the horizons (index n_t - 1) in the order solved */
@@ -482,10 +482,10 @@ int resmpc_default_feedback(void)
     return DEFAULT_FEEDBACK;
 }
 
-int resmpc_fallback_input(int q, const double *x0, double *u)
+int resmpc_fallback_input(int q, const resmpc_real *x0, resmpc_real *u)
 {
     const resmpc_point *p = point_of(q);
-    double x[RESMPC_NX];
+    resmpc_real x[RESMPC_NX];
     int s;
     if (u == 0) {
         return RESMPC_ERR_NULL;

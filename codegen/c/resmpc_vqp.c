@@ -17,6 +17,7 @@
    then, but tools that take every fixed source, e.g. cppcheck, may) */
 typedef int resmpc_vqp_single_input_unused;
 #else
+#include "resmpc_real.h"   /* before daqp.h: selects c_float */
 #include "daqp.h"
 #include "resmpc_daqp_ws.h"
 
@@ -24,19 +25,19 @@ typedef int resmpc_vqp_single_input_unused;
 #define NU RESMPC_NU
 #define MR RESMPC_VQP_MAX_ROWS
 
-/* DAQP must be built in double precision (c_float == double): the const tables are passed as-is */
-typedef char resmpc_vqp_c_float_is_double[sizeof(c_float) == sizeof(double) ? 1 : -1];
+/* DAQP must be built in the controller's precision (c_float == resmpc_real): the const tables are passed as-is */
+typedef char resmpc_vqp_c_float_is_real[sizeof(c_float) == sizeof(resmpc_real) ? 1 : -1];
 
-static double s_du[MR], s_dl[MR], s_Mu[MR], s_c[RESMPC_VQP_MAX_FACETS];
+static resmpc_real s_du[MR], s_dl[MR], s_Mu[MR], s_c[RESMPC_VQP_MAX_FACETS];
 static int s_sense[MR];
-static double s_u[NU + 1], s_xold[NU + 1], s_v[NU + 1], s_lam[NU + 1], s_lam_star[NU + 1], s_D[NU + 1];
-static double s_xldl[NU + 1], s_zldl[NU + 1], s_L[(NU + 1) * (NU + 2) / 2];
+static resmpc_real s_u[NU + 1], s_xold[NU + 1], s_v[NU + 1], s_lam[NU + 1], s_lam_star[NU + 1], s_D[NU + 1];
+static resmpc_real s_xldl[NU + 1], s_zldl[NU + 1], s_L[(NU + 1) * (NU + 2) / 2];
 static int s_WS[NU + 1], s_prox[NU + 1];
 static DAQPSettings s_settings;
 static DAQPWorkspace s_work;
 
-static double vqp_abs(double a) { return a < 0.0 ? -a : a; }
-static int vqp_finite(double a) { return a == a && a < 1e300 && a > -1e300; }
+static resmpc_real vqp_abs(resmpc_real a) { return a < 0.0 ? -a : a; }
+static int vqp_finite(resmpc_real a) { return a == a && a < 1e300 && a > -1e300; }
 
 static void vqp_settings(DAQPSettings *s)
 {
@@ -60,14 +61,14 @@ static void vqp_workspace(DAQPWorkspace *w, const resmpc_vqp *p)
 }
 
 /* c_r = c0_r - max_i H_r (A + dA_i) x0 for every facet (the clip's reduction) */
-static void vqp_rhs(const resmpc_vqp *p, const double *x0)
+static void vqp_rhs(const resmpc_vqp *p, const resmpc_real *x0)
 {
-    double y[RESMPC_NA_MAX][NX];
+    resmpc_real y[RESMPC_NA_MAX][NX];
     int i, r, s, t;
     for (i = 0; i < p->n_a; ++i) {
-        const double *Mi = p->Av + i * (NX * NX);
+        const resmpc_real *Mi = p->Av + i * (NX * NX);
         for (s = 0; s < NX; ++s) {
-            double acc = 0.0;
+            resmpc_real acc = 0.0;
             for (t = 0; t < NX; ++t) {
                 acc += Mi[s * NX + t] * x0[t];
             }
@@ -75,10 +76,10 @@ static void vqp_rhs(const resmpc_vqp *p, const double *x0)
         }
     }
     for (r = 0; r < p->n_rows; ++r) {
-        const double *row = p->hc + r * (NX + 1);
-        double mx = -1e300;
+        const resmpc_real *row = p->hc + r * (NX + 1);
+        resmpc_real mx = -1e300;
         for (i = 0; i < p->n_a; ++i) {
-            double acc = 0.0;
+            resmpc_real acc = 0.0;
             for (s = 0; s < NX; ++s) {
                 acc += row[s] * y[i][s];
             }
@@ -94,9 +95,9 @@ static void vqp_rhs(const resmpc_vqp *p, const double *x0)
    LDP units x scaling; the reduced rows only, the U box enters exactly through its minimum):
    margin = (min over U of (sum_k y_k G_k)'v - sum_k y_k c_k) / (1 + |y'c|) > 0 proves the QP infeasible
    (every v in U satisfying the rows would give (G'y)'v <= y'c). -1e300: no direction available. */
-static double vqp_ray_margin(const resmpc_vqp *p)
+static resmpc_real vqp_ray_margin(const resmpc_vqp *p)
 {
-    double g[NU], yc = 0.0, bm = 0.0;
+    resmpc_real g[NU], yc = 0.0, bm = 0.0;
     int i, j;
     if (s_work.sing_ind == DAQP_EMPTY_IND) {
         return -1e300;
@@ -106,9 +107,9 @@ static double vqp_ray_margin(const resmpc_vqp *p)
     }
     for (i = 0; i < s_work.n_active; ++i) {
         int id = s_WS[i];
-        double yi = (s_sense[id] & 2) ? -s_lam_star[i] : s_lam_star[i];     /* DAQP_IS_LOWER */
+        resmpc_real yi = (s_sense[id] & 2) ? -s_lam_star[i] : s_lam_star[i];     /* DAQP_IS_LOWER */
         if (id >= NU && id < NU + p->n_g && yi > 0.0) {
-            const double *gk = p->G + (id - NU) * NU;
+            const resmpc_real *gk = p->G + (id - NU) * NU;
             yi *= p->scaling[id];
             for (j = 0; j < NU; ++j) {
                 g[j] += yi * gk[j];
@@ -124,11 +125,11 @@ static double vqp_ray_margin(const resmpc_vqp *p)
 
 /* The LDP's data at x0: v_ldp = V x0 (s_v), the bounds d = scaling bound + M v_ldp of the U box rows and of the
  * reduced rows (s_du, s_dl), every row inactive, s_u = 0. */
-static void vqp_ldp_bounds(const resmpc_vqp *p, const double *x0, int nr)
+static void vqp_ldp_bounds(const resmpc_vqp *p, const resmpc_real *x0, int nr)
 {
     int i, j, k;
     for (i = 0; i < NU; ++i) {                     /* v_ldp = V x0 */
-        double a = 0.0;
+        resmpc_real a = 0.0;
         for (j = 0; j < NX; ++j) {
             a += p->V[i][j] * x0[j];
         }
@@ -136,8 +137,8 @@ static void vqp_ldp_bounds(const resmpc_vqp *p, const double *x0, int nr)
         s_u[i] = 0.0;
     }
     for (k = 0; k < nr; ++k) {                     /* d = scaling bound + M v_ldp */
-        const double *mk = p->M + k * NU;
-        double mv = 0.0;
+        const resmpc_real *mk = p->M + k * NU;
+        resmpc_real mv = 0.0;
         for (j = 0; j < NU; ++j) {
             mv += mk[j] * s_v[j];
         }
@@ -169,8 +170,8 @@ static int vqp_accept(const resmpc_vqp *p)
         }
     }
     for (k = 0; k < p->n_g; ++k) {
-        const double *gk = p->G + k * NU;
-        double a = 0.0, b = s_c[p->grow[k]];
+        const resmpc_real *gk = p->G + k * NU;
+        resmpc_real a = 0.0, b = s_c[p->grow[k]];
         for (j = 0; j < NU; ++j) {
             a += gk[j] * s_u[j];
         }
@@ -182,12 +183,12 @@ static int vqp_accept(const resmpc_vqp *p)
 }
 
 /* The cost v'Rv + x1'QN x1 + x0'Q x0 at v = s_u, x1 = A x0 + B v (as the clip). */
-static double vqp_cost(int q, const double *x0)
+static resmpc_real vqp_cost(int q, const resmpc_real *x0)
 {
-    double x1[NX], c = 0.0;
+    resmpc_real x1[NX], c = 0.0;
     int i, j, s, t;
     for (s = 0; s < NX; ++s) {
-        double acc = 0.0;
+        resmpc_real acc = 0.0;
         for (t = 0; t < NX; ++t) {
             acc += resmpc_A[s][t] * x0[t];
         }
@@ -202,7 +203,7 @@ static double vqp_cost(int q, const double *x0)
         }
     }
     for (t = 0; t < NX; ++t) {
-        double w1 = 0.0, w0 = 0.0;
+        resmpc_real w1 = 0.0, w0 = 0.0;
         for (s = 0; s < NX; ++s) {
             w1 += x1[s] * resmpc_points[q].QN[s][t];
             w0 += x0[s] * resmpc_Q[s][t];
@@ -212,12 +213,12 @@ static double vqp_cost(int q, const double *x0)
     return c;
 }
 
-int resmpc_vqp_solve(int q, const double *x0, double *v, double *cost, int *iterations)
+int resmpc_vqp_solve(int q, const resmpc_real *x0, resmpc_real *v, resmpc_real *cost, int *iterations)
 {
     const resmpc_vqp *p;
     DAQPWorkspace *w = &s_work;
     int i, flag, nr;
-    double c;
+    resmpc_real c;
     for (i = 0; i < NU; ++i) {
         v[i] = 0.0;
     }

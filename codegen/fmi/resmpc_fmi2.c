@@ -34,8 +34,8 @@ typedef struct {
     int logging;
     fmu_phase phase;
     double time;
-    double y[NX];
-    double y_sub[NS][NX];
+    resmpc_real y[NX];             /* the controller's real type (resmpc_real.h); fmi2Real is double */
+    resmpc_real y_sub[NS][NX];
     int n_sub;
     resmpc_controller ctrl;        /* the state after the last committed period */
     resmpc_controller next;        /* the state after the tentative period (valid when computed) */
@@ -283,16 +283,16 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (i = 0; i < nvr; ++i) {
         fmi2ValueReference v = vr[i];
         if (v < RESMPC_FMU_VR_Y + NX) {
-            value[i] = f->y[v - RESMPC_FMU_VR_Y];
+            value[i] = (fmi2Real)f->y[v - RESMPC_FMU_VR_Y];
         } else if (v >= RESMPC_FMU_VR_YSUB && v < RESMPC_FMU_VR_YSUB + NS * NX) {
-            value[i] = f->y_sub[(v - RESMPC_FMU_VR_YSUB) / NX][(v - RESMPC_FMU_VR_YSUB) % NX];
+            value[i] = (fmi2Real)f->y_sub[(v - RESMPC_FMU_VR_YSUB) / NX][(v - RESMPC_FMU_VR_YSUB) % NX];
         } else if (v >= RESMPC_FMU_VR_U && v < RESMPC_FMU_VR_U + NU) {
             r = shown(f);
-            value[i] = r->u[v - RESMPC_FMU_VR_U];
+            value[i] = (fmi2Real)r->u[v - RESMPC_FMU_VR_U];
         } else if (v == RESMPC_FMU_VR_OMEGA_HAT) {
-            value[i] = shown(f)->omega_hat;
+            value[i] = (fmi2Real)shown(f)->omega_hat;
         } else if (v == RESMPC_FMU_VR_COST) {
-            value[i] = shown(f)->cost;
+            value[i] = (fmi2Real)shown(f)->cost;
         } else {
             log_error(f, "fmi2GetReal: unknown value reference");
             return fmi2Error;
@@ -361,9 +361,9 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (i = 0; i < nvr; ++i) {
         fmi2ValueReference v = vr[i];
         if (v < RESMPC_FMU_VR_Y + NX) {
-            f->y[v - RESMPC_FMU_VR_Y] = value[i];
+            f->y[v - RESMPC_FMU_VR_Y] = (resmpc_real)value[i];
         } else if (v >= RESMPC_FMU_VR_YSUB && v < RESMPC_FMU_VR_YSUB + NS * NX) {
-            f->y_sub[(v - RESMPC_FMU_VR_YSUB) / NX][(v - RESMPC_FMU_VR_YSUB) % NX] = value[i];
+            f->y_sub[(v - RESMPC_FMU_VR_YSUB) / NX][(v - RESMPC_FMU_VR_YSUB) % NX] = (resmpc_real)value[i];
         } else {
             log_error(f, "fmi2SetReal: not an input (y, y_sub)");
             return fmi2Error;

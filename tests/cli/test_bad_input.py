@@ -301,6 +301,11 @@ CASES = [
     Case("sim_empty_terminal", _sim(sets="empty_terminal"), r"terminal.*empty"),
     Case("sets_missing", lambda e, o: ["codegen", "--sets", str(e.root / "nope.json"), "--out", str(o)],
          r"nope\.json: cannot read"),
+    Case("fmu_sets_missing", lambda e, o: ["fmu", "--sets", str(e.root / "nope.json"), "--out", str(o)],
+         r"nope\.json: cannot read"),
+    Case("fmu_out_suffix", lambda e, o: ["fmu", "--sets", str(e.di_sets), "--out", str(o)], r"--out .*ends in \.fmu"),
+    Case("fmu_gen_foreign", lambda e, o: ["fmu", "--sets", str(e.di_sets), "--gen", str(REPO / "generated_c"),
+                                          "--out", str(o) + ".fmu"], r"--gen .*generated from other sets"),
     # --- config vs sets
     Case("sim_u_bounds", _sim(config="u3"), r"u3\.toml and sets .* differ in constraints\.u_max, constraints\.u_min"),
     Case("sim_m2_sets", lambda e, o: _sim()(e, o)[:5] + ["--sets", str(e.tt_sets)] + _sim()(e, o)[7:],

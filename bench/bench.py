@@ -113,9 +113,11 @@ def build_c(out: Path, lib_dir: Path) -> Path:
     return exe
 
 
-def run_c(exe: Path, mode: str, xfile: Path, reps: int):
-    """(avail {(q, h): (df, ff)}, states [(i, q, status, n_t, single_ns, min_ns, max_ns)])."""
-    r = subprocess.run([str(exe), mode, str(xfile), str(reps)], capture_output=True, text=True, check=True)
+def run_c(exe: Path, mode: str, xfile: Path, reps: int, clock: str = ""):
+    """(avail {(q, h): (df, ff)}, states [(i, q, status, n_t, single_ns, min_ns, max_ns)]); clock "cpu": thread CPU
+    time (bench_main.c)."""
+    r = subprocess.run([str(exe), mode, str(xfile), str(reps), *([clock] if clock else [])], capture_output=True,
+                       text=True, check=True)
     avail, states = {}, []
     for line in r.stdout.splitlines():
         w = line.split()

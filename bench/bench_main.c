@@ -1,7 +1,7 @@
 /* Pure-C timing loop for the generated controller (benchmark harness for bench/bench.py, not product
  * code: uses stdio). Linked against build/c/libresmpc.a (+ libresmpc_daqp.a, -lm).
  *
- *   bench_c MODE X0_FILE REPS [callgrind]
+ *   bench_c MODE X0_FILE REPS [callgrind | cpu]
  *
  * MODE    clip : resmpc_solve(q, 1, x0, &sol)                               (N_t = 1, interval clip)
  *         ff   : resmpc_step_with(RESMPC_FEEDBACK_FIXED, q, x0, &res)       (full step, fixed feedback)
@@ -23,6 +23,9 @@
  *   hor I Q H STATUS ITERATIONS SINGLE_NS MIN_NS
  *                            dfh / ffh instead of "state": per state and horizon
  *   done CALLS SINK
+ *
+ * With the 5th argument "cpu" the times are the calling thread's CPU time (CLOCK_THREAD_CPUTIME_ID) instead of
+ * CLOCK_MONOTONIC: time the process spent preempted on a loaded machine is not counted (bench/df_near.py).
  *
  * With the 5th argument "callgrind" (run under valgrind --tool=callgrind --collect-atstart=no):
  * one pass, collection switched on only around each call (CALLGRIND_TOGGLE_COLLECT) and the counters
@@ -54,10 +57,12 @@ static double t_single[MAXS], t_min[MAXS], t_max[MAXS];
 static double th_single[MAXS][RESMPC_N + 1], th_min[MAXS][RESMPC_N + 1];
 static int sth[MAXS][RESMPC_N + 1], ith[MAXS][RESMPC_N + 1];
 
+static clockid_t clk = CLOCK_MONOTONIC;
+
 static double now_ns(void)
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(clk, &ts);
     return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
 }
 
@@ -91,7 +96,7 @@ int main(int argc, char **argv)
     double sink = 0.0;
     FILE *f;
     if (argc < 4) {
-        fprintf(stderr, "usage: %s clip|ff|df|dfw|dfh|ffh X0_FILE REPS [callgrind]\n", argv[0]);
+        fprintf(stderr, "usage: %s clip|ff|df|dfw|dfh|ffh X0_FILE REPS [callgrind|cpu]\n", argv[0]);
         return 2;
     }
     if (!strcmp(argv[1], "clip")) mode = M_CLIP;
@@ -104,6 +109,7 @@ int main(int argc, char **argv)
     reps = atoi(argv[3]);
     if (reps < 1) reps = 1;
     cg = argc > 4 && !strcmp(argv[4], "callgrind");
+    if (argc > 4 && !strcmp(argv[4], "cpu")) clk = CLOCK_THREAD_CPUTIME_ID;
     if (mode == M_DFH || mode == M_FFH) cg = 0;
     if (cg) reps = 1;
     f = fopen(argv[2], "rb");

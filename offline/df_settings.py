@@ -30,7 +30,7 @@ class DFSettings:
     eps_phase1: float = 1e-8      # proximal weight on z in the phase-1 problem (certificates)
     phase1_steps: int = 16        # phase-1 steps; none certifies: tolerance level at the boundary, 'solver_error'
     prox_tol: float = 1e-11       # proximal step converged: eps |dM|_inf <= prox_tol (1 + |f|_inf)
-    farkas_tol: float = 1e-9      # certificate margin: boxmin(D'y)'z - y'rhs > farkas_tol (1 + |y'rhs|)
+    farkas_tol: float = 1e-9      # certificate: boxmin(D'y)'z - y'rhs > farkas_tol sum_c y_c (1 + |rhs_c| + |d_c|'|box|)
     primal_tol: float = 1e-12     # DAQP's primal tolerance (on the normalised LDP rows)
     daqp_iter_limit: int = 2000   # DAQP iterations per LDP (C)
     hot_iter_limit: int = 100     # ... of a hot-started LDP (C)

@@ -541,21 +541,27 @@ static int df_reweight(int n, double rdiag)
 
 /* Farkas margin of y (multipliers of the cuts (row, mask), c < nc; non-positive or non-finite entries and rows
    that do not exist count as 0) for D z <= rhs(x0), lo <= z <= hi: (min over the box of (D'y)'z - y'rhs) /
-   (1 + |y'rhs|); > 0 proves the relaxation (hence the problem) empty. df_farkas_margin: over the pool. */
+   sum_c y_c (1 + |rhs_c| + |d_c|'max(|lo|, |hi|)); > 0 proves the relaxation (hence the problem) empty. The
+   denominator makes the margin independent of the scale of y (phase 1's multipliers shrink with its optimal t,
+   DAQP's ray has no scale) and bounds the rounding of the numerator. df_farkas_margin: over the pool. */
 static double df_margin_of(const int *row, const unsigned long long *mask, const double *y, int nc)
 {
-  double g[MZ], d[MZ], yr = 0.0, bm = 0.0;
+  double g[MZ], d[MZ], yr = 0.0, bm = 0.0, mag = 0.0;
   int i, c;
   for (i = 0; i < s_nz; ++i) g[i] = 0.0;
   for (c = 0; c < nc; ++c) {
-    double rhs;
+    double rhs, dm = 0.0;
     if (!(y[c] > 0.0) || !df_finite(y[c]) || row[c] < 0 || row[c] >= s_nr) continue;
     rhs = df_cut(row[c], mask[c], d);              /* the cut and its right-hand side at this x0 */
-    for (i = 0; i < s_nz; ++i) g[i] += y[c] * d[i];
+    for (i = 0; i < s_nz; ++i) {
+      g[i] += y[c] * d[i];
+      dm += fabs(d[i]) * (fabs(s_lo[i]) > fabs(s_hi[i]) ? fabs(s_lo[i]) : fabs(s_hi[i]));
+    }
     yr += y[c] * rhs;
+    mag += y[c] * (1.0 + fabs(rhs) + dm);
   }
   for (i = 0; i < s_nz; ++i) bm += g[i] > 0.0 ? g[i] * s_lo[i] : g[i] * s_hi[i];
-  return (bm - yr) / (1.0 + fabs(yr));
+  return mag > 0.0 ? (bm - yr) / mag : 0.0;
 }
 
 static double df_farkas_margin(const double *y) { return df_margin_of(s_crow, s_cmask, y, s_nc); }
@@ -571,7 +577,7 @@ static double df_ws_lam(int i, int *id, int *lower)
 {
   *id = s_WS[i];
   *lower = (s_sense[*id] & 2) != 0;
-  return *lower ? -s_lam_star[i] : s_lam_star[i];
+  return *lower ? -s_work.lam_star[i] : s_work.lam_star[i];
 }
 
 static double df_ray_margin(int n)
@@ -643,7 +649,7 @@ static int df_certify(int *iters, double *margin)
     for (c = 0; c < s_nc; ++c) y[c] = 0.0;
     for (i = 0; i < s_work.n_active; ++i) {
       int id = s_WS[i];
-      if (id >= n && s_lam_star[i] > 0.0) y[id - n] = s_lam_star[i] * s_scal[id];   /* QP-row units */
+      if (id >= n && s_work.lam_star[i] > 0.0) y[id - n] = s_work.lam_star[i] * s_scal[id];   /* QP-row units */
     }
     *margin = df_farkas_margin(y);
     if (*margin > RESMPC_DF_FARKAS_TOL) {

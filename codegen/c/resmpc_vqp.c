@@ -106,7 +106,7 @@ static double vqp_ray_margin(const resmpc_vqp *p)
     }
     for (i = 0; i < s_work.n_active; ++i) {
         int id = s_WS[i];
-        double yi = (s_sense[id] & 2) ? -s_lam_star[i] : s_lam_star[i];     /* DAQP_IS_LOWER */
+        double yi = (s_sense[id] & 2) ? -s_work.lam_star[i] : s_work.lam_star[i];     /* DAQP_IS_LOWER */
         if (id >= NU && id < NU + p->n_g && yi > 0.0) {
             const double *gk = p->G + (id - NU) * NU;
             yi *= p->scaling[id];

@@ -95,12 +95,15 @@ def _scale(rows: DFRows, x0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def farkas_margin(D: np.ndarray, rhs: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
-    """min over lo <= z <= hi of (D'y)'z - y'rhs, relative to 1 + |y'rhs| (> 0: D z <= rhs is empty)."""
+    """min over lo <= z <= hi of (D'y)'z - y'rhs (> 0: D z <= rhs is empty), relative to the magnitude of what it
+    sums, sum_c y_c (1 + |rhs_c| + |d_c|'max(|lo|, |hi|)): independent of the scale of y (a Farkas vector is one
+    up to a factor) and a bound on the rounding of the sum (docs/DF_SOLVER.md, step 4)."""
     y = np.maximum(np.asarray(y, float), 0.0)
     g = D.T @ y
     bm = float(np.sum(np.minimum(g * lo, g * hi)))
     yr = float(y @ rhs)
-    return (bm - yr) / (1.0 + abs(yr))
+    mag = float(y @ (1.0 + np.abs(rhs) + np.abs(D) @ np.maximum(np.abs(lo), np.abs(hi))))
+    return (bm - yr) / mag if mag > 0.0 else 0.0
 
 
 def _daqp(H, f, D, rhs, lo, hi, st: CGSettings):

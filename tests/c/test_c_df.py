@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -388,3 +389,52 @@ def test_warm_garbage_pool_is_harmless(acc, df_lib):
         assert warm[0] == cold[0]
         if cold[0] == OK:
             assert abs(warm[1][0] - cold[1][0]) <= UTOL * (1 + abs(cold[1][0]))
+
+
+
+# pairs and rays (tests/near_boundary.ray_states, seed 0, the first 2 rays) where the solver before issue 28 gave
+# RESMPC_ERR_SOLVER at LP margins of 2e-6 to 1.6e-5 (6 of these 32 x0): DAQP's multipliers were read from a buffer
+# DAQP had swapped out, and the Farkas margin was not invariant to the scale of the multipliers
+NEAR_PAIRS = [(7, 4), (11, 2), (10, 2), (3, 5)]
+
+
+@pytest.fixture(scope="module")
+def near_lib(acc, tmp_path_factory):
+    lib, _ = build_df_library(acc, tmp_path_factory.mktemp("df_near"), NEAR_PAIRS)
+    return DFLib(lib, int(acc.m))
+
+
+@pytest.mark.slow
+def test_decides_near_the_boundary(acc, near_lib, tight):
+    """Issue 28 item 4: x0 at relative offsets 1e-6 and 1e-4 inside and outside each pair's feasible region along
+    random rays (tests/near_boundary.py, from sets.json with HiGHS): every x0 whose LP margin is >= 1e-6 in
+    magnitude gets a verdict (no RESMPC_ERR_SOLVER / ERR_ITER), every verdict agrees with the sign of the LP
+    margin (an OK beyond the boundary or an INFEASIBLE inside would be wrong at any margin > 1e-9), infeasible
+    ones carry a checked Farkas margin, and the Python solver decides them the same way. `make bench` runs the
+    same check on every pair (bench/df_near.py)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    import near_boundary as nb
+    n = {"ok": 0, "infeasible": 0, "undecided": 0, "decided_at_1e-6": 0}
+    for q, n_t in NEAR_PAIRS:
+        rs = nb.ray_states(acc, q, n_t, 2, offsets=(1e-6, 1e-4), seed=0, qp=tight.problem(q, n_t))
+        assert rs is not None and len(rs.x) == 8, (q, n_t)
+        rows = dr.df_rows(acc, acc.points[q], n_t)
+        for x0, m in zip(rs.x, rs.margin):
+            st, u, c, _ = near_lib.solve(q, n_t, x0)
+            farkas = near_lib.info()[2]
+            if abs(m) >= BOUNDARY:
+                assert st in (OK, INFEASIBLE), (q, n_t, x0.tolist(), m, st)
+                n["decided_at_1e-6"] += 1
+            if st == OK:
+                assert m <= 1e-9, (q, n_t, x0.tolist(), m)
+                n["ok"] += 1
+            elif st == INFEASIBLE:
+                assert m >= -1e-9 and farkas > df_tables.SETTINGS["farkas_tol"], (q, n_t, x0.tolist(), m, farkas)
+                n["infeasible"] += 1
+            else:
+                n["undecided"] += 1
+            if abs(m) >= BOUNDARY:
+                py = df_ref.solve(rows, x0)
+                assert py.status == ("ok" if st == OK else "infeasible"), (q, n_t, x0.tolist(), m, py.status)
+    print(f"near boundary, {len(NEAR_PAIRS)} pairs: {n}")
+    assert n["ok"] > 0 and n["infeasible"] > 0 and n["decided_at_1e-6"] >= 12

@@ -26,13 +26,13 @@ pytestmark = pytest.mark.slow
 
 
 def _exact(rows, cert, x0):
-    """Unscaled exact margin of the certificate's cuts at x0 (runtime/df_ref.stored_margin x (1 + |y'rhs|))."""
+    """Unscaled exact margin of the certificate's cuts at x0 (runtime/df_ref.stored_margin x its magnitude)."""
     D, e = cert.cuts(rows)
     rhs = e - rows.cx[cert.rows] @ x0
-    yr = float(cert.y @ rhs)
+    mag = float(cert.y @ (1.0 + np.abs(rhs) + np.abs(D) @ np.maximum(np.abs(rows.lo), np.abs(rows.hi))))
     scaled = farkas_margin(D, rhs, cert.y, rows.lo, rows.hi)
     assert scaled == df_ref.stored_margin(rows, cert, x0)
-    return scaled * (1.0 + abs(yr))
+    return scaled * mag
 
 
 @pytest.fixture(scope="module")

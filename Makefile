@@ -130,7 +130,9 @@ clean:
 
 # Benchmark of the online step (not a test; ~6 min on 2 shared cores): generated C (pure-C loop + ctypes) vs the
 # Python reference, CasADi + Ipopt and OSQP from Python on the same closed-loop states, N_t = 1 / FF step /
-# DF step, + callgrind counts -> build/bench/bench.json, bench.md. Needs the library of `make codegen`.
+# DF step, + callgrind counts, + its own row for DF states at relative offsets 1e-7, 1e-6, 1e-4 from every DF pair's
+# boundary (bench/df_near.py: statuses, verdict and step times; +5 min the first time, its states are cached in
+# build/bench/df_near/) -> build/bench/bench.json, bench.md. Needs the library of `make codegen`.
 BENCH_FLAGS ?=
 .PHONY: bench
 bench: setup

@@ -372,6 +372,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cg-df-states", type=int, default=10, help="states per q in the DF callgrind runs")
     ap.add_argument("--boundary", type=int, default=3, help="near-boundary bisections per q and DF horizon")
     ap.add_argument("--bisect", type=int, default=30, help="bisection steps per near-boundary state")
+    ap.add_argument("--near-rays", type=int, default=10,
+                    help="rays per DF pair of the near-boundary row (bench/df_near.py; 0: not run)")
     a = ap.parse_args(argv)
     t_start = time.time()
     phase: dict = {}
@@ -685,6 +687,14 @@ def main(argv=None) -> int:
                 osqp_settings=osqp_settings, clarabel=CLARABEL_SETTINGS,
                 ipopt="casadi conic('nlpsol', ipopt), Ipopt defaults (tol 1e-8), print_level 0",
                 date=time.strftime("%Y-%m-%d %H:%M:%S"))
+    if a.near_rays > 0:       # issue 28: states at relative offsets from every DF pair's boundary (bench/df_near.py)
+        t0 = time.time()
+        import df_near
+        df_near.main(["--sets", str(a.sets), "--lib-dir", str(a.lib_dir), "--out", str(out / "df_near"),
+                      "--rays", str(a.near_rays), "--seed", str(a.seed)])
+        overall["df_near"] = json.loads((out / "df_near" / "df_near.json").read_text())
+        phase["df_near_s"] = time.time() - t0
+        meta["phases_s"] = phase
     doc = dict(meta=meta, per_q=per_q, overall=overall)
     (out / "bench.json").write_text(json.dumps(doc, indent=1) + "\n")
     (out / "bench.md").write_text(markdown(doc))
@@ -825,6 +835,10 @@ def markdown(doc) -> str:
               f"{wo['target_median_us']:.0f} / {wo['target_max_us']:.0f}: median "
               f"{'met' if wo['meets_median'] else 'NOT met'}, max {'met' if wo['meets_max'] else 'NOT met'}); "
               f"near-boundary states median {fmt(wb.get('min_median_us'))} µs, max {fmt(wb.get('min_max_us'))} µs."]
+    if ov.get("df_near"):
+        import df_near
+        L += ["", "## DF horizons at relative offsets from their boundary (bench/df_near.py)", "",
+              df_near.markdown(ov["df_near"])]
     ph = meta["phases_s"]
     L += ["", "Wall seconds per phase: " + ", ".join(f"{k[:-2]} {v:.0f}" for k, v in ph.items()), ""]
     return "\n".join(L)

@@ -4,7 +4,7 @@ States: for every generated DF pair (q, N_t) with a non-empty feasible region, `
 interior point, each placed at relative offsets 1e-7, 1e-6 and 1e-4 inside and outside the region's boundary
 (tests/near_boundary.py, from sets.json alone with HiGHS), each with its scaled LP margin of the full standard
 form (offline/df_rows.min_violation, re-solved warm). Cached in --out/states.npz (reused when it exists and the
-arguments match).
+sets file's sha256 and the arguments match).
 
 C (bench/bench_main.c on --lib-dir/libresmpc.a, min of --reps passes, the calling thread's CPU time, so time spent
 preempted on a shared machine is not counted):
@@ -26,6 +26,7 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
+import hashlib  # noqa: E402
 import json  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -159,8 +160,8 @@ def main(argv=None) -> int:
     sets = load_sets(a.sets)
     gen_pairs = [tuple(p) for p in json.loads((ROOT / "generated_c" / "resmpc_df_manifest.json").read_text())["pairs"]]
     pairs = ([tuple(int(v) for v in s.split(",")) for s in a.pairs.split(";")] if a.pairs else gen_pairs)
-    key = json.dumps(dict(sets=str(Path(a.sets).resolve()), mtime=Path(a.sets).stat().st_mtime, rays=a.rays,
-                          seed=a.seed, pairs=pairs))
+    key = json.dumps(dict(sets=hashlib.sha256(Path(a.sets).read_bytes()).hexdigest(), rays=a.rays, seed=a.seed,
+                          pairs=pairs))
     cache = out / "states.npz"
     if cache.exists() and str(np.load(cache)["key"]) == key:
         z = np.load(cache)

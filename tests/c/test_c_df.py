@@ -329,15 +329,16 @@ def test_offline_facets_decide_in_one_round(acc, df_lib):
 
 
 def test_facet_pool_without_certificate_falls_back(acc, df_lib):
-    """x0 clearly beyond a stored facet of (16, 2) (LP margin 0.038) whose cuts DAQP finds infeasible but C's
-    phase 1 certifies no margin for: the solver starts once more without the facets and proves it
-    infeasible (this was RESMPC_ERR_SOLVER, the one failure of a `make agreement` run)."""
+    """x0 clearly beyond a stored facet of (16, 2) (LP margin 0.038) whose cuts DAQP finds infeasible: before
+    issue 28 C's phase 1 certified no margin for them (it read DAQP's multipliers from a stale buffer), so the
+    solver started once more without the facets (6 rounds; before that fallback this was RESMPC_ERR_SOLVER, the
+    one failure of a `make agreement` run). Now DAQP's ray proves it in the facets' first round."""
     lib = df_lib[0]
     x0 = np.array([-3.941241865582964, 9.813081644358318, 10.988147031022551])
     qp = df_qp(acc, acc.points[16], 2, feedback="full", bound="paper")
     assert dr.min_violation(qp, x0) > 1e-2
     assert lib.solve(16, 2, x0)[0] == INFEASIBLE
-    assert lib.info()[2] > df_tables.SETTINGS["farkas_tol"]
+    assert lib.info()[2] > df_tables.SETTINGS["farkas_tol"] and lib.info()[0] == 1
 
 
 def test_limited_solve_stops_within_its_budget(acc, df_lib):

@@ -7,7 +7,7 @@ GEN     ?= generated_c
 CBUILD  ?= build/c
 OFFLINE_SRC := $(wildcard offline/*.py)
 
-.PHONY: setup test demo offline codegen ctest clean worstcase plant2 paperclaim regime
+.PHONY: setup test demo offline codegen ctest clean worstcase plant2 paperclaim regime value
 
 # the venv at the pinned versions of constraints.txt (bit-reproducible offline sets and generated_c/)
 .venv/.stamp: pyproject.toml constraints.txt
@@ -73,8 +73,9 @@ test: setup $(OUT)/sets.json
 DEMO_LOG      ?= /dev/null
 DEMO_WC_RUNS  ?= 20
 DEMO_PC_RUNS  ?= 3
-DEMO_RG_FLAGS ?= --runs 2
-DEMO_SIZES = WC_RUNS=$(DEMO_WC_RUNS) PC_RUNS=$(DEMO_PC_RUNS) RG_FLAGS="$(DEMO_RG_FLAGS)" DEMO_LOG=out/DEMO.md
+DEMO_RG_FLAGS ?= --runs 3
+DEMO_SIZES = WC_RUNS=$(DEMO_WC_RUNS) PC_RUNS=$(DEMO_PC_RUNS) RG_FLAGS="$(DEMO_RG_FLAGS)" VALUE_SIZE=demo \
+  DEMO_LOG=out/DEMO.md
 demo: setup codegen
 	@mkdir -p out && printf '# make demo: parts, sizes and wall time on this machine\n\n| part (sizes) | wall [s] |\n|---|---|\n' > out/DEMO.md
 	@tools/timed.sh out/DEMO.md "$(basename $(notdir $(CONFIG))) experiment (10 runs per scenario, config t_final)" \
@@ -82,6 +83,7 @@ demo: setup codegen
 	$(MAKE) --no-print-directory worstcase $(DEMO_SIZES) WC_FLAGS="--t-final 6 --adversaries greedy"
 	$(MAKE) --no-print-directory paperclaim $(DEMO_SIZES)
 	$(MAKE) --no-print-directory regime $(DEMO_SIZES)
+	$(MAKE) --no-print-directory value $(DEMO_SIZES)
 	$(MAKE) --no-print-directory plant2 $(DEMO_SIZES)
 	@cat out/DEMO.md
 	@echo "demo outputs: out/<plant>/ (REPORT.md, table.md, summary.json, *.png, worstcase/, paper_claim/, regime/), out/DEMO.md; offline report: $(OUT)/report.txt"
@@ -112,18 +114,43 @@ regime: setup
 	  --out out/$(basename $(notdir $(CONFIG)))/regime --quiet $(RG_FLAGS) \
 	  --command-text "make regime CONFIG=$(CONFIG) RG_FLAGS='$(RG_FLAGS)'"
 
+# Value table (runtime/studies/value.py): resilient with disturbance feedback / with fixed feedback / robust fixed q /
+# sat(K_q x) / nominal MPC under the nominal and stress scenarios and the worst-case adversaries, with Clopper-Pearson
+# bounds, cost terms and each controller's region of attraction under the adversary -> out/<config>/value/
+# (VALUE.md, summary.json, value_roa.png), also rendered into out/<config>/REPORT.md when the experiment's summary is
+# there. Sizes per plant (VALUE_SIZE=full, the default of `make value`: 100 runs per cell; VALUE_SIZE=demo in
+# `make demo`: 10 runs per cell, a coarser lattice); VALUE_FLAGS overrides them.
+VALUE_SIZE ?= full
+VALUE_full_acc ?= --runs 100 --t-final 6 --roa-grid 9
+VALUE_full_unstable_pendulum ?= --runs 100 --roa-grid 21
+VALUE_demo_acc ?= --runs 10 --t-final 6 --roa-grid 5
+VALUE_demo_unstable_pendulum ?= --runs 10 --roa-grid 9
+VALUE_FLAGS ?= $(VALUE_$(VALUE_SIZE)_$(basename $(notdir $(CONFIG))))
+value: setup
+	@tools/timed.sh $(DEMO_LOG) "$(basename $(notdir $(CONFIG))) value table ($(VALUE_FLAGS))" \
+	  $(PY) -m resmpc.runtime.cli value --config $(CONFIG) --sets $(OUT)/sets.json --lib $(CBUILD)/libresmpc.so \
+	  --out out/$(basename $(notdir $(CONFIG)))/value --quiet $(VALUE_FLAGS) \
+	  $(if $(wildcard out/$(basename $(notdir $(CONFIG)))/summary.json),--attach out/$(basename $(notdir $(CONFIG)))) \
+	  --command-text "make value CONFIG=$(CONFIG) VALUE_FLAGS='$(VALUE_FLAGS)'"
+
 # The second plant (open-loop unstable pendulum, configs/unstable_pendulum.toml) through the whole pipeline:
-# offline sets, generated C (N_t = 1 + fixed-feedback horizons), experiment, worst case -> out/unstable_pendulum/
+# offline sets, generated C (N_t = 1 + disturbance-feedback horizons, the paper's method, and the fixed-feedback
+# horizons as the option: PLANT2_DF=0 builds N_t = 1 + fixed feedback only), experiment, worst case, paper claim,
+# regime map, value table -> out/unstable_pendulum/. The codegen + build is timed into DEMO_LOG (out/DEMO.md).
 PLANT2 ?= configs/unstable_pendulum.toml
+PLANT2_DF ?= 1
 P2 := $(basename $(notdir $(PLANT2)))
 plant2: setup
-	$(MAKE) --no-print-directory codegen CONFIG=$(PLANT2) OUT=build/$(P2) GEN=build/gen_$(P2) CBUILD=build/c_$(P2) WITH_DF=0
+	@tools/timed.sh $(DEMO_LOG) "$(P2) offline sets (when stale) + codegen + build (WITH_DF=$(PLANT2_DF), WITH_FF=1)" \
+	  $(MAKE) --no-print-directory codegen CONFIG=$(PLANT2) OUT=build/$(P2) GEN=build/gen_$(P2) CBUILD=build/c_$(P2) \
+	  WITH_DF=$(PLANT2_DF)
 	@tools/timed.sh $(DEMO_LOG) "$(P2) experiment (10 runs per scenario, config t_final)" \
 	  $(PY) -m resmpc.runtime.cli experiment --config $(PLANT2) --sets build/$(P2)/sets.json --lib build/c_$(P2)/libresmpc.so \
 	  --out out/$(P2)
 	$(MAKE) --no-print-directory worstcase CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2) WC_FLAGS="--t-final 3 --adversaries greedy,large_u"
 	$(MAKE) --no-print-directory paperclaim CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2)
 	$(MAKE) --no-print-directory regime CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2)
+	$(MAKE) --no-print-directory value CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2)
 
 clean:
 	rm -rf build out

@@ -13,6 +13,10 @@ Artefacts (`make results` collects whichever exist):
   campaign.json build/campaign/summary.json `make campaign` (Monte-Carlo closed loops on Dask, per cell)
   fine_grid.json build/fine_grid/fine_grid.json `make grid-fine` (finer offline grid: wall, CPU, certified)
   df_prox_sweep.json build/prox_sweep/df_prox_sweep.json `make bench-prox` (DF work per step: proximal weight, order)
+  value_acc.json, value_unstable_pendulum.json  out/<plant>/value/summary.json  `make demo` or `make value`
+                                   (value table against the simple baselines, regions of attraction)
+  regime_acc.json, regime_unstable_pendulum.json  out/<plant>/regime/regime.json  `make demo` or `make regime`
+                                   (regime map; its figure regime.png is copied beside it as regime_<plant>.png)
 The page names each artefact's sha256 and says when one is missing; tests/project/test_results_doc.py re-renders it.
 """
 from __future__ import annotations
@@ -34,7 +38,15 @@ ARTEFACTS = {  # name -> (where the run writes it, the command that makes it)
     "campaign.json": (ROOT / "build" / "campaign" / "summary.json", "make campaign"),
     "fine_grid.json": (ROOT / "build" / "fine_grid" / "fine_grid.json", "make grid-fine"),
     "df_prox_sweep.json": (ROOT / "build" / "prox_sweep" / "df_prox_sweep.json", "make bench-prox"),
+    "value_acc.json": (ROOT / "out" / "acc" / "value" / "summary.json", "make demo"),
+    "value_unstable_pendulum.json": (ROOT / "out" / "unstable_pendulum" / "value" / "summary.json", "make demo"),
+    "regime_acc.json": (ROOT / "out" / "acc" / "regime" / "regime.json", "make demo"),
+    "regime_unstable_pendulum.json": (ROOT / "out" / "unstable_pendulum" / "regime" / "regime.json", "make demo"),
 }
+# figures copied with their artefact (name of the figure in docs/results/ -> where the run writes it)
+FIGURES = {"regime_acc.json": ("regime_acc.png", ROOT / "out" / "acc" / "regime" / "regime.png"),
+           "regime_unstable_pendulum.json": ("regime_unstable_pendulum.png",
+                                             ROOT / "out" / "unstable_pendulum" / "regime" / "regime.png")}
 DEFAULT_DIR = ROOT / "docs" / "results"
 DEFAULT_OUT = ROOT / "docs" / "RESULTS.md"
 
@@ -208,6 +220,29 @@ def _df_prox_sweep(d: dict) -> list[str]:
                          "most rounds", "no verdict", "choice differs"], rows)
 
 
+def _value(d: dict) -> list[str]:
+    """The value study's own rendering (runtime/studies/report_md.value_lines: the same text as VALUE.md)."""
+    from resmpc.runtime.studies.report_md import value_lines
+    return value_lines(d, level="###")
+
+
+def _regime(d: dict) -> list[str]:
+    m, ax = d.get("maps", {}), d.get("axes", {})
+    out = [f"Config `{d.get('config')}`: {d.get('cells')} cells, {d.get('runs')} run(s) of {_g(d.get('t_final'))} s "
+           f"per cell, seed {d.get('seed')}; command `{d.get('command')}`. Improvement = (MPC - resilient) / MPC in "
+           "mean cost (resilient: detector mode, the library's default feedback).", ""]
+    rows = []
+    for i, a in enumerate(ax.get("attack_start_s", [])):
+        for j, c in enumerate(ax.get("ic_scale", [])):
+            for k, w in enumerate(ax.get("intensity_omega", [])):
+                rows.append([w, a, c, m["mean_cost_mpc"][i][j][k], m["mean_cost_resilient"][i][j][k],
+                             m["improvement_pct"][i][j][k], m["violation_rate_mpc"][i][j][k],
+                             m["violation_rate_resilient"][i][j][k], m["violation_rate_resilient_oracle"][i][j][k]])
+    return out + _table(["omega", "attack start [s]", "x0 scale", "MPC mean cost", "resilient mean cost",
+                         "improvement [%]", "MPC violation rate", "resilient violation rate",
+                         "resilient (oracle) violation rate"], rows)
+
+
 SECTIONS = [("summary.json", "Closed-loop experiment (`make demo`)", _summary),
             ("size.json", "ECU footprint (`make ecu`)", _size),
             ("ecu_replay.json", "ECU replay (`make ecu`)", _ecu_replay),
@@ -215,7 +250,12 @@ SECTIONS = [("summary.json", "Closed-loop experiment (`make demo`)", _summary),
             ("bench.json", "Online-step benchmark (`make bench`)", _bench),
             ("campaign.json", "Monte-Carlo campaign (`make campaign`)", _campaign),
             ("fine_grid.json", "Finer offline grid (`make grid-fine`)", _fine_grid),
-            ("df_prox_sweep.json", "DF proximal weight and horizon order (`make bench-prox`)", _df_prox_sweep)]
+            ("df_prox_sweep.json", "DF proximal weight and horizon order (`make bench-prox`)", _df_prox_sweep),
+            ("value_acc.json", "Value against the simple baselines: ACC (`make value`)", _value),
+            ("value_unstable_pendulum.json", "Value against the simple baselines: unstable pendulum "
+                                             "(`make value CONFIG=configs/unstable_pendulum.toml`)", _value),
+            ("regime_acc.json", "Regime map: ACC (`make regime`)", _regime),
+            ("regime_unstable_pendulum.json", "Regime map: unstable pendulum (`make plant2`)", _regime)]
 
 
 def render(art_dir: Path) -> str:
@@ -234,6 +274,10 @@ def render(art_dir: Path) -> str:
         sha = hashlib.sha256(p.read_bytes()).hexdigest()
         out += [f"Artefact `docs/results/{name}` (from `{src.relative_to(ROOT)}`, `{cmd}`), sha256 `{sha}`.", ""]
         out += fn(json.loads(p.read_text()))
+        fig = FIGURES.get(name)
+        if fig is not None and (art_dir / fig[0]).is_file():
+            fsha = hashlib.sha256((art_dir / fig[0]).read_bytes()).hexdigest()
+            out += [f"![{title}](results/{fig[0]})", "", f"Figure `docs/results/{fig[0]}`, sha256 `{fsha}`.", ""]
     return "\n".join(out).rstrip() + "\n"
 
 
@@ -246,6 +290,9 @@ def collect(art_dir: Path) -> list[str]:
             json.loads(src.read_text())                      # refuse a broken artefact
             shutil.copyfile(src, art_dir / name)
             got.append(name)
+            fig = FIGURES.get(name)
+            if fig is not None and fig[1].is_file():
+                shutil.copyfile(fig[1], art_dir / fig[0])
     return got
 
 

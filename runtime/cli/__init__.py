@@ -20,7 +20,7 @@ from resmpc.errors import Error  # noqa: E402
 
 # the subcommands, in the order `resmpc --help` lists them (module resmpc.runtime.cli.<name>)
 SUBCOMMANDS = ("build", "offline", "codegen", "compile", "simulate", "experiment", "worstcase", "paperclaim", "regime", "campaign",
-               "faults", "roa", "report")
+               "faults", "roa", "value", "report")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -14,8 +14,8 @@ from __future__ import annotations
 import difflib
 import re
 
-__all__ = ["render_experiment", "render_worstcase", "render_regime", "check_report", "comparison_errors", "compare_word",
-           "RENDERERS"]
+__all__ = ["render_experiment", "render_worstcase", "render_regime", "render_value", "value_lines", "check_report",
+           "comparison_errors", "compare_word", "RENDERERS"]
 
 NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _CMP = re.compile(rf"({NUM})\)?(?:,? which)? is (above|below|equal to) (?:T = |the visibility level |)({NUM})")
@@ -161,6 +161,9 @@ def render_experiment(s: dict) -> str:
         "- Runtime is the solver call measured in this Python process on this machine, not on an embedded target.",
         "",
     ]
+    if s.get("value"):
+        lines += ["## Value against the simple baselines (value/VALUE.md, `make value`)", "",
+                  *value_lines(s["value"], level="###")]
     return "\n".join(lines)
 
 
@@ -266,4 +269,97 @@ def render_regime(s: dict) -> str:
     return "\n".join(lines)
 
 
-RENDERERS = {"experiment": render_experiment, "worstcase": render_worstcase, "regime": render_regime}
+VALUE_LABELS = {"resilient_df": "resilient, disturbance feedback (oracle omega)",
+                "resilient_df_detector": "resilient, disturbance feedback (detector omega_hat)",
+                "resilient_ff": "resilient, fixed feedback (oracle omega; not in the paper)",
+                "robust_fixed_q": "robust fixed q (most robust grid point)",
+                "saturated": "sat(K_q x)", "mpc": "nominal MPC"}
+
+
+def _cheaper(d: float) -> str:
+    return "dearer" if d > 0 else ("cheaper" if d < 0 else "as costly")
+
+
+def value_lines(v: dict, level: str = "##") -> list[str]:
+    """The value table, the regions of attraction, why sat(K_q x) costs what it does, and where the MPC earns its
+    place, all from the value study's summary (runtime/studies/value.py)."""
+    advs = ", ".join(f"{a['name']} ({a['timing']}, lookahead {a['lookahead']})" for a in v["adversaries"])
+    ro = v["roa"]
+    lab = VALUE_LABELS
+    has_cov = any("premise_coverage" in r for d in v["table"].values() for r in d.values())
+    lines = [f"{v['runs']} seeded runs per cell (seed {v['seed']}), {v['t_final']:g} s ({v['periods']} periods) each; "
+             f"the same initial states for every cell and controller (uniform in X scaled by {v['ic_scale']:g}, kept "
+             f"when the resilient controller is feasible at the budget omega {v['omega_budget']:.3g}). Cells: the "
+             f"scenarios {', '.join(v['scenarios'])} (random attacks) and the worst-case adversaries {advs}, each "
+             f"at omega <= {v['omega_budget']:.3g} per period and not capped by the omega_q a controller used. "
+             f"Horizons: disturbance feedback {v['horizons']['full']}, fixed feedback {v['horizons']['fixed']}.",
+             "Left X = a run with a control instant whose true state is outside X; upper 95 % = the one-sided "
+             "Clopper-Pearson bound of that rate. Cost = sum_k y_k' Q y_k + u_k' R u_k.",
+             *([f"Command: `{v['command']}`"] if v.get("command") else []), "",
+             f"{level} Value table", "",
+             "| cell | controller | runs left X | upper 95 % | mean cost | p95 cost | region of attraction "
+             + ("| premise coverage " if has_cov else "") + "|",
+             "|---|---|---|---|---|---|---|" + ("---|" if has_cov else "")]
+    for c in v["cells"]:
+        for n in v["controllers"]:
+            r, a = v["table"][c][n], ro["per_controller"][n]
+            cov = (f" {r['premise_coverage']:.3f} |" if "premise_coverage" in r else " - |") if has_cov else ""
+            lines.append(f"| {c} | {lab.get(n, n)} | {r['runs_violated']}/{r['runs']} | {r['violation_upper95']:.3f} | "
+                         f"{r['mean_cost']:.5g} | {r['p95_cost']:.5g} | {a['volume']:.4g} ({100 * a['fraction']:.1f} %) |"
+                         + cov)
+    lines += ["", f"Region of attraction: the {ro['points']} states of a lattice of {ro['grid']} per axis over X "
+              f"(volume {ro['box_volume']:.4g}), each run {ro['t_final']:g} s against adversary {ro['adversary']}; "
+              "a state counts when the closed loop stays inside X; area (volume) = the counted fraction x the volume "
+              f"of X. The resilient controller is feasible at the budget on {100 * ro['feasible_at_budget_fraction']:.1f} "
+              "% of the lattice (value_roa.png).", ""]
+    ex = {e["cell"]: e for e in v.get("explain_saturated", [])}
+    if ex:
+        lines += [f"{level} What sat(K_q x) saves or loses against the resilient controller", "",
+                  "Difference = resilient (disturbance feedback, oracle) - sat(K_q x) in mean cost, split into its "
+                  "terms (x_i: sum_k y_ki (Q y_k)_i; u: sum_k u_k' R u_k), into the first "
+                  f"{100 * v['early_fraction']:.0f} % of the periods, and into the runs starting far out "
+                  "(max_i |x0_i| / half-width_i > 0.5).", ""]
+        for c in v["cells"]:
+            e = ex.get(c)
+            if e is None:
+                continue
+            terms = ", ".join(f"{t} {100 * e['share_terms'][t]:.0f} %" for t in v["term_names"])
+            d = e["mean_difference"]
+            lines.append(f"- {c}: the resilient controller is {_cheaper(d)} than sat(K_q x) (mean cost "
+                         f"{e['ref_mean_cost']:.5g} against {e['saturated_mean_cost']:.5g}, difference {d:.4g}; "
+                         f"sat(K_q x) cheaper in {e['runs_saturated_cheaper']} of {e['runs']} runs). Shares of the "
+                         f"difference: {terms}; {100 * e['share_early']:.0f} % in the first "
+                         f"{100 * v['early_fraction']:.0f} % of the periods; {100 * e['share_far']:.0f} % from the "
+                         f"{e['runs_far']} runs starting far out (mean difference there {e['mean_difference_far']:.4g}, "
+                         f"near the origin {e['mean_difference_near']:.4g}). At the end of the runs the state is at "
+                         + ", ".join(f"|x{i + 1}| {a:.2f}" for i, a in enumerate(e["final_abs_ref"]))
+                         + " of the half-width of X under the resilient controller and at "
+                         + ", ".join(f"|x{i + 1}| {b:.2f}" for i, b in enumerate(e["final_abs_saturated"]))
+                         + " under sat(K_q x).")
+        lines.append("")
+    ep = ro.get("earns_place")
+    if ep is not None:
+        lines += [f"{level} Where the MPC earns its place", ""]
+        if ep["count"] > 0:
+            eg = "; ".join("[" + ", ".join(f"{x:.3g}" for x in p) + "]" for p in ep["examples"])
+            lines.append(f"- On {ep['count']} of {ep['points']} lattice states (volume {ep['volume']:.4g}) the resilient "
+                         f"controller keeps the state inside X against adversary {ro['adversary']} and sat(K_q x) "
+                         f"leaves X. Examples: {eg}.")
+        else:
+            lines.append(f"- No such region on this plant: none of the {ep['points']} lattice states that the resilient "
+                         f"controller keeps inside X against adversary {ro['adversary']} leaves X under sat(K_q x).")
+        lines.append(f"- The other way round (sat(K_q x) keeps the state inside X, the resilient controller does not): "
+                     f"{ep['reverse_count']} of {ep['points']} lattice states (volume {ep['reverse_volume']:.4g}).")
+        lines.append("")
+    return lines
+
+
+def render_value(s: dict) -> str:
+    """VALUE.md of `resmpc value` from its summary.json (runtime/studies/value.py)."""
+    return "\n".join([f"# Value table: {s['config']}", "", *value_lines(s),
+                      "![lattice states kept inside X](value_roa.png)", "",
+                      f"Wall time {s['wall_seconds']:.0f} s.", ""])
+
+
+RENDERERS = {"experiment": render_experiment, "worstcase": render_worstcase, "regime": render_regime,
+             "value": render_value}

@@ -34,6 +34,7 @@ from resmpc.runtime.studies.report_md import render_worstcase
 from resmpc.runtime.sim.simulator import BaselineController, StepResult, initial_conditions
 
 __all__ = ["MostRobust", "SaturatedGain", "default_budget", "default_adversaries", "run_worstcase",
+           "resilient_controller",
            "CONTROLLERS"]
 
 CONTROLLERS = ("mpc", "resilient_oracle", "resilient_detector", "resilient_detector_uncapped",
@@ -86,7 +87,7 @@ def default_adversaries(cfg, budget: float) -> list[Adversary]:
             Adversary("large_u", budget, timing="large_u", u_threshold=0.1 * umax)]
 
 
-def _resilient(sets, cfg, model, backend, lib_path, feedback, mode, horizons, step_budget=None):
+def resilient_controller(sets, cfg, model, backend, lib_path, feedback, mode, horizons, step_budget=None):
     """The resilient controller on the C library (its own horizons; step_budget: resmpc_control's work budget,
     detector mode) or the Python reference."""
     if backend == "c":
@@ -169,7 +170,7 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
     T = float(cfg.simulation.t_final if t_final is None else t_final)
     K = n_periods_for(T, cfg.model.tau)
     ss_ic, ss_plant, *ss_runs = np.random.SeedSequence(int(seed)).spawn(2 + int(runs))
-    oracle = _resilient(sets, cfg, model, backend, lib_path, feedback, "oracle", horizons)
+    oracle = resilient_controller(sets, cfg, model, backend, lib_path, feedback, "oracle", horizons)
 
     def feasible(x0):
         q, _ = select_point(sets, W, float(np.linalg.norm(x0)))
@@ -179,10 +180,10 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
     plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
     ctls = {"mpc": (BaselineController(cfg, model), False, False),
             "resilient_oracle": (oracle, True, True),
-            "resilient_detector": (_resilient(sets, cfg, model, backend, lib_path, feedback, "detector", horizons,
+            "resilient_detector": (resilient_controller(sets, cfg, model, backend, lib_path, feedback, "detector", horizons,
                                               step_budget),
                                    False, True),
-            "robust_fixed_q": (MostRobust(_resilient(sets, cfg, model, backend, lib_path, feedback, "oracle",
+            "robust_fixed_q": (MostRobust(resilient_controller(sets, cfg, model, backend, lib_path, feedback, "oracle",
                                                      horizons)), True, True),
             "saturated": (SaturatedGain(sets), False, True)}
     ctls["resilient_detector_uncapped"] = (ctls["resilient_detector"][0], False, False)

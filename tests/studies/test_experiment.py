@@ -135,6 +135,33 @@ def test_report_is_computed_from_its_summary(di_quick, tmp_path):
     assert report_main(["check", "--summary", str(di_quick / "summary.json"), "--report", str(di_quick / "REPORT.md")]) == 0
 
 
+def test_value_table_rendered_into_the_report(di_quick, tmp_path):
+    """attach_value puts the value study into summary.json and REPORT.md is re-rendered from it (checkable)."""
+    import shutil
+
+    from test_value import synthetic_value
+
+    from resmpc.errors import ArtifactError
+    from resmpc.runtime.studies.report_md import check_report, render_experiment
+    from resmpc.runtime.studies.value import attach_value
+    d = tmp_path / "exp"
+    shutil.copytree(di_quick, d)
+    v = synthetic_value(count=2)
+    v["roa"]["lattice_kept"] = {"resilient_df": [1] * 16}
+    v["per_run_cost"], v["initial_conditions"] = {}, []
+    attach_value(d, v)
+    s = json.loads((d / "summary.json").read_text())
+    assert "lattice_kept" not in s["value"]["roa"] and "per_run_cost" not in s["value"]
+    text = (d / "REPORT.md").read_text()
+    assert check_report(text, s, render_experiment) == []
+    assert "## Value against the simple baselines" in text and "On 2 of 16 lattice states" in text
+    assert text.startswith((di_quick / "REPORT.md").read_text().rstrip("\n"))       # the experiment's part unchanged
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "summary.json").write_text("{}")
+    with pytest.raises(ArtifactError, match="not the summary.json of `resmpc experiment`"):
+        attach_value(tmp_path / "other", v)
+
+
 def test_experiment_refuses_tuning_seeds(configs_dir, tmp_path, capsys):
     """Detection is evaluated only on seeds no detector tuning used (>= 10000 are tuning seeds)."""
     rc = main(["experiment", "--config", str(configs_dir / "double_integrator.toml"), "--out", str(tmp_path / "x"),

@@ -123,7 +123,7 @@ regime: setup
 VALUE_SIZE ?= full
 VALUE_full_acc ?= --runs 100 --t-final 6 --roa-grid 9
 VALUE_full_unstable_pendulum ?= --runs 100 --roa-grid 21
-VALUE_demo_acc ?= --runs 10 --t-final 6 --roa-grid 5
+VALUE_demo_acc ?= --runs 10 --t-final 6 --roa-grid 4
 VALUE_demo_unstable_pendulum ?= --runs 10 --roa-grid 9
 VALUE_FLAGS ?= $(VALUE_$(VALUE_SIZE)_$(basename $(notdir $(CONFIG))))
 value: setup

@@ -230,7 +230,8 @@ def _regime(d: dict) -> list[str]:
     m, ax = d.get("maps", {}), d.get("axes", {})
     out = [f"Config `{d.get('config')}`: {d.get('cells')} cells, {d.get('runs')} run(s) of {_g(d.get('t_final'))} s "
            f"per cell, seed {d.get('seed')}; command `{d.get('command')}`. Improvement = (MPC - resilient) / MPC in "
-           "mean cost (resilient: detector mode, the library's default feedback).", ""]
+           "mean cost (resilient: detector mode, C library feedback "
+           f"{d.get('feedback', 'not recorded')}, horizons {d.get('horizons', 'not recorded')}).", ""]
     rows = []
     for i, a in enumerate(ax.get("attack_start_s", [])):
         for j, c in enumerate(ax.get("ic_scale", [])):

@@ -154,6 +154,7 @@ def run_regime(cfg, sets, out, *, starts=None, ic_scales=None, intensities=None,
     best = np.unravel_index(int(np.argmax(imp)), shape)
     summary = {
         "config": cfg.name, "runs": int(runs), "t_final": t_final, "seed": int(seed), "command": command,
+        "feedback": det.solver.feedback, "horizons": list(det.horizons),
         "axes": {"attack_start_s": list(starts), "ic_scale": list(ic_scales), "intensity_omega": list(intensities)},
         "shape": list(shape), "axis_order": ["attack_start_s", "ic_scale", "intensity_omega"],
         "maps": {k: v.tolist() for k, v in maps.items()},
@@ -206,7 +207,8 @@ def _figure(path: Path, s: dict) -> None:
                 a.set_ylabel("attack start [s]")
             a.set_title(f"{titles[key]}\nomega = {w:g}", fontsize=8)
         fig.colorbar(im, ax=list(axs[r, :]), shrink=0.8)
-    fig.suptitle(f"{s['config']}: regime map ({s['runs']} run(s) per cell, {s['t_final']:g} s, seed {s['seed']})")
+    fig.suptitle(f"{s['config']}: regime map ({s['runs']} run(s) per cell, {s['t_final']:g} s, seed {s['seed']}; "
+                 f"resilient: feedback {s.get('feedback')}, N_t {s.get('horizons')})")
     import textwrap
     cap = (f"seeds: numpy SeedSequence({s['seed']}) (same x0, attack and noise for both controllers); "
            f"command: {s['command']}")

@@ -244,8 +244,10 @@ def render_regime(s: dict) -> str:
              f"{', '.join(f'{x:g}' for x in sc)} x intensity omega {', '.join(f'{x:g}' for x in ws)}), "
              f"{s['runs']} seeded run(s) of {s['t_final']:g} s per cell (seed {s['seed']}; the same initial states, "
              "attacks and noise for both controllers). Improvement = (MPC - resilient) / MPC in mean cost; "
-             "violation rate = fraction of runs that left X or U.", "",
-             f"Command: `{s['command']}`", "", "![regime map](regime.png)", "",
+             "violation rate = fraction of runs that left X or U."
+             + (f" Resilient controller: C library feedback {s['feedback']} (full = disturbance feedback, the paper's; "
+                f"fixed = fixed feedback, not in the paper), horizons N_t = {s['horizons']}." if "feedback" in s else ""),
+             "", f"Command: `{s['command']}`", "", "![regime map](regime.png)", "",
              "| omega | attack start [s] | x0 scale | MPC mean cost | resilient mean cost | improvement | "
              "MPC violation rate | resilient violation rate | resilient (oracle) violation rate |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -318,7 +320,7 @@ def value_lines(v: dict, level: str = "##") -> list[str]:
                   "Difference = resilient (disturbance feedback, oracle) - sat(K_q x) in mean cost, split into its "
                   "terms (x_i: sum_k y_ki (Q y_k)_i; u: sum_k u_k' R u_k), into the first "
                   f"{100 * v['early_fraction']:.0f} % of the periods, and into the runs starting far out "
-                  "(max_i |x0_i| / half-width_i > 0.5).", ""]
+                  "(max_i |x0_i| / half-width_i > 0.5); a negative share is a part that goes the other way.", ""]
         for c in v["cells"]:
             e = ex.get(c)
             if e is None:

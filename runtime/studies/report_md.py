@@ -337,7 +337,25 @@ def value_lines(v: dict, level: str = "##") -> list[str]:
                          + ", ".join(f"|x{i + 1}| {a:.2f}" for i, a in enumerate(e["final_abs_ref"]))
                          + " of the half-width of X under the resilient controller and at "
                          + ", ".join(f"|x{i + 1}| {b:.2f}" for i, b in enumerate(e["final_abs_saturated"]))
-                         + " under sat(K_q x).")
+                         + " under sat(K_q x)."
+                         + (f" The median over the runs of each run's median ||u_k|| / ||sat(K_q y_k)|| of the resilient controller is "
+                            f"{e['ref_gain_ratio']:.2f}: it pushes "
+                            f"{'less' if e['ref_gain_ratio'] < 1 else 'at least as hard'} than the saturated gain at the "
+                            "states it visits."
+                            if e.get("ref_gain_ratio") is not None else ""))
+        nb = v.get("explain_no_blocking")
+        if nb is not None:
+            blk = next((ex[c] for c in v["cells"] if c in ex and nb["cell"].startswith(c)), None)
+            share = (nb["mean_difference"] / blk["mean_difference"]) if blk and blk["mean_difference"] else None
+            verdict = ("" if share is None else
+                       (" The blocked sub-steps make most of the gap: without them " if abs(share) < 0.2 else
+                        " The gap is there without blocking too: without it ")
+                       + f"the difference is {100 * share:.0f} % of the one with blocking.")
+            lines.append(f"- {nb['cell']} (the same adversary with omega budget 0: worst-case model error, disturbance "
+                         f"and sensor error, no blocked sub-step): mean cost resilient {nb['ref_mean_cost']:.5g}, "
+                         f"sat(K_q x) {nb['saturated_mean_cost']:.5g} (difference {nb['mean_difference']:.4g}); final "
+                         + ", ".join(f"|x{i + 1}| {a:.2f}" for i, a in enumerate(nb["final_abs_ref"]))
+                         + " under the resilient controller." + verdict)
         lines.append("")
     ep = ro.get("earns_place")
     if ep is not None:

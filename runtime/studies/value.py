@@ -64,14 +64,26 @@ def cost_terms(cfg, y: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.column_stack([y * (y @ Q.T), np.einsum("ki,ij,kj->k", u, R, u)])
 
 
-def _run_record(cfg, tr) -> dict:
-    """What the table keeps of one run."""
+def gain_ratio(sat, y: np.ndarray, u: np.ndarray) -> float:
+    """Median over the periods of ||u_k|| / ||sat(K_q y_k)|| (K_q of the most robust grid point of the ||y|| level):
+    how hard a controller pushes compared with the saturated gain at the states it visits (nan if none counts)."""
+    r = []
+    for yk, uk in zip(np.asarray(y, float), np.asarray(u, float)):
+        ref = float(np.linalg.norm(sat.step(yk, None, None, None).u))
+        if ref > 1e-6:
+            r.append(float(np.linalg.norm(uk)) / ref)
+    return float(np.median(r)) if r else float("nan")
+
+
+def _run_record(cfg, tr, sat=None) -> dict:
+    """What the table keeps of one run (sat: a SaturatedGain for the gain ratio, else none is computed)."""
     terms = cost_terms(cfg, tr.y, tr.u_commanded)
     k_early = max(1, int(np.ceil(EARLY_FRACTION * len(terms))))
     ex = excess(cfg, tr.x[1:])
     half = 0.5 * (np.asarray(cfg.constraints.x_max, float) - np.asarray(cfg.constraints.x_min, float))
     return {"cost": float(terms.sum()), "terms": terms.sum(axis=0).tolist(),
             "final_abs": (np.abs(tr.x[-1]) / half).tolist(),
+            "gain_ratio": None if sat is None else gain_ratio(sat, tr.y, tr.u_commanded),
             "terms_early": terms[:k_early].sum(axis=0).tolist(), "violated": bool(np.any(ex > 1e-9)),
             "max_excess": float(ex.max(initial=0.0)), "fallback_steps": int(tr.fallback_steps)}
 
@@ -89,7 +101,13 @@ def cell_stats(records: list[dict], term_names: list[str]) -> dict:
             "fallback_steps": int(sum(r["fallback_steps"] for r in records)),
             "mean_terms": dict(zip(term_names, T.mean(axis=0).tolist())),
             "mean_final_abs": np.mean([r["final_abs"] for r in records], axis=0).tolist(),
+            "median_gain_ratio": _median_ratio(records),
             "mean_terms_early": dict(zip(term_names, E.mean(axis=0).tolist()))}
+
+
+def _median_ratio(records) -> float | None:
+    v = [r.get("gain_ratio") for r in records if r.get("gain_ratio") is not None and np.isfinite(r["gain_ratio"])]
+    return float(np.median(v)) if v else None
 
 
 def explain_saturated(per_run: dict, x0s: np.ndarray, half: np.ndarray, term_names: list[str],
@@ -115,6 +133,7 @@ def explain_saturated(per_run: dict, x0s: np.ndarray, half: np.ndarray, term_nam
             "runs_far": int(far.sum()), "share_far": share(d[far].sum()),
             "final_abs_ref": np.mean([r["final_abs"] for r in a], axis=0).tolist(),
             "final_abs_saturated": np.mean([r["final_abs"] for r in b], axis=0).tolist(),
+            "ref_gain_ratio": _median_ratio(a),
             "mean_difference_far": float(d[far].mean()) if far.any() else 0.0,
             "mean_difference_near": float(d[~far].mean()) if (~far).any() else 0.0}
 
@@ -195,7 +214,8 @@ def run_value(cfg, sets, out, *, runs: int = 100, t_final: float | None = None, 
     term_names = [f"x{i + 1}" for i in range(cfg.n)] + ["u"]
     cells = list(SCENARIOS) + [a.name for a in advs]
     P = _lattice(sets, roa_grid)
-    bar = progress_bar(len(cells) * len(names) * int(runs) + len(names) * len(P), f"value {cfg.name}",
+    gain_ref = SaturatedGain(sets)
+    bar = progress_bar((len(cells) * len(names) + 2) * int(runs) + len(names) * len(P), f"value {cfg.name}",
                        sys.stderr if progress else None, unit="run")
     per_run: dict = {c: {} for c in cells}
     for cell in cells:
@@ -209,9 +229,25 @@ def run_value(cfg, sets, out, *, runs: int = 100, t_final: float | None = None, 
                                   oracle=ORACLE[name])
                 else:
                     tr, _ = simulate_adversarial(cfg, model, plant, ctl, adv, x0, K, rng, oracle=ORACLE[name])
-                recs.append(_run_record(cfg, tr))
+                recs.append(_run_record(cfg, tr, gain_ref))
                 bar.update(1)
             per_run[cell][name] = recs
+    # the first adversary without blocking (omega budget 0: worst-case model error, disturbance and sensor error
+    # only), for the resilient controller and sat(K_q x): how much of their gap the blocked sub-steps make
+    nb = None
+    if "saturated" in names:
+        a0 = advs[0]
+        nb_adv = Adversary(a0.name + "_no_blocking", 0.0, a0.timing, a0.u_threshold, a0.lookahead, False, a0.start,
+                           a0.deceive_sensor)
+        nb = {nb_adv.name: {}}
+        for name in ("resilient_df", "saturated"):
+            recs = []
+            for x0, ss in zip(x0s, ss_runs):
+                tr, _ = simulate_adversarial(cfg, model, plant, ctls[name], nb_adv, x0, K, np.random.default_rng(ss),
+                                             oracle=ORACLE[name])
+                recs.append(_run_record(cfg, tr, gain_ref))
+                bar.update(1)
+            nb[nb_adv.name][name] = recs
     # region of attraction under the first adversary, on the lattice
     adv0 = advs[0]
     ss_pts = ss_roa.spawn(len(P))
@@ -241,6 +277,8 @@ def run_value(cfg, sets, out, *, runs: int = 100, t_final: float | None = None, 
         "table": {c: {n: cell_stats(per_run[c][n], term_names) for n in names} for c in cells},
         "explain_saturated": [explain_saturated(per_run, x0s, half, term_names, c) for c in cells
                               if "saturated" in names],
+        "explain_no_blocking": (None if nb is None else
+                                explain_saturated(nb, x0s, half, term_names, next(iter(nb)))),
         "roa": {"grid": int(roa_grid), "points": int(len(P)), "t_final": T_roa, "periods": K_roa,
                 "adversary": adv0.name, "box_volume": box,
                 "feasible_at_budget_fraction": float(feas0.mean()),

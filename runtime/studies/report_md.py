@@ -338,10 +338,10 @@ def value_lines(v: dict, level: str = "##") -> list[str]:
                          + " of the half-width of X under the resilient controller and at "
                          + ", ".join(f"|x{i + 1}| {b:.2f}" for i, b in enumerate(e["final_abs_saturated"]))
                          + " under sat(K_q x)."
-                         + (f" The median over the runs of each run's median ||u_k|| / ||sat(K_q y_k)|| of the resilient controller is "
-                            f"{e['ref_gain_ratio']:.2f}: it pushes "
-                            f"{'less' if e['ref_gain_ratio'] < 1 else 'at least as hard'} than the saturated gain at the "
-                            "states it visits."
+                         + (" The median over the runs of each run's median ||u_k|| / ||sat(K_q y_k)|| of the resilient "
+                            f"controller is {e['ref_gain_ratio']:.2f}: it pushes "
+                            f"{'less than' if e['ref_gain_ratio'] < 1 else 'at least as hard as'} the saturated gain at "
+                            "the states it visits."
                             if e.get("ref_gain_ratio") is not None else ""))
         nb = v.get("explain_no_blocking")
         if nb is not None:

@@ -90,6 +90,25 @@ def test_cost_statistics_and_explanation_shares():
     assert e["share_early"] == 0.0 and e["runs_far"] == 2 and e["share_far"] == pytest.approx(1.0)
 
 
+@pytest.fixture(scope="module")
+def pend_sets(tmp_path_factory):
+    from conftest import build_sets
+    return build_sets("unstable_pendulum", tmp_path_factory.mktemp("value_pend") / "sets", jobs=1)
+
+
+@pytest.mark.slow
+def test_gain_ratio_of_the_saturated_gain_itself_is_one(pend_sets):
+    from resmpc.offline.artifact import load_sets
+    from resmpc.runtime.studies.value import gain_ratio
+    from resmpc.runtime.studies.worstcase import SaturatedGain
+    sat = SaturatedGain(load_sets(pend_sets))
+    y = np.random.default_rng(1).uniform(-0.3, 0.3, (6, 2))
+    u = np.array([sat.step(yk, None, None, None).u for yk in y])
+    assert gain_ratio(sat, y, u) == pytest.approx(1.0)
+    assert gain_ratio(sat, y, 0.5 * u) == pytest.approx(0.5)
+    assert np.isnan(gain_ratio(sat, np.zeros((3, 2)), np.zeros((3, 1))))
+
+
 def test_earns_place_is_the_set_difference():
     P = np.arange(10.0).reshape(5, 2)
     kept = {"resilient_df": np.array([1, 1, 1, 0, 0], bool), "saturated": np.array([1, 0, 0, 0, 1], bool)}
@@ -128,17 +147,13 @@ def test_bad_controllers_and_adversaries_one_line(configs_dir, tmp_path, capsys)
 
 
 @pytest.fixture(scope="module")
-def tiny(configs_dir, tmp_path_factory):
+def tiny(configs_dir, pend_sets, tmp_path_factory):
     """run_value on the pendulum, Python reference with N_t = 1: 2 runs of 0.3 s per cell, a 3 x 3 lattice."""
-    from conftest import build_sets
-
     from resmpc.offline.artifact import load_sets
     from resmpc.runtime.studies.value import run_value
-    d = tmp_path_factory.mktemp("value_pend")
-    path = build_sets("unstable_pendulum", d / "sets", jobs=1)
     cfg = load_config(configs_dir / "unstable_pendulum.toml")
-    out = d / "value"
-    s = run_value(cfg, load_sets(path), out, runs=2, t_final=0.3, roa_grid=3, backend="python", horizons=[1],
+    out = tmp_path_factory.mktemp("value_out") / "value"
+    s = run_value(cfg, load_sets(pend_sets), out, runs=2, t_final=0.3, roa_grid=3, backend="python", horizons=[1],
                   progress=False, command="test")
     return s, out
 
@@ -168,3 +183,9 @@ def test_tiny_study_outputs(tiny):
     assert ro["earns_place"]["count"] == int(np.sum(kept_r & ~kept_s))
     # the lattice corners (|theta| = 0.5, |theta_dot| = 2 pointing outwards) leave X under every controller
     assert not kept_r[0] and not kept_r[-1]
+    # sat(K_q x) against itself: gain ratio 1 in every cell; the no-blocking rerun of the first adversary is there
+    for c in on_disk["cells"]:
+        assert on_disk["table"][c]["saturated"]["median_gain_ratio"] == pytest.approx(1.0)
+    nb = on_disk["explain_no_blocking"]
+    assert nb["cell"] == "greedy_no_blocking" and nb["runs"] == 2
+    assert "greedy_no_blocking (the same adversary with omega budget 0" in (out / "VALUE.md").read_text()

@@ -320,7 +320,7 @@ def _figure(path: Path, cfg, s: dict, P: np.ndarray, kept: dict, feas0: np.ndarr
         ax.grid(alpha=0.3)
     axs[0][0].legend(fontsize=7, loc="upper right")
     ro = s["roa"]
-    fig.suptitle(f"{s['config']}: initial states kept inside X against adversary '{ro['adversary']}' "
+    fig.suptitle(f"{s['config']}: initial states kept inside X against adversary '{ro['adversary']}'\n"
                  f"(omega <= {s['omega_budget']:.3g}, {ro['t_final']:g} s, {ro['grid']} per axis)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -278,7 +278,7 @@ def render(art_dir: Path) -> str:
         fig = FIGURES.get(name)
         if fig is not None and (art_dir / fig[0]).is_file():
             fsha = hashlib.sha256((art_dir / fig[0]).read_bytes()).hexdigest()
-            out += [f"![{title}](results/{fig[0]})", "", f"Figure `docs/results/{fig[0]}`, sha256 `{fsha}`.", ""]
+            out += [f"![regime map](results/{fig[0]})", "", f"Figure `docs/results/{fig[0]}`, sha256 `{fsha}`.", ""]
     return "\n".join(out).rstrip() + "\n"
 
 

@@ -150,7 +150,8 @@ plant2: setup
 	$(MAKE) --no-print-directory worstcase CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2) WC_FLAGS="--t-final 3 --adversaries greedy,large_u"
 	$(MAKE) --no-print-directory paperclaim CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2)
 	$(MAKE) --no-print-directory regime CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2)
-	$(MAKE) --no-print-directory value CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2)
+	$(if $(filter 1,$(PLANT2_DF)),$(MAKE) --no-print-directory value CONFIG=$(PLANT2) OUT=build/$(P2) CBUILD=build/c_$(P2),\
+	  @echo "plant2: no value table with PLANT2_DF=0 (it compares the disturbance-feedback controller)")
 
 clean:
 	rm -rf build out

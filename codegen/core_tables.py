@@ -12,7 +12,7 @@ import numpy as np
 from resmpc.errors import CodegenError
 from resmpc.offline.clip_tables import ClipTables, clip_tables
 from resmpc.offline.daqp_settings import INF
-from resmpc.offline.detection import detector_design
+from resmpc.offline.detection import SELECTIONS, detector_design
 from resmpc.offline.df_settings import DF_SETTINGS
 from resmpc.offline.fingerprint import sets_fingerprint
 from resmpc.offline.vqp_tables import VQP_SETTINGS, vqp_tables
@@ -157,6 +157,11 @@ def core_files(sets, banner) -> tuple[dict[str, str], dict]:
     out.append(f"const double resmpc_det_threshold = {c_double(det.threshold)};\n")
     out.append(f"const double resmpc_det_margin = {c_double(det.margin)};\n")
     out.append(f"const int resmpc_det_lag = {int(det.lag)};\n")
+    out.append("/* grid-point selection ([detector] selection: 0 paper, 1 hold; NOT IN THE PAPER: the hold) */")
+    out.append(f"const int resmpc_det_selection = {SELECTIONS.index(det.selection)};\n")
+    out.append(f"const double resmpc_det_hold_boost = {c_double(det.hold_boost)};\n")
+    out.append(f"const double resmpc_det_hold_decay = {c_double(det.hold_decay)};\n")
+    out.append(f"const double resmpc_det_hold_start = {c_double(det.hold_start)};\n")
     av_names: dict[bytes, str] = {}
     for q in sorted(tables):
         t = tables[q]

@@ -99,6 +99,10 @@ class TerminalConfig:
     tol: float                # containment / redundancy tolerance (scaled units)
 
 
+# the omega a resilient controller selects its grid point with ([detector] selection; offline/detection.py)
+SELECTIONS = ("paper", "hold")
+
+
 @dataclass(frozen=True, eq=False)
 class DetectorConfig:
     Qf: np.ndarray
@@ -116,6 +120,11 @@ class DetectorConfig:
     alt_threshold: float | None = None   # threshold of the other kind (chi2 <-> glr), replayed for comparison
     lag: int = 0              # kind "lag": sub-steps after sub-step k whose innovations decide it (1..substeps)
     compare: dict | None = None   # {kind: threshold} of per-sub-step tests (chi2, glr) replayed for comparison
+    selection: str = "paper"  # omega used for the grid point: "paper" (omega_hat + margin) or "hold" (NOT IN THE
+                              # PAPER: alarm-triggered hold with slow decay, offline/detection.py)
+    hold_boost: float = 0.1   # "hold": added to omega_hat + margin while the window holds an alarm
+    hold_decay: float = 0.002  # "hold": the held omega drops by this much per control period
+    hold_start: float = 0.5   # "hold": the held omega at a (re)start, before any evidence
 
 
 @dataclass(frozen=True, eq=False)
@@ -393,7 +402,8 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
 
     s = _Section(source, "detector", data.get("detector"),
                  {"Qf", "Rf", "P0", "false_alarm", "threshold", "window", "margin", "visibility_level", "kind",
-                  "tuning_seeds", "alt_threshold", "lag", "compare"})
+                  "tuning_seeds", "alt_threshold", "lag", "compare", "selection", "hold_boost", "hold_decay",
+                  "hold_start"})
     kind = s.choice("kind", ("chi2", "glr", "lag"), "chi2")
     if kind == "lag":
         lag = s.integer("lag", 1, minimum=1)
@@ -425,7 +435,11 @@ def parse_config(data: dict, source: str = "<config>") -> ProblemConfig:
                          s.number("visibility_level", positive=True) if s.has("visibility_level") else None,
                          kind,
                          s.seed_range("tuning_seeds") if s.has("tuning_seeds") else None,
-                         s.number("alt_threshold") if s.has("alt_threshold") else None, lag, compare)
+                         s.number("alt_threshold") if s.has("alt_threshold") else None, lag, compare,
+                         s.choice("selection", SELECTIONS, "paper"),
+                         s.number("hold_boost", 0.1, lo=0.0, hi=1.0),
+                         s.number("hold_decay", 0.002, lo=0.0, hi=1.0),
+                         s.number("hold_start", 0.5, lo=0.0, hi=1.0))
 
     s = _Section(source, "simulation", data.get("simulation"),
                  {"t_final", "attack_start", "omega_min", "omega_max", "stress_period",

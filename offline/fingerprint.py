@@ -37,6 +37,11 @@ def sets_fingerprint(sets) -> str:
         h.update(f"det_kind:{det.kind};".encode())
     if det.kind == "lag":
         h.update(f"det_lag:{det.lag};".encode())
+    if det.selection != "paper":                # (libraries of the paper's selection keep their fingerprint)
+        h.update(f"det_selection:{det.selection};".encode())
+        add("det_hold_boost", det.hold_boost)
+        add("det_hold_decay", det.hold_decay)
+        add("det_hold_start", det.hold_start)
     for p in sets.points:
         h.update(f"q{p.q}:{p.i_omega},{p.i_y},{int(bool(p.certified))};".encode())
         add("omega", p.omega)

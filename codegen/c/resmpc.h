@@ -142,7 +142,18 @@ typedef struct {
     resmpc_det_lag_state lag;             /* kind "lag": the undecided sub-steps */
     resmpc_warm warm;                     /* cut pools of the DF horizons (resmpc_step_ws) */
     resmpc_budget budget;                 /* work budget of each step (RESMPC_BUDGET_* at init; fields >= 0) */
+    /* grid-point selection (docs/C_API.md): resmpc_det_selection / _hold_boost / _hold_decay at init; a caller
+     * may set them after resmpc_controller_init (selection 0 or 1, boost and decay in [0, 1]) */
+    int selection;                        /* RESMPC_SELECT_PAPER: omega_hat + margin; RESMPC_SELECT_HOLD (NOT IN THE
+                                             PAPER): max(omega_hat + margin (+ hold_boost after an alarm),
+                                             omega_held - hold_decay) */
+    double hold_boost;                    /* added while the alarm window holds an alarm */
+    double hold_decay;                    /* drop of the held omega per control period */
+    double omega_held;                    /* RESMPC_SELECT_HOLD: the omega of the previous period
+                                             (resmpc_det_hold_start at init) */
 } resmpc_controller;
+#define RESMPC_SELECT_PAPER 0
+#define RESMPC_SELECT_HOLD 1
 #define RESMPC_CONTROLLER_MAGIC 0x524D5043u
 
 /* Result of resmpc_control. */
@@ -154,7 +165,7 @@ typedef struct {
     int flags;                    /* RESMPC_SEL_* | RESMPC_DET_* */
     double cost;                  /* cost of the chosen horizon, 0 for the fallback */
     double omega_hat;             /* moving average of the alarms after this step's sub-steps */
-    double omega;                 /* omega_hat + margin: the value the selection used */
+    double omega;                 /* the value the selection used: omega_hat + margin (RESMPC_SELECT_HOLD: held) */
     double ynorm;                 /* ||y||_2 (infinity when y is not finite) */
     int n_sub;                    /* sub-steps processed by the detector in this call */
     double statistic[RESMPC_SUBSTEPS];      /* r' S^-1 r per processed sub-step (glr: z; lag: N - D/2 of the

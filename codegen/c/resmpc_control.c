@@ -4,7 +4,8 @@
  * Per call: validate the state (re-initialise at y when invalid); on the first call start the
  * Kalman filter at y (omega_hat = 0); later calls run the residual detector (resmpc_detector.c: the filter and
  * its chi2 / GLR / lag test) over the period's sub-step measurements with the input commanded at the previous
- * step and push one alarm per decided sub-step into a moving window; omega = mean(alarms) + margin;
+ * step and push one alarm per decided sub-step into a moving window; omega = mean(alarms) + margin (selection
+ * RESMPC_SELECT_HOLD, NOT IN THE PAPER: held after an alarm, see selection_omega);
  * q = resmpc_select(omega, ||y||); resmpc_step_ws(q, y) with the DF cut pools of the state (warm start). */
 #include <math.h>
 #include "resmpc_data.h"
@@ -43,14 +44,32 @@ static void default_budget(resmpc_controller *c)   /* at init and after a reset 
     c->budget.work = RESMPC_BUDGET_WORK;
 }
 
+static void default_selection(resmpc_controller *c)   /* at init and after a reset: the compiled selection */
+{
+    c->selection = resmpc_det_selection;
+    c->hold_boost = resmpc_det_hold_boost;
+    c->hold_decay = resmpc_det_hold_decay;
+    c->omega_held = resmpc_det_hold_start;
+}
+
+static int in_unit(double v)                   /* 1 when v is in [0, 1] (so not NaN) */
+{
+    return v >= 0.0 && v <= 1.0;
+}
+
 /* 1 when every field is in its domain (a corrupted or uninitialised struct gives 0):
- * magic, counters, alarm bytes, budget >= 0, u_prev finite and in U, the filter's fields (resmpc_det_valid). */
+ * magic, counters, alarm bytes, budget >= 0, the selection (0 / 1, boost and decay in [0, 1], omega_held finite
+ * and >= 0), u_prev finite and in U, the filter's fields (resmpc_det_valid). */
 static int state_valid(const resmpc_controller *c)
 {
     int i;
     if (c->magic != RESMPC_CONTROLLER_MAGIC || (c->started != 0 && c->started != 1)
         || c->n_flags < 0 || c->n_flags > RESMPC_DET_WINDOW || c->head < 0 || c->head >= RESMPC_DET_WINDOW
         || c->budget.rounds < 0 || c->budget.work < 0) {
+        return 0;
+    }
+    if ((c->selection != RESMPC_SELECT_PAPER && c->selection != RESMPC_SELECT_HOLD) || !in_unit(c->hold_boost)
+        || !in_unit(c->hold_decay) || !(c->omega_held >= 0.0) || !isfinite(c->omega_held)) {
         return 0;
     }
     for (i = 0; i < RESMPC_DET_WINDOW; ++i) {
@@ -148,6 +167,7 @@ int resmpc_controller_init(resmpc_controller *ctrl)
     }
     start_filter(ctrl, 0);
     default_budget(ctrl);
+    default_selection(ctrl);
     return RESMPC_OK;
 }
 
@@ -235,6 +255,23 @@ static int detect_period(resmpc_controller *ctrl, const double *y, const double 
     return flags;
 }
 
+/* The omega of the grid-point selection: omega_hat + margin (RESMPC_SELECT_PAPER), or the hold (NOT IN THE
+ * PAPER; offline/detection.py hold_omega, the same operations in the same order): w = omega_hat + margin
+ * (+ hold_boost when omega_hat > 0), omega_held = max(w, omega_held - hold_decay). */
+static double selection_omega(resmpc_controller *ctrl, double w_hat)
+{
+    double w = w_hat + resmpc_det_margin, d;
+    if (ctrl->selection != RESMPC_SELECT_HOLD) {
+        return w;
+    }
+    if (w_hat > 0.0) {
+        w = w + ctrl->hold_boost;
+    }
+    d = ctrl->omega_held - ctrl->hold_decay;
+    ctrl->omega_held = (w >= d) ? w : d;
+    return ctrl->omega_held;
+}
+
 static double norm_of(const double *y)         /* ||y||_2, infinity when y is not finite */
 {
     double ss = 0.0;
@@ -301,6 +338,7 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
         out->flags |= RESMPC_DET_RESET;
         ctrl->started = 0;
         default_budget(ctrl);
+        default_selection(ctrl);
     }
     if (!ctrl->started) {
         start_filter(ctrl, y);
@@ -309,7 +347,7 @@ int resmpc_control(resmpc_controller *ctrl, const double *y, const double *y_sub
         out->flags |= detect_period(ctrl, y, y_sub, n_sub, out);
     }
     out->omega_hat = omega_hat(ctrl);
-    out->omega = out->omega_hat + resmpc_det_margin;
+    out->omega = selection_omega(ctrl, out->omega_hat);
     out->ynorm = norm_of(y);
     st = select_and_step(ctrl, y, out);
     for (i = 0; i < NU; ++i) {

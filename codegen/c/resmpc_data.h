@@ -54,6 +54,11 @@ extern const double resmpc_det_P0[RESMPC_NX][RESMPC_NX];
 extern const double resmpc_det_threshold;
 extern const double resmpc_det_margin;
 extern const int resmpc_det_lag;           /* kind "lag": L (RESMPC_DET_LAG); 0 otherwise */
+/* the grid-point selection resmpc_controller_init puts in the state ([detector] selection, hold_boost, hold_decay) */
+extern const int resmpc_det_selection;     /* RESMPC_SELECT_PAPER or RESMPC_SELECT_HOLD (resmpc.h) */
+extern const double resmpc_det_hold_boost;
+extern const double resmpc_det_hold_decay;
+extern const double resmpc_det_hold_start;  /* omega_held at init */
 
 /* Exact N_t = 1 problem at a certified point for a validated x0 (finite, in X), single input.
  * RESMPC_OK: *v, *cost set; RESMPC_INFEASIBLE: *v = *cost = 0;

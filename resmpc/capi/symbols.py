@@ -32,6 +32,7 @@ CORE_SYMBOLS = (
     "resmpc_u_min", "resmpc_u_max", "resmpc_omega_levels", "resmpc_ynorm_levels", "resmpc_dimensions",
     "resmpc_certified", "resmpc_sets_fingerprint", "resmpc_det_As", "resmpc_det_Bs", "resmpc_det_Qf",
     "resmpc_det_Rf", "resmpc_det_P0", "resmpc_det_threshold", "resmpc_det_margin", "resmpc_det_lag",
+    "resmpc_det_selection", "resmpc_det_hold_boost", "resmpc_det_hold_decay", "resmpc_det_hold_start",
     "resmpc_solution", "resmpc_step_result", "resmpc_controller", "resmpc_control_result", "resmpc_point",
     "resmpc_layout_entry", "resmpc_warm", "resmpc_df_warm", "resmpc_budget",
     "resmpc_vqp_solve", "resmpc_vqp_points", "resmpc_vqp",     # m > 1 only (resmpc_vqp.c)

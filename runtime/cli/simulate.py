@@ -6,7 +6,7 @@ from resmpc.runtime.cli.args import horizons as horizon_list, nonneg_int, positi
 import sys
 from pathlib import Path
 from resmpc.offline.compute import sets_for
-from resmpc.offline.config import load_config
+from resmpc.offline.config import SELECTIONS, load_config
 from resmpc.runtime.sim.closed_loop import run_simulation
 
 
@@ -20,7 +20,7 @@ def cmd_simulate(args) -> int:
                        seed=args.seed, out=out, t_final=args.t_final, feedback=args.feedback,
                        progress=None if args.quiet else sys.stderr, backend=args.backend,
                        lib_path=args.lib, horizons=args.horizons, bound=args.bound, mode=args.mode,
-                       ic_horizons=args.ic_horizons, step_budget=args.step_budget)
+                       ic_horizons=args.ic_horizons, step_budget=args.step_budget, selection=args.selection)
     print(f"{args.controller} / {args.scenario}: mean cost {s['mean_cost']:.6g} over {args.runs} runs, "
           f"violations {s['violations']}, non-ok steps {s['infeasible_steps']}, "
           f"fallback steps {s['fallback_steps']}"
@@ -60,6 +60,10 @@ def add_parser(sub) -> None:
     p.add_argument("--mode", choices=("oracle", "detector"), default="oracle",
                    help="resilient controller's omega: oracle (true omega of the coming period) or detector "
                         "(residual detector's omega_hat + margin; with --backend c the whole step is resmpc_control)")
+    p.add_argument("--selection", choices=SELECTIONS, default=None,
+                   help="--mode detector: the omega of the grid-point selection, paper (omega_hat + margin) or hold "
+                        "(NOT IN THE PAPER: held after an alarm, slow decay; docs/GUIDE.md); default: the config's "
+                        "[detector] selection")
     p.add_argument("--step-budget", default=None, dest="step_budget", metavar="ROUNDS,WORK",
                    help="--backend c --mode detector: the work budget of each resmpc_control step (DF rounds, "
                         "work; 0 = no limit), as an ECU build with RESMPC_BUDGET_ROUNDS/_WORK")

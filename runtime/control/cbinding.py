@@ -29,11 +29,12 @@ from __future__ import annotations
 import ctypes
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from resmpc.offline.detection import SELECTIONS
 from resmpc.offline.fingerprint import sets_fingerprint
 from resmpc.capi.status import FLAG_WORDS, ControlFlag, Feedback, Status
 from resmpc.capi.symbols import DEFAULT_PREFIX, check_prefix
@@ -299,7 +300,9 @@ class CLibrary:
             _fields_ = [("magic", ctypes.c_uint), ("started", ctypes.c_int), ("n_flags", ctypes.c_int),
                         ("head", ctypes.c_int), ("x", ctypes.c_double * n), ("P", ctypes.c_double * (n * n)),
                         ("u_prev", ctypes.c_double * nu), ("alarm", ctypes.c_ubyte * W), ("lag", _Lag),
-                        ("warm", _Warm), ("budget", _Budget)]
+                        ("warm", _Warm), ("budget", _Budget), ("selection", ctypes.c_int),
+                        ("hold_boost", ctypes.c_double), ("hold_decay", ctypes.c_double),
+                        ("omega_held", ctypes.c_double)]
 
         class _Control(ctypes.Structure):
             _fields_ = [("u", ctypes.c_double * nu), ("status", ctypes.c_int), ("n_t", ctypes.c_int),
@@ -343,6 +346,11 @@ class CLibrary:
         self._no_sub = np.zeros((1, self.n))
         self.threshold = float(ctypes.c_double.in_dll(raw, sym("resmpc_det_threshold")).value)
         self.margin = float(ctypes.c_double.in_dll(raw, sym("resmpc_det_margin")).value)
+        # the grid-point selection resmpc_controller_init puts in the state ([detector] selection of the sets)
+        self.selection = SELECTIONS[int(ctypes.c_int.in_dll(raw, sym("resmpc_det_selection")).value)]
+        self.hold_boost = float(ctypes.c_double.in_dll(raw, sym("resmpc_det_hold_boost")).value)
+        self.hold_decay = float(ctypes.c_double.in_dll(raw, sym("resmpc_det_hold_decay")).value)
+        self.hold_start = float(ctypes.c_double.in_dll(raw, sym("resmpc_det_hold_start")).value)
         self._sol, self._step = _Solution(), _Step()
         self._sol_p, self._step_p = ctypes.byref(self._sol), ctypes.byref(self._step)
         self.has_df = bool(lib.resmpc_has_df())
@@ -582,13 +590,15 @@ class CController(ResilientController):
     Same arguments as ResilientController (mode 'oracle' | 'detector', detector, margin),
     plus horizons (see CSolver), lib / lib_path (default build/c/libresmpc.so), step_budget
     (detector mode: the resmpc_budget (rounds, work) put in the controller state at every reset;
-    None keeps the library's compiled default).
+    None keeps the library's compiled default), selection (detector mode: "paper" | "hold" put in the state at
+    every reset, with hold_boost / hold_decay of `detector` when given, else the compiled ones; None: the library's).
     """
 
     def __init__(self, sets, *, mode: str = "oracle", horizons=None, lib: CLibrary | None = None,
                  lib_path: str | Path | None = None, detector=None, margin: float | None = None,
-                 feedback: str | None = None, step_budget=None):
+                 feedback: str | None = None, step_budget=None, selection: str | None = None):
         self.step_budget = parse_step_budget(step_budget)
+        self._selection = None                # detector mode: (selection, hold_boost, hold_decay) of the state
         if self.step_budget is not None and mode != "detector":
             raise ValueError("step_budget applies to resmpc_control, i.e. mode='detector'")
         solver = CSolver(sets, horizons=horizons, lib=lib, lib_path=lib_path, feedback=feedback)
@@ -610,9 +620,17 @@ class CController(ResilientController):
             if solver.horizons != lib.horizons:
                 raise ValueError("detector mode runs resmpc_control, i.e. every horizon of the library "
                                  f"({lib.horizons}); horizons={horizons} cannot be restricted")
-            detector, margin = compiled, lib.margin
+            src = detector if detector is not None else compiled
+            selection = selection or lib.selection
+            self._selection = (SELECTIONS.index(selection), float(src.hold_boost), float(src.hold_decay),
+                               float(src.hold_start)) if selection == "hold" else \
+                (0, lib.hold_boost, lib.hold_decay, lib.hold_start)
+            detector = replace(compiled, selection=selection, hold_boost=self._selection[1],
+                               hold_decay=self._selection[2], hold_start=self._selection[3]) \
+                if selection in SELECTIONS else compiled
+            margin = lib.margin
         super().__init__(sets, mode=mode, horizons=solver.horizons, detector=detector,
-                         margin=0.0 if margin is None else margin, solver=solver)
+                         margin=0.0 if margin is None else margin, solver=solver, selection=selection)
         self.horizons = solver.horizons
         self.lib = lib
         self.state = lib.new_controller()
@@ -622,6 +640,9 @@ class CController(ResilientController):
     def _set_budget(self) -> None:
         if self.step_budget is not None:
             self.state.budget.rounds, self.state.budget.work = self.step_budget
+        if self._selection is not None:       # detector mode: the selection of this controller
+            (self.state.selection, self.state.hold_boost, self.state.hold_decay,
+             self.state.omega_held) = self._selection
 
     def reset(self) -> None:
         super().reset()

@@ -64,18 +64,24 @@ class DetectorParams:
     window: int
     kind: str = "chi2"        # "chi2" | "glr" | "lag" (offline/detection.py KINDS)
     lag: int = 0              # kind "lag": decisions L sub-steps late
+    selection: str = "paper"  # the omega of the grid-point selection: "paper" | "hold" (offline/detection.py)
+    hold_boost: float = 0.0   # "hold": offline/detection.py hold_omega
+    hold_decay: float = 0.0
+    hold_start: float = 0.0
 
 
 def detector_params(cfg, model) -> DetectorParams:
     """Parameters from the config's [detector] table and the sub-step model."""
     d = detector_design(cfg.detector, cfg.n)
-    return DetectorParams(model.As, model.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window, d.kind, d.lag)
+    return DetectorParams(model.As, model.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window, d.kind, d.lag, d.selection,
+                          d.hold_boost, d.hold_decay, d.hold_start)
 
 
 def detector_params_from_sets(sets) -> DetectorParams:
     """Parameters as compiled into the generated C: the sets' resolved [detector] table and As, Bs."""
     d = detector_design(sets.config["detector"], sets.n)
-    return DetectorParams(sets.As, sets.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window, d.kind, d.lag)
+    return DetectorParams(sets.As, sets.Bs, d.Qf, d.Rf, d.P0, d.threshold, d.window, d.kind, d.lag, d.selection,
+                          d.hold_boost, d.hold_decay, d.hold_start)
 
 
 @dataclass(frozen=True, eq=False)

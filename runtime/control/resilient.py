@@ -12,7 +12,9 @@ StepResult). Per control step:
    mode="oracle": omega = the true omega of the coming period (omega_next).
    mode="detector": omega = omega_hat + margin, omega_hat the moving average of the
    residual detector's flags (runtime/control/detector.py) over the previous sub-steps, fed
-   with the measured sub-steps y_sub and the commanded input u_prev (Algorithm 2).
+   with the measured sub-steps y_sub and the commanded input u_prev (Algorithm 2); with
+   selection "hold" (NOT IN THE PAPER, offline/detection.py hold_omega) omega is held after an
+   alarm (+ hold_boost) and decays by hold_decay per period.
 3. All N_t are solved (runtime/control/reference.py); the cheapest feasible first input is
    applied. No feasible N_t -> u = sat(K_q x0), status 'fallback'.
 4. x0 outside X (or a ||y|| level without any certified point): the reference API
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from resmpc.offline.detection import SELECTIONS, hold_omega
 from resmpc.runtime.control.detector import DetectorParams, ResidualDetector
 from resmpc.runtime.control.reference import ReferenceSolver, StateOutsideX, fallback_input
 from resmpc.runtime.control.results import StepResult
@@ -68,17 +71,23 @@ class ResilientController:
     solver: hook for another per-step solver with ReferenceSolver's solve(q, x0) /
     feasible(q, x0) interface (runtime/control/cbinding.py CSolver: the generated C); default
     ReferenceSolver(sets, feedback, horizons, exact_clip).
+    selection: the grid-point selection in mode 'detector', "paper" or "hold" (NOT IN THE PAPER); None: the
+    detector parameters' (the config's [detector] selection).
     """
 
     def __init__(self, sets, *, mode: str = "oracle", feedback: str = "full", horizons=None,
                  exact_clip: bool = True, detector: DetectorParams | None = None, margin: float = 0.0,
-                 solver=None, bound: str = "paper"):
+                 solver=None, bound: str = "paper", selection: str | None = None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if mode == "detector" and detector is None:
             raise ValueError("mode='detector' needs detector=DetectorParams (runtime.detector.detector_params)")
         self.detector = ResidualDetector(detector) if detector is not None else None
         self.margin = float(margin)
+        self.selection = selection or (detector.selection if detector is not None else "paper")
+        if self.selection not in SELECTIONS:
+            raise ValueError(f"selection must be one of {SELECTIONS}, got {selection!r}")
+        self._held = self._hold_start()       # selection "hold": the omega of the previous period
         self._det_started = False
         if not sets.certified:
             raise ValueError("the offline sets have no certified grid point; nothing to control with")
@@ -95,17 +104,27 @@ class ResilientController:
         if self.detector is not None:
             self.detector.reset()
         self._det_started = False
+        self._held = self._hold_start()
+
+    def _hold_start(self) -> float:
+        return float(self.detector.p.hold_start) if self.detector is not None else 0.0
 
     def _detect(self, y, y_sub, u_prev) -> tuple[float, list]:
-        """Run the detector over the last period's sub-steps; omega = omega_hat + margin."""
+        """Run the detector over the last period's sub-steps; omega = omega_hat + margin (selection "hold":
+        hold_omega of it and the previous period's omega)."""
         det = self.detector
+        steps = []
         if not self._det_started:
             y0 = np.asarray(y, float)
             det.reset(np.where(np.isfinite(y0), y0, 0.0))     # filter starts at the first measurement (as C)
             self._det_started = True
-            return self.margin, []
-        steps = det.run_period(np.asarray(y_sub, float), np.asarray(u_prev, float)) if y_sub is not None else []
-        return det.omega_hat + self.margin, steps
+        elif y_sub is not None:
+            steps = det.run_period(np.asarray(y_sub, float), np.asarray(u_prev, float))
+        if self.selection == "paper":
+            return det.omega_hat + self.margin, steps
+        p = det.p
+        self._held = hold_omega(det.omega_hat, self.margin, self._held, p.hold_boost, p.hold_decay)
+        return self._held, steps
 
     def _omega(self, omega_next) -> float:
         if omega_next is None:

@@ -117,25 +117,30 @@ def run_simulation(cfg, sets, *, controller: str, scenario: str, runs: int, seed
                    t_final: float | None = None, feedback: str | None = "full", horizons=None,
                    progress=sys.stderr, backend: str = "python", lib_path=None, mode: str = "oracle",
                    margin: float | None = None, on_run=None, bound: str = "paper", ic_horizons=None,
-                   step_budget=None) -> dict:
+                   step_budget=None, selection: str | None = None) -> dict:
     """Run `runs` closed loops and write summary.json + run_XXX.npz into out; return the summary.
 
     mode: "oracle" (default, omega of the coming period known) or "detector" (the resilient
     controller picks q from the residual detector's omega_hat + margin; margin defaults to
     the config's [detector] margin). step_budget: (rounds, work) of each resmpc_control step (backend c,
-    mode detector; docs/C_API.md resmpc_budget). on_run(i, x0, trace, controller, step_seconds), if given,
+    mode detector; docs/C_API.md resmpc_budget). selection: the grid-point selection of mode detector, "paper" or
+    "hold" (NOT IN THE PAPER; None: the config's [detector] selection). on_run(i, x0, trace, controller, step_seconds), if given,
     is called after every run (controller: the resilient controller or the baseline adapter,
     step_seconds: that run's wall time per controller step).
     """
     from resmpc.runtime.control.resilient import ResilientController
     _check_arguments(sets, controller=controller, scenario=scenario, runs=runs, seed=seed, out=out, t_final=t_final,
                      backend=backend, mode=mode, bound=bound, step_budget=step_budget)
+    if selection is not None and (mode != "detector" or controller != "resilient"):
+        raise ValueError(f"a grid-point selection ({selection!r}) applies to the resilient controller in mode "
+                         "'detector' (--mode detector)")
     model = discretize(cfg)
     det_kw = {}
     if mode == "detector":
         from resmpc.runtime.control.detector import detector_params
         det_kw = {"mode": "detector", "detector": detector_params(cfg, model),
-                  "margin": float(cfg.detector.margin if margin is None else margin)}
+                  "margin": float(cfg.detector.margin if margin is None else margin),
+                  "selection": selection or cfg.detector.selection}
     cctl = None
     if backend == "c" and controller == "resilient":
         from resmpc.runtime.control.cbinding import CController

@@ -115,23 +115,17 @@ class _Collector:
             self.callback()
 
 
-def _detection(col: _Collector, sets, params, margin: float, level: float) -> dict:
-    """Per-sub-step rates, omega_hat error and the omega_q bet over all runs of one scenario."""
-    from resmpc.runtime.control.detector import detection_quality
-    S = col.S
-    stats, flags, blocked, ucmd = [], [], [], []
-    err_est, err_next, exceed, n_periods, n_zero = [], [], 0, 0, 0
-    w_all = w_above = 0.0          # blocked |u| (sub-steps x |u_k|) over all periods / those with omega > omega_q
-    for tr, st, fl in zip(col.traces, col.stat, col.flag):
-        K = len(tr.omega)
-        m = slice(0, (K - 1) * S - col.lag)   # sub-steps the detector decided (periods it processed)
-        stats.append(st[m]); flags.append(fl[m]); blocked.append(np.asarray(tr.blocked, bool)[m])
-        ucmd.append(np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[m])
-        est = np.asarray(tr.omega_hat, float)[1:] - margin        # estimate of omega[k-1]
-        err_est.extend(np.abs(est - tr.omega[:-1]))
-        err_next.extend(np.abs(np.asarray(tr.omega_hat, float) - tr.omega))
+def premise(traces, sets) -> dict:
+    """The guarantee's premise (true omega <= omega_q of the grid point used) over the periods of the traces:
+    periods where it failed, periods at omega_q = 0, and the blocked input (sum over blocked sub-steps of
+    max_a |u_a| commanded) in all periods / in those where it failed; premise_coverage = the share of the
+    blocked input in periods where it held (1 when nothing was blocked)."""
+    exceed = n_periods = n_zero = 0
+    w_all = w_above = 0.0
+    for tr in traces:
+        S = len(tr.blocked) // len(tr.omega)
         removed = np.abs(np.asarray(tr.u_commanded, float)).max(axis=1) * np.asarray(tr.omega, float) * S
-        for k in range(K):
+        for k in range(len(tr.omega)):
             q = int(tr.q[k])
             if q >= 0:
                 n_periods += 1
@@ -140,6 +134,28 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
                 n_zero += int(sets.points[q].omega == 0.0)
                 w_all += removed[k]
                 w_above += removed[k] if above else 0.0
+    return {"periods_omega_above_omega_q": int(exceed), "periods": int(n_periods), "periods_omega_q_zero": int(n_zero),
+            "blocked_u_removed": _finite(w_all),
+            "omega_above_omega_q_weighted_by_blocked_u": _finite(w_above / w_all if w_all > 0 else 0.0),
+            "premise_coverage": _finite(1.0 - w_above / w_all if w_all > 0 else 1.0)}
+
+
+def _detection(col: _Collector, sets, params, margin: float, level: float) -> dict:
+    """Per-sub-step rates, omega_hat error and the omega_q bet over all runs of one scenario."""
+    from resmpc.runtime.control.detector import detection_quality
+    S = col.S
+    stats, flags, blocked, ucmd = [], [], [], []
+    err_est, err_next = [], []
+    for tr, st, fl in zip(col.traces, col.stat, col.flag):
+        K = len(tr.omega)
+        m = slice(0, (K - 1) * S - col.lag)   # sub-steps the detector decided (periods it processed)
+        stats.append(st[m]); flags.append(fl[m]); blocked.append(np.asarray(tr.blocked, bool)[m])
+        ucmd.append(np.repeat(np.asarray(tr.u_commanded, float), S, axis=0)[m])
+        est = np.asarray(tr.omega_hat, float)[1:] - margin        # estimate of omega[k-1]
+        err_est.extend(np.abs(est - tr.omega[:-1]))
+        err_next.extend(np.abs(np.asarray(tr.omega_hat, float) - tr.omega))
+    prem = premise(col.traces, sets)
+    exceed, n_periods, n_zero = prem["periods_omega_above_omega_q"], prem["periods"], prem["periods_omega_q_zero"]
     stat, flag = np.concatenate(stats), np.concatenate(flags)
     blk, u = np.concatenate(blocked), np.concatenate(ucmd)
     dq = detection_quality(flag, blk, u, level)
@@ -171,8 +187,8 @@ def _detection(col: _Collector, sets, params, margin: float, level: float) -> di
         # signature over the lag later sub-steps (lag_L), at per-sub-step FPR 0.01 (runtime/control/detector.py np_bound)
         "np_bound": bound,
         # the omega_q bet weighted by the input the attack removed (sum over blocked sub-steps of |u|)
-        "omega_above_omega_q_weighted_by_blocked_u": _finite(w_above / w_all if w_all > 0 else 0.0),
-        "blocked_u_removed": _finite(w_all),
+        "omega_above_omega_q_weighted_by_blocked_u": prem["omega_above_omega_q_weighted_by_blocked_u"],
+        "blocked_u_removed": prem["blocked_u_removed"], "premise_coverage": prem["premise_coverage"],
         "blocked_below_visibility_fraction": _finite(np.mean(np.max(np.abs(u[blk]).reshape(int(blk.sum()), -1),
                                                                     axis=1) < level) if blk.any() else 0.0),
     }
@@ -241,6 +257,25 @@ def _replay_estimator(col: _Collector, sets, params, margin: float, level: float
             "n_blocked_visible": dq["n_blocked_visible"], "visibility_level": float(level),
             "periods": int(n_periods), "periods_omega_above_omega_q": int(exceed),
             "omega_above_omega_q_weighted_by_blocked_u": _finite(w_above / w_all if w_all > 0 else 0.0)}
+
+
+PREMISE_TARGET = {"premise_coverage_min": 0.95, "cost_over_paper_pct_max": 2.0}   # issue 27 item 3
+
+
+def _conservative(results: dict, summaries: dict, sets, params) -> dict:
+    """The hold selection (NOT IN THE PAPER) beside the paper's: premise coverage and mean cost per scenario."""
+    out = {"selection": "hold", "hold_boost": float(params.hold_boost), "hold_decay": float(params.hold_decay),
+           "target": PREMISE_TARGET}
+    for scen in SCENARIOS:
+        prem = premise(results[scen]["resilient_hold"].traces, sets)
+        paper, hold = float(summaries[scen]["resilient"]["mean_cost"]), float(summaries[scen]["resilient_hold"]["mean_cost"])
+        row = dict(prem, mean_cost=_finite(hold), mean_cost_paper=_finite(paper),
+                   cost_over_paper_pct=_finite(100.0 * (hold - paper) / paper if paper else 0.0),
+                   premise_coverage_paper=premise(results[scen]["resilient"].traces, sets)["premise_coverage"])
+        out.update(row) if scen == "nominal" else out.update({scen: row})
+    out["meets_target"] = bool(out["premise_coverage"] >= PREMISE_TARGET["premise_coverage_min"]
+                               and out["cost_over_paper_pct"] <= PREMISE_TARGET["cost_over_paper_pct_max"])
+    return out
 
 
 TARGET = {"fpr_max": 0.01, "tpr_conditioned_min": 0.9}    # issue 14 item 5, per sub-step on unseen seeds
@@ -583,22 +618,24 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
         all_h = list(range(1, int(sets.N) + 1))
     hs = sorted(set(int(h) for h in horizons)) if horizons is not None else all_h
     # (name, controller, mode): the oracle run is a labelled reference (true omega known), not the method
-    ctls = [("mpc", "mpc", "detector"), ("resilient", "resilient", "detector")]
+    # (name, controller, mode, selection): "resilient" is the paper's selection, "resilient_hold" the hold beside it
+    ctls = [("mpc", "mpc", "detector", None), ("resilient", "resilient", "detector", "paper"),
+            ("resilient_hold", "resilient", "detector", "hold")]
     if oracle_reference:
-        ctls.append(("resilient_oracle", "resilient", "oracle"))
+        ctls.append(("resilient_oracle", "resilient", "oracle", None))
     bar = progress_bar(len(SCENARIOS) * len(ctls) * int(runs) + 1, f"experiment {cfg.name}", progress, unit="run")
     results: dict = {}
     summaries: dict = {}
     for scen in SCENARIOS:
         results[scen], summaries[scen] = {}, {}
-        for name, ctl, mode in ctls:
+        for name, ctl, mode, selection in ctls:
             col = _Collector(S)
             col.callback = lambda scen=scen, name=name: (bar.set_postfix_str(f"{scen} / {name}"), bar.update(1))
             summaries[scen][name] = run_simulation(
                 cfg, sets, controller=ctl, scenario=scen, runs=int(runs), seed=int(seed),
                 out=out / "runs" / f"{scen}_{name}", t_final=T, horizons=hs, progress=None,
                 backend=backend, lib_path=lib_path, mode=mode, margin=margin, on_run=col,
-                feedback=feedback or "full")
+                feedback=feedback or "full", selection=selection)
             results[scen][name] = col
     bar.set_postfix_str("runtime N = 1")
     n1 = _time_n1(sets, [v for scen in SCENARIOS for v in results[scen]["resilient"].visited], backend, lib_path)
@@ -617,6 +654,7 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
                               dataclasses.replace(params, kind=k, threshold=T, lag=0), margin, level)
             for k, T in others.items()]
     unseen = _unseen(det, alts, cfg, seed, runs, backend)
+    conservative = _conservative(results, summaries, sets, params)
     variant = None
     if variant_qf_scale:
         variant = _replay_variant(results["nominal"]["resilient"], params, float(variant_qf_scale), level)
@@ -637,6 +675,7 @@ def run_experiment(cfg, sets, out, *, runs: int = 10, t_final: float | None = No
         "detection": {k: v for k, v in det.items()},
         "detection_stress": {k: v for k, v in det_stress.items() if k != "roc"},
         "detection_unseen": unseen,
+        "detection_conservative": conservative,
         "runtime_us": {k: _finite(np.median(v) * 1e6 if len(v) else 0.0) for k, v in rt.items()},
         "runtime_us_p95": {k: _finite(np.percentile(v, 95) * 1e6 if len(v) else 0.0) for k, v in rt.items()},
         "runtime_samples": {k: len(v) for k, v in rt.items()},

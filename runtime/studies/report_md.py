@@ -139,6 +139,8 @@ def render_experiment(s: dict) -> str:
                      f"{v['tpr_conditioned']:.4f}")
     if "detection_unseen" in s:
         lines += ["", *_unseen_lines(s["detection_unseen"])]
+    if "detection_conservative" in s:
+        lines += ["", *_premise_lines(d, s["detection_conservative"])]
     imp = sc["nominal"]["improvement_pct"]
     lines += [
         "",
@@ -162,6 +164,32 @@ def render_experiment(s: dict) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _premise_lines(d: dict, c: dict) -> list[str]:
+    """The 'premise of the guarantee' section: the paper's selection and the hold (NOT IN THE PAPER) side by side."""
+    t = c["target"]
+    rows = [("paper's: omega_hat + margin", d.get("premise_coverage", c["premise_coverage_paper"]),
+             c["mean_cost_paper"], c["stress"]["premise_coverage_paper"], c["stress"]["mean_cost_paper"], "", ""),
+            (f"hold (not in the paper): boost {c['hold_boost']:g}, decay {c['hold_decay']:g} per period",
+             c["premise_coverage"], c["mean_cost"], c["stress"]["premise_coverage"], c["stress"]["mean_cost"],
+             f"{c['cost_over_paper_pct']:+.2f} %", f"{c['stress']['cost_over_paper_pct']:+.2f} %")]
+    out = ["## The premise of the guarantee: two grid-point selections (same seeds)", "",
+           "The certificate of grid point q needs the true omega of the period <= omega_q. Premise coverage = the "
+           "share of the blocked input (blocked sub-steps x |u| commanded) that fell in periods where it held. The hold "
+           "selection (config [detector] selection = \"hold\") keeps omega_hat + margin + boost after an alarm and lets "
+           "it fall by the decay per period; it runs in a closed loop of its own beside the paper's selection.", "",
+           "| selection | premise coverage (nominal) | mean cost (nominal) | premise coverage (stress) | "
+           "mean cost (stress) | cost vs paper's (nominal) | (stress) |", "|---|---|---|---|---|---|---|"]
+    out += [f"| {r[0]} | {r[1]:.3f} | {r[2]:.6g} | {r[3]:.3f} | {r[4]:.6g} | {r[5]} | {r[6]} |" for r in rows]
+    verdict = "meets" if c["meets_target"] else "does not meet"
+    out += ["", f"Target (nominal): premise coverage >= {t['premise_coverage_min']} at <= "
+            f"{t['cost_over_paper_pct_max']:g} % mean cost over the paper's selection: the hold {verdict} it "
+            f"(coverage {c['premise_coverage']:.3f}, cost {c['cost_over_paper_pct']:+.2f} %; periods with omega > "
+            f"omega_q: {c['periods_omega_above_omega_q']} of {c['periods']}, against "
+            f"{d['periods_omega_above_omega_q']} of {d['periods']} with the paper's). The stress scenario blocks whole "
+            "periods (omega = 1, above every omega_q): no selection can cover it."]
+    return out
 
 
 def _unseen_lines(u: dict) -> list[str]:
@@ -227,6 +255,15 @@ def render_worstcase(s: dict) -> str:
                          f"against the MPC's {mpc.get('omega_mean', 0.0):.3f}); uncapped it left X in "
                          f"{d['resilient_detector_uncapped']['runs_with_violation']} of "
                          f"{d['resilient_detector_uncapped']['runs']} runs.")
+        hold, hu = d.get("resilient_hold"), d.get("resilient_hold_uncapped")
+        if hold is not None and hu is not None and det is not None:
+            lines.append(f"  With the hold selection (not in the paper) the periods whose blocked sub-steps exceeded "
+                         f"the certificate of the grid point used were {hold['periods_omega_above_omega_q']} of "
+                         f"{hold['periods']} capped and {hu['periods_omega_above_omega_q']} uncapped (paper's "
+                         f"selection: {det['periods_omega_above_omega_q']} capped, "
+                         f"{d['resilient_detector_uncapped']['periods_omega_above_omega_q']} uncapped); uncapped it "
+                         f"left X in {hu['runs_with_violation']} of {hu['runs']} runs, mean cost "
+                         f"{hu['mean_cost']:.4g} (paper's: {d['resilient_detector_uncapped']['mean_cost']:.4g}).")
     lines += ["", f"Wall time {s['wall_seconds']:.0f} s.", ""]
     return "\n".join(lines)
 

@@ -10,7 +10,9 @@ Controllers (same initial states, same seeds, same adversaries):
 - resilient_detector: the resilient controller with the residual detector (omega_hat + margin);
   the adversary is capped by omega_q of the grid point it used (the guarantee's premise), and
   its row "resilient_detector_uncapped" plays the full omega_budget (outside the guarantee
-  whenever omega_budget > omega_q used);
+  whenever omega_budget > omega_q used); the detector rows use the paper's selection (omega_hat + margin);
+- resilient_hold (and resilient_hold_uncapped): the same with the hold selection (NOT IN THE PAPER, [detector]
+  selection = "hold" with the config's hold_boost, hold_decay);
 - robust_fixed_q: non-adaptive, always the most robust certified grid point of the ||y|| level;
 - saturated: sat(K_q y) of that grid point, no optimisation.
 Initial states: uniform in the state box scaled by ic_scale (default 1: the whole of X), kept when
@@ -37,7 +39,7 @@ __all__ = ["MostRobust", "SaturatedGain", "default_budget", "default_adversaries
            "CONTROLLERS"]
 
 CONTROLLERS = ("mpc", "resilient_oracle", "resilient_detector", "resilient_detector_uncapped",
-               "robust_fixed_q", "saturated")
+               "resilient_hold", "resilient_hold_uncapped", "robust_fixed_q", "saturated")
 
 
 class MostRobust:
@@ -86,18 +88,25 @@ def default_adversaries(cfg, budget: float) -> list[Adversary]:
             Adversary("large_u", budget, timing="large_u", u_threshold=0.1 * umax)]
 
 
-def _resilient(sets, cfg, model, backend, lib_path, feedback, mode, horizons, step_budget=None):
+def _resilient(sets, cfg, model, backend, lib_path, feedback, mode, horizons, step_budget=None, selection=None):
     """The resilient controller on the C library (its own horizons; step_budget: resmpc_control's work budget,
-    detector mode) or the Python reference."""
+    detector mode; selection: the grid-point selection of detector mode) or the Python reference."""
     if backend == "c":
         from resmpc.runtime.control.cbinding import CController
+        kw = {}
+        if mode == "detector":                  # the hold's boost and decay: the config's
+            from resmpc.runtime.control.detector import detector_params
+            kw = {"selection": selection or "paper"}
+            if selection == "hold":
+                kw["detector"] = detector_params(cfg, model)
         return CController(sets, mode=mode, lib_path=lib_path, feedback=feedback,
-                           step_budget=step_budget if mode == "detector" else None)
+                           step_budget=step_budget if mode == "detector" else None, **kw)
     from resmpc.runtime.control.resilient import ResilientController
     kw = {}
     if mode == "detector":
         from resmpc.runtime.control.detector import detector_params
-        kw = {"detector": detector_params(cfg, model), "margin": float(cfg.detector.margin)}
+        kw = {"detector": detector_params(cfg, model), "margin": float(cfg.detector.margin),
+              "selection": selection or "paper"}
     return ResilientController(sets, mode=mode, horizons=horizons, feedback=feedback or "full", **kw)
 
 
@@ -186,6 +195,9 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
                                                      horizons)), True, True),
             "saturated": (SaturatedGain(sets), False, True)}
     ctls["resilient_detector_uncapped"] = (ctls["resilient_detector"][0], False, False)
+    ctls["resilient_hold"] = (_resilient(sets, cfg, model, backend, lib_path, feedback, "detector", horizons,
+                                         step_budget, selection="hold"), False, True)
+    ctls["resilient_hold_uncapped"] = (ctls["resilient_hold"][0], False, False)
     omega_of_q = lambda q: sets.points[q].omega  # noqa: E731
     res: dict = {}
     example: dict = {}

@@ -135,3 +135,55 @@ def test_control_faults_through_binding(acc, clib):
         clib.control(st, y[:2], ys)
     c = clib.control(st, y, np.tile(y, (S + 1, 1)))
     assert c.name == "RESMPC_ERR_ARG"
+
+
+def test_hold_selection_c_equals_python(acc, clib, record):
+    """Selection "hold" (NOT IN THE PAPER): resmpc_control's omega equals hold_omega of the Python detector's
+    omega_hat bit for bit, and its q sequence equals select_point's; the hold changes q against the paper's."""
+    from resmpc.offline.detection import hold_omega
+    S, boost, decay = acc.substeps, 0.1, 0.002
+    Y, Ys = record.y.copy(), record.y_sub.copy()
+    rng = np.random.default_rng(3)
+    spikes = rng.random(len(Ys)) < 0.03
+    Ys[spikes] += rng.normal(0, 2.0, (spikes.sum(), acc.n))
+    det = ResidualDetector(detector_params_from_sets(acc))
+    state = clib.new_controller()
+    state.selection, state.hold_boost, state.hold_decay, state.omega_held = 1, boost, decay, 0.5
+    held, u_prev, q_c, q_py, q_paper = 0.5, None, [], [], []
+    for k in range(len(Y)):
+        c = clib.control(state, Y[k], None if k == 0 else Ys[(k - 1) * S:k * S])
+        if k == 0:
+            det.reset(Y[k])
+        else:
+            det.run_period(Ys[(k - 1) * S:k * S], u_prev)
+        held = hold_omega(det.omega_hat, clib.margin, held, boost, decay)
+        assert c.omega_hat == det.omega_hat and c.omega == held, (k, c.omega, held)     # the same bits
+        assert state.omega_held == held
+        ynorm = float(np.linalg.norm(Y[k]))
+        q_c.append(c.q)
+        q_py.append(select_point(acc, held, ynorm)[0])
+        q_paper.append(select_point(acc, det.omega_hat + clib.margin, ynorm)[0])
+        u_prev = c.u
+    assert q_c == q_py
+    assert sum(a != b for a, b in zip(q_py, q_paper)) >= 5          # the hold did select other grid points
+    clib.controller_init(state)                                      # init: the compiled selection again
+    assert (state.selection, state.omega_held) == (0, clib.hold_start)
+
+
+def test_hold_selection_closed_loop_c_equals_python(acc, cacc, configs_dir, tmp_path):
+    """Closed loop in detector mode with selection "hold": --backend c and --backend python give the same
+    trajectories and the same omega (bit for bit) and grid points in every period."""
+    from resmpc.offline.config import load_config
+    from resmpc.runtime.sim.closed_loop import run_simulation
+    from resmpc.runtime.sim.simulator import load_trace_npz
+    cfg = load_config(configs_dir / "acc.toml")
+    for backend in ("python", "c"):
+        run_simulation(cfg, acc, controller="resilient", scenario="nominal", runs=2, seed=4, out=tmp_path / backend,
+                       t_final=10.0, horizons=[1], backend=backend, lib_path=cacc.so, progress=None, mode="detector",
+                       selection="hold")
+    cbuild.assert_same_traces(tmp_path / "python", tmp_path / "c", 2)
+    for i in range(2):
+        a = load_trace_npz(tmp_path / "python" / f"run_{i:03d}.npz")
+        b = load_trace_npz(tmp_path / "c" / f"run_{i:03d}.npz")
+        assert np.array_equal(b.omega_hat, a.omega_hat) and np.array_equal(b.q, a.q)
+        assert np.any(np.diff(a.omega_hat) < 0) and np.all(np.diff(a.omega_hat) >= -0.002 - 1e-15)   # slow decay

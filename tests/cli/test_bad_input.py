@@ -182,7 +182,20 @@ def _bad_configs(root: Path) -> dict:
         "nocert": v("nocert", d_ext="[2.0, 2.0]"),
         "u3": v("u3", u_min="[-3.0]", u_max="[3.0]"),
         "N3": v("N3", N="3"),
+        # the grid-point selection switch ([detector] selection, hold_boost, hold_decay)
+        **{name: _with_detector(t, root / f"{name}.toml", line) for name, line in (
+            ("sel_word", 'selection = "holdd"'), ("sel_number", "selection = 1"),
+            ("hold_boost_neg", "hold_boost = -0.1"), ("hold_boost_big", "hold_boost = 1.5"),
+            ("hold_decay_nan", "hold_decay = nan"), ("hold_decay_word", 'hold_decay = "slow"'),
+            ("hold_start_neg", "hold_start = -1"))},
     }
+
+
+def _with_detector(text: str, path: Path, line: str) -> Path:
+    """DI's config with a [detector] table holding one line."""
+    assert "[detector]" not in text
+    path.write_text(text + f"\n[detector]\n{line}\n")
+    return path
 
 
 @pytest.fixture(scope="session")
@@ -277,6 +290,14 @@ CASES = [
     Case("nonstab_dask", lambda e, o: ["offline", "--config", str(e.p["nonstab"]), "--out", str(o), "--quiet"],
          r"stabilisable.*grid point q=0", sub=True, slow=True),     # starts a Dask cluster (~7 s)
     Case("nocert", _offline("nocert"), r"no grid point is certified", leaves=("report.txt", "sets.json", "timing.json")),
+    Case("sel_word", _offline("sel_word"), r"detector\.selection.*one of 'paper', 'hold'.*'holdd'"),
+    Case("sel_number", _offline("sel_number"), r"detector\.selection.*one of 'paper', 'hold'.*got 1"),
+    Case("hold_boost_neg", _offline("hold_boost_neg"), r"detector\.hold_boost.*\[0\.0, 1\.0\].*-0\.1"),
+    Case("hold_boost_big", _offline("hold_boost_big"), r"detector\.hold_boost.*\[0\.0, 1\.0\].*1\.5"),
+    Case("hold_decay_nan", _offline("hold_decay_nan"), r"detector\.hold_decay.*finite number.*nan"),
+    Case("hold_decay_word", _offline("hold_decay_word"), r"detector\.hold_decay.*finite number.*'slow'"),
+    Case("hold_start_neg", _offline("hold_start_neg"), r"detector\.hold_start.*\[0\.0, 1\.0\].*-1"),
+    Case("sim_selection", _sim("--mode", "detector", "--selection", "holdd"), r"--selection.*'holdd'"),
     # --- sets.json: truncated, edited, foreign, broken certificates (codegen)
     Case("truncated", _codegen("truncated"), r"truncated\.json: not valid JSON"),
     Case("notjson", _codegen("notjson"), r"notjson\.json: not valid JSON"),

@@ -61,6 +61,11 @@ static int state_in_domain(const resmpc_controller *c)
         || c->budget.rounds < 0 || c->budget.work < 0) {
         return 0;
     }
+    if ((c->selection != RESMPC_SELECT_PAPER && c->selection != RESMPC_SELECT_HOLD) || !(c->hold_boost >= 0.0)
+        || !(c->hold_boost <= 1.0) || !(c->hold_decay >= 0.0) || !(c->hold_decay <= 1.0)
+        || !(c->omega_held >= 0.0) || !isfinite(c->omega_held)) {         /* the grid-point selection (resmpc.h) */
+        return 0;
+    }
     if (c->lag.n_pending < 0 || c->lag.n_pending > RESMPC_DET_LAG) {      /* kind "lag" slots (resmpc.h) */
         return 0;
     }
@@ -309,7 +314,8 @@ static int control_checked(resmpc_controller *c, const double *y, const double *
     }
 
     FZ_REQUIRE(out.omega_hat >= 0.0 && out.omega_hat <= 1.0, "omega_hat %g", out.omega_hat);
-    FZ_REQUIRE(isfinite(out.omega) && out.omega == out.omega_hat + resmpc_det_margin, "omega %g", out.omega);
+    FZ_REQUIRE(isfinite(out.omega) && (c->selection == RESMPC_SELECT_HOLD ? out.omega >= out.omega_hat + resmpc_det_margin
+                                      : out.omega == out.omega_hat + resmpc_det_margin), "omega %g", out.omega);
     FZ_REQUIRE(out.ynorm >= 0.0, "ynorm %g", out.ynorm);        /* +inf when y is not finite */
     FZ_REQUIRE(out.n_sub >= 0 && out.n_sub <= n_sub, "n_sub %d of %d", out.n_sub, n_sub);
     if (out.flags & RESMPC_DET_FIRST) {

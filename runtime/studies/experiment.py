@@ -265,7 +265,7 @@ PREMISE_TARGET = {"premise_coverage_min": 0.95, "cost_over_paper_pct_max": 2.0} 
 def _conservative(results: dict, summaries: dict, sets, params) -> dict:
     """The hold selection (NOT IN THE PAPER) beside the paper's: premise coverage and mean cost per scenario."""
     out = {"selection": "hold", "hold_boost": float(params.hold_boost), "hold_decay": float(params.hold_decay),
-           "target": PREMISE_TARGET}
+           "hold_start": float(params.hold_start), "target": PREMISE_TARGET}
     for scen in SCENARIOS:
         prem = premise(results[scen]["resilient_hold"].traces, sets)
         paper, hold = float(summaries[scen]["resilient"]["mean_cost"]), float(summaries[scen]["resilient_hold"]["mean_cost"])

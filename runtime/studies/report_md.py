@@ -171,14 +171,16 @@ def _premise_lines(d: dict, c: dict) -> list[str]:
     t = c["target"]
     rows = [("paper's: omega_hat + margin", d.get("premise_coverage", c["premise_coverage_paper"]),
              c["mean_cost_paper"], c["stress"]["premise_coverage_paper"], c["stress"]["mean_cost_paper"], "", ""),
-            (f"hold (not in the paper): boost {c['hold_boost']:g}, decay {c['hold_decay']:g} per period",
+            (f"hold (not in the paper): start {c.get('hold_start', 0.0):g}, boost {c['hold_boost']:g}, decay "
+             f"{c['hold_decay']:g} per period",
              c["premise_coverage"], c["mean_cost"], c["stress"]["premise_coverage"], c["stress"]["mean_cost"],
              f"{c['cost_over_paper_pct']:+.2f} %", f"{c['stress']['cost_over_paper_pct']:+.2f} %")]
     out = ["## The premise of the guarantee: two grid-point selections (same seeds)", "",
            "The certificate of grid point q needs the true omega of the period <= omega_q. Premise coverage = the "
            "share of the blocked input (blocked sub-steps x |u| commanded) that fell in periods where it held. The hold "
-           "selection (config [detector] selection = \"hold\") keeps omega_hat + margin + boost after an alarm and lets "
-           "it fall by the decay per period; it runs in a closed loop of its own beside the paper's selection.", "",
+           "selection (config [detector] selection = \"hold\", docs/GUIDE.md) starts at its start value, is raised to "
+           "omega_hat + margin + boost after an alarm and falls by the decay per period; it runs in closed loops of its "
+           "own (same initial states, attacks and noise) beside the paper's selection.", "",
            "| selection | premise coverage (nominal) | mean cost (nominal) | premise coverage (stress) | "
            "mean cost (stress) | cost vs paper's (nominal) | (stress) |", "|---|---|---|---|---|---|---|"]
     out += [f"| {r[0]} | {r[1]:.3f} | {r[2]:.6g} | {r[3]:.3f} | {r[4]:.6g} | {r[5]} | {r[6]} |" for r in rows]

@@ -140,3 +140,35 @@ def test_experiment_refuses_tuning_seeds(configs_dir, tmp_path, capsys):
     rc = main(["experiment", "--config", str(configs_dir / "double_integrator.toml"), "--out", str(tmp_path / "x"),
                "--seed", "10000", "--quick", "--backend", "python", "--quiet"])
     assert rc == 2 and "reserved for detector tuning" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_premise_coverage_of_both_selections(di_quick, di_sets_path):
+    """summary.json: detection.premise_coverage (the paper's selection) and detection_conservative.premise_coverage
+    (the hold, its own closed loops) = the share of the blocked input (blocked sub-steps x |u|) in periods with
+    true omega <= omega_q of the grid point used, recomputed here from the recorded traces; REPORT.md shows both."""
+    from resmpc.offline.artifact import load_sets
+    from resmpc.runtime.sim.simulator import load_trace_npz
+    sets = load_sets(di_sets_path)
+    s = json.loads((di_quick / "summary.json").read_text())
+
+    def coverage(folder):
+        cov = tot = 0.0
+        for f in sorted((di_quick / "runs" / folder).glob("run_*.npz")):
+            tr = load_trace_npz(f)
+            S = len(tr.blocked) // len(tr.omega)
+            w = np.asarray(tr.blocked, bool).reshape(-1, S).sum(axis=1) * np.abs(tr.u_commanded).max(axis=1)
+            ok = np.array([q >= 0 and om <= sets.points[int(q)].omega + 1e-12 for q, om in zip(tr.q, tr.omega)])
+            used = np.asarray(tr.q) >= 0
+            cov, tot = cov + float(w[used & ok].sum()), tot + float(w[used].sum())
+        return cov / tot if tot > 0 else 1.0
+    d, c = s["detection"], s["detection_conservative"]
+    assert d["premise_coverage"] == pytest.approx(coverage("nominal_resilient"), abs=1e-12)
+    assert c["premise_coverage"] == pytest.approx(coverage("nominal_resilient_hold"), abs=1e-12)
+    assert c["stress"]["premise_coverage"] == pytest.approx(coverage("stress_resilient_hold"), abs=1e-12)
+    assert c["premise_coverage_paper"] == d["premise_coverage"]
+    assert c["cost_over_paper_pct"] == pytest.approx(
+        100 * (s["scenarios"]["nominal"]["resilient_hold"]["mean_cost"] / s["scenarios"]["nominal"]["resilient"]["mean_cost"]
+               - 1), rel=1e-9, abs=1e-9)
+    text = (di_quick / "REPORT.md").read_text()
+    assert f"| {c['premise_coverage']:.3f} |" in text and f"| {d['premise_coverage']:.3f} |" in text

@@ -57,7 +57,9 @@ def test_layout_matches_and_a_planted_mismatch_is_refused(di_gen, tmp_path):
     lay = ok.layout()
     assert lay["solution"] > 0 and all(k in lay for k in ("control_result.step", "controller.lag", "budget.work",
                                                           "warm.n_t_last"))
-    assert len(lay) == 54
+    assert all(k in lay for k in ("controller.selection", "controller.hold_boost", "controller.hold_decay",
+                                  "controller.omega_held"))         # the grid-point selection (caller-owned)
+    assert len(lay) == 58
     fixed = tmp_path / "c_edited"
     shutil.copytree(fixed_c_dir(), fixed)
     h = fixed / "resmpc.h"

@@ -107,13 +107,18 @@ def test_worstcase_quick_resilient_keeps_x(pend, tmp_path):
     for name in ("worstcase.png", "worstcase_run0.png", "table.md"):
         assert (out / name).stat().st_size > 0
     for adv, d in s["results"].items():
-        for ctl in ("resilient_oracle", "resilient_detector", "robust_fixed_q"):
+        for ctl in ("resilient_oracle", "resilient_detector", "resilient_hold", "robust_fixed_q"):
             r = d[ctl]
             assert r["runs"] == 6 and r["violation_instants"] == 0, (adv, ctl, r)
             assert r["input_violations"] == 0, (adv, ctl, r)
             # the capped adversary stayed inside the certificate of the grid point used
             assert r["periods_omega_above_omega_q"] == 0, (adv, ctl, r)
         assert d["mpc"]["periods_attacked"] > 0
+        # uncapped, the hold selection (default hold_start 0.5 >= the budget 0.48) keeps the premise in every
+        # period, where the paper's selection does not
+        assert d["resilient_hold_uncapped"]["periods_omega_above_omega_q"] == 0, (adv, d["resilient_hold_uncapped"])
+        assert d["resilient_hold_uncapped"]["violation_instants"] == 0
+        assert d["resilient_detector_uncapped"]["periods_omega_above_omega_q"] > 0, adv
 
 
 @pytest.mark.slow

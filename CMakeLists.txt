@@ -135,8 +135,33 @@ set(RESMPC_PUBLIC_HEADERS "${RESMPC_FIXED_DIR}/resmpc.h" "${RESMPC_FIXED_DIR}/re
     "${RESMPC_GENERATED_DIR}/resmpc_config.h" "${RESMPC_GENERATED_DIR}/resmpc_status.h"
     "${RESMPC_GENERATED_DIR}/resmpc_prefix.h")
 
+# RESMPC_SINGLE_PRECISION (default OFF): resmpc_real = float in the fixed C, the generated tables, the public structs
+# and DAQP (DAQP_SINGLE_PRECISION: its c_float); docs/PRECISION.md. A public definition: whoever includes resmpc.h
+# through the CMake targets gets the same type. Needs GCC: -fsingle-precision-constant makes every unsuffixed
+# literal of our sources a float constant, so nothing is promoted to double (-Wdouble-promotion -Wfloat-conversion
+# check it).
+option(RESMPC_SINGLE_PRECISION "resmpc_real = float (and DAQP's c_float): the single-precision build" OFF)
+# Floating-point rules of every build (host and ECU alike, docs/ECU.md): no contraction of a * b + c into a fused
+# multiply-add (-ffp-contract=off; GCC's default for gnu99, which CMake's C_EXTENSIONS selects, is "fast"), no
+# excess precision (x86-64 SSE and the Cortex-M4F VFP round every operation to its type), no -ffast-math.
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-  set(RESMPC_STRICT_FLAGS -std=c99 -pedantic -Wall -Wextra -Werror)
+  set(RESMPC_FP_FLAGS -ffp-contract=off)
+else()
+  set(RESMPC_FP_FLAGS "")
+endif()
+if(RESMPC_SINGLE_PRECISION)
+  if(NOT CMAKE_C_COMPILER_ID STREQUAL "GNU")
+    message(FATAL_ERROR "resmpc: RESMPC_SINGLE_PRECISION=ON needs GCC (-fsingle-precision-constant), "
+            "the C compiler is ${CMAKE_C_COMPILER_ID}")
+  endif()
+  set(RESMPC_REAL_DEFINITIONS RESMPC_SINGLE_PRECISION DAQP_SINGLE_PRECISION)
+  set(RESMPC_REAL_FLAGS -fsingle-precision-constant -Wdouble-promotion -Wfloat-conversion)
+else()
+  set(RESMPC_REAL_DEFINITIONS "")
+  set(RESMPC_REAL_FLAGS "")
+endif()
+if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+  set(RESMPC_STRICT_FLAGS -std=c99 -pedantic -Wall -Wextra -Werror ${RESMPC_FP_FLAGS} ${RESMPC_REAL_FLAGS})
 else()
   set(RESMPC_STRICT_FLAGS "")
 endif()
@@ -176,6 +201,10 @@ if((RESMPC_WITH_FF STREQUAL "AUTO" OR RESMPC_WITH_FF) AND EXISTS "${CMAKE_CURREN
   include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/daqp_ff.cmake")
 endif()
 
+if(RESMPC_SINGLE_PRECISION AND (RESMPC_WITH_FF_VALUE OR RESMPC_CORE_LINK_LIBRARIES))
+  message(FATAL_ERROR "resmpc: RESMPC_SINGLE_PRECISION covers the N_t = 1 interval clip and the disturbance-feedback "
+          "horizons only (docs/PRECISION.md): configure with -DRESMPC_WITH_FF=OFF (and a single-input controller)")
+endif()
 # strict flags on our sources only (third-party sources keep their flags)
 set_source_files_properties(${RESMPC_SOURCES} ${RESMPC_DF_SOURCES} ${RESMPC_FF_SOURCES} PROPERTIES COMPILE_OPTIONS "${RESMPC_STRICT_FLAGS}")
 
@@ -190,6 +219,9 @@ foreach(_kind shared static)
       "$<BUILD_INTERFACE:${RESMPC_GENERATED_DIR}>" "$<BUILD_INTERFACE:${RESMPC_FIXED_DIR}>"
       "$<INSTALL_INTERFACE:${RESMPC_INSTALL_INCLUDEDIR}>")
   target_include_directories(${_t} PRIVATE ${RESMPC_DF_INCLUDE_DIRS} ${RESMPC_FF_INCLUDE_DIRS})
+  if(RESMPC_REAL_DEFINITIONS)
+    target_compile_definitions(${_t} PUBLIC ${RESMPC_REAL_DEFINITIONS})
+  endif()
   target_compile_definitions(${_t} PRIVATE RESMPC_WITH_DF=${RESMPC_WITH_DF_VALUE} ${RESMPC_DF_DEFINITIONS}
                              RESMPC_WITH_FF=${RESMPC_WITH_FF_VALUE} RESMPC_BUDGET_ROUNDS=${RESMPC_BUDGET_ROUNDS}
                              RESMPC_BUDGET_WORK=${RESMPC_BUDGET_WORK})
@@ -210,6 +242,10 @@ set_target_properties(resmpc_shared PROPERTIES POSITION_INDEPENDENT_CODE ON)   #
 add_library(resmpc::shared ALIAS resmpc_shared)
 add_library(resmpc::static ALIAS resmpc_static)
 
+if(RESMPC_BUILD_TESTS AND RESMPC_SINGLE_PRECISION)
+  message(FATAL_ERROR "resmpc: the C unit tests (RESMPC_BUILD_TESTS) are written for the double build; configure the "
+          "single-precision build with -DRESMPC_BUILD_TESTS=OFF (its tests: tests/c/test_c_f32.py)")
+endif()
 if(RESMPC_BUILD_TESTS)
   enable_testing()
   set(_test_flags -Wall -Wextra -Werror)

@@ -180,6 +180,17 @@ ecu: setup $(OUT)/sets.json
 	$(PY) ecu/ecu_tool.py all --profile $(ECU_PROFILE) --config $(CONFIG) --sets $(OUT)/sets.json --gen $(GEN) \
 	  --out $(ECU_OUT) --host-build $(ECU_HOST) --daqp-dir $(DAQP_DIR) --jobs $(JOBS) $(ECU_FLAGS)
 
+# The exact step on the ECU (no work budget: RESMPC_ECU_BUDGET=0,0), every profile incl. df_f32 -> build/ecu_exact/
+.PHONY: ecu-exact
+ecu-exact: setup $(OUT)/sets.json
+	RESMPC_ECU_BUDGET=0,0 $(PY) ecu/ecu_tool.py all --profile $(ECU_PROFILE) --config $(CONFIG) --sets $(OUT)/sets.json \
+	  --gen $(GEN) --out build/ecu_exact --host-build build/ecu_host_exact --daqp-dir $(DAQP_DIR) --jobs $(JOBS) $(ECU_FLAGS)
+
+# single vs double precision on the same states (bench/precision.py, docs/PRECISION.md) -> build/precision/precision.json
+.PHONY: precision
+precision: setup
+	$(PY) bench/precision.py --sets $(OUT)/sets.json --gen $(GEN) --out build/precision --lp $(PRECISION_FLAGS)
+
 # Where the Cortex-M4F spends its instructions (ecu/m4_profile.py, after `make ecu`, ~20 s): PC samples of the
 # replay under QEMU, toolchain routines (software double) charged to their callers -> $(ECU_OUT)/<profile>/m4_profile.json
 .PHONY: ecu-profile

@@ -32,7 +32,12 @@ function(resmpc_daqp_library dir)
   target_include_directories(resmpc_daqp SYSTEM PUBLIC "$<BUILD_INTERFACE:${dir}/csrc/include>")
   set_target_properties(resmpc_daqp PROPERTIES POSITION_INDEPENDENT_CODE ON C_STANDARD 99 EXPORT_NAME daqp)
   if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-    target_compile_options(resmpc_daqp PRIVATE -w)     # third-party code: its own warnings are not ours
+    target_compile_options(resmpc_daqp PRIVATE -w ${RESMPC_FP_FLAGS})   # third-party code: its own warnings are not ours
+  endif()
+  if(RESMPC_SINGLE_PRECISION)
+    target_compile_definitions(resmpc_daqp PUBLIC DAQP_SINGLE_PRECISION)   # c_float = float (resmpc_real.h)
+    # its unsuffixed literals as float constants too, so DAQP computes in float only (no promotion to double)
+    target_compile_options(resmpc_daqp PRIVATE -fsingle-precision-constant)
   endif()
   if(UNIX)
     target_link_libraries(resmpc_daqp PRIVATE m)

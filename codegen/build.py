@@ -92,6 +92,7 @@ class BuildResult:
     feedback: tuple          # the N_t >= 2 kinds compiled in
     daqp_dir: Path | None
     seconds: dict = field(default_factory=dict)   # {"configure": s, "build": s}
+    precision: str = "double"  # resmpc_real: "double" or "single" (RESMPC_SINGLE_PRECISION)
 
 
 # ---------------------------------------------------------------------------------------------- locations
@@ -251,12 +252,23 @@ def _build_cmd(cmake: str, bdir: Path, jobs: int, targets: list) -> list:
     return [cmake, "--build", bdir, "-j", str(int(jobs)), *(["--target", *targets] if targets else [])]
 
 
+PRECISIONS = ("double", "single")
+
+
+def check_precision(precision: str) -> str:
+    """The floating type of a build: "double" (default) or "single" (BuildError otherwise)."""
+    if precision not in PRECISIONS:
+        raise BuildError(f"--precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    return precision
+
+
 def _configure_args(gen: Path, kinds: tuple, loc: Locations, *, build_type: str, tests: bool,
-                    budget_rounds, budget_work) -> list[str]:
+                    budget_rounds, budget_work, precision: str = "double") -> list[str]:
     args = [f"-DCMAKE_BUILD_TYPE={build_type}", f"-DRESMPC_GENERATED_DIR={gen}", f"-DRESMPC_FIXED_DIR={loc.fixed}",
             f"-DRESMPC_WITH_DF={'ON' if 'full' in kinds else 'OFF'}",
             f"-DRESMPC_WITH_FF={'ON' if 'fixed' in kinds else 'OFF'}",
-            f"-DRESMPC_BUILD_TESTS={'ON' if tests else 'OFF'}"]
+            f"-DRESMPC_BUILD_TESTS={'ON' if tests else 'OFF'}",
+            f"-DRESMPC_SINGLE_PRECISION={'ON' if precision == 'single' else 'OFF'}"]
     if loc.daqp is not None:
         args.append(f"-DRESMPC_DAQP_DIR={loc.daqp}")
     if budget_rounds is not None:
@@ -277,16 +289,29 @@ def _check_configured(out: str, kinds: tuple, where) -> None:
 
 
 def build(gen_dir, build_dir, *, feedback="auto", jobs: int = 2, build_type: str = "Release", tests: bool = False,
-          daqp_dir=None, budget_rounds=None, budget_work=None, cmake_args=(), targets=()) -> BuildResult:
+          daqp_dir=None, budget_rounds=None, budget_work=None, cmake_args=(), targets=(),
+          precision: str = "double") -> BuildResult:
     """Configure + build the controller of gen_dir in build_dir: lib<prefix>.so and lib<prefix>.a.
 
     feedback: "auto" (every kind the folder has data for) or a list / comma string of "full", "fixed"
     (exactly these; () = N_t = 1 only). tests: also the C unit tests (a checkout only: tests/c).
     cmake_args: extra configure arguments (after ours: a -D there wins, e.g. -DCMAKE_C_FLAGS=...).
     targets: build only these CMake targets (e.g. "resmpc_shared", "resmpc_ctest"); then only the libraries
-    among them (resmpc_shared -> .so, resmpc_static -> .a) are checked to exist."""
+    among them (resmpc_shared -> .so, resmpc_static -> .a) are checked to exist.
+    precision: "double" (default) or "single" (resmpc_real = float, DAQP in single precision; GCC only, no C
+    unit tests; docs/PRECISION.md)."""
     targets = [targets] if isinstance(targets, str) else list(targets)
+    precision = check_precision(precision)
+    if tests and precision == "single":
+        raise BuildError("tests=True builds the C unit tests, which are written for the double build; "
+                         "build the single-precision library without them")
     gen, kinds, loc = _resolve(gen_dir, feedback, daqp_dir)
+    if precision == "single" and ("fixed" in kinds or _needs_vqp(gen)):
+        raise BuildError("--precision single covers the N_t = 1 interval clip and the disturbance-feedback horizons "
+                         "(docs/PRECISION.md): " + ("the fixed-feedback horizons have no float margin; build with "
+                                                    "--feedback full" if "fixed" in kinds else
+                                                    "this controller has more than one input (the N_t = 1 vertex "
+                                                    "QP has no float margin)"))
     if tests and loc.installed:
         raise BuildError("tests=True needs the repository's tests/c (a checkout); the installed package has none")
     cmake = _cmake()
@@ -294,14 +319,14 @@ def build(gen_dir, build_dir, *, feedback="auto", jobs: int = 2, build_type: str
     t0 = time.perf_counter()
     p = _run([cmake, "-S", loc.project, "-B", bdir,
               *_configure_args(gen, kinds, loc, build_type=build_type, tests=tests, budget_rounds=budget_rounds,
-                               budget_work=budget_work), *cmake_args], "CMake configure")
+                               budget_work=budget_work, precision=precision), *cmake_args], "CMake configure")
     _check_configured(p.stdout, kinds, bdir)
     t1 = time.perf_counter()
     _run(_build_cmd(cmake, bdir, jobs, targets), "CMake build")
     t2 = time.perf_counter()
     prefix = _prefix(gen)
     res = BuildResult(gen, bdir, bdir / f"lib{prefix}.so", bdir / f"lib{prefix}.a", prefix, kinds, loc.daqp,
-                      {"configure": t1 - t0, "build": t2 - t1})
+                      {"configure": t1 - t0, "build": t2 - t1}, precision)
     wanted = (res.shared, res.static) if not targets else [getattr(res, _LIB_TARGETS[t]) for t in targets
                                                                if t in _LIB_TARGETS]
     for lib in wanted:

@@ -14,6 +14,12 @@
 #   df  the paper's method: N_t = 1 by the clip + the disturbance-feedback horizons N_t = 2..N
 #       (codegen/c/resmpc_df.c on DAQP, resmpc_df_data.c; RESMPC_WITH_DF=1 RESMPC_WITH_FF=0)
 #   n1  N_t = 1 only: the same without resmpc_ff.c and DAQP (RESMPC_WITH_DF=0 RESMPC_WITH_FF=0)
+#   df_f32  profile df in single precision on the FPU: RESMPC_SINGLE_PRECISION (resmpc_real = float) for ours,
+#       DAQP_SINGLE_PRECISION for DAQP; ours also with -fsingle-precision-constant -Wdouble-promotion
+#       -Wfloat-conversion, so the library has no software double (docs/PRECISION.md)
+# Floating-point rules of every profile (the same as the host's CMake build, docs/ECU.md): -ffp-contract=off (no
+# fused multiply-add: the M4F has VFMA.F32, x86-64 SSE none without -march), no -ffast-math; the VFP rounds every
+# single-precision operation, the software double is correctly rounded IEEE-754, so there is no excess precision.
 # (target `df`: the DF objects alone, size only).
 GEN     ?= $(abspath ../generated_c)
 FIXED   ?= $(abspath ../codegen/c)
@@ -31,10 +37,11 @@ CC      = $(CROSS)gcc
 AR      = $(CROSS)ar
 
 ARCH    = -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
+FP      = -ffp-contract=off
 # OPT: optimisation flags of ours and DAQP (ecu/m4_profile.py adds -fno-inline, so static helpers keep their names)
 OPT    ?= -Os
 STRICT  = $(OPT) -std=c99 -pedantic -Wall -Wextra -Werror
-CFLAGS  = $(ARCH) $(STRICT) -ffunction-sections -fdata-sections -fstack-usage \
+CFLAGS  = $(ARCH) $(FP) $(STRICT) $(REAL_DEF) -ffunction-sections -fdata-sections -fstack-usage \
           -DRESMPC_BUDGET_ROUNDS=$(BUDGET_ROUNDS) -DRESMPC_BUDGET_WORK=$(BUDGET_WORK)
 # libm: sqrt (resmpc_detector.c, resmpc_control.c); libc (newlib-nano): the memcpy/memset GCC emits, errno for sqrt;
 # libgcc: the software double
@@ -44,6 +51,15 @@ LDFLAGS = $(ARCH) --specs=nano.specs -T ecu.ld -nostartfiles -Wl,--gc-sections -
 
 LIB_SRC = resmpc_data.c resmpc_clip.c resmpc_step.c resmpc_control.c resmpc_detector.c resmpc_layout.c
 WITH_DF   = 0
+# the real type: REAL_DEF for every object that includes resmpc.h, REAL_FLAGS for the library's (ours), DAQP_REAL for DAQP's
+REAL_DEF   =
+REAL_FLAGS =
+DAQP_REAL  =
+ifeq ($(PROFILE),df_f32)
+REAL_DEF   = -DRESMPC_SINGLE_PRECISION
+REAL_FLAGS = -fsingle-precision-constant -Wdouble-promotion -Wfloat-conversion
+DAQP_REAL  = -DDAQP_SINGLE_PRECISION -fsingle-precision-constant
+endif
 ifeq ($(PROFILE),ff)
 WITH_FF   = 1
 LIB_SRC  += resmpc_ff.c resmpc_ff_data.c
@@ -52,7 +68,7 @@ DAQP_INC  = -isystem $(DAQP)/csrc/include
 ifeq ($(wildcard $(DAQP)/csrc/src/daqp.c),)
 $(error DAQP's C sources are not in $(DAQP)/csrc (profile ff): run `make daqp` at the top level, or PROFILE=n1)
 endif
-else ifeq ($(PROFILE),df)
+else ifneq ($(filter df df_f32,$(PROFILE)),)
 WITH_FF   = 0
 WITH_DF   = 1
 LIB_SRC  += resmpc_df.c resmpc_df_data.c
@@ -66,7 +82,7 @@ WITH_FF   = 0
 DAQP_SRC  =
 DAQP_INC  =
 else
-$(error PROFILE must be ff, df or n1, got '$(PROFILE)')
+$(error PROFILE must be ff, df, df_f32 or n1, got '$(PROFILE)')
 endif
 LIB_OBJ  = $(LIB_SRC:%.c=$(BUILD)/lib/%.o)
 DAQP_OBJ = $(DAQP_SRC:%.c=$(BUILD)/daqp/%.o)
@@ -74,7 +90,7 @@ FW_OBJ   = $(BUILD)/fw/startup.o $(BUILD)/fw/semihost.o $(BUILD)/fw/main.o
 GEN_H    = $(wildcard $(GEN)/*.h) $(wildcard $(FIXED)/*.h)
 FW_H     = replay.h semihost.h startup.h
 # DAQP is third-party: its own code without our warning flags (as cmake/daqp_ff.cmake)
-DAQP_CFLAGS = $(ARCH) $(OPT) -std=c99 -w -ffunction-sections -fdata-sections -fstack-usage
+DAQP_CFLAGS = $(ARCH) $(FP) $(OPT) -std=c99 -w $(DAQP_REAL) -ffunction-sections -fdata-sections -fstack-usage
 
 .PHONY: all lib df clean FORCE
 all: $(BUILD)/resmpc_ecu.elf
@@ -88,11 +104,11 @@ $(BUILD)/profile.txt: FORCE
 # generated data (GEN) and fixed C (FIXED): the same flags
 $(BUILD)/lib/%.o: $(GEN)/%.c $(GEN_H) $(BUILD)/profile.txt
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=$(WITH_DF) -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) -I$(FIXED) $(DAQP_INC) -c $< -o $@
+	$(CC) $(CFLAGS) $(REAL_FLAGS) -DRESMPC_WITH_DF=$(WITH_DF) -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) -I$(FIXED) $(DAQP_INC) -c $< -o $@
 
 $(BUILD)/lib/%.o: $(FIXED)/%.c $(GEN_H) $(BUILD)/profile.txt
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -DRESMPC_WITH_DF=$(WITH_DF) -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) -I$(FIXED) $(DAQP_INC) -c $< -o $@
+	$(CC) $(CFLAGS) $(REAL_FLAGS) -DRESMPC_WITH_DF=$(WITH_DF) -DRESMPC_WITH_FF=$(WITH_FF) -I$(GEN) -I$(FIXED) $(DAQP_INC) -c $< -o $@
 
 $(BUILD)/daqp/%.o: $(DAQP)/csrc/src/%.c $(BUILD)/profile.txt
 	@mkdir -p $(@D)

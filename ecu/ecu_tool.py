@@ -71,6 +71,9 @@ FORBIDDEN = ("malloc", "calloc", "realloc", "free", "_malloc_r", "_free_r", "_ca
 # what the library objects may leave undefined besides each other's symbols: libgcc's soft double
 # (the M4F FPU is single precision), the memcpy/memset GCC emits for struct copies, libm's sqrt
 ALLOWED_EXTERN = re.compile(r"^(__aeabi_\w+|memcpy|memset|memmove|sqrt)$")
+# the single-precision profile (df_f32): no software double at all (no __aeabi_d*, no conversion to or from
+# double), libm's sqrtf only where the VFP's vsqrt.f32 result needs errno (negative argument)
+ALLOWED_EXTERN_F32 = re.compile(r"^(__aeabi_(?!d)(?!f2d)(?!i2d)(?!ui2d)(?!l2d)(?!ul2d)\w+|memcpy|memset|memmove|sqrtf)$")
 # the ECU profiles: RESMPC_WITH_FF of our sources, whether DAQP is linked, the horizons resmpc_step has
 PROFILES = {
     "ff": {"with_ff": True, "with_df": False,
@@ -85,6 +88,11 @@ PROFILES = {
            # the controllers' step budget (rounds, work): chosen so that no resmpc_control call of the replay
            # exceeds 10 M instructions (docs/ECU.md); (0, 0) with RESMPC_ECU_BUDGET=0,0 is the exact controller
            "budget": (0, 60000)},
+    "df_f32": {"with_ff": False, "with_df": True, "precision": "single", "companion_of": "df",
+               "description": "profile df in single precision on the FPU (RESMPC_SINGLE_PRECISION: resmpc_real = "
+                              "float, DAQP_SINGLE_PRECISION; -mfpu=fpv4-sp-d16 -mfloat-abi=hard, no software "
+                              "double), within a work budget per step (RESMPC_BUDGET_WORK)",
+               "budget": (0, 60000)},
 }
 DEFAULT_PROFILE = "df"      # the paper's method; ff and n1 run as its companions
 
@@ -102,7 +110,7 @@ def profile_budget(profile: str) -> tuple[int, int]:
     return tuple(PROFILES[profile].get("budget", (0, 0)))
 # QEMU wall-time limit per profile: profile df replays the DF horizons in software double (~0.3 s per call
 # under QEMU on the shared machine)
-QEMU_TIMEOUT = {"df": 1800.0}
+QEMU_TIMEOUT = {"df": 1800.0, "df_f32": 1800.0}
 
 
 # ----------------------------------------------------------------------------- record kinds
@@ -226,7 +234,7 @@ def host_build(gen: Path, host: Path, profile: str = DEFAULT_PROFILE, jobs: int 
     kinds = (("full",) if df else ()) + (("fixed",) if ff else ())
     build.build(gen, host, feedback=kinds, jobs=jobs, tests=False, daqp_dir=daqp if ff or df else None,
                 budget_rounds=int(budget[0]), budget_work=int(budget[1]), cmake_args=["--no-warn-unused-cli"],
-                targets=("resmpc_shared",))
+                targets=("resmpc_shared",), precision=PROFILES[profile].get("precision", "double"))
     so = Path(host) / "libresmpc.so"
     if not so.exists():
         raise RuntimeError(f"{so} was not built")
@@ -660,12 +668,12 @@ def nm_defined(paths: list[Path]) -> set[str]:
     return names
 
 
-def symbol_check(lib_objs: list[Path], elf: Path | None = None) -> dict:
+def symbol_check(lib_objs: list[Path], elf: Path | None = None, allowed=ALLOWED_EXTERN) -> dict:
     """Forbidden (heap/stdio) and unexpected external symbols of the library objects, and of the ELF."""
     und = nm_undefined(lib_objs)
     own = nm_defined(lib_objs)
     forbidden = {o: [s for s in syms if s in FORBIDDEN] for o, syms in und.items()}
-    unexpected = {o: [s for s in syms if s not in own and not ALLOWED_EXTERN.match(s)] for o, syms in und.items()}
+    unexpected = {o: [s for s in syms if s not in own and not allowed.match(s)] for o, syms in und.items()}
     res = {"undefined": und, "forbidden": {o: v for o, v in forbidden.items() if v},
            "unexpected": {o: v for o, v in unexpected.items() if v}}
     if elf is not None:
@@ -822,7 +830,8 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     size = profile_sizes(out, profile, fw)
     insns = instruction_counts(records, fw, len(loop))
     lib_objs = sorted((out / "lib").glob("*.o")) + sorted((out / "daqp").glob("*.o"))
-    syms = symbol_check(lib_objs, out / "resmpc_ecu.elf")
+    syms = symbol_check(lib_objs, out / "resmpc_ecu.elf",
+                        ALLOWED_EXTERN_F32 if PROFILES[profile].get("precision") == "single" else ALLOWED_EXTERN)
 
     count = {k: sum(1 for r in records if r["kind"] == k) for k in kinds if any(r["kind"] == k for r in records)}
     n_t_used = {}
@@ -881,6 +890,11 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     report["problems"] = problems
     report["ok"] = not problems
     (out / "replay_report.json").write_text(json.dumps(report, indent=1, sort_keys=True, default=float) + "\n")
+    if insns.get("measured"):                  # cycles per instruction from the static mix (ecu/m4_cycles.py)
+        sys.path.insert(0, str(ECU_DIR))
+        import m4_cycles
+        report["cycles_estimate"] = {k: v for k, v in m4_cycles.estimate(out.parent, profile).items() if k != "how"}
+        (out / "replay_report.json").write_text(json.dumps(report, indent=1, sort_keys=True, default=float) + "\n")
     return report, size
 
 
@@ -899,7 +913,9 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
 
     out, host, gen = Path(out), Path(host), Path(gen)
     # the companions run with --profile: ff and n1 (profile df, slow under QEMU, only when asked for)
-    order = [profile] + ([] if only else [p for p in PROFILES if p != profile and not PROFILES[p]["with_df"]])
+    # (df_f32, the single-precision df, runs beside profile df)
+    order = [profile] + ([] if only else [p for p in PROFILES if p != profile and
+                                          (not PROFILES[p]["with_df"] or PROFILES[p].get("companion_of") == profile)])
     dq = daqp_dir(gen, daqp) if any(PROFILES[p]["with_ff"] or PROFILES[p]["with_df"] for p in order) else None
     out.mkdir(parents=True, exist_ok=True)
     sets = load_sets(sets_path)

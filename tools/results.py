@@ -13,6 +13,8 @@ Artefacts (`make results` collects whichever exist):
   campaign.json build/campaign/summary.json `make campaign` (Monte-Carlo closed loops on Dask, per cell)
   fine_grid.json build/fine_grid/fine_grid.json `make grid-fine` (finer offline grid: wall, CPU, certified)
   df_prox_sweep.json build/prox_sweep/df_prox_sweep.json `make bench-prox` (DF work per step: proximal weight, order)
+  ecu_exact.json build/ecu_exact/replay_report.json `make ecu-exact` (the QEMU replay without the work budget)
+  precision.json build/precision/precision.json `make precision` (single vs double precision on the same states)
 The page names each artefact's sha256 and says when one is missing; tests/project/test_results_doc.py re-renders it.
 """
 from __future__ import annotations
@@ -34,6 +36,8 @@ ARTEFACTS = {  # name -> (where the run writes it, the command that makes it)
     "campaign.json": (ROOT / "build" / "campaign" / "summary.json", "make campaign"),
     "fine_grid.json": (ROOT / "build" / "fine_grid" / "fine_grid.json", "make grid-fine"),
     "df_prox_sweep.json": (ROOT / "build" / "prox_sweep" / "df_prox_sweep.json", "make bench-prox"),
+    "ecu_exact.json": (ROOT / "build" / "ecu_exact" / "replay_report.json", "make ecu-exact"),
+    "precision.json": (ROOT / "build" / "precision" / "precision.json", "make precision"),
 }
 DEFAULT_DIR = ROOT / "docs" / "results"
 DEFAULT_OUT = ROOT / "docs" / "RESULTS.md"
@@ -178,8 +182,8 @@ def _fine_grid(d: dict) -> list[str]:
 
 def _ecu_replay(d: dict) -> list[str]:
     out = [f"ECU profile `{d.get('ecu_profile')}`; replay OK: {_g(d.get('ok'))}. Guest instructions per call under QEMU "
-           "(software double); the step budget is the one the profile's controllers get at init "
-           "(0 = no limit).", ""]
+           "(software double, except `df_f32`: single precision on the FPU); the step budget is the one the profile's "
+           "controllers get at init (0 = no limit).", ""]
     rows = []
     for name, p in sorted(d.get("profiles", {}).items()):
         c, ins = p.get("comparison", {}), p.get("instructions", {}).get("by_kind", {})
@@ -187,9 +191,46 @@ def _ecu_replay(d: dict) -> list[str]:
         rows.append([name, p.get("records"), c.get("doubles_not_bit_identical"), c.get("doubles_compared"),
                      ctl.get("median"), ctl.get("p90"), ctl.get("max"), step.get("max"), b.get("rounds"), b.get("work"),
                      b.get("control_calls_limited"), p.get("by_kind", {}).get("CONTROL")])
-    return out + _table(["profile", "calls", "doubles differing", "doubles compared", "resmpc_control median",
-                         "p90", "max", "resmpc_step_ws max (no budget)", "budget rounds", "budget work",
-                         "calls the budget stopped a horizon in", "resmpc_control calls"], rows)
+    out += _table(["profile", "calls", "doubles differing", "doubles compared", "resmpc_control median",
+                   "p90", "max", "resmpc_step_ws max (no budget)", "budget rounds", "budget work",
+                   "calls the budget stopped a horizon in", "resmpc_control calls"], rows)
+    rows = []
+    for name, p in sorted(d.get("profiles", {}).items()):
+        ce = p.get("cycles_estimate")
+        if not ce:
+            continue
+        ctl = ce.get("resmpc_control", {})
+        rows.append([name, ce.get("static_mix", {}).get("cpi")] +
+                    [ctl.get(k, {}).get(f) for k in ("median", "max") for f in ("ms_lower_bound", "ms_estimate")])
+    if rows:
+        out += ["Time per `resmpc_control` on a 168 MHz Cortex-M4F: the lower bound is one cycle per instruction; the "
+                "estimate multiplies by the cycles per instruction of the library's static instruction mix with the "
+                "Cortex-M4 TRM cycle counts (ecu/m4_cycles.py: every branch taken, zero-wait-state memory; not a "
+                "measurement).", ""]
+        out += _table(["profile", "CPI (static mix)", "median ms >=", "median ms est.", "max ms >=", "max ms est."], rows)
+    return out
+
+
+def _precision(d: dict) -> list[str]:
+    m = d.get("meta", {})
+    out = [f"Single vs double precision (bench/precision.py, docs/PRECISION.md): q {m.get('qs')}, {m.get('rays')} rays "
+           f"per (q, N_t), offsets {m.get('offsets')}. Per horizon solve the status pair double -> single; du0 = "
+           "|u0_double - u0_single| / (1 + |u0_double|) where both are OK.", ""]
+    rows = []
+    for k, v in d.get("horizons", {}).items():
+        sp, du = v.get("status_pairs", {}), v.get("du0", {})
+        rows.append([k, sum(sp.values()), ", ".join(f"{a}: {b}" for a, b in sp.items()), du.get("n"),
+                     du.get("median"), du.get("max")])
+    out += _table(["states", "solves", "status pairs", "both OK", "du0 median", "du0 max"], rows)
+    st = d.get("steps", {})
+    du = st.get("du", {})
+    out += [f"Steps (resmpc_step_with(FULL)): chosen N_t double -> single {st.get('chosen_n_t_pairs')}; where both are "
+            f"OK, |du| / (1 + |u|) median {_g(du.get('median'))}, max {_g(du.get('max'))} ({_g(du.get('n'))} steps).", ""]
+    lp = d.get("lp_margin_of_single_ok")
+    if lp:
+        out += [f"LP margin (exact reference) of the {_g(lp.get('n'))} ray states the float library calls OK: max "
+                f"{_g(lp.get('max'))}, positive (outside the exact region): {_g(lp.get('positive'))}.", ""]
+    return out
 
 
 def _df_prox_sweep(d: dict) -> list[str]:
@@ -215,7 +256,9 @@ SECTIONS = [("summary.json", "Closed-loop experiment (`make demo`)", _summary),
             ("bench.json", "Online-step benchmark (`make bench`)", _bench),
             ("campaign.json", "Monte-Carlo campaign (`make campaign`)", _campaign),
             ("fine_grid.json", "Finer offline grid (`make grid-fine`)", _fine_grid),
-            ("df_prox_sweep.json", "DF proximal weight and horizon order (`make bench-prox`)", _df_prox_sweep)]
+            ("df_prox_sweep.json", "DF proximal weight and horizon order (`make bench-prox`)", _df_prox_sweep),
+            ("ecu_exact.json", "ECU replay without the work budget (`make ecu-exact`)", _ecu_replay),
+            ("precision.json", "Single vs double precision (`make precision`)", _precision)]
 
 
 def render(art_dir: Path) -> str:

@@ -193,6 +193,8 @@ typedef struct {
 } resmpc_layout_entry;
 extern const resmpc_layout_entry resmpc_layout[];
 extern const int resmpc_layout_count;
+/* sizeof(resmpc_real) of this build: 8 (double) or 4 (float, RESMPC_SINGLE_PRECISION) */
+extern const int resmpc_real_bytes;
 
 /* Name of a status code ("RESMPC_OK", ...; "RESMPC_UNKNOWN" otherwise). */
 const char *resmpc_status_name(int status);

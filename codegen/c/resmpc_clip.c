@@ -9,7 +9,7 @@
  * g_jr over j are tabulated, so a row costs nA * NX multiply-adds and at most two
  * divisions. The cost is a strictly convex parabola in v, so the minimiser over the
  * interval [lo, hi] is clip(kv x0, lo, hi). Same arithmetic as offline/qp.py clip_solve. */
-#include <math.h>
+#include <tgmath.h>   /* type-generic: sqrt, fabs in resmpc_real (no promotion in the float build) */
 #include "resmpc_data.h"
 
 #if RESMPC_HAVE_CLIP
@@ -19,6 +19,9 @@
 static int clip_interval(const resmpc_point *p, const resmpc_real *x0, resmpc_real *lo, resmpc_real *hi)
 {
     resmpc_real y[RESMPC_NA_MAX][RESMPC_NX];
+#ifdef RESMPC_SINGLE_PRECISION
+    resmpc_real ya[RESMPC_NA_MAX][RESMPC_NX];   /* |M| |x0|: magnitude of y's products (its rounding bound) */
+#endif
     resmpc_real acc;
     const resmpc_real *row = p->rows;
     int i, r, s, t;
@@ -30,6 +33,13 @@ static int clip_interval(const resmpc_point *p, const resmpc_real *x0, resmpc_re
                 acc += M[s * RESMPC_NX + t] * x0[t];
             }
             y[i][s] = acc;
+#ifdef RESMPC_SINGLE_PRECISION
+            acc = 0.0;
+            for (t = 0; t < RESMPC_NX; ++t) {
+                acc += fabs(M[s * RESMPC_NX + t]) * fabs(x0[t]);
+            }
+            ya[i][s] = acc;
+#endif
         }
     }
     for (r = 0; r < p->n_rows; ++r, row += RESMPC_ROW_STRIDE) {
@@ -44,6 +54,16 @@ static int clip_interval(const resmpc_point *p, const resmpc_real *x0, resmpc_re
             for (s = 0; s < RESMPC_NX; ++s) {
                 acc += row[s] * y[i][s];
             }
+#ifdef RESMPC_SINGLE_PRECISION
+            {   /* the computed H_r y_i plus a bound of its rounding error (docs/PRECISION.md): the interval is that
+                   of the exact row, or narrower */
+                resmpc_real mag = fabs(row[RESMPC_NX]);
+                for (s = 0; s < RESMPC_NX; ++s) {
+                    mag += fabs(row[s]) * (fabs(y[i][s]) + ya[i][s]);
+                }
+                acc += 2.0 * (2 * RESMPC_NX + 6) * RESMPC_REAL_UNIT_ROUNDOFF * mag;
+            }
+#endif
             if (acc > mx) {
                 mx = acc;
             }

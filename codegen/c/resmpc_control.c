@@ -6,7 +6,7 @@
  * its chi2 / GLR / lag test) over the period's sub-step measurements with the input commanded at the previous
  * step and push one alarm per decided sub-step into a moving window; omega = mean(alarms) + margin;
  * q = resmpc_select(omega, ||y||); resmpc_step_ws(q, y) with the DF cut pools of the state (warm start). */
-#include <math.h>
+#include <tgmath.h>   /* type-generic: sqrt, fabs in resmpc_real (no promotion in the float build) */
 #include "resmpc_data.h"
 #include "resmpc_detector.h"
 

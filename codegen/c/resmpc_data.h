@@ -7,9 +7,14 @@
 
 #define RESMPC_ROW_STRIDE (RESMPC_NX + 5)  /* clip row: H_r, c0, gp_max, gp_min, gn_max, gn_min */
 #define RESMPC_OUTSIDE_TOL 1e-9            /* x0 in X up to this (as runtime/control/reference.py) */
+#ifndef RESMPC_SINGLE_PRECISION
 #define RESMPC_COST_TIE_REL 1e-9           /* tie rule of runtime/control/reference.py */
 #define RESMPC_BOUND_TOL 1e-7              /* resmpc_step: a horizon shorter than the chosen one stops once its cost
                                               bound exceeds the best cost by the tie margin + this (1 + |best|) */
+#else                                      /* float: costs equal in exact arithmetic differ by ~1e-6 relative */
+#define RESMPC_COST_TIE_REL 1e-5
+#define RESMPC_BOUND_TOL 1e-4
+#endif
 
 /* Per grid point q = i_omega * n_y + i_y. Uncertified points: certified = 0, no tables. */
 typedef struct {

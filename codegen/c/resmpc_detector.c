@@ -9,7 +9,7 @@
  *            P = (I - K) P (I - K)' + K Rf K'   (Joseph form, as filterpy)
  * S^-1 comes from a Cholesky factorisation (S is symmetric positive definite when the state is valid;
  * otherwise the caller re-initialises the filter and reports RESMPC_DET_NUMERIC). */
-#include <math.h>
+#include <tgmath.h>   /* type-generic: sqrt, fabs in resmpc_real (no promotion in the float build) */
 #include "resmpc_data.h"
 #include "resmpc_detector.h"
 
@@ -168,7 +168,7 @@ int resmpc_det_valid(const resmpc_controller *c)
         }
         for (j = 0; j < i; ++j) {           /* symmetric up to rounding */
             resmpc_real d = c->P[i][j] - c->P[j][i];
-            if (fabs(d) > 1e-9 * sqrt(c->P[i][i] * c->P[j][j]) + 1e-300) {
+            if (fabs(d) > 1e-9 * sqrt(c->P[i][i] * c->P[j][j]) + RESMPC_REAL_TINY) {
                 return 0;
             }
         }

@@ -20,7 +20,7 @@
 #include "daqp.h"
 #include "resmpc_daqp_ws.h"
 
-#include <math.h>
+#include <tgmath.h>   /* type-generic: sqrt, fabs in resmpc_real (no promotion in the float build) */
 
 #define NX RESMPC_DF_NX
 #define NU RESMPC_DF_NU
@@ -31,6 +31,21 @@
 #define MTERM RESMPC_DF_MAX_TERMS
 #define KSEL RESMPC_DF_CUTS_PER_ROUND
 #define DF_INF 1e30
+
+#ifdef RESMPC_SINGLE_PRECISION
+#include "resmpc_df_single.h"   /* float: tolerances, tightened rows, the exact check of an OK point (docs/PRECISION.md) */
+static int df_check_exact(const resmpc_real *z);
+#else
+#define DF_TIGHTEN(b) ((void)0)                  /* the rows as they are */
+#define DF_CHECK_EXACT(z) 1                      /* the point's rows were evaluated at VIOL_TOL */
+#define DF_DAQP_DUAL_TOL 1e-12
+#define DF_DAQP_ZERO_TOL 1e-11
+#define DF_DAQP_PIVOT_TOL 1e-8
+#define DF_DAQP_PROG_TOL 1e-14
+#define DF_DAQP_SING_TOL 3.7e-11
+#define DF_DAQP_REFACTOR_TOL 1e-9
+#define DF_DRIFT_INFLATE 1e-12
+#endif
 
 /* DAQP must be built in the controller's precision (c_float == resmpc_real) */
 typedef char df_c_float_is_real[sizeof(c_float) == sizeof(resmpc_real) ? 1 : -1];
@@ -82,12 +97,13 @@ static void df_spend(int w)                  /* saturating: an uncapped solve ma
   s_used_work = s_used_work > 2147483647 - w ? 2147483647 : s_used_work + w;
 }
 
-static int df_finite(resmpc_real a) { return a == a && a < 1e300 && a > -1e300; }
+static int df_finite(resmpc_real a) { return a == a && a < RESMPC_REAL_BIG && a > -RESMPC_REAL_BIG; }
 
 static void df_settings(DAQPSettings *s)
 {
-  (void)resmpc_daqp_settings(s, RESMPC_DF_PRIMAL_TOL, 1e-12, 1e-11, 1e-8, 1e-14, 10, RESMPC_DF_DAQP_ITER, 1e30,
-                             1e-6, 3.7e-11, 1e-9);
+  (void)resmpc_daqp_settings(s, RESMPC_DF_PRIMAL_TOL, DF_DAQP_DUAL_TOL, DF_DAQP_ZERO_TOL, DF_DAQP_PIVOT_TOL,
+                             DF_DAQP_PROG_TOL, 10, RESMPC_DF_DAQP_ITER, 1e30, 1e-6, DF_DAQP_SING_TOL,
+                             DF_DAQP_REFACTOR_TOL);
 }
 
 /* the workspace DAQP's setup would build, on our static buffers (cold: empty working set) */
@@ -217,8 +233,10 @@ static resmpc_real df_row(int kind, int k, int ia, resmpc_real sg, const resmpc_
                      resmpc_real *scale, unsigned long long *mask)
 {
   int t = 0;
-  resmpc_real acc = 0.0, rhs = b;                        /* rhs = b - f'A^k x0 */
+  resmpc_real acc = 0.0, rhs;
   unsigned long long mk = 0;
+  DF_TIGHTEN(b);                                     /* float: the tightened row (resmpc_df_single.h) */
+  rhs = b;                                           /* rhs = b - f'A^k x0 */
   if (kind == 0) {
     int j, s;
     acc = sg * z[k * NU + ia] - b;
@@ -252,6 +270,7 @@ static resmpc_real df_cut(int r, unsigned long long mask, resmpc_real *d)
   int k, ia, kind, i, j, a, s, p, t = 0;
   resmpc_real sg, f[NX], b, fa[NT + 1][NX], g[NT][NU];
   kind = df_row_def(r, &k, &ia, &sg, f, &b);
+  DF_TIGHTEN(b);
   for (i = 0; i < s_nz; ++i) d[i] = 0.0;
   if (kind == 0) {
     d[k * NU + ia] = sg;
@@ -313,7 +332,7 @@ static void df_drift(const resmpc_real *z, resmpc_real *D, resmpc_real *Du)
       }
       d += s_gw[t] * m; du += s_gw[t] * mu;
     }
-    D[k] = d * (1.0 + 1e-12); Du[k] = du * (1.0 + 1e-12);    /* rounding of the bound itself */
+    D[k] = d * (1.0 + DF_DRIFT_INFLATE); Du[k] = du * (1.0 + DF_DRIFT_INFLATE);    /* rounding of the bound itself */
   }
 }
 
@@ -321,7 +340,7 @@ static void df_drift(const resmpc_real *z, resmpc_real *D, resmpc_real *Du)
    violated rows above VIOL_TOL in bestr/bestm, decreasing, ties: lower row index. first: no screening. */
 static resmpc_real df_separate(const resmpc_real *z, int first, int *nsel, int *bestr, unsigned long long *bestm)
 {
-  resmpc_real worst = -1e300, bestv[KSEL], D[NT + 1], Du[NT + 1];
+  resmpc_real worst = -RESMPC_REAL_BIG, bestv[KSEL], D[NT + 1], Du[NT + 1];
   int r, n = 0, i, t, k, w = 0;
   if (!first) df_drift(z, D, Du);
   for (r = 0; r < s_nr; ++r) {
@@ -368,7 +387,7 @@ static resmpc_real df_separate(const resmpc_real *z, int first, int *nsel, int *
   for (i = 0; i < s_nz; ++i) s_zp[i] = z[i];
   *nsel = n;
   df_spend(w);
-  return worst > -1e300 ? worst : 0.0;
+  return worst > -RESMPC_REAL_BIG ? worst : 0.0;
 }
 
 /* ---------------------------------------------------------------- cut pool */
@@ -563,7 +582,7 @@ static resmpc_real df_farkas_margin(const resmpc_real *y) { return df_margin_of(
 
 /* Farkas vector from DAQP's infeasibility exit: the singular dual direction (lam_star over the working
    set, sign-folded; the relaxation's rows n.. are the cuts, QP units = LDP units x scaling). Returns the
-   checked margin (> RESMPC_DF_FARKAS_TOL: certified), -1e300 if no direction is available. */
+   checked margin (> RESMPC_DF_FARKAS_TOL: certified), -RESMPC_REAL_BIG if no direction is available. */
 static resmpc_real s_y[RESMPC_DF_MAX_CUTS];               /* the Farkas vector of the last infeasible verdict */
 
 /* multiplier of working-set entry i, sign-folded (DAQP stores it <= 0 for a row active at its lower bound,
@@ -579,7 +598,7 @@ static resmpc_real df_ray_margin(int n)
 {
   resmpc_real *y = s_y;
   int i, c;
-  if (s_work.sing_ind == DAQP_EMPTY_IND) return -1e300;
+  if (s_work.sing_ind == DAQP_EMPTY_IND) return -RESMPC_REAL_BIG;
   for (c = 0; c < s_nc; ++c) y[c] = 0.0;
   for (i = 0; i < s_work.n_active; ++i) {
     int id, lower;
@@ -906,7 +925,7 @@ static int df_feasible_point(int n, resmpc_real *eps, resmpc_real dM, resmpc_rea
   if (*eps * dM <= RESMPC_DF_PROX_TOL * fscale) {
     resmpc_real cst = df_cost(f0, x0);
     int i;
-    if (!df_finite(cst)) return RESMPC_ERR_SOLVER;
+    if (!df_finite(cst) || !DF_CHECK_EXACT(s_z)) return RESMPC_ERR_SOLVER;
     for (i = 0; i < NU; ++i) u0[i] = s_z[i];
     *cost = cst;
     return RESMPC_OK;
@@ -1119,3 +1138,7 @@ int resmpc_df_last_info(int *rounds, int *cuts, resmpc_real *farkas)
   *rounds = s_last_rounds; *cuts = s_last_cuts; *farkas = s_last_farkas;
   return RESMPC_OK;
 }
+
+#ifdef RESMPC_SINGLE_PRECISION
+#include "resmpc_df_single.h"   /* second inclusion: df_check_exact */
+#endif

@@ -24,7 +24,7 @@ static DAQPSettings s_settings;
 static DAQPWorkspace s_work;
 
 static resmpc_real ff_abs(resmpc_real a) { return a < 0.0 ? -a : a; }
-static int ff_finite(resmpc_real a) { return a == a && a < 1e300 && a > -1e300; }
+static int ff_finite(resmpc_real a) { return a == a && a < RESMPC_REAL_BIG && a > -RESMPC_REAL_BIG; }
 
 static void ff_settings(DAQPSettings *s)
 {

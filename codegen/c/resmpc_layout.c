@@ -62,3 +62,6 @@ const resmpc_layout_entry resmpc_layout[] = {
 };
 
 const int resmpc_layout_count = (int)(sizeof(resmpc_layout) / sizeof(resmpc_layout[0]));
+
+/* sizeof(resmpc_real): 8 (double) or 4 (float, RESMPC_SINGLE_PRECISION), for a binding's real type */
+const int resmpc_real_bytes = (int)sizeof(resmpc_real);

@@ -6,7 +6,7 @@
  * resmpc_ff_solve (resmpc_ff.c, DAQP, fixed feedback) with RESMPC_WITH_FF=1; a kind
  * that is not compiled in returns RESMPC_ERR_BAD_HORIZON for those horizons, and resmpc_step then
  * chooses among what is there (N_t = 1 only when neither is built). */
-#include <math.h>
+#include <tgmath.h>   /* type-generic: sqrt, fabs in resmpc_real (no promotion in the float build) */
 #include "resmpc_data.h"
 
 #ifndef RESMPC_WITH_DF

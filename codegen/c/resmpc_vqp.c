@@ -37,7 +37,7 @@ static DAQPSettings s_settings;
 static DAQPWorkspace s_work;
 
 static resmpc_real vqp_abs(resmpc_real a) { return a < 0.0 ? -a : a; }
-static int vqp_finite(resmpc_real a) { return a == a && a < 1e300 && a > -1e300; }
+static int vqp_finite(resmpc_real a) { return a == a && a < RESMPC_REAL_BIG && a > -RESMPC_REAL_BIG; }
 
 static void vqp_settings(DAQPSettings *s)
 {
@@ -77,7 +77,7 @@ static void vqp_rhs(const resmpc_vqp *p, const resmpc_real *x0)
     }
     for (r = 0; r < p->n_rows; ++r) {
         const resmpc_real *row = p->hc + r * (NX + 1);
-        resmpc_real mx = -1e300;
+        resmpc_real mx = -RESMPC_REAL_BIG;
         for (i = 0; i < p->n_a; ++i) {
             resmpc_real acc = 0.0;
             for (s = 0; s < NX; ++s) {
@@ -94,13 +94,13 @@ static void vqp_rhs(const resmpc_vqp *p, const resmpc_real *x0)
 /* Farkas check of DAQP's infeasibility exit: y = the singular dual direction over the working set (QP units =
    LDP units x scaling; the reduced rows only, the U box enters exactly through its minimum):
    margin = (min over U of (sum_k y_k G_k)'v - sum_k y_k c_k) / (1 + |y'c|) > 0 proves the QP infeasible
-   (every v in U satisfying the rows would give (G'y)'v <= y'c). -1e300: no direction available. */
+   (every v in U satisfying the rows would give (G'y)'v <= y'c). -RESMPC_REAL_BIG: no direction available. */
 static resmpc_real vqp_ray_margin(const resmpc_vqp *p)
 {
     resmpc_real g[NU], yc = 0.0, bm = 0.0;
     int i, j;
     if (s_work.sing_ind == DAQP_EMPTY_IND) {
-        return -1e300;
+        return -RESMPC_REAL_BIG;
     }
     for (j = 0; j < NU; ++j) {
         g[j] = 0.0;

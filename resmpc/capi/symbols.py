@@ -27,7 +27,7 @@ CORE_SYMBOLS = (
     "resmpc_solve", "resmpc_step", "resmpc_solve_with", "resmpc_step_with", "resmpc_step_ws", "resmpc_step_budget", "resmpc_warm_reset",
     "resmpc_default_feedback",
     "resmpc_fallback_input", "resmpc_controller_init", "resmpc_control", "resmpc_select", "resmpc_status_name",
-    "resmpc_has_df", "resmpc_has_ff", "resmpc_clip_solve", "resmpc_layout", "resmpc_layout_count",
+    "resmpc_has_df", "resmpc_has_ff", "resmpc_clip_solve", "resmpc_layout", "resmpc_layout_count", "resmpc_real_bytes",
     "resmpc_points", "resmpc_A", "resmpc_B", "resmpc_Q", "resmpc_R", "resmpc_x_min", "resmpc_x_max",
     "resmpc_u_min", "resmpc_u_max", "resmpc_omega_levels", "resmpc_ynorm_levels", "resmpc_dimensions",
     "resmpc_certified", "resmpc_sets_fingerprint", "resmpc_det_As", "resmpc_det_Bs", "resmpc_det_Qf",

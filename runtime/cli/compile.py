@@ -7,8 +7,10 @@ from resmpc.runtime.cli.args import positive_int
 
 
 def cmd_compile(args) -> int:
-    r = build(args.gen, args.out, feedback=args.feedback, jobs=args.jobs, tests=args.tests, daqp_dir=args.daqp_dir)
-    print(f"built {r.shared} and {r.static}: feedback {','.join(r.feedback) or 'none (N_t = 1 only)'}"
+    r = build(args.gen, args.out, feedback=args.feedback, jobs=args.jobs, tests=args.tests, daqp_dir=args.daqp_dir,
+              precision=args.precision)
+    print(f"built {r.shared} and {r.static} ({r.precision} precision): feedback "
+          f"{','.join(r.feedback) or 'none (N_t = 1 only)'}"
           f"{f', DAQP {r.daqp_dir}' if r.daqp_dir else ''} (configure {r.seconds['configure']:.1f} s, "
           f"build {r.seconds['build']:.1f} s)")
     if args.install:
@@ -25,6 +27,9 @@ def add_parser(sub) -> None:
     p.add_argument("--feedback", default="auto", help="auto (every kind the folder has, default) or a comma list of "
                                                       "full,fixed ('' = N_t = 1 only); a kind that cannot be built is an error")
     p.add_argument("--jobs", type=positive_int, default=2)
+    p.add_argument("--precision", default="double", choices=("double", "single"),
+                   help="floating type of the controller (resmpc_real): double (default) or single (float on the FPU, "
+                        "DAQP in single precision; GCC; docs/PRECISION.md)")
     p.add_argument("--tests", action="store_true", help="also the C unit tests (a checkout only)")
     p.add_argument("--daqp-dir", default=None, help="DAQP's sources (default: the package's, or build/daqp_sdist)")
     p.add_argument("--install", default=None, metavar="PREFIX", help="then cmake --install into PREFIX")

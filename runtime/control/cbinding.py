@@ -255,28 +255,35 @@ class CLibrary:
         self.fingerprint = ctypes.cast(ctypes.addressof(ctypes.c_char.in_dll(raw, sym("resmpc_sets_fingerprint"))),
                                        ctypes.c_char_p).value.decode("ascii")
         self.certified = np.array(list((ctypes.c_ubyte * self.nq).in_dll(raw, sym("resmpc_certified"))), bool)
-        box = lambda name, k: np.array(list((ctypes.c_double * k).in_dll(raw, sym(name))))  # noqa: E731
+        real_bytes = _real_bytes(raw, sym, self.path)
+        real = ctypes.c_float if real_bytes == 4 else ctypes.c_double
+        #: the library's floating type (resmpc_real: double, or float in a RESMPC_SINGLE_PRECISION build); x0 and
+        #: y are converted to it (a float64 state is rounded to the nearest float32 in a single-precision build)
+        self.real_bytes, self.real = real_bytes, real
+        self.dtype = np.dtype(np.float32 if real_bytes == 4 else np.float64)
+        self.precision = "single" if real_bytes == 4 else "double"
+        box = lambda name, k: np.array(list((real * k).in_dll(raw, sym(name))))  # noqa: E731
         self.x_min, self.x_max = box("resmpc_x_min", self.n), box("resmpc_x_max", self.n)
         self.u_min, self.u_max = box("resmpc_u_min", self.m), box("resmpc_u_max", self.m)
         nu, N = self.m, self.N
 
         class _Solution(ctypes.Structure):
-            _fields_ = [("u", ctypes.c_double * nu), ("cost", ctypes.c_double), ("status", ctypes.c_int),
+            _fields_ = [("u", real * nu), ("cost", real), ("status", ctypes.c_int),
                         ("iterations", ctypes.c_int)]
 
         class _Step(ctypes.Structure):
-            _fields_ = [("u", ctypes.c_double * nu), ("n_t", ctypes.c_int), ("status", ctypes.c_int),
-                        ("q", ctypes.c_int), ("cost", ctypes.c_double), ("status_h", ctypes.c_int * N),
-                        ("cost_h", ctypes.c_double * N)]
+            _fields_ = [("u", real * nu), ("n_t", ctypes.c_int), ("status", ctypes.c_int),
+                        ("q", ctypes.c_int), ("cost", real), ("status_h", ctypes.c_int * N),
+                        ("cost_h", real * N)]
 
         n, S, W = self.n, self.substeps, self.window
         self.lag = int(ctypes.c_int.in_dll(raw, sym("resmpc_det_lag")).value)   # kind "lag": L, else 0
         L1 = self.lag + 1
 
         class _Lag(ctypes.Structure):
-            _fields_ = [("n_pending", ctypes.c_int), ("ok", ctypes.c_ubyte * L1), ("r", ctypes.c_double * (L1 * n)),
-                        ("W", ctypes.c_double * (L1 * n * n)), ("IK", ctypes.c_double * (L1 * n * n)),
-                        ("b", ctypes.c_double * (L1 * n))]
+            _fields_ = [("n_pending", ctypes.c_int), ("ok", ctypes.c_ubyte * L1), ("r", real * (L1 * n)),
+                        ("W", real * (L1 * n * n)), ("IK", real * (L1 * n * n)),
+                        ("b", real * (L1 * n))]
 
         wc = int(self.layout().get("const.df_warm_cuts", 0))    # absent: an older library (the check refuses it)
         if wc < 1:
@@ -286,7 +293,7 @@ class CLibrary:
         class _DFWarm(ctypes.Structure):
             _fields_ = [("q", ctypes.c_int), ("n_t", ctypes.c_int), ("n_cuts", ctypes.c_int),
                         ("row", ctypes.c_int * wc), ("signs", ctypes.c_ulonglong * wc),
-                        ("y", ctypes.c_double * wc)]
+                        ("y", real * wc)]
 
         class _Warm(ctypes.Structure):
             _fields_ = [("h", _DFWarm * max(N - 1, 1)),          # RESMPC_WARM_POOLS: horizons 2..N
@@ -297,23 +304,23 @@ class CLibrary:
 
         class _Controller(ctypes.Structure):
             _fields_ = [("magic", ctypes.c_uint), ("started", ctypes.c_int), ("n_flags", ctypes.c_int),
-                        ("head", ctypes.c_int), ("x", ctypes.c_double * n), ("P", ctypes.c_double * (n * n)),
-                        ("u_prev", ctypes.c_double * nu), ("alarm", ctypes.c_ubyte * W), ("lag", _Lag),
+                        ("head", ctypes.c_int), ("x", real * n), ("P", real * (n * n)),
+                        ("u_prev", real * nu), ("alarm", ctypes.c_ubyte * W), ("lag", _Lag),
                         ("warm", _Warm), ("budget", _Budget)]
 
         class _Control(ctypes.Structure):
-            _fields_ = [("u", ctypes.c_double * nu), ("status", ctypes.c_int), ("n_t", ctypes.c_int),
-                        ("q", ctypes.c_int), ("flags", ctypes.c_int), ("cost", ctypes.c_double),
-                        ("omega_hat", ctypes.c_double), ("omega", ctypes.c_double), ("ynorm", ctypes.c_double),
-                        ("n_sub", ctypes.c_int), ("statistic", ctypes.c_double * S), ("alarm", ctypes.c_ubyte * S),
-                        ("residual", ctypes.c_double * (S * n)), ("step", _Step)]
+            _fields_ = [("u", real * nu), ("status", ctypes.c_int), ("n_t", ctypes.c_int),
+                        ("q", ctypes.c_int), ("flags", ctypes.c_int), ("cost", real),
+                        ("omega_hat", real), ("omega", real), ("ynorm", real),
+                        ("n_sub", ctypes.c_int), ("statistic", real * S), ("alarm", ctypes.c_ubyte * S),
+                        ("residual", real * (S * n)), ("step", _Step)]
 
         self.ControllerState = _Controller
         self.WarmState = _Warm
         self.Budget = _Budget
         self._check_layout(dict(solution=_Solution, step_result=_Step, controller=_Controller,
                                 control_result=_Control, warm=_Warm, df_warm=_DFWarm, budget=_Budget))
-        x_t = np.ctypeslib.ndpointer(dtype=np.float64, ndim=1, shape=(self.n,), flags="C_CONTIGUOUS")
+        x_t = np.ctypeslib.ndpointer(dtype=self.dtype, ndim=1, shape=(self.n,), flags="C_CONTIGUOUS")
         lib.resmpc_solve_with.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Solution)]
         lib.resmpc_solve_with.restype = ctypes.c_int
         lib.resmpc_step_with.argtypes = [ctypes.c_int, ctypes.c_int, x_t, ctypes.POINTER(_Step)]
@@ -334,15 +341,15 @@ class CLibrary:
         lib.resmpc_has_df.restype = ctypes.c_int
         lib.resmpc_controller_init.argtypes = [ctypes.POINTER(_Controller)]
         lib.resmpc_controller_init.restype = ctypes.c_int
-        ysub_t = np.ctypeslib.ndpointer(dtype=np.float64, ndim=2, flags="C_CONTIGUOUS")
+        ysub_t = np.ctypeslib.ndpointer(dtype=self.dtype, ndim=2, flags="C_CONTIGUOUS")
         lib.resmpc_control.argtypes = [ctypes.POINTER(_Controller), x_t, ysub_t, ctypes.c_int,
                                        ctypes.POINTER(_Control)]
         lib.resmpc_control.restype = ctypes.c_int
         self._ctl = _Control()
         self._ctl_p = ctypes.byref(self._ctl)
-        self._no_sub = np.zeros((1, self.n))
-        self.threshold = float(ctypes.c_double.in_dll(raw, sym("resmpc_det_threshold")).value)
-        self.margin = float(ctypes.c_double.in_dll(raw, sym("resmpc_det_margin")).value)
+        self._no_sub = np.zeros((1, self.n), self.dtype)
+        self.threshold = float(real.in_dll(raw, sym("resmpc_det_threshold")).value)
+        self.margin = float(real.in_dll(raw, sym("resmpc_det_margin")).value)
         self._sol, self._step = _Solution(), _Step()
         self._sol_p, self._step_p = ctypes.byref(self._sol), ctypes.byref(self._step)
         self.has_df = bool(lib.resmpc_has_df())
@@ -378,7 +385,8 @@ class CLibrary:
         return self._lib.resmpc_status_name(int(status)).decode("ascii")
 
     def _x(self, x0) -> np.ndarray:
-        x = np.ascontiguousarray(x0, dtype=np.float64)     # no copy for a C-contiguous float64 array
+        with np.errstate(over="ignore", invalid="ignore"):   # float build: |x| > FLT_MAX rounds to inf (IEEE)
+            x = np.ascontiguousarray(x0, dtype=self.dtype)     # no copy for a C-contiguous array of the real type
         if x.ndim != 1:
             x = x.reshape(-1)
         if x.shape != (self.n,):
@@ -441,7 +449,8 @@ class CLibrary:
         if y_sub is None:
             ys, k = self._no_sub, 0
         else:
-            ys = np.ascontiguousarray(y_sub, dtype=np.float64).reshape(-1, self.n)
+            with np.errstate(over="ignore", invalid="ignore"):
+                ys = np.ascontiguousarray(y_sub, dtype=self.dtype).reshape(-1, self.n)
             k = ys.shape[0]
             if k == 0:
                 ys = self._no_sub
@@ -463,6 +472,18 @@ class CLibrary:
             raise SetsMismatchError(f"{self.path}: was generated from other sets (fingerprint {self.fingerprint[:12]}..., "
                                     f"these sets {fp[:12]}...); regenerate it: resmpc codegen --sets SETS --out "
                                     "generated_c")
+
+
+def _real_bytes(raw, sym, path: Path) -> int:
+    """sizeof(resmpc_real) from the library's self-description (resmpc_real_bytes: 8 double, 4 float)."""
+    try:
+        rb = int(ctypes.c_int.in_dll(raw, sym("resmpc_real_bytes")).value)
+    except ValueError:
+        raise LayoutError(f"{path}: exports no {sym('resmpc_real_bytes')} (its floating type is unknown): built from an "
+                          "older code generation; rebuild it (make codegen)") from None
+    if rb not in (4, 8):
+        raise LayoutError(f"{path}: resmpc_real_bytes = {rb}: neither float (4) nor double (8)")
+    return rb
 
 
 def _exported_names(path: Path) -> list[str]:

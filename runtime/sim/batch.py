@@ -29,7 +29,7 @@ import numpy as np
 from resmpc.runtime.sim.attack import AttackSchedule
 from resmpc.capi.status import Feedback
 
-from resmpc.runtime.control.cbinding import CLibrary
+from resmpc.runtime.control.cbinding import CLibrary, LibraryError
 from resmpc.runtime.sim.plant import TruthPlant
 
 __all__ = ["noise_stream", "BatchResult", "CBatchController", "simulate_batch", "stream_length"]
@@ -95,6 +95,9 @@ class CBatchController:
     """
 
     def __init__(self, lib: CLibrary, batch: int):
+        if getattr(lib, "real_bytes", 8) != 8:
+            raise LibraryError(f"{lib.path}: is a single-precision build (resmpc_real = float); the batched "
+                               "simulation passes float64 buffers: use a double build, or the per-run C backend")
         self.lib, self.B = lib, int(batch)
         raw = ctypes.CDLL(str(lib.path))
         vp, ci = ctypes.c_void_p, ctypes.c_int

@@ -763,10 +763,11 @@ def size_report(profiles: dict, ecu_profile: str, df: dict | None) -> dict:
     cc = run(["arm-none-eabi-gcc", "--version"]).stdout.splitlines()[0]
     return {
         "target": {"cpu": "cortex-m4", "machine": f"qemu-system-arm -M {QEMU_MACHINE}", "compiler": cc,
-                   "flags": "-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -Os -std=c99 -pedantic "
+                   "flags": "-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -ffp-contract=off -Os -std=c99 -pedantic "
                             "-Wall -Wextra -Werror -ffunction-sections -fdata-sections (ours); DAQP: the same "
                             "without -pedantic -Wall -Wextra -Werror, with -w; link --gc-sections, newlib-nano",
-                   "double": "software (libgcc __aeabi_d*): the FPv4-SP FPU is single precision"},
+                   "double": "software (libgcc __aeabi_d*): the FPv4-SP FPU is single precision; profile df_f32 "
+                             "computes in float on the FPU (no software double)"},
         "limits": {"flash": FLASH_LIMIT, "ram": RAM_LIMIT},
         "units": ("bytes; text includes .rodata (arm-none-eabi-size -B); flash = text + data, ram = data + bss; "
                   "image: the linked firmware ELF (library + startup + replay harness; the replay vectors are "
@@ -900,8 +901,10 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
 
 def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path = REPO / "configs" / "acc.toml",
             runs: int = 3, seed: int = 0, profile: str = DEFAULT_PROFILE, only: bool = False,
-            with_df: bool = True, jobs: int = 2, daqp: Path | None = None, log=sys.stderr) -> dict:
-    """Every profile (profile first; only: that one) and the DF sizing; OUT/replay_report.json, OUT/size.json."""
+            with_df: bool = True, jobs: int = 2, daqp: Path | None = None, keep_others: bool = False,
+            log=sys.stderr) -> dict:
+    """Every profile (profile first; only: that one) and the DF sizing; OUT/replay_report.json, OUT/size.json.
+    keep_others: the combined reports keep the entries of the profiles of an earlier run in OUT not run now."""
     if profile not in PROFILES:
         raise ValueError(f"profile must be one of {sorted(PROFILES)}, got {profile!r}")
     miss = missing_tools()
@@ -927,9 +930,18 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
     for p in order:
         reports[p], sizes[p] = run_profile(p, sets, gen, out / p, host / p, cfg, runs=runs, seed=seed,
                                            jobs=jobs, daqp=dq, log=log)
+    kept = []
+    if keep_others and (out / "replay_report.json").is_file() and (out / "size.json").is_file():
+        old_rep, old_size = json.loads((out / "replay_report.json").read_text()), json.loads((out / "size.json").read_text())
+        for p, r in old_rep.get("profiles", {}).items():
+            if p not in reports and p in old_size.get("profiles", {}):
+                reports[p], sizes[p] = r, old_size["profiles"][p]
+                kept.append(p)
+        if kept and old_rep.get("ecu_profile") in reports:
+            profile = old_rep["ecu_profile"]
     df = None
     t_df = None
-    if with_df and "df" not in order:          # the df profile itself links and measures them
+    if with_df and "df" not in order and "df" not in kept:          # the df profile itself links and measures them
         log.write("ecu: compiling the disturbance-feedback horizons for ARM (size only)\n")
         t = time.perf_counter()
         n1_objs = _berkeley(sorted((out / "n1" / "lib").glob("*.o"))) if "n1" in sizes else \
@@ -938,8 +950,9 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
         t_df = time.perf_counter() - t
     size = size_report(sizes, profile, df)
     (out / "size.json").write_text(json.dumps(size, indent=1, sort_keys=True) + "\n")
-    problems = [f"{p}: {x}" for p in order for x in reports[p]["problems"]]
-    rep = {"ecu_profile": profile, "profiles_run": order, "profiles": reports,
+    problems = [f"{p}: {x}" for p in order + kept for x in reports[p]["problems"]]
+    rep = {"ecu_profile": profile, "profiles_run": order + kept, "profiles": reports,
+           **({"profiles_kept_from_an_earlier_run": kept} if kept else {}),
            "seconds": {"total": round(time.perf_counter() - t_all, 2),
                        **({"df_size": round(t_df, 2)} if t_df is not None else {})},
            "problems": problems, "ok": not problems}
@@ -994,13 +1007,16 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--no-df", action="store_true", help="skip the ARM compile of the DF horizons (size.json)")
+    ap.add_argument("--keep-others", action="store_true",
+                    help="keep the other profiles' entries of an earlier run in --out (re-run one profile)")
     a = ap.parse_args(argv)
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     try:
         rep = run_all(Path(a.sets), Path(a.gen), Path(a.out), Path(a.host_build), config=Path(a.config),
                       runs=a.runs, seed=a.seed, profile=a.profile, only=a.only,
-                      with_df=not a.no_df, jobs=a.jobs, daqp=Path(a.daqp_dir) if a.daqp_dir else None)
+                      with_df=not a.no_df, jobs=a.jobs, daqp=Path(a.daqp_dir) if a.daqp_dir else None,
+                      keep_others=a.keep_others)
     except (RuntimeError, ValueError, FileNotFoundError) as e:
         print(f"ecu: error: {e}", file=sys.stderr)
         return 2

@@ -38,6 +38,7 @@ static int df_check_exact(const resmpc_real *z);
 #else
 #define DF_TIGHTEN(b) ((void)0)                  /* the rows as they are */
 #define DF_CHECK_EXACT(z) 1                      /* the point's rows were evaluated at VIOL_TOL */
+#define DF_STALL_TRY(worst) 0                    /* a stalled point is not accepted */
 #define DF_DAQP_DUAL_TOL 1e-12
 #define DF_DAQP_ZERO_TOL 1e-11
 #define DF_DAQP_PIVOT_TOL 1e-8
@@ -971,7 +972,12 @@ static int df_round(int n, int rounds, resmpc_real *eps, resmpc_real fscale, con
     if (res < 0) return RESMPC_ERR_SOLVER;
     added += res;
   }
-  if (!added && *eps * dM <= RESMPC_DF_PROX_TOL * fscale) return RESMPC_ERR_SOLVER;
+  if (!added && *eps * dM <= RESMPC_DF_PROX_TOL * fscale) {
+    /* converged, yet rows held in the pool stay violated: the relaxation's own accuracy. Float: the point may still
+       satisfy the untightened rows (df_feasible_point's exact check decides); double: tolerance level */
+    if (DF_STALL_TRY(worst)) return df_feasible_point(n, eps, dM, fscale, f0, x0, u0, cost);
+    return RESMPC_ERR_SOLVER;
+  }
   return DF_NEXT_ROUND;
 }
 

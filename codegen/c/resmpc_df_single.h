@@ -17,7 +17,7 @@
 
 /* relative tightening of every robust row: b - MARGIN (1 + |b|) */
 #ifndef RESMPC_DF_F32_MARGIN
-#define RESMPC_DF_F32_MARGIN 2e-5
+#define RESMPC_DF_F32_MARGIN 1e-4
 #endif
 #define DF_TIGHTEN(b) ((b) -= RESMPC_DF_F32_MARGIN * (1.0 + fabs(b)))
 
@@ -56,6 +56,12 @@
 /* inflation of the screening bounds for their own rounding */
 #define DF_DRIFT_INFLATE 1e-5
 #define DF_CHECK_EXACT(z) df_check_exact(z)
+/* a converged point whose held cuts stay violated (float DAQP's accuracy) goes to the exact check when its scaled
+   violation of the tightened rows is at most this */
+#ifndef RESMPC_DF_F32_STALL_TOL
+#define RESMPC_DF_F32_STALL_TOL 1e-3
+#endif
+#define DF_STALL_TRY(worst) ((worst) <= RESMPC_DF_F32_STALL_TOL)
 
 #else /* second inclusion: the exact check (after every static of resmpc_df.c) */
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 import difflib
 import re
 
-__all__ = ["render_experiment", "render_worstcase", "render_regime", "check_report", "comparison_errors", "compare_word",
-           "RENDERERS"]
+__all__ = ["render_experiment", "render_worstcase", "render_regime", "render_value", "value_lines", "check_report",
+           "comparison_errors", "compare_word", "RENDERERS"]
 
 NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _CMP = re.compile(rf"({NUM})\)?(?:,? which)? is (above|below|equal to) (?:T = |the visibility level |)({NUM})")
@@ -139,6 +139,8 @@ def render_experiment(s: dict) -> str:
                      f"{v['tpr_conditioned']:.4f}")
     if "detection_unseen" in s:
         lines += ["", *_unseen_lines(s["detection_unseen"])]
+    if "detection_conservative" in s:
+        lines += ["", *_premise_lines(d, s["detection_conservative"])]
     imp = sc["nominal"]["improvement_pct"]
     lines += [
         "",
@@ -161,7 +163,38 @@ def render_experiment(s: dict) -> str:
         "- Runtime is the solver call measured in this Python process on this machine, not on an embedded target.",
         "",
     ]
+    if s.get("value"):
+        lines += ["## Value against the simple baselines (value/VALUE.md, `make value`)", "",
+                  *value_lines(s["value"], level="###")]
     return "\n".join(lines)
+
+
+def _premise_lines(d: dict, c: dict) -> list[str]:
+    """The 'premise of the guarantee' section: the paper's selection and the hold (NOT IN THE PAPER) side by side."""
+    t = c["target"]
+    rows = [("paper's: omega_hat + margin", d.get("premise_coverage", c["premise_coverage_paper"]),
+             c["mean_cost_paper"], c["stress"]["premise_coverage_paper"], c["stress"]["mean_cost_paper"], "", ""),
+            (f"hold (not in the paper): start {c.get('hold_start', 0.0):g}, boost {c['hold_boost']:g}, decay "
+             f"{c['hold_decay']:g} per period",
+             c["premise_coverage"], c["mean_cost"], c["stress"]["premise_coverage"], c["stress"]["mean_cost"],
+             f"{c['cost_over_paper_pct']:+.2f} %", f"{c['stress']['cost_over_paper_pct']:+.2f} %")]
+    out = ["## The premise of the guarantee: two grid-point selections (same seeds)", "",
+           "The certificate of grid point q needs the true omega of the period <= omega_q. Premise coverage = the "
+           "share of the blocked input (blocked sub-steps x |u| commanded) that fell in periods where it held. The hold "
+           "selection (config [detector] selection = \"hold\", docs/GUIDE.md) starts at its start value, is raised to "
+           "omega_hat + margin + boost after an alarm and falls by the decay per period; it runs in closed loops of its "
+           "own (same initial states, attacks and noise) beside the paper's selection.", "",
+           "| selection | premise coverage (nominal) | mean cost (nominal) | premise coverage (stress) | "
+           "mean cost (stress) | cost vs paper's (nominal) | (stress) |", "|---|---|---|---|---|---|---|"]
+    out += [f"| {r[0]} | {r[1]:.3f} | {r[2]:.6g} | {r[3]:.3f} | {r[4]:.6g} | {r[5]} | {r[6]} |" for r in rows]
+    verdict = "meets" if c["meets_target"] else "does not meet"
+    out += ["", f"Target (nominal): premise coverage >= {t['premise_coverage_min']} at <= "
+            f"{t['cost_over_paper_pct_max']:g} % mean cost over the paper's selection: the hold {verdict} it "
+            f"(coverage {c['premise_coverage']:.3f}, cost {c['cost_over_paper_pct']:+.2f} %; periods with omega > "
+            f"omega_q: {c['periods_omega_above_omega_q']} of {c['periods']}, against "
+            f"{d['periods_omega_above_omega_q']} of {d['periods']} with the paper's). The stress scenario blocks whole "
+            "periods (omega = 1, above every omega_q): no selection can cover it."]
+    return out
 
 
 def _unseen_lines(u: dict) -> list[str]:
@@ -227,6 +260,15 @@ def render_worstcase(s: dict) -> str:
                          f"against the MPC's {mpc.get('omega_mean', 0.0):.3f}); uncapped it left X in "
                          f"{d['resilient_detector_uncapped']['runs_with_violation']} of "
                          f"{d['resilient_detector_uncapped']['runs']} runs.")
+        hold, hu = d.get("resilient_hold"), d.get("resilient_hold_uncapped")
+        if hold is not None and hu is not None and det is not None:
+            lines.append(f"  With the hold selection (not in the paper) the periods whose blocked sub-steps exceeded "
+                         f"the certificate of the grid point used were {hold['periods_omega_above_omega_q']} of "
+                         f"{hold['periods']} capped and {hu['periods_omega_above_omega_q']} uncapped (paper's "
+                         f"selection: {det['periods_omega_above_omega_q']} capped, "
+                         f"{d['resilient_detector_uncapped']['periods_omega_above_omega_q']} uncapped); uncapped it "
+                         f"left X in {hu['runs_with_violation']} of {hu['runs']} runs, mean cost "
+                         f"{hu['mean_cost']:.4g} (paper's: {d['resilient_detector_uncapped']['mean_cost']:.4g}).")
     lines += ["", f"Wall time {s['wall_seconds']:.0f} s.", ""]
     return "\n".join(lines)
 
@@ -241,8 +283,10 @@ def render_regime(s: dict) -> str:
              f"{', '.join(f'{x:g}' for x in sc)} x intensity omega {', '.join(f'{x:g}' for x in ws)}), "
              f"{s['runs']} seeded run(s) of {s['t_final']:g} s per cell (seed {s['seed']}; the same initial states, "
              "attacks and noise for both controllers). Improvement = (MPC - resilient) / MPC in mean cost; "
-             "violation rate = fraction of runs that left X or U.", "",
-             f"Command: `{s['command']}`", "", "![regime map](regime.png)", "",
+             "violation rate = fraction of runs that left X or U."
+             + (f" Resilient controller: C library feedback {s['feedback']} (full = disturbance feedback, the paper's; "
+                f"fixed = fixed feedback, not in the paper), horizons N_t = {s['horizons']}." if "feedback" in s else ""),
+             "", f"Command: `{s['command']}`", "", "![regime map](regime.png)", "",
              "| omega | attack start [s] | x0 scale | MPC mean cost | resilient mean cost | improvement | "
              "MPC violation rate | resilient violation rate | resilient (oracle) violation rate |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -266,4 +310,115 @@ def render_regime(s: dict) -> str:
     return "\n".join(lines)
 
 
-RENDERERS = {"experiment": render_experiment, "worstcase": render_worstcase, "regime": render_regime}
+VALUE_LABELS = {"resilient_df": "resilient, disturbance feedback (oracle omega)",
+                "resilient_df_detector": "resilient, disturbance feedback (detector omega_hat)",
+                "resilient_ff": "resilient, fixed feedback (oracle omega; not in the paper)",
+                "robust_fixed_q": "robust fixed q (most robust grid point)",
+                "saturated": "sat(K_q x)", "mpc": "nominal MPC"}
+
+
+def _cheaper(d: float) -> str:
+    return "dearer" if d > 0 else ("cheaper" if d < 0 else "as costly")
+
+
+def value_lines(v: dict, level: str = "##") -> list[str]:
+    """The value table, the regions of attraction, why sat(K_q x) costs what it does, and where the MPC earns its
+    place, all from the value study's summary (runtime/studies/value.py)."""
+    advs = ", ".join(f"{a['name']} ({a['timing']}, lookahead {a['lookahead']})" for a in v["adversaries"])
+    ro = v["roa"]
+    lab = VALUE_LABELS
+    has_cov = any("premise_coverage" in r for d in v["table"].values() for r in d.values())
+    lines = [f"{v['runs']} seeded runs per cell (seed {v['seed']}), {v['t_final']:g} s ({v['periods']} periods) each; "
+             f"the same initial states for every cell and controller (uniform in X scaled by {v['ic_scale']:g}, kept "
+             f"when the resilient controller is feasible at the budget omega {v['omega_budget']:.3g}). Cells: the "
+             f"scenarios {', '.join(v['scenarios'])} (random attacks) and the worst-case adversaries {advs}, each "
+             f"at omega <= {v['omega_budget']:.3g} per period and not capped by the omega_q a controller used. "
+             f"Horizons: disturbance feedback {v['horizons']['full']}, fixed feedback {v['horizons']['fixed']}.",
+             "Left X = a run with a control instant whose true state is outside X; upper 95 % = the one-sided "
+             "Clopper-Pearson bound of that rate. Cost = sum_k y_k' Q y_k + u_k' R u_k.",
+             *([f"Command: `{v['command']}`"] if v.get("command") else []), "",
+             f"{level} Value table", "",
+             "| cell | controller | runs left X | upper 95 % | mean cost | p95 cost | region of attraction "
+             + ("| premise coverage " if has_cov else "") + "|",
+             "|---|---|---|---|---|---|---|" + ("---|" if has_cov else "")]
+    for c in v["cells"]:
+        for n in v["controllers"]:
+            r, a = v["table"][c][n], ro["per_controller"][n]
+            cov = (f" {r['premise_coverage']:.3f} |" if "premise_coverage" in r else " - |") if has_cov else ""
+            lines.append(f"| {c} | {lab.get(n, n)} | {r['runs_violated']}/{r['runs']} | {r['violation_upper95']:.3f} | "
+                         f"{r['mean_cost']:.5g} | {r['p95_cost']:.5g} | {a['volume']:.4g} ({100 * a['fraction']:.1f} %) |"
+                         + cov)
+    lines += ["", f"Region of attraction: the {ro['points']} states of a lattice of {ro['grid']} per axis over X "
+              f"(volume {ro['box_volume']:.4g}), each run {ro['t_final']:g} s against adversary {ro['adversary']}; "
+              "a state counts when the closed loop stays inside X; area (volume) = the counted fraction x the volume "
+              f"of X. The resilient controller is feasible at the budget on {100 * ro['feasible_at_budget_fraction']:.1f} "
+              "% of the lattice (value_roa.png).", ""]
+    ex = {e["cell"]: e for e in v.get("explain_saturated", [])}
+    if ex:
+        lines += [f"{level} What sat(K_q x) saves or loses against the resilient controller", "",
+                  "Difference = resilient (disturbance feedback, oracle) - sat(K_q x) in mean cost, split into its "
+                  "terms (x_i: sum_k y_ki (Q y_k)_i; u: sum_k u_k' R u_k), into the first "
+                  f"{100 * v['early_fraction']:.0f} % of the periods, and into the runs starting far out "
+                  "(max_i |x0_i| / half-width_i > 0.5); a negative share is a part that goes the other way.", ""]
+        for c in v["cells"]:
+            e = ex.get(c)
+            if e is None:
+                continue
+            terms = ", ".join(f"{t} {100 * e['share_terms'][t]:.0f} %" for t in v["term_names"])
+            d = e["mean_difference"]
+            lines.append(f"- {c}: the resilient controller is {_cheaper(d)} than sat(K_q x) (mean cost "
+                         f"{e['ref_mean_cost']:.5g} against {e['saturated_mean_cost']:.5g}, difference {d:.4g}; "
+                         f"sat(K_q x) cheaper in {e['runs_saturated_cheaper']} of {e['runs']} runs). Shares of the "
+                         f"difference: {terms}; {100 * e['share_early']:.0f} % in the first "
+                         f"{100 * v['early_fraction']:.0f} % of the periods; {100 * e['share_far']:.0f} % from the "
+                         f"{e['runs_far']} runs starting far out (mean difference there {e['mean_difference_far']:.4g}, "
+                         f"near the origin {e['mean_difference_near']:.4g}). At the end of the runs the state is at "
+                         + ", ".join(f"|x{i + 1}| {a:.2f}" for i, a in enumerate(e["final_abs_ref"]))
+                         + " of the half-width of X under the resilient controller and at "
+                         + ", ".join(f"|x{i + 1}| {b:.2f}" for i, b in enumerate(e["final_abs_saturated"]))
+                         + " under sat(K_q x)."
+                         + (" The median over the runs of each run's median ||u_k|| / ||sat(K_q y_k)|| of the resilient "
+                            f"controller is {e['ref_gain_ratio']:.2f}: it pushes "
+                            f"{'less than' if e['ref_gain_ratio'] < 1 else 'at least as hard as'} the saturated gain at "
+                            "the states it visits."
+                            if e.get("ref_gain_ratio") is not None else ""))
+        nb = v.get("explain_no_blocking")
+        if nb is not None:
+            blk = next((ex[c] for c in v["cells"] if c in ex and nb["cell"].startswith(c)), None)
+            share = (nb["mean_difference"] / blk["mean_difference"]) if blk and blk["mean_difference"] else None
+            verdict = ("" if share is None else
+                       (" The blocked sub-steps make most of the gap: without them " if abs(share) < 0.2 else
+                        " The gap is there without blocking too: without it ")
+                       + f"the difference is {100 * share:.0f} % of the one with blocking.")
+            lines.append(f"- {nb['cell']} (the same adversary with omega budget 0: worst-case model error, disturbance "
+                         f"and sensor error, no blocked sub-step): mean cost resilient {nb['ref_mean_cost']:.5g}, "
+                         f"sat(K_q x) {nb['saturated_mean_cost']:.5g} (difference {nb['mean_difference']:.4g}); final "
+                         + ", ".join(f"|x{i + 1}| {a:.2f}" for i, a in enumerate(nb["final_abs_ref"]))
+                         + " under the resilient controller." + verdict)
+        lines.append("")
+    ep = ro.get("earns_place")
+    if ep is not None:
+        lines += [f"{level} Where the MPC earns its place", ""]
+        if ep["count"] > 0:
+            eg = "; ".join("[" + ", ".join(f"{x:.3g}" for x in p) + "]" for p in ep["examples"])
+            lines.append(f"- On {ep['count']} of {ep['points']} lattice states (volume {ep['volume']:.4g}) the resilient "
+                         f"controller keeps the state inside X against adversary {ro['adversary']} and sat(K_q x) "
+                         f"leaves X. Examples: {eg}.")
+        else:
+            lines.append(f"- No such region on this plant: none of the {ep['points']} lattice states that the resilient "
+                         f"controller keeps inside X against adversary {ro['adversary']} leaves X under sat(K_q x).")
+        lines.append(f"- The other way round (sat(K_q x) keeps the state inside X, the resilient controller does not): "
+                     f"{ep['reverse_count']} of {ep['points']} lattice states (volume {ep['reverse_volume']:.4g}).")
+        lines.append("")
+    return lines
+
+
+def render_value(s: dict) -> str:
+    """VALUE.md of `resmpc value` from its summary.json (runtime/studies/value.py)."""
+    return "\n".join([f"# Value table: {s['config']}", "", *value_lines(s),
+                      "![lattice states kept inside X](value_roa.png)", "",
+                      f"Wall time {s['wall_seconds']:.0f} s.", ""])
+
+
+RENDERERS = {"experiment": render_experiment, "worstcase": render_worstcase, "regime": render_regime,
+             "value": render_value}

@@ -135,8 +135,67 @@ def test_report_is_computed_from_its_summary(di_quick, tmp_path):
     assert report_main(["check", "--summary", str(di_quick / "summary.json"), "--report", str(di_quick / "REPORT.md")]) == 0
 
 
+def test_value_table_rendered_into_the_report(di_quick, tmp_path):
+    """attach_value puts the value study into summary.json and REPORT.md is re-rendered from it (checkable)."""
+    import shutil
+
+    from test_value import synthetic_value
+
+    from resmpc.errors import ArtifactError
+    from resmpc.runtime.studies.report_md import check_report, render_experiment
+    from resmpc.runtime.studies.value import attach_value
+    d = tmp_path / "exp"
+    shutil.copytree(di_quick, d)
+    v = synthetic_value(count=2)
+    v["roa"]["lattice_kept"] = {"resilient_df": [1] * 16}
+    v["per_run_cost"], v["initial_conditions"] = {}, []
+    attach_value(d, v)
+    s = json.loads((d / "summary.json").read_text())
+    assert "lattice_kept" not in s["value"]["roa"] and "per_run_cost" not in s["value"]
+    text = (d / "REPORT.md").read_text()
+    assert check_report(text, s, render_experiment) == []
+    assert "## Value against the simple baselines" in text and "On 2 of 16 lattice states" in text
+    assert text.startswith((di_quick / "REPORT.md").read_text().rstrip("\n"))       # the experiment's part unchanged
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "summary.json").write_text("{}")
+    with pytest.raises(ArtifactError, match="not the summary.json of `resmpc experiment`"):
+        attach_value(tmp_path / "other", v)
+
+
 def test_experiment_refuses_tuning_seeds(configs_dir, tmp_path, capsys):
     """Detection is evaluated only on seeds no detector tuning used (>= 10000 are tuning seeds)."""
     rc = main(["experiment", "--config", str(configs_dir / "double_integrator.toml"), "--out", str(tmp_path / "x"),
                "--seed", "10000", "--quick", "--backend", "python", "--quiet"])
     assert rc == 2 and "reserved for detector tuning" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_premise_coverage_of_both_selections(di_quick, di_sets_path):
+    """summary.json: detection.premise_coverage (the paper's selection) and detection_conservative.premise_coverage
+    (the hold, its own closed loops) = the share of the blocked input (blocked sub-steps x |u|) in periods with
+    true omega <= omega_q of the grid point used, recomputed here from the recorded traces; REPORT.md shows both."""
+    from resmpc.offline.artifact import load_sets
+    from resmpc.runtime.sim.simulator import load_trace_npz
+    sets = load_sets(di_sets_path)
+    s = json.loads((di_quick / "summary.json").read_text())
+
+    def coverage(folder):
+        cov = tot = 0.0
+        for f in sorted((di_quick / "runs" / folder).glob("run_*.npz")):
+            tr = load_trace_npz(f)
+            S = len(tr.blocked) // len(tr.omega)
+            w = np.asarray(tr.blocked, bool).reshape(-1, S).sum(axis=1) * np.abs(tr.u_commanded).max(axis=1)
+            ok = np.array([q >= 0 and om <= sets.points[int(q)].omega + 1e-12 for q, om in zip(tr.q, tr.omega)])
+            used = np.asarray(tr.q) >= 0
+            cov, tot = cov + float(w[used & ok].sum()), tot + float(w[used].sum())
+        return cov / tot if tot > 0 else 1.0
+    d, c = s["detection"], s["detection_conservative"]
+    assert d["premise_coverage"] == pytest.approx(coverage("nominal_resilient"), abs=1e-12)
+    assert c["premise_coverage"] == pytest.approx(coverage("nominal_resilient_hold"), abs=1e-12)
+    assert c["stress"]["premise_coverage"] == pytest.approx(coverage("stress_resilient_hold"), abs=1e-12)
+    assert c["premise_coverage_paper"] == d["premise_coverage"]
+    assert c["cost_over_paper_pct"] == pytest.approx(
+        100 * (s["scenarios"]["nominal"]["resilient_hold"]["mean_cost"] / s["scenarios"]["nominal"]["resilient"]["mean_cost"]
+               - 1), rel=1e-9, abs=1e-9)
+    text = (di_quick / "REPORT.md").read_text()
+    assert f"| {c['premise_coverage']:.3f} |" in text and f"| {d['premise_coverage']:.3f} |" in text

@@ -71,6 +71,9 @@ FORBIDDEN = ("malloc", "calloc", "realloc", "free", "_malloc_r", "_free_r", "_ca
 # what the library objects may leave undefined besides each other's symbols: libgcc's soft double
 # (the M4F FPU is single precision), the memcpy/memset GCC emits for struct copies, libm's sqrt
 ALLOWED_EXTERN = re.compile(r"^(__aeabi_\w+|memcpy|memset|memmove|sqrt)$")
+# the single-precision profile (df_f32): no software double at all (no __aeabi_d*, no conversion to or from
+# double), libm's sqrtf only where the VFP's vsqrt.f32 result needs errno (negative argument)
+ALLOWED_EXTERN_F32 = re.compile(r"^(__aeabi_(?!d)(?!f2d)(?!i2d)(?!ui2d)(?!l2d)(?!ul2d)\w+|memcpy|memset|memmove|sqrtf)$")
 # the ECU profiles: RESMPC_WITH_FF of our sources, whether DAQP is linked, the horizons resmpc_step has
 PROFILES = {
     "ff": {"with_ff": True, "with_df": False,
@@ -85,6 +88,11 @@ PROFILES = {
            # the controllers' step budget (rounds, work): chosen so that no resmpc_control call of the replay
            # exceeds 10 M instructions (docs/ECU.md); (0, 0) with RESMPC_ECU_BUDGET=0,0 is the exact controller
            "budget": (0, 60000)},
+    "df_f32": {"with_ff": False, "with_df": True, "precision": "single", "companion_of": "df",
+               "description": "profile df in single precision on the FPU (RESMPC_SINGLE_PRECISION: resmpc_real = "
+                              "float, DAQP_SINGLE_PRECISION; -mfpu=fpv4-sp-d16 -mfloat-abi=hard, no software "
+                              "double), within a work budget per step (RESMPC_BUDGET_WORK)",
+               "budget": (0, 60000)},
 }
 DEFAULT_PROFILE = "df"      # the paper's method; ff and n1 run as its companions
 
@@ -102,7 +110,7 @@ def profile_budget(profile: str) -> tuple[int, int]:
     return tuple(PROFILES[profile].get("budget", (0, 0)))
 # QEMU wall-time limit per profile: profile df replays the DF horizons in software double (~0.3 s per call
 # under QEMU on the shared machine)
-QEMU_TIMEOUT = {"df": 1800.0}
+QEMU_TIMEOUT = {"df": 1800.0, "df_f32": 1800.0}
 
 
 # ----------------------------------------------------------------------------- record kinds
@@ -226,7 +234,7 @@ def host_build(gen: Path, host: Path, profile: str = DEFAULT_PROFILE, jobs: int 
     kinds = (("full",) if df else ()) + (("fixed",) if ff else ())
     build.build(gen, host, feedback=kinds, jobs=jobs, tests=False, daqp_dir=daqp if ff or df else None,
                 budget_rounds=int(budget[0]), budget_work=int(budget[1]), cmake_args=["--no-warn-unused-cli"],
-                targets=("resmpc_shared",))
+                targets=("resmpc_shared",), precision=PROFILES[profile].get("precision", "double"))
     so = Path(host) / "libresmpc.so"
     if not so.exists():
         raise RuntimeError(f"{so} was not built")
@@ -660,12 +668,12 @@ def nm_defined(paths: list[Path]) -> set[str]:
     return names
 
 
-def symbol_check(lib_objs: list[Path], elf: Path | None = None) -> dict:
+def symbol_check(lib_objs: list[Path], elf: Path | None = None, allowed=ALLOWED_EXTERN) -> dict:
     """Forbidden (heap/stdio) and unexpected external symbols of the library objects, and of the ELF."""
     und = nm_undefined(lib_objs)
     own = nm_defined(lib_objs)
     forbidden = {o: [s for s in syms if s in FORBIDDEN] for o, syms in und.items()}
-    unexpected = {o: [s for s in syms if s not in own and not ALLOWED_EXTERN.match(s)] for o, syms in und.items()}
+    unexpected = {o: [s for s in syms if s not in own and not allowed.match(s)] for o, syms in und.items()}
     res = {"undefined": und, "forbidden": {o: v for o, v in forbidden.items() if v},
            "unexpected": {o: v for o, v in unexpected.items() if v}}
     if elf is not None:
@@ -755,10 +763,11 @@ def size_report(profiles: dict, ecu_profile: str, df: dict | None) -> dict:
     cc = run(["arm-none-eabi-gcc", "--version"]).stdout.splitlines()[0]
     return {
         "target": {"cpu": "cortex-m4", "machine": f"qemu-system-arm -M {QEMU_MACHINE}", "compiler": cc,
-                   "flags": "-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -Os -std=c99 -pedantic "
+                   "flags": "-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -ffp-contract=off -Os -std=c99 -pedantic "
                             "-Wall -Wextra -Werror -ffunction-sections -fdata-sections (ours); DAQP: the same "
                             "without -pedantic -Wall -Wextra -Werror, with -w; link --gc-sections, newlib-nano",
-                   "double": "software (libgcc __aeabi_d*): the FPv4-SP FPU is single precision"},
+                   "double": "software (libgcc __aeabi_d*): the FPv4-SP FPU is single precision; profile df_f32 "
+                             "computes in float on the FPU (no software double)"},
         "limits": {"flash": FLASH_LIMIT, "ram": RAM_LIMIT},
         "units": ("bytes; text includes .rodata (arm-none-eabi-size -B); flash = text + data, ram = data + bss; "
                   "image: the linked firmware ELF (library + startup + replay harness; the replay vectors are "
@@ -822,7 +831,8 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     size = profile_sizes(out, profile, fw)
     insns = instruction_counts(records, fw, len(loop))
     lib_objs = sorted((out / "lib").glob("*.o")) + sorted((out / "daqp").glob("*.o"))
-    syms = symbol_check(lib_objs, out / "resmpc_ecu.elf")
+    syms = symbol_check(lib_objs, out / "resmpc_ecu.elf",
+                        ALLOWED_EXTERN_F32 if PROFILES[profile].get("precision") == "single" else ALLOWED_EXTERN)
 
     count = {k: sum(1 for r in records if r["kind"] == k) for k in kinds if any(r["kind"] == k for r in records)}
     n_t_used = {}
@@ -881,13 +891,20 @@ def run_profile(profile: str, sets, gen: Path, out: Path, host: Path, cfg, *, ru
     report["problems"] = problems
     report["ok"] = not problems
     (out / "replay_report.json").write_text(json.dumps(report, indent=1, sort_keys=True, default=float) + "\n")
+    if insns.get("measured"):                  # cycles per instruction from the static mix (ecu/m4_cycles.py)
+        sys.path.insert(0, str(ECU_DIR))
+        import m4_cycles
+        report["cycles_estimate"] = {k: v for k, v in m4_cycles.estimate(out.parent, profile).items() if k != "how"}
+        (out / "replay_report.json").write_text(json.dumps(report, indent=1, sort_keys=True, default=float) + "\n")
     return report, size
 
 
 def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path = REPO / "configs" / "acc.toml",
             runs: int = 3, seed: int = 0, profile: str = DEFAULT_PROFILE, only: bool = False,
-            with_df: bool = True, jobs: int = 2, daqp: Path | None = None, log=sys.stderr) -> dict:
-    """Every profile (profile first; only: that one) and the DF sizing; OUT/replay_report.json, OUT/size.json."""
+            with_df: bool = True, jobs: int = 2, daqp: Path | None = None, keep_others: bool = False,
+            log=sys.stderr) -> dict:
+    """Every profile (profile first; only: that one) and the DF sizing; OUT/replay_report.json, OUT/size.json.
+    keep_others: the combined reports keep the entries of the profiles of an earlier run in OUT not run now."""
     if profile not in PROFILES:
         raise ValueError(f"profile must be one of {sorted(PROFILES)}, got {profile!r}")
     miss = missing_tools()
@@ -899,7 +916,9 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
 
     out, host, gen = Path(out), Path(host), Path(gen)
     # the companions run with --profile: ff and n1 (profile df, slow under QEMU, only when asked for)
-    order = [profile] + ([] if only else [p for p in PROFILES if p != profile and not PROFILES[p]["with_df"]])
+    # (df_f32, the single-precision df, runs beside profile df)
+    order = [profile] + ([] if only else [p for p in PROFILES if p != profile and
+                                          (not PROFILES[p]["with_df"] or PROFILES[p].get("companion_of") == profile)])
     dq = daqp_dir(gen, daqp) if any(PROFILES[p]["with_ff"] or PROFILES[p]["with_df"] for p in order) else None
     out.mkdir(parents=True, exist_ok=True)
     sets = load_sets(sets_path)
@@ -911,9 +930,18 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
     for p in order:
         reports[p], sizes[p] = run_profile(p, sets, gen, out / p, host / p, cfg, runs=runs, seed=seed,
                                            jobs=jobs, daqp=dq, log=log)
+    kept = []
+    if keep_others and (out / "replay_report.json").is_file() and (out / "size.json").is_file():
+        old_rep, old_size = json.loads((out / "replay_report.json").read_text()), json.loads((out / "size.json").read_text())
+        for p, r in old_rep.get("profiles", {}).items():
+            if p not in reports and p in old_size.get("profiles", {}):
+                reports[p], sizes[p] = r, old_size["profiles"][p]
+                kept.append(p)
+        if kept and old_rep.get("ecu_profile") in reports:
+            profile = old_rep["ecu_profile"]
     df = None
     t_df = None
-    if with_df and "df" not in order:          # the df profile itself links and measures them
+    if with_df and "df" not in order and "df" not in kept:          # the df profile itself links and measures them
         log.write("ecu: compiling the disturbance-feedback horizons for ARM (size only)\n")
         t = time.perf_counter()
         n1_objs = _berkeley(sorted((out / "n1" / "lib").glob("*.o"))) if "n1" in sizes else \
@@ -922,8 +950,9 @@ def run_all(sets_path: Path, gen: Path, out: Path, host: Path, *, config: Path =
         t_df = time.perf_counter() - t
     size = size_report(sizes, profile, df)
     (out / "size.json").write_text(json.dumps(size, indent=1, sort_keys=True) + "\n")
-    problems = [f"{p}: {x}" for p in order for x in reports[p]["problems"]]
-    rep = {"ecu_profile": profile, "profiles_run": order, "profiles": reports,
+    problems = [f"{p}: {x}" for p in order + kept for x in reports[p]["problems"]]
+    rep = {"ecu_profile": profile, "profiles_run": order + kept, "profiles": reports,
+           **({"profiles_kept_from_an_earlier_run": kept} if kept else {}),
            "seconds": {"total": round(time.perf_counter() - t_all, 2),
                        **({"df_size": round(t_df, 2)} if t_df is not None else {})},
            "problems": problems, "ok": not problems}
@@ -978,13 +1007,16 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--no-df", action="store_true", help="skip the ARM compile of the DF horizons (size.json)")
+    ap.add_argument("--keep-others", action="store_true",
+                    help="keep the other profiles' entries of an earlier run in --out (re-run one profile)")
     a = ap.parse_args(argv)
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     try:
         rep = run_all(Path(a.sets), Path(a.gen), Path(a.out), Path(a.host_build), config=Path(a.config),
                       runs=a.runs, seed=a.seed, profile=a.profile, only=a.only,
-                      with_df=not a.no_df, jobs=a.jobs, daqp=Path(a.daqp_dir) if a.daqp_dir else None)
+                      with_df=not a.no_df, jobs=a.jobs, daqp=Path(a.daqp_dir) if a.daqp_dir else None,
+                      keep_others=a.keep_others)
     except (RuntimeError, ValueError, FileNotFoundError) as e:
         print(f"ecu: error: {e}", file=sys.stderr)
         return 2

@@ -7,7 +7,7 @@
  * step and push one alarm per decided sub-step into a moving window; omega = mean(alarms) + margin (selection
  * RESMPC_SELECT_HOLD, NOT IN THE PAPER: held after an alarm, see selection_omega);
  * q = resmpc_select(omega, ||y||); resmpc_step_ws(q, y) with the DF cut pools of the state (warm start). */
-#include <math.h>
+#include <tgmath.h>   /* type-generic: sqrt, fabs in resmpc_real (no promotion in the float build) */
 #include <stddef.h>
 #include "resmpc_data.h"
 #include "resmpc_detector.h"

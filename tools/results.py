@@ -91,6 +91,7 @@ def _summary(d: dict) -> list[str]:
     scal = [[k, v] for k, v in sorted(det.items()) if isinstance(v, (int, float)) and not isinstance(v, bool)]
     if scal:
         out += ["Detection (nominal scenario):", ""] + _table(["quantity", "value"], scal)
+    out += _selection(d.get("detection_conservative", {}))
     rt = d.get("runtime_us", {})
     if rt:
         lab = d.get("runtime_labels", {})
@@ -101,6 +102,20 @@ def _summary(d: dict) -> list[str]:
     if d.get("paper"):
         out += [f"The paper reports (protocol not fully specified): {json.dumps(d['paper'], sort_keys=True)}.", ""]
     return out
+
+
+
+def _selection(c: dict) -> list[str]:
+    """The premise-holding grid-point selection beside the paper's (summary.json detection_conservative)."""
+    if not c:
+        return []
+    out = [f"Grid-point selection `{c.get('selection')}` (NOT IN THE PAPER, `[detector] selection`) on the same "
+           "seeds as the paper's selection; premise coverage = share of the blocked input (blocked sub-steps x |u|) "
+           "in periods with omega <= omega_q of the grid point used:", ""]
+    rows = [[k, v] for k, v in sorted(c.items()) if isinstance(v, (int, float, str)) and k != "selection"]
+    for sub, v in sorted((k, v) for k, v in c.items() if isinstance(v, dict)):
+        rows += [[f"{sub}: {k}", w] for k, w in sorted(v.items()) if isinstance(w, (int, float, str))]
+    return out + _table(["quantity", "value"], rows)
 
 
 def _size(d: dict) -> list[str]:

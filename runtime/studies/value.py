@@ -39,10 +39,11 @@ import numpy as np
 from resmpc.progress import progress_bar
 
 from resmpc.runtime.sim.adversary import Adversary, excess, simulate_adversarial
-from resmpc.runtime.sim.simulator import BaselineController, initial_conditions, simulate
+from resmpc.runtime.sim.simulator import BaselineController, simulate
 from resmpc.runtime.studies.campaign_records import clopper_pearson_upper
 from resmpc.runtime.studies.report_md import render_value
 from resmpc.runtime.studies.worstcase import (MostRobust, SaturatedGain, default_adversaries, default_budget,
+                                              certified_and_feasible, feasible_initial_states,
                                               resilient_controller)
 
 __all__ = ["CONTROLLERS", "SCENARIOS", "run_value", "cost_terms", "cell_stats", "explain_saturated",
@@ -182,7 +183,6 @@ def run_value(cfg, sets, out, *, runs: int = 100, t_final: float | None = None, 
         raise ValueError(f"value: unknown controllers {unknown or list(controllers)}; choose from {list(CONTROLLERS)}")
     from resmpc.offline.artifact import write_atomic
     from resmpc.offline.model import discretize
-    from resmpc.runtime.control.resilient import select_point
     from resmpc.runtime.sim.attack import n_periods_for
     from resmpc.runtime.sim.closed_loop import scenario_attack
     from resmpc.runtime.sim.plant import make_plant
@@ -204,11 +204,8 @@ def run_value(cfg, sets, out, *, runs: int = 100, t_final: float | None = None, 
             if k in controllers or k == "resilient_df"}
     ref = ctls["resilient_df"]
 
-    def feasible(x0):
-        q, _ = select_point(sets, W, float(np.linalg.norm(x0)))
-        return q is not None and ref.solver.feasible(q, x0)
-    x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_ic), feasible=feasible, scale=ic_scale,
-                             max_tries=2000 * int(runs) + 1000)
+    feasible = certified_and_feasible(sets, W, ref.solver)
+    x0s = feasible_initial_states(cfg, sets, W, ref.solver, runs, np.random.default_rng(ss_ic), ic_scale)
     plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
     names = [c for c in CONTROLLERS if c in ctls]
     term_names = [f"x{i + 1}" for i in range(cfg.n)] + ["u"]

@@ -156,6 +156,23 @@ def _aggregate(runs: list[dict]) -> dict:
             "periods": inst}
 
 
+def certified_and_feasible(sets, budget: float, solver):
+    """The predicate x0 -> its grid point (by the budget and ||x0||) is certified and `solver` solves its problem."""
+    from resmpc.runtime.control.resilient import select_point
+
+    def feasible(x0) -> bool:
+        q, _ = select_point(sets, budget, float(np.linalg.norm(x0)))
+        return q is not None and solver.feasible(q, x0)
+    return feasible
+
+
+def feasible_initial_states(cfg, sets, budget: float, solver, runs: int, rng, ic_scale: float):
+    """`runs` initial states of the config's distribution that pass certified_and_feasible: the states every
+    controller of a study starts from."""
+    return initial_conditions(cfg, int(runs), rng, feasible=certified_and_feasible(sets, budget, solver),
+                              scale=ic_scale, max_tries=2000 * int(runs) + 1000)
+
+
 def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = None, seed: int = 0,
                   backend: str = "c", lib_path=None, feedback: str | None = None, budget: float | None = None,
                   ic_scale: float = 1.0, adversaries=None, horizons=None, progress=True, step_budget=None) -> dict:
@@ -169,7 +186,6 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
 
     from resmpc.runtime.sim.attack import n_periods_for
     from resmpc.runtime.sim.plant import make_plant
-    from resmpc.runtime.control.resilient import select_point
 
     t0 = time.perf_counter()
     out = Path(out)
@@ -182,11 +198,7 @@ def run_worstcase(cfg, sets, out, *, runs: int = 100, t_final: float | None = No
     ss_ic, ss_plant, *ss_runs = np.random.SeedSequence(int(seed)).spawn(2 + int(runs))
     oracle = resilient_controller(sets, cfg, model, backend, lib_path, feedback, "oracle", horizons)
 
-    def feasible(x0):
-        q, _ = select_point(sets, W, float(np.linalg.norm(x0)))
-        return q is not None and oracle.solver.feasible(q, x0)
-    x0s = initial_conditions(cfg, int(runs), np.random.default_rng(ss_ic), feasible=feasible, scale=ic_scale,
-                             max_tries=2000 * int(runs) + 1000)
+    x0s = feasible_initial_states(cfg, sets, W, oracle.solver, runs, np.random.default_rng(ss_ic), ic_scale)
     plant = make_plant(cfg, model, np.random.default_rng(ss_plant))
     ctls = {"mpc": (BaselineController(cfg, model), False, False),
             "resilient_oracle": (oracle, True, True),

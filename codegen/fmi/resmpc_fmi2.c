@@ -229,37 +229,31 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     return fmi2OK;
 }
 
-fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+/* one transition of the FMI 2.0 state machine (section 4.2.4): from `from` to `to`, else log `what`, fmi2Error */
+static fmi2Status transition(fmi2Component c, fmu_phase from, fmu_phase to, const char *what)
 {
     fmu_instance *f = (fmu_instance *)c;
-    if (f == NULL || f->phase != PHASE_INSTANTIATED) {
-        log_error(f, "fmi2EnterInitializationMode is allowed only after fmi2Instantiate");
+    if (f == NULL || f->phase != from) {
+        log_error(f, what);
         return fmi2Error;
     }
-    f->phase = PHASE_INIT;
+    f->phase = to;
     return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    return transition(c, PHASE_INSTANTIATED, PHASE_INIT, "fmi2EnterInitializationMode is allowed only after fmi2Instantiate");
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    fmu_instance *f = (fmu_instance *)c;
-    if (f == NULL || f->phase != PHASE_INIT) {
-        log_error(f, "fmi2ExitInitializationMode is allowed only in initialization mode");
-        return fmi2Error;
-    }
-    f->phase = PHASE_STEP;
-    return fmi2OK;
+    return transition(c, PHASE_INIT, PHASE_STEP, "fmi2ExitInitializationMode is allowed only in initialization mode");
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    fmu_instance *f = (fmu_instance *)c;
-    if (f == NULL || f->phase != PHASE_STEP) {
-        log_error(f, "fmi2Terminate is allowed only after initialization");
-        return fmi2Error;
-    }
-    f->phase = PHASE_TERMINATED;
-    return fmi2OK;
+    return transition(c, PHASE_STEP, PHASE_TERMINATED, "fmi2Terminate is allowed only after initialization");
 }
 
 fmi2Status fmi2Reset(fmi2Component c)

@@ -128,6 +128,16 @@ static fmu_instance *allowed(fmi2Component c, unsigned int phases, const char *w
     return f;
 }
 
+/* a Get/Set of a type this FMU has no variables of: fmi2OK for an empty request, else log `what`, fmi2Error */
+static fmi2Status no_variables(const fmu_instance *f, size_t nvr, const char *what)
+{
+    if (f == NULL || nvr > 0) {
+        log_error(f, what);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
 /* ---------------------------------------------------------------------------------------- common */
 const char *fmi2GetTypesPlatform(void)
 {
@@ -323,26 +333,18 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
-    fmu_instance *f = allowed(c, MAY_GET, "fmi2GetBoolean is not allowed in this state");
     (void)vr;
     (void)value;
-    if (f == NULL || nvr > 0) {
-        log_error(f, "fmi2GetBoolean: this FMU has no Boolean variables");
-        return fmi2Error;
-    }
-    return fmi2OK;
+    return no_variables(allowed(c, MAY_GET, "fmi2GetBoolean is not allowed in this state"), nvr,
+                        "fmi2GetBoolean: this FMU has no Boolean variables");
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    fmu_instance *f = allowed(c, MAY_GET, "fmi2GetString is not allowed in this state");
     (void)vr;
     (void)value;
-    if (f == NULL || nvr > 0) {
-        log_error(f, "fmi2GetString: this FMU has no String variables");
-        return fmi2Error;
-    }
-    return fmi2OK;
+    return no_variables(allowed(c, MAY_GET, "fmi2GetString is not allowed in this state"), nvr,
+                        "fmi2GetString: this FMU has no String variables");
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
@@ -393,26 +395,18 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
-    fmu_instance *f = allowed(c, MAY_SET, "fmi2SetBoolean is not allowed in this state");
     (void)vr;
     (void)value;
-    if (f == NULL || nvr > 0) {
-        log_error(f, "fmi2SetBoolean: this FMU has no Boolean variables");
-        return fmi2Error;
-    }
-    return fmi2OK;
+    return no_variables(allowed(c, MAY_SET, "fmi2SetBoolean is not allowed in this state"), nvr,
+                        "fmi2SetBoolean: this FMU has no Boolean variables");
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
-    fmu_instance *f = allowed(c, MAY_SET, "fmi2SetString is not allowed in this state");
     (void)vr;
     (void)value;
-    if (f == NULL || nvr > 0) {
-        log_error(f, "fmi2SetString: this FMU has no String variables");
-        return fmi2Error;
-    }
-    return fmi2OK;
+    return no_variables(allowed(c, MAY_SET, "fmi2SetString is not allowed in this state"), nvr,
+                        "fmi2SetString: this FMU has no String variables");
 }
 
 /* ---------------------------------------------------------------------------------------- not provided
